@@ -1,0 +1,58 @@
+# gonio: measure, store, fit and export BRDFs. Top-level build.
+cmake_minimum_required(VERSION 3.25)
+project(gonio VERSION 0.1.0 DESCRIPTION "BRDF measurement and fitting toolkit" LANGUAGES C CXX)
+
+set(CMAKE_CXX_STANDARD 20)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+endif()
+
+option(GONIO_BUILD_TESTS "Build the GoogleTest suite" ON)
+option(GONIO_BUILD_BENCH "Build the benchmarks" ON)
+option(GONIO_BUILD_FUZZ "Build the libFuzzer targets (needs clang)" OFF)
+option(GONIO_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
+
+list(APPEND CMAKE_MODULE_PATH ${CMAKE_CURRENT_SOURCE_DIR}/cmake)
+include(GonioWarnings)
+
+find_package(Threads REQUIRED)
+find_package(Eigen3 3.3 REQUIRED NO_MODULE)
+find_package(Ceres REQUIRED)
+find_package(OpenEXR REQUIRED)
+find_package(nlohmann_json 3 REQUIRED)
+find_package(CLI11 REQUIRED)
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(LIBUSB REQUIRED IMPORTED_TARGET libusb-1.0)
+
+if(GONIO_SANITIZE)
+  add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined)
+  add_link_options(-fsanitize=address,undefined)
+endif()
+if(GONIO_BUILD_FUZZ)
+  # Coverage instrumentation for the libraries; the fuzz targets add the libFuzzer driver.
+  add_compile_options(-fsanitize=fuzzer-no-link,address,undefined -fno-omit-frame-pointer)
+  add_link_options(-fsanitize=address,undefined)
+endif()
+
+# Libraries, one per layer; data flows drivers -> acquisition -> store -> fit -> output.
+add_subdirectory(src/core)
+add_subdirectory(drivers)
+add_subdirectory(src/fit)
+add_subdirectory(src/store)
+add_subdirectory(src/acquisition)
+add_subdirectory(src/output)
+add_subdirectory(src/cli)
+
+if(GONIO_BUILD_TESTS)
+  enable_testing()
+  add_subdirectory(tests)
+endif()
+if(GONIO_BUILD_BENCH)
+  add_subdirectory(bench)
+endif()
+if(GONIO_BUILD_FUZZ)
+  add_subdirectory(fuzz)
+endif()

@@ -1,0 +1,41 @@
+// Entry point of the gonio command-line tool: parses the sub-command and maps failures to exit
+// codes (0 success, 1 a failure the user can act on, 2 bad usage).
+#include <CLI/CLI.hpp>
+#include <exception>
+#include <iostream>
+
+#include "commands.hpp"
+#include "gonio/core/error.hpp"
+
+int main(int argc, char** argv) {
+  CLI::App app{"gonio: measure, store, fit and export BRDFs", "gonio"};
+  app.set_version_flag("--version", std::string("gonio ") + GONIO_VERSION);
+  app.require_subcommand(1);
+  app.fallthrough(false);
+
+  using namespace gonio::cli;
+  register_synth(app);
+  register_fit(app);
+  register_device_commands(app);
+  register_acquisition_commands(app);
+  register_store_commands(app);
+  register_output_commands(app);
+  register_demo(app);
+
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    const int code = app.exit(e);
+    return code == 0 ? 0 : 2;
+  } catch (const gonio::UsageError& e) {
+    std::cerr << "gonio: " << e.what() << "\n";
+    return 2;
+  } catch (const gonio::Error& e) {
+    std::cerr << "gonio: " << e.what() << "\n";
+    return 1;
+  } catch (const std::exception& e) {
+    std::cerr << "gonio: internal error: " << e.what() << "\n";
+    return 1;
+  }
+  return 0;
+}
