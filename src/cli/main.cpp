@@ -17,6 +17,8 @@ int main(int argc, char** argv) {
   register_synth(app);
   register_fit(app);
   register_device_commands(app);
+  register_sensor_command(app);
+  register_plan_command(app);
   register_acquisition_commands(app);
   register_store_commands(app);
   register_output_commands(app);

@@ -1,0 +1,45 @@
+// Inverse and forward kinematics of the standard 4-axis rig (docs/kinematics.md): lab frame z up,
+// source along +x, detector at (cos delta, sin delta, 0); sample orientation
+// R = Rz(omega) Ry(tau) Rx(phi) M0. Angles in degrees at this interface.
+#pragma once
+
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "gonio/acquisition/rig.hpp"
+#include "gonio/core/geometry.hpp"
+
+namespace gonio {
+
+struct AxisAngles {
+  double omega = 0, tau = 0, phi = 0, delta = 0;  // degrees
+  double operator[](Axis a) const;
+  double& operator[](Axis a);
+};
+
+// Axis angles that put the light at wi and the detector at wo (sample frame, unit vectors in the
+// upper hemisphere). `delta_sign` picks the detector on the +y (1) or -y (-1) side of the source.
+AxisAngles inverse_kinematics(const Vec3& wi, const Vec3& wo, int delta_sign = 1);
+
+// The sample-frame directions of light and detector for axis angles (e.g. read back from the
+// encoders after a move).
+DirectionPair forward_kinematics(const AxisAngles& a);
+
+struct Reachability {
+  bool reachable = true;
+  std::string reason;  // empty when reachable: "delta within 5 deg of the source", "tau limit"...
+};
+
+// Whether the rig can reach these angles: axis limits, the detector arm blocking the source near
+// retro-reflection, the tau = +/-90 degree singularity.
+Reachability check_reachable(const Rig& rig, const AxisAngles& a);
+
+// The best reachable solution for a geometry (trying both delta signs), or the reason it fails.
+struct Solution {
+  std::optional<AxisAngles> angles;
+  std::string reason;
+};
+Solution solve(const Rig& rig, const DirectionPair& d);
+
+}  // namespace gonio

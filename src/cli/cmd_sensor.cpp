@@ -1,0 +1,8 @@
+// Sub-commands of this group; not registered yet.
+#include "commands.hpp"
+
+namespace gonio::cli {
+
+void register_sensor_command(CLI::App& /*app*/) {}
+
+}  // namespace gonio::cli
