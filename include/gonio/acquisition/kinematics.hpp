@@ -41,5 +41,13 @@ struct Solution {
   std::string reason;
 };
 Solution solve(const Rig& rig, const DirectionPair& d);
+// As solve(), but among the reachable solutions picks the one the axes reach soonest from `from`
+// (largest per-axis distance over that axis's velocity).
+Solution solve_near(const Rig& rig, const DirectionPair& d, const AxisAngles& from);
+
+// Every distinct axis-angle solution for a geometry (both delta signs, both Euler branches,
+// angles wrapped into the axis limits where possible), reachable or not. On a rig with
+// isotropic_only set, phi is held at its fixed position (0, or the limit nearest to it).
+std::vector<AxisAngles> candidate_solutions(const Rig& rig, const DirectionPair& d);
 
 }  // namespace gonio

@@ -6,6 +6,7 @@
 #include <filesystem>
 #include <nlohmann/json.hpp>
 #include <string>
+#include <string_view>
 #include <vector>
 
 #include "gonio/core/samples.hpp"
@@ -18,15 +19,15 @@ std::string to_string(Axis a);
 
 struct AxisConfig {
   Axis axis = Axis::Omega;
-  std::string serial;                     // USB serial of the APT controller driving it
-  std::string stage_model = "K10CR1";     // informs counts per degree and the simulated stage
+  std::string serial;                  // USB serial of the APT controller driving it
+  std::string stage_model = "K10CR1";  // informs counts per degree and the simulated stage
   double counts_per_degree = 409600.0 / 3.0;
-  double min_deg = -180, max_deg = 180;   // travel limits in rig angles
-  double home_offset_deg = 0;             // rig angle = stage angle - home offset
+  double min_deg = -180, max_deg = 180;  // travel limits in rig angles
+  double home_offset_deg = 0;            // rig angle = stage angle - home offset
   double max_velocity_deg_s = 10;
   double acceleration_deg_s2 = 10;
   double settle_s = 0.1;
-  double backlash_deg = 0;                // simulated stages only
+  double backlash_deg = 0;  // simulated stages only
 };
 
 struct DetectorConfig {
@@ -44,26 +45,36 @@ struct SourceConfig {
 
 struct RadiometerConfig {
   std::string serial;
-  std::vector<Channel> channels;   // one per meter channel
-  double integration_s = 0.05;     // per reading, for time estimates
+  std::vector<Channel> channels;  // one per meter channel
+  double integration_s = 0.05;    // per reading, for time estimates
   int averaging = 1;
 };
 
 struct Rig {
   std::string name = "simulated";
-  std::vector<AxisConfig> axes;    // one per Axis, in Axis order
+  std::vector<AxisConfig> axes;  // one per Axis, in Axis order
   DetectorConfig detector;
   SourceConfig source;
   RadiometerConfig radiometer;
-  bool isotropic_only = false;     // phi axis absent or fixed
+  bool isotropic_only = false;  // phi axis absent or fixed
+  // Orientations with |tau| closer than this to 90 degrees are treated as singular (unreachable).
+  double tau_singularity_margin_deg = 1.0;
 
   const AxisConfig& axis(Axis a) const { return axes.at(static_cast<int>(a)); }
 };
 
 // The simulated rig gonio acquire --device sim uses by default (also in rigs/sim-rig.json).
 Rig default_sim_rig();
+// Reads and validates a rig file; every error names the file and the offending field.
 Rig read_rig(const std::filesystem::path& path);
+// `source` names the document in error messages (a path, or "<default rig>").
 Rig rig_from_json(const nlohmann::json& j, const std::string& source);
 nlohmann::json to_json(const Rig& rig);
+// Pretty-printed JSON; throws Error naming the path on failure.
+void write_rig(const std::filesystem::path& path, const Rig& rig);
+// Throws Error (prefixed with `source`) when a value is out of range or inconsistent.
+void validate_rig(const Rig& rig, const std::string& source);
+// "omega", "tau", "phi", "delta"; throws Error otherwise.
+Axis parse_axis(std::string_view name);
 
 }  // namespace gonio
