@@ -8,6 +8,7 @@
 #include <vector>
 
 #include "gonio/core/brdf.hpp"
+#include "gonio/core/ggx.hpp"
 #include "gonio/core/phong.hpp"
 #include "gonio/core/samples.hpp"
 
@@ -47,6 +48,10 @@ void write_material(const std::filesystem::path& path, const MaterialDoc& doc);
 // Phong <-> document.
 PhongModel phong_from_material(const MaterialDoc& doc);
 MaterialDoc material_from_phong(const PhongModel& model, const std::vector<Channel>& channels);
+
+// GGX <-> document (params kd[], ks[], alpha (number or array), and f0[] or eta).
+GgxModel ggx_from_material(const MaterialDoc& doc);
+MaterialDoc material_from_ggx(const GgxModel& model, const std::vector<Channel>& channels);
 
 // A Brdf for any analytic model the document can describe (phong, ggx).
 BrdfPtr make_brdf(const MaterialDoc& doc);

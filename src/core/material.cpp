@@ -1,0 +1,344 @@
+// Material and fit JSON: parsing with validation, writing, and the typed model views.
+#include "gonio/core/material.hpp"
+
+#include <cmath>
+#include <fstream>
+#include <set>
+#include <sstream>
+
+#include "gonio/core/error.hpp"
+
+namespace gonio {
+
+using nlohmann::json;
+
+namespace {
+
+[[noreturn]] void fail(const std::string& source, const std::string& what) {
+  throw Error(source + ": " + what);
+}
+
+std::string num(double x) {
+  std::ostringstream os;
+  os << x;
+  return os.str();
+}
+
+const json* find(const json& obj, const char* key) {
+  auto it = obj.find(key);
+  return it == obj.end() ? nullptr : &*it;
+}
+
+double number_at(const json& v, const std::string& source, const std::string& what) {
+  if (!v.is_number()) fail(source, what + " must be a number");
+  const double x = v.get<double>();
+  if (!std::isfinite(x)) fail(source, what + " must be finite");
+  return x;
+}
+
+// A per-channel array of non-negative numbers.
+std::vector<double> channel_array(const json& params, const char* key, std::size_t n,
+                                  const std::string& source, bool required = true,
+                                  double fallback = 0.0) {
+  const json* v = find(params, key);
+  const std::string what = std::string("params.") + key;
+  if (!v) {
+    if (required) fail(source, what + " is missing");
+    return std::vector<double>(n, fallback);
+  }
+  if (!v->is_array()) fail(source, what + " must be an array with one number per channel");
+  if (v->size() != n)
+    fail(source, what + " has " + std::to_string(v->size()) + " value(s) for " + std::to_string(n) +
+                     " channel(s)");
+  std::vector<double> out;
+  out.reserve(n);
+  for (std::size_t c = 0; c < n; ++c) {
+    const double x = number_at((*v)[c], source, what + "[" + std::to_string(c) + "]");
+    if (x < 0) fail(source, what + "[" + std::to_string(c) + "] is negative (" + num(x) + ")");
+    out.push_back(x);
+  }
+  return out;
+}
+
+// A number shared by all channels, or an array with one per channel; every value must be > 0.
+std::vector<double> shared_or_channel(const json& params, const char* key, std::size_t n,
+                                      const std::string& source) {
+  const json* v = find(params, key);
+  const std::string what = std::string("params.") + key;
+  if (!v) fail(source, what + " is missing");
+  std::vector<double> out;
+  if (v->is_array()) {
+    if (v->size() != n)
+      fail(source, what + " has " + std::to_string(v->size()) + " value(s) for " +
+                       std::to_string(n) + " channel(s)");
+    for (std::size_t c = 0; c < n; ++c)
+      out.push_back(number_at((*v)[c], source, what + "[" + std::to_string(c) + "]"));
+  } else {
+    out.push_back(number_at(*v, source, what));
+  }
+  for (double x : out)
+    if (!(x > 0)) fail(source, what + " must be > 0 (got " + num(x) + ")");
+  return out;
+}
+
+json shared_or_channel_json(const std::vector<double>& v) {
+  return v.size() == 1 ? json(v[0]) : json(v);
+}
+
+std::vector<Channel> parse_channels(const json& j, const std::string& source) {
+  const json* v = find(j, "channels");
+  if (!v) fail(source, "'channels' is missing");
+  if (!v->is_array() || v->empty()) fail(source, "'channels' must be a non-empty array");
+  std::vector<Channel> out;
+  std::set<std::string> seen;
+  for (std::size_t k = 0; k < v->size(); ++k) {
+    const json& c = (*v)[k];
+    const std::string where = "channels[" + std::to_string(k) + "]";
+    Channel ch;
+    if (c.is_string()) {
+      ch.name = c.get<std::string>();
+    } else if (c.is_object()) {
+      const json* name = find(c, "name");
+      if (!name || !name->is_string()) fail(source, where + ".name must be a string");
+      ch.name = name->get<std::string>();
+      if (const json* w = find(c, "wavelength_nm"); w && !w->is_null()) {
+        const double nm = number_at(*w, source, where + ".wavelength_nm");
+        if (!(nm > 0)) fail(source, where + ".wavelength_nm must be > 0");
+        ch.wavelength_nm = nm;
+      }
+    } else {
+      fail(source, where + " must be an object {\"name\": ..., \"wavelength_nm\": ...}");
+    }
+    if (ch.name.empty()) fail(source, where + " has an empty name");
+    if (!seen.insert(ch.name).second) fail(source, "channel '" + ch.name + "' appears twice");
+    out.push_back(std::move(ch));
+  }
+  return out;
+}
+
+FitInfo parse_fit(const json& f, const std::string& source) {
+  if (!f.is_object()) fail(source, "'fit' must be an object");
+  FitInfo info;
+  for (const auto& [key, v] : f.items()) {
+    const std::string what = "fit." + key;
+    if (key == "loss") {
+      if (!v.is_string()) fail(source, what + " must be a string");
+      info.loss = v.get<std::string>();
+    } else if (key == "cost" || key == "rmse_y" || key == "seconds") {
+      const double x = number_at(v, source, what);
+      (key == "cost" ? info.cost : key == "rmse_y" ? info.rmse_y : info.seconds) = x;
+    } else if (key == "samples") {
+      if (!v.is_number_unsigned()) fail(source, what + " must be a non-negative integer");
+      info.samples = v.get<std::size_t>();
+    } else if (key == "iterations") {
+      if (!v.is_number_integer()) fail(source, what + " must be an integer");
+      info.iterations = v.get<int>();
+    } else if (key == "converged") {
+      if (!v.is_boolean()) fail(source, what + " must be true or false");
+      info.converged = v.get<bool>();
+    } else if (key == "warnings") {
+      if (!v.is_array()) fail(source, what + " must be an array of strings");
+      for (const json& w : v) {
+        if (!w.is_string()) fail(source, what + " must be an array of strings");
+        info.warnings.push_back(w.get<std::string>());
+      }
+    } else {
+      info.extra[key] = v;
+    }
+  }
+  return info;
+}
+
+}  // namespace
+
+MaterialDoc parse_material(const json& j, const std::string& source) {
+  if (!j.is_object()) fail(source, "a material must be a JSON object");
+  MaterialDoc doc;
+  const json* model = find(j, "model");
+  if (!model) fail(source, "'model' is missing");
+  if (!model->is_string()) fail(source, "'model' must be a string");
+  doc.model = model->get<std::string>();
+  if (doc.model != "phong" && doc.model != "ggx")
+    fail(source, "unknown model '" + doc.model + "' (known: phong, ggx)");
+  if (const json* v = find(j, "variant"); v && !v->is_null()) {
+    if (!v->is_string()) fail(source, "'variant' must be a string");
+    doc.variant = v->get<std::string>();
+  }
+  if (doc.model == "phong") {
+    if (doc.variant.empty()) doc.variant = "classic";
+    if (doc.variant != "classic" && doc.variant != "normalized")
+      fail(source, "unknown Phong variant '" + doc.variant + "' (expected classic or normalized)");
+  } else if (!doc.variant.empty()) {
+    fail(source, "model '" + doc.model + "' has no variant (got '" + doc.variant + "')");
+  }
+  doc.channels = parse_channels(j, source);
+  const json* params = find(j, "params");
+  if (!params) fail(source, "'params' is missing");
+  if (!params->is_object()) fail(source, "'params' must be an object");
+  doc.params = *params;
+  if (const json* s = find(j, "stddev"); s && !s->is_null()) {
+    if (!s->is_object()) fail(source, "'stddev' must be an object");
+    doc.stddev = *s;
+  }
+  if (const json* f = find(j, "fit"); f && !f->is_null()) doc.fit = parse_fit(*f, source);
+  for (const auto& [key, v] : j.items()) {
+    if (key == "model" || key == "variant" || key == "channels" || key == "params" ||
+        key == "stddev" || key == "fit")
+      continue;
+    doc.extra[key] = v;
+  }
+  // Typed validation with the file named in the message.
+  try {
+    MaterialDoc probe = doc;
+    if (doc.model == "phong")
+      (void)phong_from_material(probe);
+    else
+      (void)ggx_from_material(probe);
+  } catch (const Error& e) {
+    const std::string msg = e.what();
+    // Messages from the typed views start with "material: "; name the file instead.
+    const std::string prefix = "material: ";
+    fail(source, msg.rfind(prefix, 0) == 0 ? msg.substr(prefix.size()) : msg);
+  }
+  return doc;
+}
+
+MaterialDoc read_material(const std::filesystem::path& path) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) throw Error(path.string() + ": cannot open material file");
+  std::ostringstream buf;
+  buf << in.rdbuf();
+  json j;
+  try {
+    j = json::parse(buf.str());
+  } catch (const json::exception& e) {
+    throw Error(path.string() + ": not valid JSON (" + e.what() + ")");
+  }
+  return parse_material(j, path.string());
+}
+
+json to_json(const MaterialDoc& doc) {
+  json j = doc.extra.is_object() ? doc.extra : json::object();
+  j["model"] = doc.model;
+  if (!doc.variant.empty()) j["variant"] = doc.variant;
+  json chans = json::array();
+  for (const Channel& c : doc.channels) {
+    json cj = {{"name", c.name}};
+    if (c.wavelength_nm) cj["wavelength_nm"] = *c.wavelength_nm;
+    chans.push_back(cj);
+  }
+  j["channels"] = chans;
+  j["params"] = doc.params;
+  if (!doc.stddev.is_null()) j["stddev"] = doc.stddev;
+  if (doc.fit) {
+    const FitInfo& f = *doc.fit;
+    json fj = f.extra.is_object() ? f.extra : json::object();
+    fj["loss"] = f.loss;
+    fj["cost"] = f.cost;
+    fj["rmse_y"] = f.rmse_y;
+    fj["samples"] = f.samples;
+    fj["iterations"] = f.iterations;
+    fj["converged"] = f.converged;
+    fj["seconds"] = f.seconds;
+    fj["warnings"] = f.warnings;
+    j["fit"] = fj;
+  }
+  return j;
+}
+
+void write_material(const std::filesystem::path& path, const MaterialDoc& doc) {
+  const std::string text = to_json(doc).dump(2) + "\n";
+  std::ofstream out(path, std::ios::binary | std::ios::trunc);
+  if (!out) throw Error(path.string() + ": cannot open for writing");
+  out << text;
+  out.flush();
+  if (!out) throw Error(path.string() + ": write failed");
+}
+
+PhongModel phong_from_material(const MaterialDoc& doc) {
+  const std::string source = "material";
+  if (doc.model != "phong") fail(source, "model is '" + doc.model + "', not phong");
+  if (!doc.params.is_object()) fail(source, "'params' must be an object");
+  const std::size_t n = doc.channels.size();
+  if (n == 0) fail(source, "no channels");
+  PhongModel m;
+  try {
+    m.variant = parse_phong_variant(doc.variant.empty() ? "classic" : doc.variant);
+  } catch (const Error& e) {
+    fail(source, e.what());
+  }
+  m.ka = channel_array(doc.params, "ka", n, source);
+  m.kd = channel_array(doc.params, "kd", n, source);
+  m.ks = channel_array(doc.params, "ks", n, source);
+  m.ns = shared_or_channel(doc.params, "ns", n, source);
+  m.validate();
+  return m;
+}
+
+MaterialDoc material_from_phong(const PhongModel& model, const std::vector<Channel>& channels) {
+  model.validate();
+  if (channels.size() != model.channels())
+    throw Error("Phong model has " + std::to_string(model.channels()) + " channel(s) but " +
+                std::to_string(channels.size()) + " channel description(s)");
+  MaterialDoc doc;
+  doc.model = "phong";
+  doc.variant = to_string(model.variant);
+  doc.channels = channels;
+  doc.params = {{"ka", model.ka},
+                {"kd", model.kd},
+                {"ks", model.ks},
+                {"ns", shared_or_channel_json(model.ns)}};
+  return doc;
+}
+
+GgxModel ggx_from_material(const MaterialDoc& doc) {
+  const std::string source = "material";
+  if (doc.model != "ggx") fail(source, "model is '" + doc.model + "', not ggx");
+  if (!doc.params.is_object()) fail(source, "'params' must be an object");
+  const std::size_t n = doc.channels.size();
+  if (n == 0) fail(source, "no channels");
+  GgxModel m;
+  m.kd = channel_array(doc.params, "kd", n, source);
+  m.ks = channel_array(doc.params, "ks", n, source, false, 1.0);
+  m.alpha = shared_or_channel(doc.params, "alpha", n, source);
+  const json* f0 = find(doc.params, "f0");
+  const json* eta = find(doc.params, "eta");
+  if (f0 && eta) fail(source, "params.f0 and params.eta are exclusive (Schlick or dielectric)");
+  if (eta) {
+    m.fresnel = FresnelKind::Dielectric;
+    m.eta = number_at(*eta, source, "params.eta");
+    if (!(m.eta > 0)) fail(source, "params.eta must be > 0");
+  } else {
+    m.fresnel = FresnelKind::Schlick;
+    m.f0 = channel_array(doc.params, "f0", n, source, false, 1.0);
+    for (std::size_t c = 0; c < n; ++c)
+      if (m.f0[c] > 1) fail(source, "params.f0[" + std::to_string(c) + "] is above 1");
+  }
+  m.validate();
+  return m;
+}
+
+MaterialDoc material_from_ggx(const GgxModel& model, const std::vector<Channel>& channels) {
+  model.validate();
+  if (channels.size() != model.channels())
+    throw Error("GGX model has " + std::to_string(model.channels()) + " channel(s) but " +
+                std::to_string(channels.size()) + " channel description(s)");
+  MaterialDoc doc;
+  doc.model = "ggx";
+  doc.channels = channels;
+  doc.params = {{"kd", model.kd}, {"ks", model.ks}, {"alpha", shared_or_channel_json(model.alpha)}};
+  if (model.fresnel == FresnelKind::Dielectric)
+    doc.params["eta"] = model.eta;
+  else
+    doc.params["f0"] = model.f0;
+  return doc;
+}
+
+BrdfPtr make_brdf(const MaterialDoc& doc) {
+  if (doc.model == "phong")
+    return std::make_shared<PhongBrdf>(phong_from_material(doc), doc.channels);
+  if (doc.model == "ggx") return std::make_shared<GgxBrdf>(ggx_from_material(doc), doc.channels);
+  throw Error("no analytic BRDF for model '" + doc.model + "' (known: phong, ggx)");
+}
+
+}  // namespace gonio
