@@ -4,6 +4,7 @@
 #pragma once
 
 #include <Eigen/Core>
+#include <Eigen/Geometry>
 #include <numbers>
 
 namespace gonio {
@@ -11,8 +12,12 @@ namespace gonio {
 using Vec3 = Eigen::Vector3d;
 
 inline constexpr double kPi = std::numbers::pi;
-inline constexpr double deg_to_rad(double deg) { return deg * (kPi / 180.0); }
-inline constexpr double rad_to_deg(double rad) { return rad * (180.0 / kPi); }
+inline constexpr double deg_to_rad(double deg) {
+  return deg * (kPi / 180.0);
+}
+inline constexpr double rad_to_deg(double rad) {
+  return rad * (180.0 / kPi);
+}
 
 // Wraps an azimuth to [0, 2 pi).
 double wrap_phi(double phi);
