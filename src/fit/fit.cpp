@@ -1,0 +1,325 @@
+// fit_phong: preparation, initialisation, Ceres refinement, uncertainties, goodness of fit and
+// the warnings for degenerate data; batch fitting of several data sets.
+#include <Eigen/Eigenvalues>
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <iostream>
+#include <limits>
+#include <numeric>
+#include <sstream>
+
+#include "gonio/core/error.hpp"
+#include "gonio/fit/fit.hpp"
+#include "initialise.hpp"
+#include "parallel.hpp"
+#include "prepared.hpp"
+#include "refine.hpp"
+
+namespace gonio {
+
+using namespace fit_detail;
+
+namespace {
+
+constexpr std::size_t kSubsampleSize = 16384;
+constexpr double kInf = std::numeric_limits<double>::infinity();
+
+std::string fmt(double v) {
+  std::ostringstream os;
+  os.precision(4);
+  os << v;
+  return os.str();
+}
+
+std::string channel_label(const std::vector<Channel>& ch, std::size_t c) {
+  return c < ch.size() && !ch[c].name.empty() ? ch[c].name : std::to_string(c);
+}
+
+PhongModel starting_model(const PhongModel& given, const FitOptions& opts, std::size_t C) {
+  if (given.channels() != C)
+    throw UsageError("initial model has " + std::to_string(given.channels()) +
+                     " channel(s), the data " + std::to_string(C));
+  given.validate();
+  PhongModel m(opts.variant, C, opts.shared_ns);
+  m.ka = given.ka;
+  m.kd = given.kd;
+  m.ks = given.ks;
+  for (std::size_t k = 0; k < m.ns.size(); ++k) m.ns[k] = given.ns_of(opts.shared_ns ? 0 : k);
+  return m;
+}
+
+// y of the data in its own units, whatever form the prepared data keeps it in.
+double data_y(const PreparedData& d, std::size_t c, std::size_t k) {
+  if (d.target.empty()) return d.y_of(c, k);
+  const double t = d.target[c][k];
+  return d.loss == LossKind::Log ? std::expm1(t) : t * t * t;
+}
+
+struct GoodnessPass {
+  std::vector<ChannelGoodness> channel;
+  ChannelGoodness overall;
+  std::vector<std::size_t> peak_samples;  // per channel: samples with cos_r^ns >= 1/2
+  double mean_abs_y = 0;
+  bool all_zero = true;
+};
+
+double quantile(std::vector<float>& v, double q) {
+  if (v.empty()) return 0;
+  const auto k = static_cast<std::size_t>(std::floor(q * static_cast<double>(v.size() - 1)));
+  std::nth_element(v.begin(), v.begin() + static_cast<std::ptrdiff_t>(k), v.end());
+  return v[k];
+}
+
+GoodnessPass goodness(const PreparedData& d, const PhongModel& m, int threads) {
+  const std::size_t C = d.channels, n = d.n;
+  // Per channel sums: [sq_y, sq_fr, n_fr, abs_y, nonzero, peak]
+  constexpr std::size_t W = 6;
+  std::vector<std::vector<float>> rel(C);
+  for (auto& r : rel) r.resize(n);
+  std::vector<std::size_t> rel_count(C, 0);
+  std::vector<double> s =
+      reduce_blocks(n, C * W, threads, [&](std::size_t b, std::size_t e, double* acc) {
+        for (std::size_t k = b; k < e; ++k) {
+          const PhongGeometry g{d.cos_i[k], d.log_cr[k] <= kNoLobe ? 0.0 : std::exp(d.log_cr[k])};
+          for (std::size_t c = 0; c < C; ++c) {
+            double* a = acc + c * W;
+            const double ym = m.eval_y(c, g), y = data_y(d, c, k), r = ym - y;
+            a[0] += r * r;
+            if (g.cos_i > 0) {
+              const double rf = r / (kPi * g.cos_i);
+              a[1] += rf * rf;
+              a[2] += 1;
+            }
+            a[3] += std::abs(y);
+            a[5] += d.log_cr[k] * m.ns_of(c) >= -0.6931471805599453 ? 1 : 0;
+            rel[c][k] = y != 0 ? static_cast<float>(std::min(std::abs(r / y), 1e30)) : -1.0f;
+            if (y != 0) a[4] += 1;
+          }
+        }
+      });
+  GoodnessPass out;
+  out.channel.resize(C);
+  out.peak_samples.resize(C);
+  double sq = 0, sqf = 0, nf = 0, abs_y = 0;
+  for (std::size_t c = 0; c < C; ++c) {
+    const double* a = s.data() + c * W;
+    auto& gc = out.channel[c];
+    gc.samples = n;
+    gc.rmse_y = std::sqrt(a[0] / static_cast<double>(n));
+    gc.rmse_fr = a[2] > 0 ? std::sqrt(a[1] / a[2]) : 0.0;
+    out.peak_samples[c] = static_cast<std::size_t>(a[5]);
+    if (a[4] > 0) out.all_zero = false;
+    rel_count[c] = static_cast<std::size_t>(a[4]);
+    sq += a[0];
+    sqf += a[1];
+    nf += a[2];
+    abs_y += a[3];
+  }
+  // Quantiles: drop the samples with y == 0 (marked negative), then select.
+  std::vector<float> all;
+  parallel_for(C, threads, [&](std::size_t c) {
+    auto& r = rel[c];
+    r.erase(std::remove_if(r.begin(), r.end(), [](float v) { return v < 0; }), r.end());
+    out.channel[c].median_rel = quantile(r, 0.5);
+    out.channel[c].p95_rel = quantile(r, 0.95);
+  });
+  all.reserve(std::accumulate(rel_count.begin(), rel_count.end(), std::size_t{0}));
+  for (auto& r : rel) {
+    all.insert(all.end(), r.begin(), r.end());
+    std::vector<float>().swap(r);
+  }
+  out.overall.samples = n;
+  out.overall.rmse_y = std::sqrt(sq / static_cast<double>(n * C));
+  out.overall.rmse_fr = nf > 0 ? std::sqrt(sqf / nf) : 0.0;
+  out.overall.median_rel = quantile(all, 0.5);
+  out.overall.p95_rel = quantile(all, 0.95);
+  out.mean_abs_y = abs_y / static_cast<double>(n * C);
+  return out;
+}
+
+// Covariance from J'J at the optimum; parameters the data does not determine get infinity.
+void uncertainty(const NormalEquations& ne, double scale2, FitResult& r,
+                 std::vector<std::string>& warnings) {
+  const std::size_t P = ne.size;
+  r.stddev.assign(P, kInf);
+  r.correlation.assign(P, std::vector<double>(P, 0.0));
+  for (std::size_t i = 0; i < P; ++i) r.correlation[i][i] = 1.0;
+  if (!std::isfinite(scale2)) return;
+  std::vector<std::size_t> live;
+  for (std::size_t i = 0; i < P; ++i)
+    if (ne.jtj[i * P + i] > 0 && std::isfinite(ne.jtj[i * P + i])) live.push_back(i);
+  const auto L = static_cast<Eigen::Index>(live.size());
+  if (L == 0) return;
+  Eigen::MatrixXd Hn(L, L);
+  Eigen::VectorXd dinv(L);
+  for (Eigen::Index a = 0; a < L; ++a) dinv(a) = 1.0 / std::sqrt(ne.jtj[live[a] * P + live[a]]);
+  for (Eigen::Index a = 0; a < L; ++a)
+    for (Eigen::Index b = 0; b < L; ++b)
+      Hn(a, b) = ne.jtj[live[a] * P + live[b]] * dinv(a) * dinv(b);
+  const Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> eig(Hn);
+  const Eigen::VectorXd& lam = eig.eigenvalues();
+  const Eigen::MatrixXd& V = eig.eigenvectors();
+  Eigen::MatrixXd inv = Eigen::MatrixXd::Zero(L, L);
+  std::vector<bool> undetermined(static_cast<std::size_t>(L), false);
+  bool singular = false;
+  for (Eigen::Index k = 0; k < L; ++k) {
+    if (lam(k) > 1e-12) {
+      inv += V.col(k) * V.col(k).transpose() / lam(k);
+    } else {
+      singular = true;
+      for (Eigen::Index a = 0; a < L; ++a)
+        if (std::abs(V(a, k)) > 0.1) undetermined[static_cast<std::size_t>(a)] = true;
+    }
+  }
+  if (singular) {
+    std::string names;
+    for (Eigen::Index a = 0; a < L; ++a)
+      if (undetermined[static_cast<std::size_t>(a)])
+        names += (names.empty() ? "" : ", ") + r.parameter_names[live[a]];
+    warnings.push_back("the data cannot separate " + names + ": their uncertainty is unbounded");
+  }
+  for (Eigen::Index a = 0; a < L; ++a) {
+    if (undetermined[static_cast<std::size_t>(a)]) continue;
+    const double var = inv(a, a) * dinv(a) * dinv(a) * scale2;
+    r.stddev[live[a]] = std::sqrt(std::max(var, 0.0));
+    for (Eigen::Index b = 0; b < L; ++b) {
+      if (undetermined[static_cast<std::size_t>(b)] || a == b) continue;
+      const double c = inv(a, b) / std::sqrt(inv(a, a) * inv(b, b));
+      r.correlation[live[a]][live[b]] = std::isfinite(c) ? std::clamp(c, -1.0, 1.0) : 0.0;
+    }
+  }
+}
+
+}  // namespace
+
+FitResult fit_phong(const SampleSet& data, const FitOptions& opts) {
+  const auto t0 = std::chrono::steady_clock::now();
+  const int threads = resolve_threads(opts.threads);
+  PrepareReport report;
+  const PreparedData full = prepare(data, opts, threads, report);
+  const std::size_t C = full.channels, n = full.n;
+  std::vector<std::string> warnings;
+  if (report.excluded_sigma > 0)
+    warnings.push_back(std::to_string(report.excluded_sigma) +
+                       " sample(s) have zero sigma_y (sigma = 0 or theta_i = 90 deg) and were "
+                       "not used by the sigma-weighted loss");
+
+  PhongModel start;
+  if (opts.initial) {
+    start = starting_model(*opts.initial, opts, C);
+  } else {
+    const PreparedData sub = subsample(full, kSubsampleSize);
+    start = initial_model(sub, &full, opts, threads);
+    const bool nonlinear = full.loss != LossKind::Linear || opts.robust.has_value();
+    if (nonlinear && sub.n < full.n) start = refine(sub, start, opts, threads).model;
+  }
+  const RefineResult rr = refine(full, start, opts, threads);
+  FitResult r;
+  r.model = rr.model;
+  r.channels = data.channels();
+  for (const auto& p : r.model.parameters(r.channels, opts.ns_min, opts.ns_max))
+    r.parameter_names.push_back(p.name);
+  const ChannelParams cp = ChannelParams::from(r.model);
+  const NormalEquations ne = evaluate_normal_equations(full, cp, opts, threads);
+  if (!std::isfinite(ne.cost)) throw Error("fit failed: the cost at the optimum is not finite");
+  for (double v : r.model.to_vector())
+    if (!std::isfinite(v)) throw Error("fit failed: a parameter is not finite");
+
+  const std::size_t P = ne.size, m = n * C;
+  const bool sigma_weighted = !full.weight.empty();
+  double scale2 = 1.0;
+  if (!sigma_weighted) scale2 = m > P ? 2.0 * ne.cost / static_cast<double>(m - P) : kInf;
+  if (m <= P)
+    warnings.push_back("only " + std::to_string(m) + " residual(s) for " + std::to_string(P) +
+                       " parameters: the fit is underdetermined and its uncertainty unknown");
+  uncertainty(ne, m > P || sigma_weighted ? scale2 : kInf, r, warnings);
+
+  const GoodnessPass gp = goodness(full, r.model, threads);
+  r.goodness = gp.channel;
+  r.overall = gp.overall;
+
+  // Degenerate-data warnings.
+  if (gp.all_zero) warnings.push_back("every data value is zero: the fitted model is zero");
+  const double tiny_ks = 1e-6 * std::max(gp.mean_abs_y, 1e-300);
+  std::vector<bool> no_lobe(C);
+  for (std::size_t c = 0; c < C; ++c) no_lobe[c] = !(r.model.ks[c] > tiny_ks);
+  const bool any_lobe = std::find(no_lobe.begin(), no_lobe.end(), false) != no_lobe.end();
+  if (!gp.all_zero) {
+    if (!any_lobe) {
+      warnings.push_back("no specular lobe (ks = 0): ns is undetermined");
+    } else {
+      for (std::size_t c = 0; c < C; ++c)
+        if (no_lobe[c] && (C > 1))
+          warnings.push_back("channel " + channel_label(r.channels, c) +
+                             ": no specular lobe (ks = 0)" +
+                             (r.model.shared_ns() ? std::string() : ": its ns is undetermined"));
+    }
+  }
+  for (std::size_t c = 0; c < C; ++c) {
+    if (no_lobe[c] || gp.all_zero) continue;
+    if (gp.peak_samples[c] < 3 && (r.model.shared_ns() ? c == 0 : true))
+      warnings.push_back(
+          (r.model.shared_ns() ? std::string() : "channel " + channel_label(r.channels, c) + ": ") +
+          "only " + std::to_string(gp.peak_samples[c]) +
+          " sample(s) lie inside the specular peak (cos_r^ns >= 1/2): ks and ns "
+          "are poorly determined");
+  }
+  for (std::size_t k = 0; k < r.model.ns.size(); ++k) {
+    const bool lobe = r.model.shared_ns() ? any_lobe : !no_lobe[k];
+    if (!lobe || gp.all_zero) continue;
+    const std::string who = r.model.shared_ns() ? "ns" : "ns[" + channel_label(r.channels, k) + "]";
+    if (opts.ns_max > opts.ns_min && r.model.ns[k] >= opts.ns_max * (1 - 1e-9))
+      warnings.push_back(who + " reached its upper bound " + fmt(opts.ns_max));
+    else if (opts.ns_max > opts.ns_min && r.model.ns[k] <= opts.ns_min * (1 + 1e-9))
+      warnings.push_back(who + " reached its lower bound " + fmt(opts.ns_min));
+  }
+  if (!rr.converged) warnings.push_back("the optimiser did not converge: " + rr.message);
+
+  r.info.loss = opts.loss;
+  r.info.cost = ne.cost;
+  r.info.rmse_y = gp.overall.rmse_y;
+  r.info.samples = n;
+  r.info.iterations = rr.iterations;
+  r.info.converged = rr.converged;
+  r.info.warnings = warnings;
+  r.info.extra["variant"] = to_string(opts.variant);
+  r.info.extra["ns_mode"] = opts.shared_ns ? "shared" : "per-channel";
+  r.info.extra["ns_range"] = {opts.ns_min, opts.ns_max};
+  r.info.extra["max_theta_deg"] = opts.max_theta_deg;
+  r.info.extra["robust"] = opts.robust ? nlohmann::json(to_string(*opts.robust)) : nlohmann::json();
+  r.info.extra["sigma_weighted"] = sigma_weighted;
+  r.info.extra["excluded_samples"] = report.excluded_theta + report.excluded_sigma;
+  if (opts.print_warnings)
+    for (const auto& w : warnings) std::cerr << "gonio fit: warning: " << w << "\n";
+  r.info.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  return r;
+}
+
+double phong_cost(const SampleSet& data, const PhongModel& model, const FitOptions& opts) {
+  PrepareReport report;
+  const int threads = resolve_threads(opts.threads);
+  const PreparedData d = prepare(data, opts, threads, report);
+  if (model.channels() != d.channels) throw UsageError("model and data channel counts differ");
+  return evaluate_cost(d, ChannelParams::from(model), opts, threads);
+}
+
+void fit_phong_batch(std::size_t count, const std::function<SampleSet(std::size_t)>& load,
+                     const FitOptions& opts,
+                     const std::function<void(std::size_t, FitResult*, const std::string&)>& done,
+                     int threads) {
+  FitOptions one = opts;
+  one.threads = 1;
+  parallel_for(count, resolve_threads(threads), [&](std::size_t i) {
+    FitResult result;
+    std::string error;
+    try {
+      result = fit_phong(load(i), one);
+    } catch (const std::exception& e) {
+      error = e.what();
+    }
+    done(i, error.empty() ? &result : nullptr, error);
+  });
+}
+
+}  // namespace gonio

@@ -1,0 +1,268 @@
+// The initialisation: exact non-negative linear solves for fixed ns, a log-grid scan of ns and a
+// golden-section refinement of the best candidates.
+#include "initialise.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+
+#include "parallel.hpp"
+
+namespace gonio::fit_detail {
+
+double nnls3(const std::array<double, 9>& G, const std::array<double, 3>& h, double yy,
+             std::array<double, 3>& x) {
+  double best = 0.5 * yy;
+  x = {0, 0, 0};
+  const double scale = std::max({G[0], G[4], G[8], 1e-300});
+  for (int mask = 1; mask < 8; ++mask) {
+    int idx[3], m = 0;
+    for (int j = 0; j < 3; ++j)
+      if (mask & (1 << j)) idx[m++] = j;
+    // Cholesky of the m x m submatrix.
+    double L[3][3] = {};
+    bool ok = true;
+    for (int a = 0; a < m && ok; ++a) {
+      for (int b = 0; b <= a; ++b) {
+        double s = G[idx[a] * 3 + idx[b]];
+        for (int k = 0; k < b; ++k) s -= L[a][k] * L[b][k];
+        if (a == b) {
+          if (!(s > 1e-13 * std::max(G[idx[a] * 3 + idx[a]], 1e-300)) || !(s > 1e-300 * scale)) {
+            ok = false;
+            break;
+          }
+          L[a][a] = std::sqrt(s);
+        } else {
+          L[a][b] = s / L[b][b];
+        }
+      }
+    }
+    if (!ok) continue;
+    double z[3] = {0, 0, 0}, sol[3] = {0, 0, 0};
+    for (int a = 0; a < m; ++a) {
+      double s = h[idx[a]];
+      for (int k = 0; k < a; ++k) s -= L[a][k] * z[k];
+      z[a] = s / L[a][a];
+    }
+    for (int a = m - 1; a >= 0; --a) {
+      double s = z[a];
+      for (int k = a + 1; k < m; ++k) s -= L[k][a] * sol[k];
+      sol[a] = s / L[a][a];
+    }
+    bool feasible = true;
+    for (int a = 0; a < m; ++a) feasible = feasible && sol[a] >= 0 && std::isfinite(sol[a]);
+    if (!feasible) continue;
+    std::array<double, 3> cand{0, 0, 0};
+    for (int a = 0; a < m; ++a) cand[idx[a]] = sol[a];
+    // Cost from the full quadratic (robust to rounding in the reduced form).
+    double quad = 0, lin = 0;
+    for (int a = 0; a < 3; ++a) {
+      lin += h[a] * cand[a];
+      for (int b = 0; b < 3; ++b) quad += cand[a] * G[a * 3 + b] * cand[b];
+    }
+    const double cost = 0.5 * (yy - 2 * lin + quad);
+    if (cost < best) {
+      best = cost;
+      x = cand;
+    }
+  }
+  return std::max(best, 0.0);
+}
+
+namespace {
+
+// Squared linearisation weight of sample k, channel c.
+double lin_weight2(const PreparedData& d, std::size_t c, std::size_t k, double cbrt_floor) {
+  double w = 1.0;
+  if (!d.weight.empty()) {
+    w = d.weight[c][k];
+  } else if (d.loss == LossKind::Log) {
+    w = 1.0 / (1.0 + d.y_of(c, k));
+  } else if (d.loss == LossKind::Cbrt) {
+    const double cb = std::max(std::abs(std::cbrt(d.y_of(c, k))), cbrt_floor);
+    w = 1.0 / (3.0 * cb * cb);
+  }
+  return d.omega_of(k) * w * w;
+}
+
+// Per channel: [S11 S1c S1B Scc ScB SBB h1 hc hB yy].
+constexpr std::size_t kSums = 10;
+
+double cbrt_floor_of(const PreparedData& d) {
+  if (d.loss != LossKind::Cbrt) return 0;
+  double s = 0;
+  for (std::size_t c = 0; c < d.channels; ++c)
+    for (std::size_t k = 0; k < d.n; ++k) s += std::abs(d.y_of(c, k));
+  const double mean = s / static_cast<double>(std::max<std::size_t>(1, d.n * d.channels));
+  return std::cbrt(std::max(0.05 * mean, 1e-12));
+}
+
+}  // namespace
+
+ProfilePoint evaluate_profile(const PreparedData& d, PhongVariant variant, double ns, int threads) {
+  const std::size_t C = d.channels;
+  const double floor = cbrt_floor_of(d);
+  const bool classic = variant == PhongVariant::Classic;
+  const std::vector<double> s =
+      reduce_blocks(d.n, C * kSums, threads, [&](std::size_t b, std::size_t e, double* acc) {
+        for (std::size_t k = b; k < e; ++k) {
+          const double ci = d.cos_i[k];
+          double B = std::exp(ns * d.log_cr[k]);
+          if (!classic) B *= 0.5 * (ns + 2.0) * ci;
+          for (std::size_t c = 0; c < C; ++c) {
+            const double w2 = lin_weight2(d, c, k, floor), y = d.y_of(c, k);
+            double* a = acc + c * kSums;
+            a[0] += w2;
+            a[1] += w2 * ci;
+            a[2] += w2 * B;
+            a[3] += w2 * ci * ci;
+            a[4] += w2 * ci * B;
+            a[5] += w2 * B * B;
+            a[6] += w2 * y;
+            a[7] += w2 * ci * y;
+            a[8] += w2 * B * y;
+            a[9] += w2 * y * y;
+          }
+        }
+      });
+  ProfilePoint p;
+  p.channel_cost.resize(C);
+  p.coef.resize(C);
+  for (std::size_t c = 0; c < C; ++c) {
+    const double* a = s.data() + c * kSums;
+    const std::array<double, 9> G{a[0], a[1], a[2], a[1], a[3], a[4], a[2], a[4], a[5]};
+    const std::array<double, 3> h{a[6], a[7], a[8]};
+    p.channel_cost[c] = nnls3(G, h, a[9], p.coef[c]);
+    p.cost += p.channel_cost[c];
+  }
+  return p;
+}
+
+namespace {
+
+// Golden-section search of f over [lo, hi] (in log ns).
+template <class F>
+double golden(double lo, double hi, const F& f, int iterations) {
+  const double g = 0.5 * (std::sqrt(5.0) - 1.0);
+  double a = lo, b = hi;
+  double x1 = b - g * (b - a), x2 = a + g * (b - a);
+  double f1 = f(x1), f2 = f(x2);
+  for (int i = 0; i < iterations; ++i) {
+    if (f1 <= f2) {
+      b = x2;
+      x2 = x1;
+      f2 = f1;
+      x1 = b - g * (b - a);
+      f1 = f(x1);
+    } else {
+      a = x1;
+      x1 = x2;
+      f1 = f2;
+      x2 = a + g * (b - a);
+      f2 = f(x2);
+    }
+  }
+  return f1 <= f2 ? x1 : x2;
+}
+
+// Candidate minima of a profile sampled on the grid: local minima within 2 % of the best, at
+// most three, best first.
+std::vector<std::size_t> candidates(const std::vector<double>& cost) {
+  const std::size_t K = cost.size();
+  std::vector<std::size_t> mins;
+  for (std::size_t i = 0; i < K; ++i) {
+    const bool left = i == 0 || cost[i] <= cost[i - 1];
+    const bool right = i + 1 == K || cost[i] <= cost[i + 1];
+    if (left && right) mins.push_back(i);
+  }
+  std::stable_sort(mins.begin(), mins.end(),
+                   [&](std::size_t a, std::size_t b) { return cost[a] < cost[b]; });
+  std::vector<std::size_t> out;
+  for (std::size_t i : mins) {
+    if (out.size() == 3) break;
+    if (!out.empty() && cost[i] > cost[out[0]] * 1.02 + 1e-300) break;
+    // Skip plateaus next to an accepted minimum.
+    bool near = false;
+    for (std::size_t j : out) near = near || (i > j ? i - j : j - i) <= 1;
+    if (!near) out.push_back(i);
+  }
+  if (out.empty()) out.push_back(0);
+  return out;
+}
+
+}  // namespace
+
+PhongModel initial_model(const PreparedData& sub, const PreparedData* full, const FitOptions& opts,
+                         int threads) {
+  const std::size_t C = sub.channels;
+  const double u_lo = std::log(opts.ns_min), u_hi = std::log(opts.ns_max);
+  const std::size_t K = u_hi > u_lo ? 48 : 1;
+  std::vector<double> grid(K);
+  for (std::size_t i = 0; i < K; ++i)
+    grid[i] = K == 1 ? u_lo : u_lo + (u_hi - u_lo) * static_cast<double>(i) / (K - 1.0);
+  std::vector<ProfilePoint> scan(K);
+  parallel_for(K, threads, [&](std::size_t i) {
+    scan[i] = evaluate_profile(sub, opts.variant, std::exp(grid[i]), 1);
+  });
+  const bool compare_on_full = full && full != &sub && full->loss == LossKind::Linear;
+
+  // Refines the candidates of one profile (a channel, or the sum) and returns the best ns.
+  auto best_ns = [&](const std::vector<double>& cost, auto&& channel_cost_of) {
+    if (K == 1) return std::exp(grid[0]);
+    double best_u = grid[0], best_cost = std::numeric_limits<double>::infinity();
+    std::vector<double> refined;
+    for (std::size_t i : candidates(cost)) {
+      const double lo = grid[i == 0 ? 0 : i - 1], hi = grid[std::min(K - 1, i + 1)];
+      const double u = golden(
+          lo, hi,
+          [&](double v) {
+            return channel_cost_of(evaluate_profile(sub, opts.variant, std::exp(v), threads));
+          },
+          30);
+      refined.push_back(u);
+    }
+    for (double u : refined) {
+      double c = refined.size() > 1 && compare_on_full
+                     ? channel_cost_of(evaluate_profile(*full, opts.variant, std::exp(u), threads))
+                     : channel_cost_of(evaluate_profile(sub, opts.variant, std::exp(u), 1));
+      if (c < best_cost) {
+        best_cost = c;
+        best_u = u;
+      }
+    }
+    return std::clamp(std::exp(best_u), opts.ns_min, opts.ns_max);
+  };
+
+  PhongModel m(opts.variant, C, opts.shared_ns);
+  std::vector<double> ns_per_channel(C);
+  if (opts.shared_ns) {
+    std::vector<double> cost(K);
+    for (std::size_t i = 0; i < K; ++i) cost[i] = scan[i].cost;
+    m.ns[0] = best_ns(cost, [](const ProfilePoint& p) { return p.cost; });
+    std::fill(ns_per_channel.begin(), ns_per_channel.end(), m.ns[0]);
+  } else {
+    for (std::size_t c = 0; c < C; ++c) {
+      std::vector<double> cost(K);
+      for (std::size_t i = 0; i < K; ++i) cost[i] = scan[i].channel_cost[c];
+      m.ns[c] = best_ns(cost, [c](const ProfilePoint& p) { return p.channel_cost[c]; });
+      ns_per_channel[c] = m.ns[c];
+    }
+  }
+  // Coefficients at the chosen ns, from the most complete data available.
+  const PreparedData& coef_data = full && full->loss == LossKind::Linear ? *full : sub;
+  for (std::size_t c = 0; c < C; ++c) {
+    if (c > 0 && opts.shared_ns) {
+      continue;
+    }
+    const ProfilePoint p = evaluate_profile(coef_data, opts.variant, ns_per_channel[c], threads);
+    for (std::size_t cc = 0; cc < C; ++cc) {
+      if (!opts.shared_ns && cc != c) continue;
+      m.ka[cc] = p.coef[cc][0];
+      m.kd[cc] = p.coef[cc][1];
+      m.ks[cc] = p.coef[cc][2];
+    }
+  }
+  return m;
+}
+
+}  // namespace gonio::fit_detail

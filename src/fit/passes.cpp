@@ -1,0 +1,167 @@
+// The fitter's hot loops: one pass over the prepared samples evaluating the model and
+// accumulating the cost, or the cost with its gradient and Gauss-Newton matrix.
+#include <cmath>
+
+#include "parallel.hpp"
+#include "prepared.hpp"
+
+namespace gonio::fit_detail {
+namespace {
+
+constexpr std::size_t kLocal = 14;  // per channel: 10 entries of the 4x4 block + 4 gradient
+
+// rho(s) and rho'(s) of the robust loss (identity when none).
+struct Robust {
+  int kind = 0;  // 0 none, 1 huber, 2 cauchy
+  double b = 1;  // scale squared
+  explicit Robust(const std::optional<RobustLoss>& r) {
+    if (r) {
+      kind = r->kind == RobustLoss::Kind::Huber ? 1 : 2;
+      b = r->scale * r->scale;
+    }
+  }
+  void eval(double s, double& rho, double& rho1) const {
+    if (kind == 0) {
+      rho = s;
+      rho1 = 1;
+    } else if (kind == 1) {
+      if (s <= b) {
+        rho = s;
+        rho1 = 1;
+      } else {
+        const double r = std::sqrt(s);
+        rho = 2 * std::sqrt(b) * r - b;
+        rho1 = std::sqrt(b) / r;
+      }
+    } else {
+      const double q = 1 + s / b;
+      rho = b * std::log(q);
+      rho1 = 1 / q;
+    }
+  }
+};
+
+template <PhongVariant V, LossKind L, bool Jac>
+void accumulate(const PreparedData& d, const ChannelParams& p, const Robust& robust,
+                std::size_t begin, std::size_t end, double* acc) {
+  const std::size_t C = d.channels;
+  const bool weighted = !d.weight.empty();
+  const bool has_omega = !d.omega.empty();
+  double cost = 0;
+  for (std::size_t k = begin; k < end; ++k) {
+    const double ci = d.cos_i[k], lc = d.log_cr[k];
+    const double omega = has_omega ? d.omega[k] : 1.0;
+    double lobe = p.shared_ns ? std::exp(p.ns[0] * lc) : 0.0;
+    for (std::size_t c = 0; c < C; ++c) {
+      const double ns = p.ns[c];
+      if (!p.shared_ns) lobe = std::exp(ns * lc);
+      double dks, dns;
+      if constexpr (V == PhongVariant::Classic) {
+        dks = lobe;
+        dns = p.ks[c] * lobe * lc;
+      } else {
+        dks = 0.5 * (ns + 2.0) * ci * lobe;
+        dns = p.ks[c] * ci * 0.5 * lobe * (1.0 + (ns + 2.0) * lc);
+      }
+      const double ym = p.ka[c] + p.kd[c] * ci + p.ks[c] * dks;
+      double r, s;
+      if constexpr (L == LossKind::Linear) {
+        const double w = weighted ? d.weight[c][k] : 1.0;
+        r = w * (ym - d.y_of(c, k));
+        s = w;
+      } else if constexpr (L == LossKind::Log) {
+        r = std::log1p(ym) - d.target[c][k];
+        s = 1.0 / (1.0 + ym);
+      } else {
+        const double cb = std::cbrt(ym);
+        r = cb - d.target[c][k];
+        s = 1.0 / (3.0 * std::max(cb * cb, 1e-8));
+      }
+      const double sq = r * r;
+      double rho = sq, rho1 = 1.0;
+      if (robust.kind != 0) robust.eval(sq, rho, rho1);
+      cost += omega * rho;
+      if constexpr (Jac) {
+        const double a = omega * rho1;
+        const double j0 = s, j1 = s * ci, j2 = s * dks, j3 = s * dns;
+        double* h = acc + c * kLocal;
+        const double a0 = a * j0, a1 = a * j1, a2 = a * j2, a3 = a * j3;
+        h[0] += a0 * j0;
+        h[1] += a0 * j1;
+        h[2] += a0 * j2;
+        h[3] += a0 * j3;
+        h[4] += a1 * j1;
+        h[5] += a1 * j2;
+        h[6] += a1 * j3;
+        h[7] += a2 * j2;
+        h[8] += a2 * j3;
+        h[9] += a3 * j3;
+        h[10] += a0 * r;
+        h[11] += a1 * r;
+        h[12] += a2 * r;
+        h[13] += a3 * r;
+      }
+    }
+  }
+  acc[Jac ? C * kLocal : 0] += 0.5 * cost;
+}
+
+template <bool Jac>
+std::vector<double> run(const PreparedData& d, const ChannelParams& p, const FitOptions& opts,
+                        int threads) {
+  const Robust robust(opts.robust);
+  const std::size_t width = Jac ? d.channels * kLocal + 1 : 1;
+  auto body = [&](std::size_t b, std::size_t e, double* acc) {
+    const bool classic = p.variant == PhongVariant::Classic;
+    switch (d.loss) {
+      case LossKind::Linear:
+        return classic ? accumulate<PhongVariant::Classic, LossKind::Linear, Jac>(d, p, robust, b,
+                                                                                  e, acc)
+                       : accumulate<PhongVariant::Normalized, LossKind::Linear, Jac>(d, p, robust,
+                                                                                     b, e, acc);
+      case LossKind::Log:
+        return classic
+                   ? accumulate<PhongVariant::Classic, LossKind::Log, Jac>(d, p, robust, b, e, acc)
+                   : accumulate<PhongVariant::Normalized, LossKind::Log, Jac>(d, p, robust, b, e,
+                                                                              acc);
+      case LossKind::Cbrt:
+        return classic
+                   ? accumulate<PhongVariant::Classic, LossKind::Cbrt, Jac>(d, p, robust, b, e, acc)
+                   : accumulate<PhongVariant::Normalized, LossKind::Cbrt, Jac>(d, p, robust, b, e,
+                                                                               acc);
+    }
+  };
+  return reduce_blocks(d.n, width, threads, body);
+}
+
+}  // namespace
+
+double evaluate_cost(const PreparedData& d, const ChannelParams& p, const FitOptions& opts,
+                     int threads) {
+  return run<false>(d, p, opts, threads)[0];
+}
+
+NormalEquations evaluate_normal_equations(const PreparedData& d, const ChannelParams& p,
+                                          const FitOptions& opts, int threads) {
+  const std::vector<double> acc = run<true>(d, p, opts, threads);
+  const std::size_t C = d.channels;
+  const std::size_t P = parameter_count(C, p.shared_ns);
+  NormalEquations ne;
+  ne.size = P;
+  ne.jtj.assign(P * P, 0.0);
+  ne.jtr.assign(P, 0.0);
+  ne.cost = acc[C * kLocal];
+  static constexpr int kPair[4][4] = {{0, 1, 2, 3}, {1, 4, 5, 6}, {2, 5, 7, 8}, {3, 6, 8, 9}};
+  for (std::size_t c = 0; c < C; ++c) {
+    const double* h = acc.data() + c * kLocal;
+    std::size_t g[4];
+    for (std::size_t j = 0; j < 4; ++j) g[j] = global_index(C, p.shared_ns, c, j);
+    for (std::size_t a = 0; a < 4; ++a) {
+      ne.jtr[g[a]] += h[10 + a];
+      for (std::size_t b = 0; b < 4; ++b) ne.jtj[g[a] * P + g[b]] += h[kPair[a][b]];
+    }
+  }
+  return ne;
+}
+
+}  // namespace gonio::fit_detail

@@ -1,0 +1,238 @@
+// Building the fitter's compact view of a sample set, and its stratified subsample.
+#include "prepared.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <numeric>
+
+#include "gonio/core/error.hpp"
+#include "gonio/core/random.hpp"
+#include "parallel.hpp"
+
+namespace gonio::fit_detail {
+
+LossKind parse_loss(const std::string& name) {
+  if (name == "linear") return LossKind::Linear;
+  if (name == "log") return LossKind::Log;
+  if (name == "cbrt") return LossKind::Cbrt;
+  throw UsageError("unknown loss '" + name + "' (expected linear, log or cbrt)");
+}
+
+double PreparedData::total_weight() const {
+  if (omega.empty()) return static_cast<double>(n);
+  return std::accumulate(omega.begin(), omega.end(), 0.0);
+}
+
+ChannelParams ChannelParams::from(const PhongModel& m) {
+  ChannelParams p;
+  p.variant = m.variant;
+  p.shared_ns = m.shared_ns();
+  p.ka = m.ka;
+  p.kd = m.kd;
+  p.ks = m.ks;
+  p.ns.resize(m.channels());
+  for (std::size_t c = 0; c < m.channels(); ++c) p.ns[c] = m.ns_of(c);
+  return p;
+}
+
+namespace {
+
+void check_options(const FitOptions& o) {
+  if (!(o.max_theta_deg > 0 && o.max_theta_deg <= 90))
+    throw UsageError("--max-theta must be in (0, 90] degrees, got " +
+                     std::to_string(o.max_theta_deg));
+  if (!(o.ns_min > 0 && std::isfinite(o.ns_max) && o.ns_min <= o.ns_max))
+    throw UsageError("ns range must satisfy 0 < MIN <= MAX, got " + std::to_string(o.ns_min) + "," +
+                     std::to_string(o.ns_max));
+  if (o.robust && !(o.robust->scale > 0 && std::isfinite(o.robust->scale)))
+    throw UsageError("robust loss scale must be positive and finite");
+}
+
+}  // namespace
+
+PreparedData prepare(const SampleSet& data, const FitOptions& opts, int threads,
+                     PrepareReport& report) {
+  check_options(opts);
+  PreparedData d;
+  d.loss = parse_loss(opts.loss);
+  d.channels = data.channel_count();
+  const std::size_t C = d.channels;
+  if (C == 0) throw Error("cannot fit: the data has no channels");
+  if (data.empty()) throw Error("cannot fit: the data has no samples");
+  const std::size_t N = data.size();
+  const bool weighted = d.loss == LossKind::Linear && data.has_sigma();
+  const double max_theta = deg_to_rad(opts.max_theta_deg) * (1 + 1e-12);
+
+  // Pass 1 (parallel): geometry for every sample, and whether it is used.
+  std::vector<double> cos_i(N), log_cr(N);
+  std::vector<unsigned char> used(N);
+  auto ti = data.theta_i(), pi_ = data.phi_i(), to = data.theta_o(), po = data.phi_o();
+  std::vector<std::string> errors(1);
+  parallel_for((N + kBlockSize - 1) / kBlockSize, threads, [&](std::size_t b) {
+    const std::size_t end = std::min(N, (b + 1) * kBlockSize);
+    for (std::size_t k = b * kBlockSize; k < end; ++k) {
+      const double a = ti[k], o = to[k], dphi = po[k] - pi_[k];
+      if (!std::isfinite(a) || !std::isfinite(o) || !std::isfinite(dphi))
+        throw Error("cannot fit: sample " + std::to_string(k) + " has a non-finite angle");
+      const double ci = std::cos(a), si = std::sin(a), co = std::cos(o), so = std::sin(o);
+      const double cr = ci * co - si * so * std::cos(dphi);
+      cos_i[k] = ci > 0 ? ci : 0.0;
+      log_cr[k] = cr > 0 ? std::log(cr) : kNoLobe;
+      used[k] = a <= max_theta && o <= max_theta && a >= 0 && o >= 0;
+    }
+  });
+  for (std::size_t c = 0; c < C; ++c) {
+    auto v = data.value(c);
+    for (std::size_t k = 0; k < N; ++k)
+      if (!std::isfinite(v[k]))
+        throw Error("cannot fit: sample " + std::to_string(k) + " channel '" +
+                    data.channels()[c].name + "' has a non-finite value");
+    if (data.has_sigma()) {
+      auto s = data.sigma(c);
+      for (std::size_t k = 0; k < N; ++k)
+        if (!std::isfinite(s[k]) || s[k] < 0)
+          throw Error("cannot fit: sample " + std::to_string(k) + " channel '" +
+                      data.channels()[c].name + "' has an invalid sigma");
+    }
+  }
+  for (std::size_t k = 0; k < N; ++k) {
+    if (!used[k]) {
+      ++report.excluded_theta;
+      continue;
+    }
+    if (weighted) {
+      for (std::size_t c = 0; c < C; ++c)
+        if (!(data.sigma(c)[k] * cos_i[k] > 0)) {
+          used[k] = 0;
+          ++report.excluded_sigma;
+          break;
+        }
+    }
+  }
+  const std::size_t n = static_cast<std::size_t>(std::count(used.begin(), used.end(), 1));
+  if (n == 0)
+    throw Error("cannot fit: no sample is usable (" + std::to_string(report.excluded_theta) +
+                " above max_theta " + std::to_string(opts.max_theta_deg) + " deg, " +
+                std::to_string(report.excluded_sigma) + " with zero sigma)");
+  d.n = n;
+  const bool all_used = n == N;
+  if (all_used) {
+    d.cos_i = std::move(cos_i);
+    d.log_cr = std::move(log_cr);
+  } else {
+    d.source_index.reserve(n);
+    for (std::size_t k = 0; k < N; ++k)
+      if (used[k]) d.source_index.push_back(k);
+    d.cos_i.resize(n);
+    d.log_cr.resize(n);
+    for (std::size_t j = 0; j < n; ++j) {
+      d.cos_i[j] = cos_i[d.source_index[j]];
+      d.log_cr[j] = log_cr[d.source_index[j]];
+    }
+    std::vector<double>().swap(cos_i);
+    std::vector<double>().swap(log_cr);
+  }
+  auto src = [&](std::size_t j) { return all_used ? j : d.source_index[j]; };
+
+  if (all_used && d.loss == LossKind::Linear) {
+    for (std::size_t c = 0; c < C; ++c) d.raw_f.push_back(data.value(c).data());
+  } else if (d.loss == LossKind::Linear) {
+    d.y.assign(C, std::vector<double>(n));
+    for (std::size_t c = 0; c < C; ++c) {
+      auto v = data.value(c);
+      for (std::size_t j = 0; j < n; ++j) d.y[c][j] = kPi * d.cos_i[j] * v[src(j)];
+    }
+  } else {
+    d.target.assign(C, std::vector<double>(n));
+    for (std::size_t c = 0; c < C; ++c) {
+      auto v = data.value(c);
+      for (std::size_t j = 0; j < n; ++j) {
+        const double y = kPi * d.cos_i[j] * v[src(j)];
+        if (d.loss == LossKind::Log) {
+          if (!(y > -1))
+            throw Error("cannot fit with the log loss: sample " + std::to_string(src(j)) +
+                        " channel '" + data.channels()[c].name + "' has y = pi f_r cos_i <= -1");
+          d.target[c][j] = std::log1p(y);
+        } else {
+          d.target[c][j] = std::cbrt(y);
+        }
+      }
+    }
+  }
+  if (weighted) {
+    d.weight.assign(C, std::vector<double>(n));
+    for (std::size_t c = 0; c < C; ++c) {
+      auto s = data.sigma(c);
+      for (std::size_t j = 0; j < n; ++j) d.weight[c][j] = 1.0 / (kPi * s[src(j)] * d.cos_i[j]);
+    }
+  }
+  return d;
+}
+
+PreparedData subsample(const PreparedData& full, std::size_t size) {
+  const std::size_t N = full.n, C = full.channels;
+  // Peak stratum: the samples with the largest cos_r, about a quarter of the budget, found by a
+  // histogram of -log cos_r on a log scale.
+  const std::size_t peak_budget = size / 4;
+  constexpr int kBins = 256;
+  std::vector<std::size_t> hist(kBins + 1, 0);
+  auto bin_of = [](double lc) {
+    // -lc in [1e-12, 1e2] over kBins log-spaced bins; no lobe goes to the last.
+    if (lc <= kNoLobe) return kBins;
+    const double x = std::log10(std::max(-lc, 1e-12));
+    return std::clamp(static_cast<int>((x + 12.0) / 14.0 * kBins), 0, kBins - 1);
+  };
+  for (std::size_t k = 0; k < N; ++k) ++hist[static_cast<std::size_t>(bin_of(full.log_cr[k]))];
+  int last_peak_bin = -1;
+  std::size_t peak_count = 0;
+  for (int b = 0; b < kBins; ++b) {
+    if (peak_count + hist[static_cast<std::size_t>(b)] > peak_budget) break;
+    peak_count += hist[static_cast<std::size_t>(b)];
+    last_peak_bin = b;
+  }
+  const std::size_t rest = N - peak_count;
+  const double p =
+      rest == 0 ? 1.0
+                : std::min(1.0, static_cast<double>(size - peak_count) / static_cast<double>(rest));
+  const CounterRng rng(0x5eed, stream_id("fit.subsample"));
+  std::vector<std::size_t> pick;
+  std::vector<double> omega;
+  pick.reserve(size + size / 8);
+  for (std::size_t k = 0; k < N; ++k) {
+    if (bin_of(full.log_cr[k]) <= last_peak_bin) {
+      pick.push_back(k);
+      omega.push_back(1.0);
+    } else if (rng.uniform(k) < p) {
+      pick.push_back(k);
+      omega.push_back(1.0 / p);
+    }
+  }
+  PreparedData s;
+  s.n = pick.size();
+  s.channels = C;
+  s.loss = full.loss;
+  s.omega = std::move(omega);
+  s.cos_i.resize(s.n);
+  s.log_cr.resize(s.n);
+  s.y.assign(C, std::vector<double>(s.n));
+  if (!full.target.empty()) s.target.assign(C, std::vector<double>(s.n));
+  if (!full.weight.empty()) s.weight.assign(C, std::vector<double>(s.n));
+  for (std::size_t j = 0; j < s.n; ++j) {
+    const std::size_t k = pick[j];
+    s.cos_i[j] = full.cos_i[k];
+    s.log_cr[j] = full.log_cr[k];
+    for (std::size_t c = 0; c < C; ++c) {
+      if (!full.target.empty()) {
+        s.target[c][j] = full.target[c][k];
+        const double t = full.target[c][k];
+        s.y[c][j] = full.loss == LossKind::Log ? std::expm1(t) : t * t * t;
+      } else {
+        s.y[c][j] = full.y_of(c, k);
+      }
+      if (!full.weight.empty()) s.weight[c][j] = full.weight[c][k];
+    }
+  }
+  return s;
+}
+
+}  // namespace gonio::fit_detail

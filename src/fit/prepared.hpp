@@ -1,0 +1,95 @@
+// The fitter's compact view of a sample set: per used sample the two cosines the Phong model
+// needs (as cos_i and log cos_r), the per-channel targets in the loss's units and the weights.
+#pragma once
+
+#include <cstddef>
+#include <span>
+#include <string>
+#include <vector>
+
+#include "gonio/core/phong.hpp"
+#include "gonio/core/samples.hpp"
+#include "gonio/fit/fit.hpp"
+
+namespace gonio::fit_detail {
+
+enum class LossKind { Linear, Log, Cbrt };
+LossKind parse_loss(const std::string& name);
+
+// log cos_r for samples whose mirror cosine is <= 0 (no lobe): exp(ns * kNoLobe) == 0 and
+// 0 * kNoLobe == 0, so the kernels need no branch.
+inline constexpr double kNoLobe = -1e30;
+
+struct PreparedData {
+  std::size_t n = 0;         // samples used
+  std::size_t channels = 0;  // C
+  LossKind loss = LossKind::Linear;
+  std::vector<double> cos_i, log_cr;
+  // y = pi f_r cos_i per channel: either read from the source columns (raw_f, when every sample
+  // is used: y = pi cos_i f) or stored compactly (y).
+  std::vector<const double*> raw_f;
+  std::vector<std::vector<double>> y;
+  // Per channel targets in the loss's units (log1p(y) or cbrt(y)); empty for linear.
+  std::vector<std::vector<double>> target;
+  // Per channel residual weights 1 / sigma_y (linear loss with sigma); empty otherwise.
+  std::vector<std::vector<double>> weight;
+  // Per sample weights of a stratified subsample; empty means 1.
+  std::vector<double> omega;
+  // Index of each used sample in the source set; empty when all are used in order.
+  std::vector<std::size_t> source_index;
+
+  double y_of(std::size_t c, std::size_t k) const {
+    return raw_f.empty() ? y[c][k] : kPi * cos_i[k] * raw_f[c][k];
+  }
+  double omega_of(std::size_t k) const { return omega.empty() ? 1.0 : omega[k]; }
+  double total_weight() const;  // sum of omega (n for the full data)
+};
+
+struct PrepareReport {
+  std::size_t excluded_theta = 0;  // above max_theta
+  std::size_t excluded_sigma = 0;  // sigma_y == 0 under the sigma-weighted linear loss
+};
+
+// Validates data and options and builds the compact view. Throws Error on bad input.
+PreparedData prepare(const SampleSet& data, const FitOptions& opts, int threads,
+                     PrepareReport& report);
+
+// A deterministic stratified subsample of about `size` samples: every sample with cos_r close
+// to 1 (the specular peak) is kept with weight 1, the rest are drawn uniformly with weight
+// 1 / probability, so weighted sums estimate the full-data sums without bias.
+PreparedData subsample(const PreparedData& full, std::size_t size);
+
+// Model parameters expanded per channel.
+struct ChannelParams {
+  PhongVariant variant = PhongVariant::Classic;
+  bool shared_ns = true;
+  std::vector<double> ka, kd, ks, ns;  // ns has C entries (repeated when shared)
+  static ChannelParams from(const PhongModel& m);
+};
+
+// Parameter vector layout: [ka_0..ka_C-1, kd..., ks..., ns (1 or C)].
+inline std::size_t parameter_count(std::size_t channels, bool shared_ns) {
+  return 3 * channels + (shared_ns ? 1 : channels);
+}
+// Global index of local parameter j (0 ka, 1 kd, 2 ks, 3 ns) of channel c.
+inline std::size_t global_index(std::size_t channels, bool shared_ns, std::size_t c,
+                                std::size_t j) {
+  return j < 3 ? j * channels + c : 3 * channels + (shared_ns ? 0 : c);
+}
+
+// The Gauss-Newton quantities of the cost at one point, over all residuals.
+struct NormalEquations {
+  std::vector<double> jtj;  // P x P, row-major, symmetric
+  std::vector<double> jtr;  // P (the gradient of the cost)
+  double cost = 0;
+  std::size_t size = 0;  // P
+};
+
+// The cost 1/2 sum rho(r^2), one multi-threaded pass.
+double evaluate_cost(const PreparedData& d, const ChannelParams& p, const FitOptions& opts,
+                     int threads);
+// Cost, gradient and Gauss-Newton matrix (robust weights rho' applied), one pass.
+NormalEquations evaluate_normal_equations(const PreparedData& d, const ChannelParams& p,
+                                          const FitOptions& opts, int threads);
+
+}  // namespace gonio::fit_detail

@@ -1,0 +1,21 @@
+// Refinement with Ceres on all samples through one cost function whose residual vector is the
+// compressed form of the per-sample residuals (see docs/fitting.md).
+#pragma once
+
+#include "gonio/core/phong.hpp"
+#include "prepared.hpp"
+
+namespace gonio::fit_detail {
+
+struct RefineResult {
+  PhongModel model;
+  double cost = 0;
+  int iterations = 0;
+  bool converged = false;
+  std::string message;
+};
+
+RefineResult refine(const PreparedData& d, const PhongModel& start, const FitOptions& opts,
+                    int threads);
+
+}  // namespace gonio::fit_detail

@@ -1,0 +1,29 @@
+// Basic behaviour of fit_phong: recovery of noise-free data, determinism, JSON output.
+#include <gtest/gtest.h>
+
+#include "fit_test_data.hpp"
+#include "gonio/fit/fit.hpp"
+
+namespace gonio {
+namespace {
+
+TEST(FitBasic, RecoversNoiseFreeClassic) {
+  const PhongModel truth = test::phong(PhongVariant::Classic, {0.01, 0.02, 0.0}, {0.5, 0.3, 0.2},
+                                       {0.4, 0.35, 0.3}, {40});
+  const SampleSet data =
+      test::phong_samples(test::random_plan(test::scaled(4000), 1), truth, 0, 0, false);
+  FitOptions o;
+  o.print_warnings = false;
+  const FitResult r = fit_phong(data, o);
+  for (std::size_t c = 0; c < 3; ++c) {
+    EXPECT_NEAR(r.model.ka[c], truth.ka[c], 1e-6);
+    EXPECT_NEAR(r.model.kd[c], truth.kd[c], 1e-6);
+    EXPECT_NEAR(r.model.ks[c], truth.ks[c], 1e-6);
+  }
+  EXPECT_NEAR(r.model.ns[0], 40, 1e-4);
+  EXPECT_LT(r.info.cost, 1e-12);
+  EXPECT_TRUE(r.info.converged);
+}
+
+}  // namespace
+}  // namespace gonio
