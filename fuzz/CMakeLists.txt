@@ -8,5 +8,6 @@ foreach(src ${fuzz_sources})
   add_executable(${name} ${src})
   target_compile_options(${name} PRIVATE -fsanitize=fuzzer,address,undefined)
   target_link_options(${name} PRIVATE -fsanitize=fuzzer,address,undefined)
-  target_link_libraries(${name} PRIVATE gonio_all)
+  # Readers and protocol decoders live in these layers; linking only them keeps the build short.
+  target_link_libraries(${name} PRIVATE gonio_core gonio_drivers gonio_store)
 endforeach()
