@@ -4,7 +4,6 @@
 
 #include <algorithm>
 #include <cmath>
-#include <thread>
 
 namespace gonio::pm100 {
 
@@ -40,20 +39,6 @@ std::string meter_label(const UsbIdentity& id) {
   return usbtmc::device_label(id, model_name(id.pid) + " power meter");
 }
 
-// Steady time in ns from the given clock or, without one, the machine's steady clock.
-std::chrono::nanoseconds now_of(const std::shared_ptr<Clock>& clock) {
-  if (clock) return clock->now();
-  return std::chrono::duration_cast<std::chrono::nanoseconds>(
-      std::chrono::steady_clock::now().time_since_epoch());
-}
-
-void sleep_on(const std::shared_ptr<Clock>& clock, std::chrono::nanoseconds d) {
-  if (clock)
-    clock->sleep_for(d);
-  else
-    std::this_thread::sleep_for(d);
-}
-
 }  // namespace
 
 Pm100Radiometer::Pm100Radiometer(std::unique_ptr<UsbtmcDevice> device, Options options, UsbBus* bus,
@@ -61,7 +46,7 @@ Pm100Radiometer::Pm100Radiometer(std::unique_ptr<UsbtmcDevice> device, Options o
     : device_(std::move(device)),
       options_(options),
       bus_(bus),
-      clock_(std::move(clock)),
+      clock_(clock ? std::move(clock) : system_clock()),
       scpi_(*device_) {
   if (options_.channels < 1 || options_.channels > 16)
     throw Error(device_->name() + ": channel count must be between 1 and 16");
@@ -170,14 +155,14 @@ void Pm100Radiometer::zero(int channel) {
   // The state before starting is the idle one, whichever value the firmware uses for it.
   const long long idle = scpi_.query_integer(status);
   scpi_.command(base + ":INIT");
-  const auto start = now_of(clock_);
+  const auto start = clock_->now();
   while (scpi_.query_integer(status) != idle) {
-    if (now_of(clock_) - start > options_.zero_timeout)
+    if (clock_->now() - start > options_.zero_timeout)
       throw DeviceError(DeviceError::Kind::Timeout,
                         name() + ": dark zero of channel " + std::to_string(channel + 1) +
                             " did not finish within " +
                             std::to_string(options_.zero_timeout.count()) + " ms");
-    sleep_on(clock_, options_.zero_poll_interval);
+    clock_->sleep_for(options_.zero_poll_interval);
   }
   scpi_.check_errors(base + ":INIT");
 }
@@ -216,6 +201,7 @@ double Pm100Radiometer::read_power(int channel) {
 
 void Pm100Radiometer::reopen() {
   if (!bus_) throw Error(name() + ": cannot reopen a meter that was not opened through a bus");
+  device_->close_transport();
   auto transport = bus_->open(pm100::kVendorId, pid_, serial_);
   device_->replace_transport(std::move(transport));
   try {

@@ -27,7 +27,7 @@ void run_sensor_command(UsbBus& bus, const SensorCommandOptions& options, std::o
   if (options.channel > meter.channels)
     throw UsageError("--channel " + std::to_string(options.channel) + " but the meter has " +
                      std::to_string(meter.channels) + " channels");
-  auto radiometer = Pm100Radiometer::open(bus, options.serial, meter);
+  auto radiometer = Pm100Radiometer::open(bus, options.serial, meter, options.clock);
   const int ch = options.channel - 1;
   if (options.wavelength_nm) radiometer->set_wavelength(ch, *options.wavelength_nm);
 

@@ -84,7 +84,7 @@ std::optional<double> try_parse_number(std::string_view text) {
 
 double parse_number(std::string_view text, std::string_view device) {
   if (const auto v = try_parse_number(text)) return *v;
-  protocol_error(device, "expected a number, got " + quoted(text));
+  protocol_error(device, "expected a number, got " + quoted(trim(text)));
 }
 
 long long parse_integer(std::string_view text, std::string_view device) {

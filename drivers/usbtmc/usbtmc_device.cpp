@@ -37,9 +37,19 @@ UsbtmcDevice::UsbtmcDevice(std::unique_ptr<UsbTransport> transport, UsbtmcOption
 void UsbtmcDevice::replace_transport(std::unique_ptr<UsbTransport> transport) {
   if (!transport) throw Error(name_ + ": no transport to replace with");
   transport_ = std::move(transport);
-  endpoints_ = transport_->endpoints();
+  endpoints_ = tx().endpoints();
   if (endpoints_.max_packet == 0) endpoints_.max_packet = 64;
   assembler_.reset();
+}
+
+void UsbtmcDevice::close_transport() {
+  transport_.reset();
+  assembler_.reset();
+}
+
+UsbTransport& UsbtmcDevice::tx() {
+  if (!transport_) throw DeviceError(DeviceError::Kind::Disconnected, name_ + " is not open");
+  return *transport_;
 }
 
 void UsbtmcDevice::fail(const std::string& what) const {
@@ -64,7 +74,7 @@ void UsbtmcDevice::write(std::span<const std::uint8_t> message) {
     out_buffer_.clear();
     encode_dev_dep_msg_out(tag, message.subspan(offset, n), eom, out_buffer_);
     try {
-      transport_->bulk_write(endpoints_.bulk_out, out_buffer_, options_.timeout);
+      tx().bulk_write(endpoints_.bulk_out, out_buffer_, options_.timeout);
     } catch (const DeviceError& e) {
       if (!is_timeout(e)) throw;
       try {
@@ -89,7 +99,7 @@ std::vector<std::uint8_t> UsbtmcDevice::read() {
       const auto request =
           encode_request_dev_dep_msg_in(tag, options_.read_chunk, options_.term_char);
       try {
-        transport_->bulk_write(endpoints_.bulk_out, request, options_.timeout);
+        tx().bulk_write(endpoints_.bulk_out, request, options_.timeout);
       } catch (const DeviceError& e) {
         if (!is_timeout(e)) throw;
         try {
@@ -123,8 +133,8 @@ void UsbtmcDevice::read_transfer(std::uint8_t tag, std::uint32_t requested) {
   while (true) {
     std::size_t n = 0;
     try {
-      n = transport_->bulk_read(
-          endpoints_.bulk_in, std::span(in_buffer_.data() + got, capacity - got), options_.timeout);
+      n = tx().bulk_read(endpoints_.bulk_in, std::span(in_buffer_.data() + got, capacity - got),
+                         options_.timeout);
     } catch (const DeviceError& e) {
       if (!is_timeout(e)) throw;
       bool aborted = false;
@@ -152,7 +162,7 @@ void UsbtmcDevice::read_transfer(std::uint8_t tag, std::uint32_t requested) {
 
 std::size_t UsbtmcDevice::control_in(std::uint8_t type, std::uint8_t request, std::uint16_t value,
                                      std::uint16_t index, std::span<std::uint8_t> data) {
-  const std::size_t n = transport_->control(type, request, value, index, data, options_.timeout);
+  const std::size_t n = tx().control(type, request, value, index, data, options_.timeout);
   if (n > data.size()) fail("control transfer returned more bytes than requested");
   return n;
 }
@@ -169,7 +179,7 @@ bool UsbtmcDevice::abort_bulk_in(std::uint8_t tag) {
     for (int i = 0; i < 1024; ++i) {
       std::size_t n = 0;
       try {
-        n = transport_->bulk_read(endpoints_.bulk_in, drain, options_.status_poll_interval * 10);
+        n = tx().bulk_read(endpoints_.bulk_in, drain, options_.status_poll_interval * 10);
       } catch (const DeviceError& e) {
         if (!is_timeout(e)) throw;
         return;
@@ -208,13 +218,13 @@ bool UsbtmcDevice::abort_bulk_out(std::uint8_t tag) {
     if (check[0] != kStatusPending) break;
     std::this_thread::sleep_for(options_.status_poll_interval);
   }
-  transport_->clear_halt(endpoints_.bulk_out);
+  tx().clear_halt(endpoints_.bulk_out);
   return check[0] == kStatusSuccess;
 }
 
 void UsbtmcDevice::clear() {
   assembler_.reset();
-  const auto interface = static_cast<std::uint16_t>(transport_->identity().interface_number);
+  const auto interface = static_cast<std::uint16_t>(tx().identity().interface_number);
   std::array<std::uint8_t, kInitiateClearLength> initiate{};
   if (control_in(kRequestTypeInterface, kInitiateClear, 0, interface, initiate) < initiate.size())
     fail("short INITIATE_CLEAR answer");
@@ -231,7 +241,7 @@ void UsbtmcDevice::clear() {
     if (check[0] != kStatusPending) break;
     if (check[1] & 0x01) {
       try {
-        transport_->bulk_read(endpoints_.bulk_in, drain, options_.status_poll_interval * 10);
+        tx().bulk_read(endpoints_.bulk_in, drain, options_.status_poll_interval * 10);
       } catch (const DeviceError& e) {
         if (!is_timeout(e)) throw;
       }
@@ -240,12 +250,12 @@ void UsbtmcDevice::clear() {
   }
   if (check[0] != kStatusSuccess)
     fail("device clear failed with status " + std::to_string(check[0]));
-  transport_->clear_halt(endpoints_.bulk_out);
+  tx().clear_halt(endpoints_.bulk_out);
 }
 
 Capabilities UsbtmcDevice::capabilities() {
   std::array<std::uint8_t, kCapabilitiesLength> reply{};
-  const auto interface = static_cast<std::uint16_t>(transport_->identity().interface_number);
+  const auto interface = static_cast<std::uint16_t>(tx().identity().interface_number);
   const std::size_t n = control_in(kRequestTypeInterface, kGetCapabilities, 0, interface, reply);
   return parse_capabilities(std::span(reply.data(), n), name_);
 }

@@ -1,8 +1,48 @@
-// Sub-commands of this group; not registered yet.
+// `gonio sensor --serial S info|read|zero`: drive one PM100-class power meter directly over
+// libusb. The work is done by gonio::pm100::run_sensor_command, which takes any UsbBus.
+#include <iostream>
+#include <map>
+
 #include "commands.hpp"
+#include "gonio/drivers/libusb.hpp"
+#include "gonio/drivers/pm100.hpp"
 
 namespace gonio::cli {
 
-void register_sensor_command(CLI::App& /*app*/) {}
+void register_sensor_command(CLI::App& app) {
+  auto options = std::make_shared<pm100::SensorCommandOptions>();
+  auto action = std::make_shared<std::string>();
+  auto wavelength = std::make_shared<double>(0);
+  auto timeout_ms = std::make_shared<int>(2000);
+
+  CLI::App* cmd = app.add_subcommand("sensor", "Drive one PM100-class power meter (USBTMC/SCPI)");
+  cmd->add_option("--serial", options->serial, "USB serial number of the meter")->required();
+  cmd->add_option("action", *action, "info | read | zero")
+      ->required()
+      ->check(CLI::IsMember({"info", "read", "zero"}));
+  cmd->add_option("--channel", options->channel, "Meter channel, from 1")->check(CLI::Range(1, 16));
+  cmd->add_option("--channels", options->channels,
+                  "Channels of the meter (default: enough for --channel)")
+      ->check(CLI::Range(1, 16));
+  cmd->add_option("--wavelength", *wavelength, "Set the correction wavelength first, nm")
+      ->check(CLI::PositiveNumber);
+  cmd->add_option("--count", options->count, "Readings to take for `read`")
+      ->check(CLI::Range(1, 100000));
+  cmd->add_option("--timeout-ms", *timeout_ms, "USB transfer timeout")
+      ->check(CLI::Range(10, 60000));
+  cmd->add_flag("--json", options->json, "Print one JSON document");
+
+  cmd->callback([options, action, wavelength, timeout_ms] {
+    static const std::map<std::string, pm100::SensorAction> actions = {
+        {"info", pm100::SensorAction::Info},
+        {"read", pm100::SensorAction::Read},
+        {"zero", pm100::SensorAction::Zero}};
+    options->action = actions.at(*action);
+    if (*wavelength > 0) options->wavelength_nm = *wavelength;
+    options->meter.usbtmc.timeout = std::chrono::milliseconds(*timeout_ms);
+    LibusbBus bus;
+    pm100::run_sensor_command(bus, *options, std::cout);
+  });
+}
 
 }  // namespace gonio::cli

@@ -57,7 +57,8 @@ namespace gonio {
 
 class Pm100Radiometer final : public Radiometer {
  public:
-  // Takes an open link; `bus` (optional, must outlive this object) and `serial` allow reopen().
+  // Takes an open link; `bus` (optional, must outlive this object) allows reopen(). Waits use
+  // `clock` (the system clock when null; the simulation's virtual clock in simulations).
   Pm100Radiometer(std::unique_ptr<UsbtmcDevice> device, pm100::Options options,
                   UsbBus* bus = nullptr, std::shared_ptr<Clock> clock = {});
   // Finds the meter with this serial (any supported PID; empty serial: the only one present) and
@@ -115,6 +116,7 @@ struct SensorCommandOptions {
   int count = 1;  // readings for `read`
   bool json = false;
   Options meter;
+  std::shared_ptr<Clock> clock;  // null: the system clock
 };
 
 // `gonio sensor`: prints to `out`; throws DeviceError / Error (the CLI turns them into exit 1).

@@ -3,7 +3,8 @@
 // and the SCPI command set of the real meters with an error queue, for 1 or 3 channels. Readings
 // come from a virtual optical bench plus the detector's dark offset and drift, shot and read
 // noise and range-dependent saturation. Noise is a pure function of (seed, geometry, channel,
-// reading index at that geometry), never of call order or timing. Faults are injected by
+// index of the reading in the current run at that geometry; a run restarts when the geometry
+// changes), never of how channels or readings interleave, or of timing. Faults are injected by
 // configuration. Thread-safe: under umockdev the handlers run on another thread.
 #pragma once
 

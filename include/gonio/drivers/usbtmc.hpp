@@ -244,7 +244,10 @@ class UsbtmcDevice final : public MessageLink {
   bool abort_bulk_in(std::uint8_t tag);
   bool abort_bulk_out(std::uint8_t tag);
 
-  UsbTransport& transport() { return *transport_; }
+  // The open transport; throws DeviceError(Disconnected) after close_transport().
+  UsbTransport& transport() { return tx(); }
+  // Releases the transport (before reopening the device); later transfers throw Disconnected.
+  void close_transport();
   // Swaps in a freshly opened transport (after a reconnect); the tag sequence continues.
   void replace_transport(std::unique_ptr<UsbTransport> transport);
   std::uint8_t next_tag() const { return tags_.peek(); }
@@ -255,6 +258,7 @@ class UsbtmcDevice final : public MessageLink {
   std::size_t control_in(std::uint8_t type, std::uint8_t request, std::uint16_t value,
                          std::uint16_t index, std::span<std::uint8_t> data);
   [[noreturn]] void fail(const std::string& what) const;
+  UsbTransport& tx();
 
   std::unique_ptr<UsbTransport> transport_;
   UsbtmcOptions options_;
