@@ -1,0 +1,54 @@
+// An in-process USB bus over simulated device models: what `gonio acquire --device sim` and the
+// benchmarks use. Protocol code sees an ordinary UsbBus / UsbTransport.
+//
+//   auto clock = std::make_shared<gonio::VirtualClock>();
+//   gonio::SimulatedBus bus(clock);
+//   bus.add(model);                                   // any std::shared_ptr<UsbDeviceModel>
+//   auto transport = bus.open(0x0403, 0xfaf0, "55000001");
+//
+// Every transfer calls the model under a per-device lock (models need not be thread-safe).
+// A bulk IN the model answers with nothing (std::nullopt) sleeps the clock for the timeout and
+// throws DeviceError Timeout, as the libusb backend does after waiting; a stalled control
+// request (std::nullopt) throws DeviceError Protocol. unplug()/replug() model pulling and
+// re-inserting the cable: open transports then throw Disconnected and open() throws NotFound
+// until the replug. A model that throws DeviceError(Disconnected) from a transfer invalidates
+// the open transports but stays listed (it re-enumerates at once), so reopening by serial works.
+#pragma once
+
+#include <cstdint>
+#include <memory>
+#include <mutex>
+#include <string>
+#include <vector>
+
+#include "gonio/drivers/usb.hpp"
+
+namespace gonio {
+
+class SimulatedBus final : public UsbBus {
+ public:
+  explicit SimulatedBus(std::shared_ptr<Clock> clock);
+  ~SimulatedBus() override;
+
+  void add(std::shared_ptr<UsbDeviceModel> model);
+  // Unplug / replug the device with this serial; throws DeviceError NotFound for an unknown one.
+  void unplug(const std::string& serial);
+  void replug(const std::string& serial);
+
+  std::vector<UsbIdentity> list() override;
+  std::unique_ptr<UsbTransport> open(std::uint16_t vid, std::uint16_t pid,
+                                     const std::string& serial) override;
+
+  const std::shared_ptr<Clock>& clock() const { return clock_; }
+
+  struct Slot;  // one simulated device on the bus
+
+ private:
+  std::shared_ptr<Slot> find(const std::string& serial);
+
+  std::shared_ptr<Clock> clock_;
+  std::mutex mutex_;
+  std::vector<std::shared_ptr<Slot>> slots_;
+};
+
+}  // namespace gonio
