@@ -1,0 +1,110 @@
+// Radiometric calibration: dark levels per meter range, the incident-beam reference (absolute
+// method) or a diffuse reference of known reflectance (relative method), the detector solid angle,
+// and the conversion of a raw power reading into f_r in 1/sr with a 1-sigma uncertainty propagated
+// from the reading noise (shot, read, dark drift). Saved in the session folder as JSON.
+#pragma once
+
+#include <filesystem>
+#include <functional>
+#include <nlohmann/json.hpp>
+#include <string>
+#include <vector>
+
+#include "gonio/drivers/devices.hpp"
+
+namespace gonio {
+
+// Exact solid angle of a circular aperture of radius r seen from distance d on its axis:
+// 2 pi (1 - d / sqrt(d^2 + r^2)). Units cancel (both lengths in the same unit).
+double aperture_solid_angle(double radius, double distance);
+
+enum class CalibrationMethod { Absolute, Relative };
+std::string to_string(CalibrationMethod m);
+CalibrationMethod parse_calibration_method(const std::string& s);
+
+// The dark level of one meter range, from repeated readings with the source blocked.
+struct DarkLevel {
+  double range_w = 0;       // the range as the meter reports it
+  double mean_w = 0;        // V_d
+  double read_sigma_w = 0;  // standard deviation of one reading (read noise)
+  int readings = 0;
+};
+
+// Per meter channel: the darks and the reference reading.
+struct ChannelCalibration {
+  std::vector<DarkLevel> darks;  // one per range, ascending
+  // Reference: the incident beam (absolute) or the diffuse reference (relative), dark-subtracted
+  // mean and the variance of that mean.
+  double reference_range_w = 0;
+  double reference_w = 0;  // V_ref - V_d (or V_i - V_d)
+  double reference_variance_w2 = 0;
+  // Shot-noise coefficient: the variance of one reading grows by shot_w * signal (W^2 per W),
+  // estimated from the spread of the reference readings beyond the read noise.
+  double shot_w = 0;
+
+  // The dark of the range closest to `range_w`; throws Error when there is none.
+  const DarkLevel& dark(double range_w) const;
+};
+
+struct Calibration {
+  CalibrationMethod method = CalibrationMethod::Absolute;
+  double solid_angle_sr = 0;            // Omega_d
+  double reference_reflectance = 0.99;  // rho (relative method)
+  double reference_cos_theta_o = 1;     // cos theta_o of the reference reading (relative method)
+  // 1-sigma drift of the dark level between calibration and a reading, relative to the range.
+  double dark_drift_rel = 0;
+  std::vector<ChannelCalibration> channels;
+};
+
+// One calibrated value.
+struct CalibratedValue {
+  double fr = 0;     // 1/sr
+  double sigma = 0;  // 1/sr
+};
+
+// f_r from a raw reading V_s (watts) taken on `range_w`, with the detector at cos theta_o:
+//   absolute: f_r = (V_s - V_d) / ((V_i - V_d) Omega_d cos theta_o)
+//   relative: f_r = (rho / pi) (V_s - V_d) / (V_ref - V_d) cos theta_o,ref / cos theta_o
+// sigma combines the variance of the reading (shot * signal + read^2 + dark-mean variance +
+// drift^2) and of the reference, to first order.
+CalibratedValue calibrate(const Calibration& cal, std::size_t channel, double reading_w,
+                          double range_w, double cos_theta_o);
+
+nlohmann::json to_json(const Calibration& cal);
+Calibration calibration_from_json(const nlohmann::json& j, const std::string& source);
+Calibration read_calibration(const std::filesystem::path& path);
+
+// What the calibration procedure needs from the bench besides the meter: closing the source
+// shutter and putting the reference (the direct beam or the diffuse reference) in front of the
+// detector. A simulated bench does it itself; on hardware the operator is asked.
+class CalibrationFixture {
+ public:
+  enum class Target { Sample, Reference };
+  virtual ~CalibrationFixture() = default;
+  virtual void set_shutter(bool open) = 0;
+  // Reference is the incident beam (absolute method: sample removed, detector in the beam) or the
+  // diffuse reference (relative method).
+  virtual void set_target(Target t) = 0;
+};
+
+struct CalibrationOptions {
+  CalibrationMethod method = CalibrationMethod::Absolute;
+  std::vector<double> ranges_w = {1e-9, 1e-8, 1e-7, 1e-6, 1e-5, 1e-4, 1e-3, 1e-2};
+  int dark_readings = 16;
+  int reference_readings = 16;
+  double reference_reflectance = 0.99;
+  double reference_cos_theta_o = 1;
+  double dark_drift_rel = 0;
+  double solid_angle_sr = 0;
+  // Called before each reading with a running count, so a simulated meter can key its noise.
+  std::function<void(std::uint64_t)> before_reading;
+};
+
+// Runs the procedure: darks on every range with the shutter closed, then the reference readings
+// with auto range, then restores the sample and opens the shutter. Meter channels are numbered
+// from 0, as in the Radiometer interface; the session passes a meter that retries and reopens on
+// faults.
+Calibration measure_calibration(Radiometer& meter, int channel_count, CalibrationFixture& fixture,
+                                const CalibrationOptions& opts);
+
+}  // namespace gonio

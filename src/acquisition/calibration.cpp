@@ -1,0 +1,272 @@
+// Radiometric calibration: measuring darks and the reference, converting readings to f_r with
+// propagated uncertainty, and the JSON form kept in the session folder.
+#include "gonio/acquisition/calibration.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <fstream>
+#include <sstream>
+
+#include "gonio/core/error.hpp"
+#include "gonio/core/geometry.hpp"
+
+namespace gonio {
+
+double aperture_solid_angle(double radius, double distance) {
+  if (!(radius > 0) || !(distance > 0) || !std::isfinite(radius) || !std::isfinite(distance))
+    throw Error("detector aperture: radius and distance must be positive (got radius " +
+                std::to_string(radius) + ", distance " + std::to_string(distance) + ")");
+  // 1 - d / sqrt(d^2 + r^2) = r^2 / (sqrt(d^2 + r^2) (sqrt(d^2 + r^2) + d)), without the
+  // cancellation of the first form for small apertures.
+  const double h = std::hypot(distance, radius);
+  return 2.0 * kPi * radius * radius / (h * (h + distance));
+}
+
+std::string to_string(CalibrationMethod m) {
+  return m == CalibrationMethod::Absolute ? "absolute" : "relative";
+}
+
+CalibrationMethod parse_calibration_method(const std::string& s) {
+  if (s == "absolute") return CalibrationMethod::Absolute;
+  if (s == "relative") return CalibrationMethod::Relative;
+  throw Error("calibration method '" + s + "' is neither 'absolute' nor 'relative'");
+}
+
+const DarkLevel& ChannelCalibration::dark(double range_w) const {
+  const DarkLevel* best = nullptr;
+  double best_distance = 0;
+  for (const auto& d : darks) {
+    const double distance = std::abs(std::log(d.range_w / range_w));
+    if (!best || distance < best_distance) {
+      best = &d;
+      best_distance = distance;
+    }
+  }
+  // Meter ranges are decades or finer; more than a factor 1.5 away means no dark was taken there.
+  if (!best || !(best_distance < std::log(1.5))) {
+    std::ostringstream msg;
+    msg << "calibration has no dark level for the " << range_w << " W range";
+    throw Error(msg.str());
+  }
+  return *best;
+}
+
+CalibratedValue calibrate(const Calibration& cal, std::size_t channel, double reading_w,
+                          double range_w, double cos_theta_o) {
+  if (channel >= cal.channels.size())
+    throw Error("calibration has " + std::to_string(cal.channels.size()) +
+                " channels; no channel " + std::to_string(channel));
+  if (!(cos_theta_o > 0)) throw Error("calibration: the detector is at or below the horizon");
+  const ChannelCalibration& ch = cal.channels[channel];
+  if (!(ch.reference_w > 0))
+    throw Error("calibration: the reference reading of channel " + std::to_string(channel) +
+                " is not above its dark level");
+  const DarkLevel& dark = ch.dark(range_w);
+  const double signal = reading_w - dark.mean_w;
+  const double read2 = dark.read_sigma_w * dark.read_sigma_w;
+  const double dark_mean_var = dark.readings > 0 ? read2 / dark.readings : 0.0;
+  const double drift = cal.dark_drift_rel * dark.range_w;
+  const double signal_var =
+      ch.shot_w * std::max(signal, 0.0) + read2 + dark_mean_var + drift * drift;
+
+  double k = 0;
+  if (cal.method == CalibrationMethod::Absolute) {
+    if (!(cal.solid_angle_sr > 0)) throw Error("calibration: detector solid angle is not positive");
+    k = 1.0 / (cal.solid_angle_sr * cos_theta_o);
+  } else {
+    k = cal.reference_reflectance / kPi * cal.reference_cos_theta_o / cos_theta_o;
+  }
+  const double den = ch.reference_w;
+  CalibratedValue v;
+  v.fr = k * signal / den;
+  const double var =
+      k * k * signal_var / (den * den) + v.fr * v.fr * ch.reference_variance_w2 / (den * den);
+  v.sigma = std::sqrt(var);
+  return v;
+}
+
+namespace {
+
+struct Stats {
+  double mean = 0, variance = 0;
+};
+
+Stats stats(const std::vector<double>& v) {
+  Stats s;
+  for (double x : v) s.mean += x;
+  s.mean /= static_cast<double>(v.size());
+  if (v.size() > 1) {
+    for (double x : v) s.variance += (x - s.mean) * (x - s.mean);
+    s.variance /= static_cast<double>(v.size() - 1);
+  }
+  return s;
+}
+
+}  // namespace
+
+Calibration measure_calibration(Radiometer& meter, int channel_count, CalibrationFixture& fixture,
+                                const CalibrationOptions& opts) {
+  if (channel_count < 1) throw Error("calibration needs at least one meter channel");
+  if (opts.dark_readings < 2 || opts.reference_readings < 2)
+    throw Error("calibration needs at least two dark and two reference readings");
+  Calibration cal;
+  cal.method = opts.method;
+  cal.solid_angle_sr = opts.solid_angle_sr;
+  cal.reference_reflectance = opts.reference_reflectance;
+  cal.reference_cos_theta_o = opts.reference_cos_theta_o;
+  cal.dark_drift_rel = opts.dark_drift_rel;
+  cal.channels.resize(static_cast<std::size_t>(channel_count));
+  std::uint64_t count = 0;
+  auto reading = [&](int channel) {
+    if (opts.before_reading) opts.before_reading(count);
+    ++count;
+    return meter.read_power(channel);
+  };
+
+  // Darks, one per range the meter offers among the requested ones.
+  fixture.set_shutter(false);
+  for (int c = 0; c < channel_count; ++c) {
+    auto& ch = cal.channels[static_cast<std::size_t>(c)];
+    meter.set_auto_range(c, false);
+    for (double requested : opts.ranges_w) {
+      meter.set_range(c, requested);
+      const double range = meter.range(c);
+      const bool seen = std::any_of(ch.darks.begin(), ch.darks.end(), [&](const DarkLevel& d) {
+        return std::abs(std::log(d.range_w / range)) < 1e-6;
+      });
+      if (seen) continue;
+      std::vector<double> values;
+      for (int i = 0; i < opts.dark_readings; ++i) {
+        // Set again before each reading: a meter reopened after a disconnect starts afresh.
+        if (i > 0) meter.set_range(c, requested);
+        values.push_back(reading(c));
+      }
+      const Stats s = stats(values);
+      ch.darks.push_back({range, s.mean, std::sqrt(s.variance), opts.dark_readings});
+    }
+    std::sort(ch.darks.begin(), ch.darks.end(),
+              [](const DarkLevel& a, const DarkLevel& b) { return a.range_w < b.range_w; });
+  }
+
+  // The reference on the range auto-ranging picks, then held fixed for the repeats.
+  fixture.set_target(CalibrationFixture::Target::Reference);
+  fixture.set_shutter(true);
+  for (int c = 0; c < channel_count; ++c) {
+    auto& ch = cal.channels[static_cast<std::size_t>(c)];
+    meter.set_auto_range(c, true);
+    (void)reading(c);
+    const double range = meter.range(c);
+    meter.set_auto_range(c, false);
+    meter.set_range(c, range);
+    const double actual_range = meter.range(c);
+    std::vector<double> values;
+    for (int i = 0; i < opts.reference_readings; ++i) {
+      if (i > 0) meter.set_range(c, actual_range);
+      values.push_back(reading(c));
+    }
+    const Stats s = stats(values);
+    const DarkLevel& dark = ch.dark(actual_range);
+    const double read2 = dark.read_sigma_w * dark.read_sigma_w;
+    ch.reference_range_w = actual_range;
+    ch.reference_w = s.mean - dark.mean_w;
+    if (!(ch.reference_w > 0))
+      throw Error("calibration: meter channel " + std::to_string(c + 1) +
+                  " reads no more with the reference than dark; is the source on?");
+    const double drift = cal.dark_drift_rel * dark.range_w;
+    ch.reference_variance_w2 =
+        s.variance / opts.reference_readings + read2 / dark.readings + drift * drift;
+    ch.shot_w = std::max(0.0, s.variance - read2) / ch.reference_w;
+  }
+  fixture.set_target(CalibrationFixture::Target::Sample);
+  return cal;
+}
+
+nlohmann::json to_json(const Calibration& cal) {
+  nlohmann::json channels = nlohmann::json::array();
+  for (const auto& ch : cal.channels) {
+    nlohmann::json darks = nlohmann::json::array();
+    for (const auto& d : ch.darks)
+      darks.push_back({{"range_w", d.range_w},
+                       {"mean_w", d.mean_w},
+                       {"read_sigma_w", d.read_sigma_w},
+                       {"readings", d.readings}});
+    channels.push_back({{"darks", darks},
+                        {"reference_range_w", ch.reference_range_w},
+                        {"reference_w", ch.reference_w},
+                        {"reference_variance_w2", ch.reference_variance_w2},
+                        {"shot_w", ch.shot_w}});
+  }
+  return {{"method", to_string(cal.method)},
+          {"solid_angle_sr", cal.solid_angle_sr},
+          {"reference_reflectance", cal.reference_reflectance},
+          {"reference_cos_theta_o", cal.reference_cos_theta_o},
+          {"dark_drift_rel", cal.dark_drift_rel},
+          {"channels", channels}};
+}
+
+namespace {
+
+double number(const nlohmann::json& j, const char* key, const std::string& where) {
+  const auto it = j.find(key);
+  if (it == j.end() || !it->is_number() || !std::isfinite(it->get<double>()))
+    throw Error(where + ": '" + key + "' is missing or not a finite number");
+  return it->get<double>();
+}
+
+}  // namespace
+
+Calibration calibration_from_json(const nlohmann::json& j, const std::string& source) {
+  if (!j.is_object()) throw Error(source + ": calibration is not a JSON object");
+  Calibration cal;
+  if (!j.contains("method") || !j["method"].is_string())
+    throw Error(source + ": 'method' is missing");
+  try {
+    cal.method = parse_calibration_method(j["method"].get<std::string>());
+  } catch (const Error& e) {
+    throw Error(source + ": " + e.what());
+  }
+  cal.solid_angle_sr = number(j, "solid_angle_sr", source);
+  cal.reference_reflectance = number(j, "reference_reflectance", source);
+  cal.reference_cos_theta_o = number(j, "reference_cos_theta_o", source);
+  cal.dark_drift_rel = number(j, "dark_drift_rel", source);
+  if (!j.contains("channels") || !j["channels"].is_array() || j["channels"].empty())
+    throw Error(source + ": 'channels' is missing or empty");
+  for (std::size_t c = 0; c < j["channels"].size(); ++c) {
+    const auto& jc = j["channels"][c];
+    const std::string where = source + ": channel " + std::to_string(c);
+    if (!jc.is_object() || !jc.contains("darks") || !jc["darks"].is_array())
+      throw Error(where + ": 'darks' is missing");
+    ChannelCalibration ch;
+    for (const auto& jd : jc["darks"]) {
+      if (!jd.is_object()) throw Error(where + ": a dark level is not an object");
+      DarkLevel d;
+      d.range_w = number(jd, "range_w", where);
+      d.mean_w = number(jd, "mean_w", where);
+      d.read_sigma_w = number(jd, "read_sigma_w", where);
+      d.readings = static_cast<int>(number(jd, "readings", where));
+      if (!(d.range_w > 0) || d.read_sigma_w < 0 || d.readings < 0)
+        throw Error(where + ": a dark level has a non-positive range or negative noise");
+      ch.darks.push_back(d);
+    }
+    ch.reference_range_w = number(jc, "reference_range_w", where);
+    ch.reference_w = number(jc, "reference_w", where);
+    ch.reference_variance_w2 = number(jc, "reference_variance_w2", where);
+    ch.shot_w = number(jc, "shot_w", where);
+    cal.channels.push_back(std::move(ch));
+  }
+  return cal;
+}
+
+Calibration read_calibration(const std::filesystem::path& path) {
+  std::ifstream in(path);
+  if (!in) throw Error(path.string() + ": cannot open calibration");
+  nlohmann::json j;
+  try {
+    in >> j;
+  } catch (const nlohmann::json::exception& e) {
+    throw Error(path.string() + ": not valid JSON (" + e.what() + ")");
+  }
+  return calibration_from_json(j, path.string());
+}
+
+}  // namespace gonio
