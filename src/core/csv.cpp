@@ -5,10 +5,19 @@
 #include <algorithm>
 #include <charconv>
 #include <cmath>
+#include <cstdio>
 #include <cstring>
 #include <fstream>
 #include <map>
+#include <memory>
 #include <vector>
+
+#include <fcntl.h>
+#include <sys/mman.h>
+#include <sys/stat.h>
+#include <unistd.h>
+
+#include <cerrno>
 
 #include "gonio/core/error.hpp"
 
@@ -47,6 +56,12 @@ NumberStatus parse_number(const char* b, const char* e, double& out) {
   if (r.ec != std::errc()) return NumberStatus::NotNumber;
   if (!std::isfinite(out)) return NumberStatus::NotFinite;
   return NumberStatus::Ok;
+}
+
+// An azimuth in degrees as radians in [0, 2 pi); the common in-range case skips fmod.
+double azimuth(double deg) {
+  const double r = deg_to_rad(deg);
+  return (deg >= 0.0 && deg < 360.0 && r < 2.0 * kPi) ? r : wrap_phi(r);
 }
 
 std::string show_field(const char* b, const char* e) {
@@ -177,6 +192,8 @@ SampleSet parse_csv(std::string_view text, const std::string& source, CsvReadOpt
   std::size_t line = 0;
   std::size_t n = 0, ncols = 0;
   std::vector<double> row;  // one parsed line, reused
+  std::vector<double*> value_cols, sigma_cols;
+  std::size_t count = 0;  // rows stored
   bool allow_negative = opts.allow_negative;
   // Negative values seen before a later "allow_negative" comment are checked at the end.
   std::size_t first_negative_line = 0;
@@ -217,8 +234,14 @@ SampleSet parse_csv(std::string_view text, const std::string& source, CsvReadOpt
       ncols = layout->slot_of_column.size();
       row.assign(4 + 2 * n, 0.0);
       set = SampleSet(layout->channels, layout->has_sigma);
-      // Rough row count for one allocation: bytes left / length of the header line.
-      set.reserve(static_cast<std::size_t>(end - p) / std::max<std::size_t>(16, e - b) + 1);
+      // One allocation: the lines left bound the number of rows; trimmed at the end.
+      set.resize(static_cast<std::size_t>(std::count(p, end, '\n')) + 1);
+      value_cols.clear();
+      sigma_cols.clear();
+      for (std::size_t c = 0; c < n; ++c) {
+        value_cols.push_back(set.value(c).data());
+        if (layout->has_sigma) sigma_cols.push_back(set.sigma(c).data());
+      }
       continue;
     }
     // A data line.
@@ -260,12 +283,13 @@ SampleSet parse_csv(std::string_view text, const std::string& source, CsvReadOpt
         first_negative_what = layout->channels[c].name;
       }
     }
-    const DirectionPair d{deg_to_rad(row[0]), wrap_phi(deg_to_rad(row[1])), deg_to_rad(row[2]),
-                          wrap_phi(deg_to_rad(row[3]))};
-    set.push_back(d, std::span<const double>(row.data() + 4, n),
-                  layout->has_sigma ? std::span<const double>(row.data() + 4 + n, n)
-                                    : std::span<const double>());
+    const DirectionPair d{deg_to_rad(row[0]), azimuth(row[1]), deg_to_rad(row[2]), azimuth(row[3])};
+    set.set_direction(count, d);
+    for (std::size_t c = 0; c < n; ++c) value_cols[c][count] = row[4 + c];
+    for (std::size_t c = 0; c < sigma_cols.size(); ++c) sigma_cols[c][count] = row[4 + n + c];
+    ++count;
   }
+  set.resize(count);
   if (!layout) throw Error(source + ": no header line (expected theta_i,phi_i,theta_o,phi_o,...)");
   if (first_negative_line != 0 && !allow_negative)
     fail_at(source, first_negative_line,
@@ -277,15 +301,37 @@ SampleSet parse_csv(std::string_view text, const std::string& source, CsvReadOpt
 }
 
 SampleSet read_csv(const std::filesystem::path& path, CsvReadOptions opts) {
-  std::ifstream in(path, std::ios::binary);
-  if (!in) throw Error(path.string() + ": cannot open CSV file");
-  in.seekg(0, std::ios::end);
-  const std::streamoff size = in.tellg();
-  if (size < 0) throw Error(path.string() + ": cannot read CSV file");
-  in.seekg(0, std::ios::beg);
-  std::string text(static_cast<std::size_t>(size), '\0');
-  if (size > 0 && !in.read(text.data(), size)) throw Error(path.string() + ": read failed");
-  return parse_csv(text, path.string(), opts);
+  const int fd = ::open(path.c_str(), O_RDONLY | O_CLOEXEC);
+  if (fd < 0) throw Error(path.string() + ": cannot open CSV file (" + std::strerror(errno) + ")");
+  struct Closer {
+    int fd;
+    ~Closer() { ::close(fd); }
+  } closer{fd};
+  struct stat st {};
+  if (::fstat(fd, &st) != 0 || !S_ISREG(st.st_mode))
+    throw Error(path.string() + ": not a regular file");
+  const auto size = static_cast<std::size_t>(st.st_size);
+  if (size == 0) return parse_csv({}, path.string(), opts);
+  // Map the file read-only: no copy and no buffer allocation, pages come from the page cache.
+  void* map = ::mmap(nullptr, size, PROT_READ, MAP_PRIVATE | MAP_POPULATE, fd, 0);
+  if (map == MAP_FAILED) {
+    // Fall back to one read into an uninitialised buffer.
+    std::unique_ptr<char[]> buf(new char[size]);
+    std::size_t got = 0;
+    while (got < size) {
+      const ssize_t r = ::read(fd, buf.get() + got, size - got);
+      if (r <= 0) throw Error(path.string() + ": read failed");
+      got += static_cast<std::size_t>(r);
+    }
+    return parse_csv(std::string_view(buf.get(), size), path.string(), opts);
+  }
+  struct Unmapper {
+    void* p;
+    std::size_t n;
+    ~Unmapper() { ::munmap(p, n); }
+  } unmapper{map, size};
+  ::madvise(map, size, MADV_SEQUENTIAL);
+  return parse_csv(std::string_view(static_cast<const char*>(map), size), path.string(), opts);
 }
 
 namespace {
