@@ -1,6 +1,7 @@
 // Geometry: spherical round trips, the mirror direction, Rusinkiewicz coordinates, MERL cells.
 #include <gtest/gtest.h>
 
+#include <Eigen/Geometry>
 #include <random>
 
 #include "gonio/core/geometry.hpp"
@@ -91,6 +92,65 @@ TEST(Geometry, MerlCellsByHand) {
     const merl::CellCentre c = merl::cell_centre(idx);
     EXPECT_EQ(merl::cell_index(c.theta_h, c.theta_d, c.phi_d), idx);
   }
+}
+
+TEST(Geometry, WrapPhiAndFromVectors) {
+  EXPECT_EQ(wrap_phi(0.0), 0.0);
+  EXPECT_NEAR(wrap_phi(-kPi / 2), 1.5 * kPi, 1e-15);
+  EXPECT_NEAR(wrap_phi(5 * kPi), kPi, 1e-14);
+  EXPECT_LT(wrap_phi(-1e-300), 2 * kPi);
+  const DirectionPair d{0.3, 1.2, 0.9, 4.0};
+  const DirectionPair e = DirectionPair::from_vectors(d.wi(), d.wo());
+  EXPECT_NEAR(e.theta_i, 0.3, 1e-14);
+  EXPECT_NEAR(e.phi_i, 1.2, 1e-14);
+  EXPECT_NEAR(e.theta_o, 0.9, 1e-14);
+  EXPECT_NEAR(e.phi_o, 4.0, 1e-14);
+  const DirectionPair r = d.reciprocal();
+  EXPECT_EQ(r.theta_i, d.theta_o);
+  EXPECT_EQ(r.phi_o, d.phi_i);
+}
+
+TEST(Geometry, IsotropicReduction) {
+  // phi_o - phi_i wrapped to [0, 2 pi): 30 - 300 = -270 -> 90 degrees.
+  const IsotropicAngles a = isotropic_reduce({0.2, deg_to_rad(300), 0.7, deg_to_rad(30)});
+  EXPECT_EQ(a.theta_i, 0.2);
+  EXPECT_EQ(a.theta_o, 0.7);
+  EXPECT_NEAR(a.dphi, deg_to_rad(90), 1e-14);
+  // Rotating both directions about the normal leaves the half/difference angles (theta_h,
+  // theta_d, phi_d) unchanged: the isotropic reduction in Rusinkiewicz form.
+  std::mt19937_64 rng(4);
+  for (int k = 0; k < 1000; ++k) {
+    const Vec3 wi = random_upper(rng), wo = random_upper(rng);
+    const double turn = 6.0 * (k + 0.5) / 1000;
+    const Eigen::Matrix3d rz = Eigen::AngleAxisd(turn, Vec3::UnitZ()).toRotationMatrix();
+    const HalfDiff a0 = to_half_diff(wi, wo), a1 = to_half_diff(rz * wi, rz * wo);
+    EXPECT_NEAR(a0.theta_h, a1.theta_h, 1e-12);
+    EXPECT_NEAR(a0.theta_d, a1.theta_d, 1e-12);
+    EXPECT_NEAR(std::cos(a0.phi_d), std::cos(a1.phi_d), 1e-9);
+    EXPECT_NEAR(std::sin(a0.phi_d), std::sin(a1.phi_d), 1e-9);
+    EXPECT_NEAR(wrap_phi(a1.phi_h - a0.phi_h + 1e-7), wrap_phi(turn + 1e-7), 1e-9);
+  }
+}
+
+TEST(Geometry, MerlCellOfADirectionPairAndReciprocity) {
+  // wi at 40 deg, wo at 20 deg, both at phi = 0 (same side): h lies in the x-z plane at 30 deg,
+  // d is wi seen from h: theta_d = 10 deg, phi_d = 0.
+  const Vec3 wi = spherical_to_cartesian(deg_to_rad(40), 0);
+  const Vec3 wo = spherical_to_cartesian(deg_to_rad(20), 0);
+  const HalfDiff hd = to_half_diff(wi, wo);
+  EXPECT_NEAR(hd.theta_h, deg_to_rad(30), 1e-14);
+  EXPECT_NEAR(hd.theta_d, deg_to_rad(10), 1e-14);
+  EXPECT_NEAR(hd.phi_d, 0.0, 1e-14);
+  // theta_h index: floor(sqrt(30 / 90) * 90) = floor(51.96) = 51; theta_d index 10; phi_d 0.
+  EXPECT_EQ(merl::cell_index(wi, wo), 0 + 180 * (10 + 90 * 51));
+  // Swapping light and viewer moves phi_d by 180 degrees, which folds into the same cell.
+  std::mt19937_64 rng(6);
+  int same = 0;
+  for (int k = 0; k < 2000; ++k) {
+    const Vec3 a = random_upper(rng), b = random_upper(rng);
+    same += merl::cell_index(a, b) == merl::cell_index(b, a);
+  }
+  EXPECT_GE(same, 1990);  // all but rare samples on a cell boundary
 }
 
 }  // namespace
