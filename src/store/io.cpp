@@ -1,19 +1,28 @@
 // Format detection and dispatch for sample files.
 #include "gonio/store/io.hpp"
 
+#include <cstdint>
+#include <cstring>
 #include <fstream>
 
 #include "gonio/core/csv.hpp"
 #include "gonio/core/error.hpp"
+#include "gonio/store/alta.hpp"
+#include "gonio/store/merl.hpp"
+#include "gonio/store/store.hpp"
 
 namespace gonio {
 
 std::string to_string(SampleFormat f) {
   switch (f) {
-    case SampleFormat::Csv: return "csv";
-    case SampleFormat::Merl: return "merl";
-    case SampleFormat::Alta: return "alta";
-    case SampleFormat::Store: return "store";
+    case SampleFormat::Csv:
+      return "csv";
+    case SampleFormat::Merl:
+      return "merl";
+    case SampleFormat::Alta:
+      return "alta";
+    case SampleFormat::Store:
+      return "store";
   }
   return "unknown";
 }
@@ -21,22 +30,111 @@ std::string to_string(SampleFormat f) {
 SampleFormat detect_format(const std::filesystem::path& path) {
   std::ifstream in(path, std::ios::binary);
   if (!in) throw Error(path.string() + ": cannot open file");
+  std::vector<uint8_t> head(4096);
+  in.read(reinterpret_cast<char*>(head.data()), static_cast<std::streamsize>(head.size()));
+  head.resize(static_cast<std::size_t>(in.gcount()));
+  if (looks_like_exr(head.data(), head.size())) return SampleFormat::Store;
+  if (head.size() >= 12) {
+    bool dims = true;
+    for (int k = 0; k < 3; ++k) {
+      int32_t v;
+      std::memcpy(&v, head.data() + 4 * k, 4);
+      dims = dims && v >= 1 && v <= 65536;
+    }
+    if (dims) return SampleFormat::Merl;
+  }
+  if (looks_like_alta(head)) return SampleFormat::Alta;
+  const bool binary = std::find(head.begin(), head.end(), uint8_t{0}) != head.end();
+  if (binary || head.empty())
+    throw Error(path.string() + ": unrecognised file format (not a gonio store, MERL binary, " +
+                "ALTA or CSV file)");
   return SampleFormat::Csv;
 }
 
-SampleSet read_samples(const std::filesystem::path& path) {
-  switch (detect_format(path)) {
-    case SampleFormat::Csv: return read_csv(path);
-    default: break;
+SampleSet Dataset::to_samples() const {
+  if (samples) return *samples;
+  if (isotropic) return table_samples(*isotropic);
+  if (anisotropic) return table_samples(*anisotropic);
+  return SampleSet{};
+}
+
+Dataset read_dataset(const std::filesystem::path& path) {
+  Dataset d;
+  d.format = detect_format(path);
+  switch (d.format) {
+    case SampleFormat::Csv:
+      d.samples = read_csv(path);
+      break;
+    case SampleFormat::Alta:
+      d.samples = read_alta(path);
+      break;
+    case SampleFormat::Merl:
+      d.isotropic = read_merl(path);
+      break;
+    case SampleFormat::Store: {
+      StoreContents sc = read_store(path);
+      d.samples = std::move(sc.samples);
+      d.isotropic = std::move(sc.isotropic);
+      d.anisotropic = std::move(sc.anisotropic);
+      d.metadata = std::move(sc.metadata);
+      break;
+    }
   }
-  throw Error(path.string() + ": format not supported yet");
+  return d;
+}
+
+SampleSet read_samples(const std::filesystem::path& path) {
+  return read_dataset(path).to_samples();
+}
+
+namespace {
+EncodeOptions encode_options(const WriteOptions& o) {
+  EncodeOptions e;
+  if (o.precision) e.precision = *o.precision;
+  if (o.angle_step) e.angle_step = *o.angle_step;
+  return e;
+}
+
+template <class F>
+void with_path(const std::filesystem::path& path, F&& f) {
+  try {
+    f();
+  } catch (const Error& e) {
+    const std::string msg = e.what();
+    if (msg.rfind(path.string(), 0) == 0) throw;
+    throw Error(path.string() + ": " + msg);
+  }
+}
+}  // namespace
+
+void write_dataset(const std::filesystem::path& path, const Dataset& d, const WriteOptions& opts) {
+  const std::string ext = path.extension().string();
+  with_path(path, [&] {
+    if (ext == ".exr") {
+      StoreContents sc;
+      sc.samples = d.samples;
+      sc.isotropic = d.isotropic;
+      sc.anisotropic = d.anisotropic;
+      sc.metadata = d.metadata;
+      write_store(path, sc, encode_options(opts));
+    } else if (ext == ".binary") {
+      if (d.isotropic && d.isotropic->is_merl_layout())
+        write_merl(path, *d.isotropic);
+      else
+        write_merl(path, bin_to_merl(d.to_samples()));
+    } else if (ext == ".csv") {
+      write_csv(path, d.to_samples());
+    } else {
+      throw Error("cannot write '" + ext + "' files (use .exr, .binary or .csv)");
+    }
+  });
 }
 
 void write_samples(const std::filesystem::path& path, const SampleSet& samples,
-                   const WriteOptions&) {
-  if (path.extension() == ".csv") return write_csv(path, samples);
-  throw Error(path.string() + ": cannot write '" + path.extension().string() +
-              "' files (use .csv)");
+                   const WriteOptions& opts) {
+  Dataset d;
+  d.samples = samples;
+  write_dataset(path, d, opts);
 }
 
 }  // namespace gonio

@@ -1,0 +1,265 @@
+// Store benchmark: file sizes of MERL-resolution isotropic tables of synthetic glossy materials
+// (smooth, and with 1 % multiplicative noise) against half-float ZIP OpenEXR and the MERL binary,
+// measured in the same run; decode time; interpolated lookup rate; precision check.
+#include <ImfChannelList.h>
+#include <ImfFrameBuffer.h>
+#include <ImfHeader.h>
+#include <ImfOutputFile.h>
+#include <half.h>
+
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <functional>
+#include <random>
+#include <string>
+#include <vector>
+
+#include "gonio/store/codec.hpp"
+#include "gonio/store/merl.hpp"
+#include "gonio/store/store.hpp"
+#include "gonio/store/tabulated.hpp"
+
+namespace fs = std::filesystem;
+using namespace gonio;
+
+namespace {
+
+using Material = std::function<void(const Vec3& wi, const Vec3& wo, double out[3])>;
+
+double ggx_d(double cos_h, double a) {
+  const double a2 = a * a, c2 = cos_h * cos_h;
+  const double t = c2 * (a2 - 1) + 1;
+  return a2 / (kPi * t * t);
+}
+double smith_g1(double cos_v, double a) {
+  const double c2 = cos_v * cos_v;
+  return 2.0 / (1.0 + std::sqrt(1.0 + a * a * (1 - c2) / std::max(c2, 1e-12)));
+}
+double schlick(double f0, double cos_d) {
+  return f0 + (1 - f0) * std::pow(1 - cos_d, 5);
+}
+
+Material ggx_material(double alpha, std::array<double, 3> f0, std::array<double, 3> kd) {
+  return [=](const Vec3& wi, const Vec3& wo, double out[3]) {
+    const Vec3 h = (wi + wo).normalized();
+    const double d = ggx_d(h.z(), alpha);
+    const double g = smith_g1(wi.z(), alpha) * smith_g1(wo.z(), alpha);
+    const double cd = std::clamp(wi.dot(h), 0.0, 1.0);
+    for (int c = 0; c < 3; ++c)
+      out[c] = kd[c] / kPi + schlick(f0[c], cd) * d * g / (4 * wi.z() * wo.z());
+  };
+}
+
+Material phong_material(double ns, std::array<double, 3> ks, std::array<double, 3> kd) {
+  return [=](const Vec3& wi, const Vec3& wo, double out[3]) {
+    const Vec3 r = mirror(wi);
+    const double cr = std::max(0.0, r.dot(wo));
+    const Vec3 h = (wi + wo).normalized();
+    const double fr = schlick(0.04, std::clamp(wi.dot(h), 0.0, 1.0)) / 0.04;
+    for (int c = 0; c < 3; ++c)
+      out[c] = kd[c] / kPi + ks[c] * fr * (ns + 2) / (2 * kPi) * std::pow(cr, ns);
+  };
+}
+
+Material two_lobes() {
+  const Material a = ggx_material(0.06, {0.95, 0.64, 0.54}, {0.02, 0.015, 0.01});
+  const Material b = ggx_material(0.35, {0.04, 0.04, 0.04}, {0.25, 0.12, 0.05});
+  return [=](const Vec3& wi, const Vec3& wo, double out[3]) {
+    double x[3], y[3];
+    a(wi, wo, x);
+    b(wi, wo, y);
+    for (int c = 0; c < 3; ++c) out[c] = 0.6 * x[c] + y[c];
+  };
+}
+
+IsotropicTable tabulate(const Material& m, double noise, unsigned seed) {
+  IsotropicTable t = IsotropicTable::make(rgb_channels());
+  if (noise > 0) t.sigma.assign(3, std::vector<double>(t.cells(), 0.0));
+  std::mt19937_64 rng(seed);
+  std::normal_distribution<double> gauss(0.0, 1.0);
+  for (int h = 0; h < t.n_theta_h; ++h)
+    for (int d = 0; d < t.n_theta_d; ++d)
+      for (int p = 0; p < t.n_phi_d; ++p) {
+        Vec3 wi, wo;
+        from_half_diff({t.theta_h_centre(h), 0, t.theta_d_centre(d), t.phi_d_centre(p)}, wi, wo);
+        if (wi.z() <= 0 || wo.z() <= 0) continue;
+        double v[3];
+        m(wi, wo, v);
+        const std::size_t i = t.index(h, d, p);
+        for (int c = 0; c < 3; ++c) {
+          t.values[c][i] = noise > 0 ? v[c] * (1 + noise * gauss(rng)) : v[c];
+          if (noise > 0) {
+            t.values[c][i] = std::max(t.values[c][i], 1e-3 * v[c]);
+            t.sigma[c][i] = noise * v[c];
+          }
+        }
+      }
+  return t;
+}
+
+std::size_t write_half_zip(const IsotropicTable& t, const fs::path& path) {
+  const int w = t.n_phi_d, h = t.n_theta_h * t.n_theta_d;
+  std::vector<std::vector<half>> px(3, std::vector<half>(t.cells()));
+  for (int c = 0; c < 3; ++c)
+    for (std::size_t i = 0; i < t.cells(); ++i)
+      px[c][i] = half(static_cast<float>(cell_valid(t.values[c][i]) ? t.values[c][i] : -1.0));
+  Imf::Header hd(w, h);
+  hd.compression() = Imf::ZIP_COMPRESSION;
+  const char* names[3] = {"R", "G", "B"};
+  for (auto n : names) hd.channels().insert(n, Imf::Channel(Imf::HALF));
+  Imf::OutputFile f(path.c_str(), hd);
+  Imf::FrameBuffer fb;
+  for (int c = 0; c < 3; ++c)
+    fb.insert(names[c], Imf::Slice(Imf::HALF, reinterpret_cast<char*>(px[c].data()), sizeof(half),
+                                   sizeof(half) * w));
+  f.setFrameBuffer(fb);
+  f.writePixels(h);
+  return fs::file_size(path);
+}
+
+double seconds_since(std::chrono::steady_clock::time_point t0) {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+}
+
+struct Result {
+  bool ok = true;
+};
+
+void run_case(const char* name, const IsotropicTable& t, double precision, bool noisy,
+              const fs::path& dir, Result& res) {
+  const fs::path merl = dir / "t.binary", exr = dir / "t_half_zip.exr", store = dir / "t.exr";
+  write_merl(merl, t);
+  const double merl_size = static_cast<double>(fs::file_size(merl));
+  const double half_size = static_cast<double>(write_half_zip(t, exr));
+  StoreContents sc;
+  sc.isotropic = t;
+  EncodeOptions opts;
+  opts.precision = precision;
+  write_store(store, sc, opts);
+  const double store_size = static_cast<double>(fs::file_size(store));
+
+  PrecisionInfo info;
+  const auto payload = encode_table(t, opts, &info);
+  double best = 1e9;
+  IsotropicTable back;
+  for (int k = 0; k < 5; ++k) {
+    const auto t0 = std::chrono::steady_clock::now();
+    back = decode_isotropic_table(payload, "bench");
+    best = std::min(best, seconds_since(t0));
+  }
+  const auto t1 = std::chrono::steady_clock::now();
+  const StoreContents rd = read_store(store);
+  const double read_s = seconds_since(t1);
+
+  double max_rel = 0, max_step_over_sigma = 0;
+  bool invalid_kept = true;
+  std::size_t valid = 0;
+  for (int c = 0; c < 3; ++c)
+    for (std::size_t i = 0; i < t.cells(); ++i) {
+      const double a = t.values[c][i], b = rd.isotropic->values[c][i];
+      if (!cell_valid(a)) {
+        invalid_kept = invalid_kept && !cell_valid(b);
+        continue;
+      }
+      ++valid;
+      max_rel = std::max(max_rel, std::abs(b - a) / a);
+      if (noisy)
+        max_step_over_sigma = std::max(max_step_over_sigma, std::abs(b - a) / t.sigma[c][i]);
+    }
+  const double bits = store_size * 8 / valid;
+  const double r_half = half_size / store_size, r_merl = merl_size / store_size;
+  std::printf("%-26s store %9.0f B (%.2f bit/valid value)  half-ZIP %9.0f B  MERL %9.0f B\n", name,
+              store_size, bits, half_size, merl_size);
+  std::printf("%-26s ratio vs half-ZIP %.2fx (target %.1fx)  vs MERL %.1fx (target %.0fx)\n", "",
+              r_half, noisy ? 1.8 : 2.0, r_merl, noisy ? 19.0 : 45.0);
+  if (noisy)
+    std::printf("%-26s max |error|/sigma %.3f (bound 0.125), max relative error %.2e\n", "",
+                max_step_over_sigma, max_rel);
+  else
+    std::printf("%-26s max relative error %.3e (declared %.1e)\n", "", max_rel, precision);
+  std::printf("%-26s decode payload %.1f ms (target 50 ms), read_store %.1f ms, invalid kept %s\n",
+              "", best * 1e3, read_s * 1e3, invalid_kept ? "yes" : "NO");
+  const bool pass = r_half >= (noisy ? 1.8 : 2.0) && r_merl >= (noisy ? 19.0 : 45.0) &&
+                    invalid_kept && (noisy ? max_step_over_sigma <= 0.125 : max_rel <= precision) &&
+                    best <= 0.050;
+  std::printf("%-26s %s\n", "", pass ? "PASS" : "MISS");
+  res.ok = res.ok && pass;
+}
+
+void run_lookups(const IsotropicTable& t) {
+  const TabulatedBrdf brdf(t);
+  std::mt19937_64 rng(7);
+  std::uniform_real_distribution<double> u(0, 1);
+  const int n = 1 << 20;
+  std::vector<Vec3> wi(n), wo(n);
+  std::vector<HalfDiff> hd(n);
+  for (int i = 0; i < n; ++i) {
+    auto dir = [&] {
+      const double z = u(rng), ph = 2 * kPi * u(rng), s = std::sqrt(1 - z * z);
+      return Vec3(s * std::cos(ph), s * std::sin(ph), std::max(z, 1e-6));
+    };
+    wi[i] = dir().normalized();
+    wo[i] = dir().normalized();
+    hd[i] = to_half_diff(wi[i], wo[i]);
+  }
+  double fr[3], sink = 0;
+  // Baseline in the same run: nearest-cell lookups through the same table.
+  auto t0 = std::chrono::steady_clock::now();
+  for (int i = 0; i < n; ++i) {
+    brdf.nearest(hd[i].theta_h, hd[i].theta_d, hd[i].phi_d, fr);
+    sink += fr[0];
+  }
+  const double t_nearest = seconds_since(t0);
+  t0 = std::chrono::steady_clock::now();
+  for (int i = 0; i < n; ++i) {
+    brdf.lookup(hd[i].theta_h, hd[i].theta_d, hd[i].phi_d, fr);
+    sink += fr[1];
+  }
+  const double t_angles = seconds_since(t0);
+  t0 = std::chrono::steady_clock::now();
+  for (int i = 0; i < n; ++i) {
+    brdf.eval(wi[i], wo[i], fr);
+    sink += fr[2];
+  }
+  const double t_eval = seconds_since(t0);
+  std::printf(
+      "lookups (random directions, one core): nearest-cell %.1f M/s; trilinear by angles "
+      "%.1f M/s (%.2fx nearest); trilinear eval(wi, wo) %.1f M/s (target 20 M/s) %s\n",
+      n / t_nearest / 1e6, n / t_angles / 1e6, t_nearest / t_angles, n / t_eval / 1e6,
+      n / t_eval >= 20e6 ? "PASS" : "MISS");
+  if (sink == 42) std::printf(" ");
+}
+
+}  // namespace
+
+int main() {
+  const fs::path dir =
+      fs::temp_directory_path() / ("gonio_bench_store_" + std::to_string(::getpid()));
+  fs::create_directories(dir);
+  Result res;
+  struct Case {
+    const char* name;
+    Material m;
+  };
+  const Case cases[] = {
+      {"ggx a=0.15 gold-ish", ggx_material(0.15, {0.9, 0.7, 0.4}, {0.05, 0.03, 0.02})},
+      {"phong ns=300 + fresnel", phong_material(300, {0.3, 0.3, 0.3}, {0.4, 0.2, 0.1})},
+      {"two ggx lobes", two_lobes()},
+  };
+  IsotropicTable first;
+  unsigned seed = 1;
+  for (const auto& c : cases) {
+    const IsotropicTable smooth = tabulate(c.m, 0, seed);
+    if (first.values.empty()) first = smooth;
+    run_case((std::string(c.name) + " smooth").c_str(), smooth, 2.5e-4, false, dir, res);
+    const IsotropicTable noisy = tabulate(c.m, 0.01, seed++);
+    run_case((std::string(c.name) + " 1% noise").c_str(), noisy, 2.5e-4, true, dir, res);
+  }
+  run_lookups(first);
+  fs::remove_all(dir);
+  std::printf("overall: %s\n",
+              res.ok ? "all size/precision/decode targets met" : "some targets missed");
+  return 0;
+}

@@ -1,0 +1,318 @@
+// ALTA data file reader (text and binary variants).
+#include "gonio/store/alta.hpp"
+
+#include <bit>
+#include <cctype>
+#include <cmath>
+#include <cstdlib>
+#include <fstream>
+#include <map>
+#include <sstream>
+#include <string_view>
+#include <vector>
+
+#include "gonio/core/error.hpp"
+
+namespace gonio {
+
+namespace {
+
+struct Header {
+  int n_in = -1, n_out = -1;
+  std::string param_in, param_out;
+  std::vector<int> vs;  // per output
+  bool binary = false;
+  std::string precision = "ieee754-double", endian = "little";
+  long long sample_count = -1;
+};
+
+std::string_view trim(std::string_view s) {
+  while (!s.empty() && (s.front() == ' ' || s.front() == '\t' || s.front() == '\r'))
+    s.remove_prefix(1);
+  while (!s.empty() && (s.back() == ' ' || s.back() == '\t' || s.back() == '\r'))
+    s.remove_suffix(1);
+  return s;
+}
+
+int input_dims(const std::string& p) {
+  if (p == "RUSIN_TH_TD_PD" || p == "ISOTROPIC_TL_TV_PROJ_DPHI") return 3;
+  if (p == "RUSIN_TH_PH_TD_PD" || p == "SPHERICAL_TL_PL_TV_PV") return 4;
+  if (p == "CARTESIAN") return 6;
+  return -1;
+}
+
+// Directions from one row of inputs; false when the row is below the horizon.
+bool directions(const std::string& p, const double* x, Vec3& wi, Vec3& wo) {
+  if (p == "RUSIN_TH_TD_PD") {
+    from_half_diff({x[0], 0.0, x[1], x[2]}, wi, wo);
+  } else if (p == "RUSIN_TH_PH_TD_PD") {
+    from_half_diff({x[0], x[1], x[2], x[3]}, wi, wo);
+  } else if (p == "ISOTROPIC_TL_TV_PROJ_DPHI") {
+    const double tv = std::hypot(x[1], x[2]);
+    const double dphi = tv > 0 ? std::atan2(x[2], x[1]) : 0.0;
+    wi = spherical_to_cartesian(x[0], 0.0);
+    wo = spherical_to_cartesian(tv, dphi);
+  } else if (p == "SPHERICAL_TL_PL_TV_PV") {
+    wi = spherical_to_cartesian(x[0], x[1]);
+    wo = spherical_to_cartesian(x[2], x[3]);
+  } else {  // CARTESIAN
+    wi = Vec3(x[0], x[1], x[2]);
+    wo = Vec3(x[3], x[4], x[5]);
+    if (!(wi.norm() > 0) || !(wo.norm() > 0)) return false;
+    wi.normalize();
+    wo.normalize();
+  }
+  return wi.z() > 0.0 && wo.z() > 0.0;
+}
+
+std::vector<Channel> output_channels(const std::string& p, int n_out, const std::string& source) {
+  if (p == "RGB_COLOR") {
+    if (n_out != 3)
+      throw Error(source + ": RGB_COLOR needs 3 outputs, #DIM gives " + std::to_string(n_out));
+    return rgb_channels();
+  }
+  if (p != "INV_STERADIAN" && p != "INV_STERADIAN_COSINE_FACTOR")
+    throw Error(source + ": unsupported #PARAM_OUT '" + p + "'");
+  if (n_out == 1) return {{"Y", std::nullopt}};
+  if (n_out == 3) return rgb_channels();
+  std::vector<Channel> ch;
+  for (int i = 0; i < n_out; ++i) {
+    Channel c;
+    c.name = std::to_string(i);
+    c.name.insert(c.name.begin(), 'C');
+    ch.push_back(std::move(c));
+  }
+  return ch;
+}
+
+class RowSink {
+ public:
+  RowSink(const Header& h, const std::string& source)
+      : h_(h), source_(source), samples_(output_channels(h.param_out, h.n_out, source), has_vs(h)) {
+    samples_.set_allow_negative(true);
+    values_.resize(h.n_out);
+    sigma_.resize(has_vs(h) ? h.n_out : 0);
+  }
+  static bool has_vs(const Header& h) {
+    for (int v : h.vs)
+      if (v) return true;
+    return false;
+  }
+  int row_width() const {
+    int w = h_.n_in;
+    for (int o = 0; o < h_.n_out; ++o) w += 1 + h_.vs[o];
+    return w;
+  }
+  void add(const double* x, const std::string& where) {
+    for (int k = 0; k < row_width(); ++k)
+      if (!std::isfinite(x[k])) throw Error(where + ": value is not a finite number");
+    Vec3 wi, wo;
+    if (!directions(h_.param_in, x, wi, wo)) {
+      ++below_horizon_;
+      return;
+    }
+    const double cos_l = wi.z();
+    const double* o = x + h_.n_in;
+    for (int c = 0; c < h_.n_out; ++c) {
+      double v = o[0];
+      if (h_.param_out == "INV_STERADIAN_COSINE_FACTOR") v /= cos_l;
+      values_[c] = v;
+      if (!sigma_.empty()) {
+        double s = 0;
+        if (h_.vs[c] == 1) s = std::abs(o[1]);
+        if (h_.vs[c] == 2) s = std::abs(o[2] - o[1]) / 2;
+        if (h_.param_out == "INV_STERADIAN_COSINE_FACTOR") s /= cos_l;
+        sigma_[c] = s;
+      }
+      o += 1 + h_.vs[c];
+    }
+    samples_.push_back(DirectionPair::from_vectors(wi, wo), values_, sigma_);
+  }
+  SampleSet take() { return std::move(samples_); }
+
+ private:
+  const Header& h_;
+  std::string source_;
+  SampleSet samples_;
+  std::vector<double> values_, sigma_;
+  std::size_t below_horizon_ = 0;
+};
+
+void finish_header(Header& h, const std::string& source) {
+  if (h.n_in < 0 || h.n_out <= 0) throw Error(source + ": ALTA header has no valid #DIM line");
+  if (h.n_out > 64) throw Error(source + ": ALTA #DIM has too many outputs");
+  if (h.param_in.empty()) throw Error(source + ": ALTA header has no #PARAM_IN");
+  if (input_dims(h.param_in) < 0)
+    throw Error(source + ": unsupported #PARAM_IN '" + h.param_in + "'");
+  if (input_dims(h.param_in) != h.n_in)
+    throw Error(source + ": #PARAM_IN " + h.param_in + " has " +
+                std::to_string(input_dims(h.param_in)) + " inputs, #DIM says " +
+                std::to_string(h.n_in));
+  if (h.param_out.empty()) h.param_out = "INV_STERADIAN";
+  if (h.vs.empty()) h.vs.assign(h.n_out, 0);
+  if (h.vs.size() == 1) h.vs.assign(h.n_out, h.vs[0]);
+  if (static_cast<int>(h.vs.size()) != h.n_out)
+    throw Error(source + ": #VS lists " + std::to_string(h.vs.size()) + " entries for " +
+                std::to_string(h.n_out) + " outputs");
+  for (int v : h.vs)
+    if (v < 0 || v > 2) throw Error(source + ": #VS must be 0, 1 or 2");
+}
+
+// Parses one header line ("#KEY values"); returns false for a comment.
+void header_line(Header& h, std::string_view line, const std::string& where) {
+  std::istringstream in{std::string(line.substr(1))};
+  std::string key;
+  in >> key;
+  if (key == "DIM") {
+    if (!(in >> h.n_in >> h.n_out) || h.n_in < 0 || h.n_out < 0)
+      throw Error(where + ": malformed #DIM line");
+  } else if (key == "PARAM_IN") {
+    in >> h.param_in;
+  } else if (key == "PARAM_OUT") {
+    in >> h.param_out;
+  } else if (key == "VS") {
+    h.vs.clear();
+    int v;
+    while (in >> v) h.vs.push_back(v);
+    if (h.vs.empty()) throw Error(where + ": malformed #VS line");
+  } else if (key == "FORMAT") {
+    std::string f;
+    in >> f;
+    h.binary = f == "binary";
+  } else if (key == "PRECISION") {
+    in >> h.precision;
+  } else if (key == "ENDIAN") {
+    in >> h.endian;
+  } else if (key == "SAMPLE_COUNT") {
+    if (!(in >> h.sample_count) || h.sample_count < 0)
+      throw Error(where + ": malformed #SAMPLE_COUNT line");
+  }
+}
+
+}  // namespace
+
+bool looks_like_alta(std::span<const uint8_t> head) {
+  const std::string_view s(reinterpret_cast<const char*>(head.data()), head.size());
+  std::size_t pos = 0;
+  while (pos < s.size()) {
+    const std::size_t end = std::min(s.find('\n', pos), s.size());
+    const std::string_view line = trim(s.substr(pos, end - pos));
+    pos = end + 1;
+    if (line.empty()) continue;
+    if (line[0] != '#') return false;
+    for (std::string_view key : {"#DIM", "#PARAM_IN", "#PARAM_OUT", "#ALTA", "#FORMAT", "#VS"})
+      if (line.substr(0, key.size()) == key) return true;
+  }
+  return false;
+}
+
+SampleSet parse_alta(std::span<const uint8_t> bytes, const std::string& source) {
+  const std::string_view s(reinterpret_cast<const char*>(bytes.data()), bytes.size());
+  Header h;
+  std::size_t pos = 0;
+  int line_no = 0;
+  bool header_done = false;
+  std::size_t data_start = 0;
+  // Header: '#' + letter lines; ends at #ALTA END HEADER / #BEGIN_STREAM or the first data line.
+  while (pos < s.size() && !header_done) {
+    const std::size_t end = std::min(s.find('\n', pos), s.size());
+    const std::string_view line = trim(s.substr(pos, end - pos));
+    const std::size_t next = end + 1;
+    ++line_no;
+    const std::string where = source + ":" + std::to_string(line_no);
+    if (line.empty()) {
+      pos = next;
+      continue;
+    }
+    if (line[0] != '#') {
+      header_done = true;
+      data_start = pos;
+      --line_no;  // the data loop counts this line again
+      break;
+    }
+    if (line.find("END HEADER") != std::string_view::npos ||
+        line.find("HEADER END") != std::string_view::npos) {
+      header_done = true;
+      data_start = next;
+      pos = next;
+      break;
+    }
+    if (line.substr(0, 13) == "#BEGIN_STREAM") {
+      header_done = true;
+      data_start = std::min(next, s.size());
+      pos = next;
+      break;
+    }
+    if (line.size() > 1 && std::isalpha(static_cast<unsigned char>(line[1])))
+      header_line(h, line, where);
+    pos = next;
+  }
+  if (!header_done) data_start = s.size();
+  finish_header(h, source);
+  RowSink sink(h, source);
+  const int width = sink.row_width();
+
+  if (h.binary) {
+    if (h.precision != "ieee754-double")
+      throw Error(source + ": unsupported #PRECISION " + h.precision);
+    if (h.endian != "little") throw Error(source + ": unsupported #ENDIAN " + h.endian);
+    if (h.sample_count < 0) throw Error(source + ": binary ALTA file has no #SAMPLE_COUNT");
+    const std::size_t avail = s.size() - std::min(data_start, s.size());
+    if (static_cast<unsigned long long>(h.sample_count) > avail / (8ull * width))
+      throw Error(source + ": #SAMPLE_COUNT " + std::to_string(h.sample_count) +
+                  " needs more data than the file holds (truncated?)");
+    std::vector<double> row(width);
+    const uint8_t* p = bytes.data() + data_start;
+    for (long long i = 0; i < h.sample_count; ++i) {
+      for (int k = 0; k < width; ++k, p += 8) {
+        uint64_t v = 0;
+        for (int b = 0; b < 8; ++b) v |= static_cast<uint64_t>(p[b]) << (8 * b);
+        row[k] = std::bit_cast<double>(v);
+      }
+      sink.add(row.data(), source + ": sample " + std::to_string(i));
+    }
+    return sink.take();
+  }
+
+  std::vector<double> row(width);
+  pos = data_start;
+  while (pos < s.size()) {
+    const std::size_t end = std::min(s.find('\n', pos), s.size());
+    const std::string_view line = trim(s.substr(pos, end - pos));
+    pos = end + 1;
+    ++line_no;
+    if (line.empty() || line[0] == '#') continue;
+    const std::string where = source + ":" + std::to_string(line_no);
+    const std::string text(line);
+    const char* c = text.c_str();
+    int k = 0;
+    while (true) {
+      while (*c == ' ' || *c == '\t' || *c == ',') ++c;
+      if (!*c) break;
+      if (k >= width)
+        throw Error(where + ": more than the " + std::to_string(width) +
+                    " columns the header declares");
+      char* e = nullptr;
+      row[k] = std::strtod(c, &e);
+      if (e == c) throw Error(where + ": field " + std::to_string(k + 1) + " is not a number");
+      c = e;
+      ++k;
+    }
+    if (k != width)
+      throw Error(where + ": " + std::to_string(k) + " columns, the header declares " +
+                  std::to_string(width));
+    sink.add(row.data(), where);
+  }
+  return sink.take();
+}
+
+SampleSet read_alta(const std::filesystem::path& path) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) throw Error(path.string() + ": cannot open file");
+  std::ostringstream ss;
+  ss << in.rdbuf();
+  const std::string data = ss.str();
+  return parse_alta({reinterpret_cast<const uint8_t*>(data.data()), data.size()}, path.string());
+}
+
+}  // namespace gonio

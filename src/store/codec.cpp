@@ -1,0 +1,790 @@
+// Compact encodings of tables and scattered samples (see codec.hpp and docs/store-format.md).
+//
+// Tables: each channel is quantised in the log domain (uniform steps bound the relative error),
+// then a 3D integer grid (slices x rows x periodic columns) is coded by a per-slice least-squares
+// linear predictor over ten causal neighbours, with residuals entropy-coded by rANS in contexts
+// chosen from the neighbouring residual magnitudes. Validity (valid / invalid / zero) is coded
+// first by an adaptive binary range coder; invalid cells are filled deterministically so the
+// predictor always sees values.
+#include "gonio/store/codec.hpp"
+
+#include <Eigen/Dense>
+#include <algorithm>
+#include <cmath>
+#include <limits>
+
+#include "entropy.hpp"
+#include "gonio/core/error.hpp"
+
+namespace gonio {
+
+using namespace store_detail;
+
+namespace {
+
+constexpr uint32_t kMagicIso = 0x4F534947;      // "GISO"
+constexpr uint32_t kMagicAniso = 0x494E4147;    // "GANI"
+constexpr uint32_t kMagicSamples = 0x504D5347;  // "GSMP"
+constexpr uint8_t kCodecVersion = 1;
+
+constexpr int kTaps = 10;
+constexpr int kWeightShift = 12;
+constexpr int kResidualContexts = 17;
+constexpr int kEdgeContext = 16;
+constexpr int kMaskContexts = 27;
+constexpr uint8_t kValid = 0, kInvalid = 1, kZero = 2;
+
+// Largest cells x channels a payload of `bytes` may describe: every cell of the first channel's
+// validity mask costs at least ~0.02 bit, so anything beyond this is a forged size.
+std::size_t max_cells_for(std::size_t bytes) {
+  return bytes * 400 + (std::size_t{1} << 23);
+}
+
+struct ActivityContexts {
+  std::array<uint8_t, 3 * 255 + 1> ctx{};
+  ActivityContexts() {
+    for (std::size_t a = 0; a < ctx.size(); ++a)
+      ctx[a] = static_cast<uint8_t>(std::min(15, static_cast<int>(2.0 * std::log2(1.0 + a))));
+  }
+};
+const ActivityContexts kActivity;
+
+struct GridDims {
+  uint32_t n0 = 0, n1 = 0, n2 = 0;
+  std::size_t slice() const { return static_cast<std::size_t>(n1) * n2; }
+  std::size_t cells() const { return slice() * n0; }
+};
+
+// Rows of the filled grid around the current cell.
+struct Rows {
+  const int32_t* r;   // current row
+  const int32_t* n;   // previous row (valid when i1 >= 1)
+  const int32_t* nn;  // two rows up (valid when i1 >= 2)
+  const int32_t* u;   // same row of the previous slice, or nullptr
+};
+
+inline Rows rows_at(const int32_t* q, const GridDims& g, uint32_t i0, uint32_t i1) {
+  const int32_t* r = q + i0 * g.slice() + static_cast<std::size_t>(i1) * g.n2;
+  Rows w{r, i1 >= 1 ? r - g.n2 : nullptr, i1 >= 2 ? r - 2 * g.n2 : nullptr,
+         i0 >= 1 ? r - g.slice() : nullptr};
+  return w;
+}
+
+inline bool interior(uint32_t i1, uint32_t i2) {
+  return i1 >= 2 && i2 >= 3;
+}
+
+inline void interior_features(const Rows& w, uint32_t i2, uint32_t n2, int64_t f[kTaps]) {
+  const uint32_t e1 = i2 + 1 >= n2 ? i2 + 1 - n2 : i2 + 1;
+  const uint32_t e2 = i2 + 2 >= n2 ? (i2 + 2 - n2) % n2 : i2 + 2;
+  const int64_t w1 = w.r[i2 - 1];
+  const int32_t* u = w.u ? w.u : w.n;
+  f[0] = w.r[i2 - 2] - w1;
+  f[1] = w.n[i2] - w1;
+  f[2] = w.n[i2 - 1] - w1;
+  f[3] = w.n[e1] - w1;
+  f[4] = w.n[e2] - w1;
+  f[5] = w.n[i2 - 2] - w1;
+  f[6] = w.nn[i2] - w1;
+  f[7] = w.r[i2 - 3] - w1;
+  f[8] = u[i2] - w1;
+  f[9] = u[i2 - 1] - w1;
+}
+
+inline int64_t interior_prediction(const Rows& w, uint32_t i2, uint32_t n2, const int16_t* wt) {
+  int64_t f[kTaps];
+  interior_features(w, i2, n2, f);
+  int64_t acc = 0;
+  for (int k = 0; k < kTaps; ++k) acc += f[k] * wt[k];
+  return w.r[i2 - 1] + ((acc + (1 << (kWeightShift - 1))) >> kWeightShift);
+}
+
+inline int64_t edge_prediction(const Rows& w, uint32_t i1, uint32_t i2) {
+  if (i1 >= 1) return i2 >= 1 ? int64_t{w.n[i2]} + w.r[i2 - 1] - w.n[i2 - 1] : w.n[i2];
+  if (w.u) return i2 >= 1 ? int64_t{w.u[i2]} + w.r[i2 - 1] - w.u[i2 - 1] : w.u[i2];
+  if (i2 >= 2) return 2 * int64_t{w.r[i2 - 1]} - w.r[i2 - 2];
+  if (i2 == 1) return w.r[0];
+  return 0;
+}
+
+inline int32_t fill_value(const Rows& w, uint32_t i1, uint32_t i2) {
+  if (i2 >= 1) return w.r[i2 - 1];
+  if (i1 >= 1) return w.n[i2];
+  if (w.u) return w.u[i2];
+  return 0;
+}
+
+inline int residual_context(const uint8_t* rm_row, uint32_t i1, uint32_t i2, uint32_t n2) {
+  if (!interior(i1, i2)) return kEdgeContext;
+  const uint8_t* up = rm_row - n2;
+  const uint32_t e1 = i2 + 1 >= n2 ? i2 + 1 - n2 : i2 + 1;
+  const int a = rm_row[i2 - 1] + up[i2] + ((up[i2 - 1] + up[e1]) >> 1);
+  return kActivity.ctx[a];
+}
+
+inline uint8_t magnitude(int64_t r) {
+  const uint64_t m = r < 0 ? static_cast<uint64_t>(-r) : static_cast<uint64_t>(r);
+  return static_cast<uint8_t>(std::min<uint64_t>(m, 255));
+}
+
+inline int mask_context(const uint8_t* st, const GridDims& g, uint32_t i0, uint32_t i1,
+                        uint32_t i2) {
+  const std::size_t idx = i0 * g.slice() + static_cast<std::size_t>(i1) * g.n2 + i2;
+  int n = -1, ne = -1, wv = -1;
+  if (i1 >= 1) {
+    n = st[idx - g.n2];
+    ne = st[idx - g.n2 + (i2 + 1 < g.n2 ? 1 : 0)];
+  } else if (i0 >= 1) {
+    n = st[idx - g.slice()];
+    ne = n;
+  }
+  if (i2 >= 1) wv = st[idx - 1];
+  if (wv < 0) wv = n < 0 ? 0 : n;
+  if (n < 0) n = ne = wv;
+  return wv * 9 + n * 3 + ne;
+}
+
+// ---- grid encoder ---------------------------------------------------------------------------
+
+std::array<int16_t, kTaps> fit_weights(const int32_t* q, const uint8_t* st, const GridDims& g,
+                                       uint32_t i0) {
+  Eigen::Matrix<double, kTaps, kTaps> ata = Eigen::Matrix<double, kTaps, kTaps>::Zero();
+  Eigen::Matrix<double, kTaps, 1> atb = Eigen::Matrix<double, kTaps, 1>::Zero();
+  std::size_t used = 0;
+  const std::size_t base = i0 * g.slice();
+  for (uint32_t i1 = 2; i1 < g.n1; ++i1) {
+    const Rows w = rows_at(q, g, i0, i1);
+    const uint8_t* sr = st + base + static_cast<std::size_t>(i1) * g.n2;
+    for (uint32_t i2 = 3; i2 < g.n2; ++i2) {
+      if (sr[i2] != kValid) continue;
+      // Train only where the neighbourhood holds real values.
+      const uint8_t* sn = sr - g.n2;
+      const uint32_t e1 = (i2 + 1) % g.n2, e2 = (i2 + 2) % g.n2;
+      if (sr[i2 - 1] | sr[i2 - 2] | sr[i2 - 3] | sn[i2] | sn[i2 - 1] | sn[i2 - 2] | sn[e1] |
+          sn[e2] | (sn - g.n2)[i2])
+        continue;
+      int64_t f[kTaps];
+      interior_features(w, i2, g.n2, f);
+      const double t = static_cast<double>(int64_t{w.r[i2]} - w.r[i2 - 1]);
+      Eigen::Matrix<double, kTaps, 1> x;
+      for (int k = 0; k < kTaps; ++k) x[k] = static_cast<double>(f[k]);
+      ata.selfadjointView<Eigen::Upper>().rankUpdate(x);
+      atb += x * t;
+      ++used;
+    }
+  }
+  std::array<int16_t, kTaps> wq{};
+  if (used < 4 * kTaps) {
+    wq[1] = 1 << kWeightShift;  // plane predictor W + N - NW
+    wq[2] = -(1 << kWeightShift);
+    return wq;
+  }
+  Eigen::Matrix<double, kTaps, kTaps> full = ata.selfadjointView<Eigen::Upper>();
+  const double ridge = 1e-6 * full.trace() / kTaps + 1e-9;
+  full.diagonal().array() += ridge;
+  const Eigen::Matrix<double, kTaps, 1> sol = full.ldlt().solve(atb);
+  for (int k = 0; k < kTaps; ++k) {
+    const double v = std::isfinite(sol[k]) ? sol[k] * (1 << kWeightShift) : 0.0;
+    wq[k] = static_cast<int16_t>(std::clamp<double>(std::llround(v), -32767, 32767));
+  }
+  return wq;
+}
+
+std::vector<uint8_t> encode_grid(const GridDims& g, std::vector<std::vector<int32_t>> q,
+                                 const std::vector<std::vector<uint8_t>>& state) {
+  const std::size_t nc = q.size();
+  ByteWriter w;
+  w.u32(g.n0);
+  w.u32(g.n1);
+  w.u32(g.n2);
+  w.u32(static_cast<uint32_t>(nc));
+
+  // Validity masks.
+  BinEncoder mask;
+  for (std::size_t c = 0; c < nc; ++c) {
+    const bool same = c > 0 && state[c] == state[c - 1];
+    w.u8(same ? 1 : 0);
+  }
+  for (std::size_t c = 0; c < nc; ++c) {
+    if (c > 0 && state[c] == state[c - 1]) continue;
+    std::vector<std::array<uint16_t, 2>> probs(kMaskContexts, {1024, 1024});
+    const uint8_t* st = state[c].data();
+    std::size_t idx = 0;
+    for (uint32_t i0 = 0; i0 < g.n0; ++i0)
+      for (uint32_t i1 = 0; i1 < g.n1; ++i1)
+        for (uint32_t i2 = 0; i2 < g.n2; ++i2, ++idx) {
+          auto& p = probs[mask_context(st, g, i0, i1, i2)];
+          mask.put(p[0], st[idx] != kValid);
+          if (st[idx] != kValid) mask.put(p[1], st[idx] == kZero);
+        }
+  }
+  w.block(mask.finish());
+
+  // Fill invalid cells, fit the per-slice predictors, code residuals.
+  ByteWriter weights;
+  IntEncoder res(kResidualContexts);
+  std::vector<uint8_t> rm(g.slice());
+  for (std::size_t c = 0; c < nc; ++c) {
+    int32_t* qc = q[c].data();
+    const uint8_t* st = state[c].data();
+    std::size_t idx = 0;
+    for (uint32_t i0 = 0; i0 < g.n0; ++i0)
+      for (uint32_t i1 = 0; i1 < g.n1; ++i1) {
+        const Rows rw = rows_at(qc, g, i0, i1);
+        for (uint32_t i2 = 0; i2 < g.n2; ++i2, ++idx)
+          if (st[idx] != kValid) qc[idx] = fill_value(rw, i1, i2);
+      }
+    for (uint32_t i0 = 0; i0 < g.n0; ++i0) {
+      const auto wt = fit_weights(qc, st, g, i0);
+      for (auto v : wt) weights.i16(v);
+      for (uint32_t i1 = 0; i1 < g.n1; ++i1) {
+        const Rows rw = rows_at(qc, g, i0, i1);
+        const std::size_t row = i0 * g.slice() + static_cast<std::size_t>(i1) * g.n2;
+        uint8_t* rmr = rm.data() + static_cast<std::size_t>(i1) * g.n2;
+        for (uint32_t i2 = 0; i2 < g.n2; ++i2) {
+          if (st[row + i2] != kValid) {
+            rmr[i2] = 0;
+            continue;
+          }
+          const int64_t pred = interior(i1, i2) ? interior_prediction(rw, i2, g.n2, wt.data())
+                                                : edge_prediction(rw, i1, i2);
+          const int64_t r = int64_t{rw.r[i2]} - pred;
+          res.put_signed(residual_context(rmr, i1, i2, g.n2), r);
+          rmr[i2] = magnitude(r);
+        }
+      }
+    }
+  }
+  w.block(weights.data());
+  w.block(res.finish());
+  return std::move(w.data());
+}
+
+// ---- grid decoder ---------------------------------------------------------------------------
+
+void decode_grid(std::span<const uint8_t> data, const GridDims& g, std::size_t nc,
+                 std::vector<std::vector<int32_t>>& q, std::vector<std::vector<uint8_t>>& state) {
+  ByteReader r(data);
+  if (r.u32() != g.n0 || r.u32() != g.n1 || r.u32() != g.n2 || r.u32() != nc)
+    throw CorruptData("grid dimensions disagree with the table header");
+  if (g.cells() * nc > max_cells_for(data.size()))
+    throw CorruptData("grid size not justified by the data length");
+  std::vector<uint8_t> same(nc);
+  for (std::size_t c = 0; c < nc; ++c) {
+    same[c] = r.u8();
+    if (same[c] > 1 || (c == 0 && same[c])) throw CorruptData("bad mask flag");
+  }
+  q.assign(nc, std::vector<int32_t>(g.cells()));
+  state.assign(nc, std::vector<uint8_t>(g.cells()));
+  {
+    BinDecoder mask(r.block());
+    for (std::size_t c = 0; c < nc; ++c) {
+      if (same[c]) {
+        state[c] = state[c - 1];
+        continue;
+      }
+      std::vector<std::array<uint16_t, 2>> probs(kMaskContexts, {1024, 1024});
+      uint8_t* st = state[c].data();
+      std::size_t idx = 0;
+      for (uint32_t i0 = 0; i0 < g.n0; ++i0)
+        for (uint32_t i1 = 0; i1 < g.n1; ++i1)
+          for (uint32_t i2 = 0; i2 < g.n2; ++i2, ++idx) {
+            auto& p = probs[mask_context(st, g, i0, i1, i2)];
+            uint8_t s = kValid;
+            if (mask.get(p[0])) s = mask.get(p[1]) ? kZero : kInvalid;
+            st[idx] = s;
+          }
+      if (mask.overrun()) throw CorruptData("validity mask truncated");
+    }
+  }
+  const auto wbytes = r.block();
+  if (wbytes.size() != nc * g.n0 * kTaps * 2) throw CorruptData("predictor table has wrong size");
+  ByteReader wr(wbytes);
+  IntDecoder res(r.block(), kResidualContexts);
+  std::vector<uint8_t> rm(g.slice());
+  for (std::size_t c = 0; c < nc; ++c) {
+    int32_t* qc = q[c].data();
+    const uint8_t* st = state[c].data();
+    for (uint32_t i0 = 0; i0 < g.n0; ++i0) {
+      int16_t wt[kTaps];
+      for (auto& v : wt) v = wr.i16();
+      for (uint32_t i1 = 0; i1 < g.n1; ++i1) {
+        const Rows rw = rows_at(qc, g, i0, i1);
+        int32_t* out = const_cast<int32_t*>(rw.r);
+        const uint8_t* sr = st + i0 * g.slice() + static_cast<std::size_t>(i1) * g.n2;
+        uint8_t* rmr = rm.data() + static_cast<std::size_t>(i1) * g.n2;
+        for (uint32_t i2 = 0; i2 < g.n2; ++i2) {
+          if (sr[i2] != kValid) {
+            out[i2] = fill_value(rw, i1, i2);
+            rmr[i2] = 0;
+            continue;
+          }
+          const bool in = interior(i1, i2);
+          const int64_t pred =
+              in ? interior_prediction(rw, i2, g.n2, wt) : edge_prediction(rw, i1, i2);
+          const int ctx = in ? [&] {
+            const uint8_t* up = rmr - g.n2;
+            const uint32_t e1 = i2 + 1 >= g.n2 ? i2 + 1 - g.n2 : i2 + 1;
+            return static_cast<int>(
+                kActivity.ctx[rmr[i2 - 1] + up[i2] + ((up[i2 - 1] + up[e1]) >> 1)]);
+          }()
+                             : kEdgeContext;
+          const int64_t res_v = res.get_signed(ctx);
+          const int64_t v = pred + res_v;
+          if (v < std::numeric_limits<int32_t>::min() || v > std::numeric_limits<int32_t>::max())
+            throw CorruptData("decoded value out of range");
+          out[i2] = static_cast<int32_t>(v);
+          rmr[i2] = magnitude(res_v);
+        }
+      }
+    }
+  }
+  res.check_end();
+}
+
+// ---- channels -------------------------------------------------------------------------------
+
+void write_channels(ByteWriter& w, const std::vector<Channel>& ch) {
+  w.varint(ch.size());
+  for (const auto& c : ch) {
+    w.varint(c.name.size());
+    w.bytes({reinterpret_cast<const uint8_t*>(c.name.data()), c.name.size()});
+    w.u8(c.wavelength_nm ? 1 : 0);
+    w.f64(c.wavelength_nm.value_or(0.0));
+  }
+}
+
+std::vector<Channel> read_channels(ByteReader& r) {
+  const uint64_t n = r.varint();
+  if (n == 0 || n > 1024) throw CorruptData("implausible channel count");
+  std::vector<Channel> ch;
+  for (uint64_t i = 0; i < n; ++i) {
+    const uint64_t len = r.varint();
+    if (len > 256) throw CorruptData("channel name too long");
+    const auto b = r.bytes(static_cast<std::size_t>(len));
+    Channel c;
+    c.name.assign(b.begin(), b.end());
+    const uint8_t has = r.u8();
+    const double wl = r.f64();
+    if (has) c.wavelength_nm = wl;
+    ch.push_back(std::move(c));
+  }
+  return ch;
+}
+
+// ---- log-domain quantisation of planar tables -----------------------------------------------
+
+double precision_step(double precision) {
+  if (!(precision > 0.0) || precision > 0.5)
+    throw Error("precision " + std::to_string(precision) + " must be in (0, 0.5]");
+  if (precision < 1e-7) throw Error("precision below 1e-7 is not supported");
+  return 2.0 * std::log1p(precision) * (1.0 - 1e-7);
+}
+
+int32_t log_quantise(double v, double step) {
+  const double x = std::log(v) / step;
+  if (!(std::abs(x) < 2.0e9)) throw Error("value range too wide for the declared precision");
+  return static_cast<int32_t>(std::llround(x));
+}
+
+// Writes value (and sigma) grids for a planar table with `g` grid dims.
+void encode_planar(ByteWriter& w, const GridDims& g, const std::vector<std::vector<double>>& values,
+                   const std::vector<std::vector<double>>& sigma, const EncodeOptions& opts,
+                   PrecisionInfo* info) {
+  const std::size_t nc = values.size();
+  const bool has_sigma = !sigma.empty();
+  const double declared = precision_step(opts.precision);
+  std::vector<double> steps(nc);
+  std::vector<std::vector<int32_t>> q(nc, std::vector<int32_t>(g.cells()));
+  std::vector<std::vector<uint8_t>> st(nc, std::vector<uint8_t>(g.cells()));
+  for (std::size_t c = 0; c < nc; ++c) {
+    double s = has_sigma ? std::numeric_limits<double>::infinity() : declared;
+    bool any_without_sigma = false;
+    for (std::size_t i = 0; i < g.cells(); ++i) {
+      const double v = values[c][i];
+      if (std::isinf(v)) throw Error("table holds an infinite value");
+      if (!has_sigma || !(v > 0.0)) continue;
+      const double sg = sigma[c][i];
+      if (!(sg >= 0.0) || std::isinf(sg)) throw Error("table holds a negative or non-finite sigma");
+      if (sg == 0.0)
+        any_without_sigma = true;
+      else
+        s = std::min(s, std::log1p(kSigmaStepFraction * sg / v) * (1.0 - 1e-7));
+    }
+    if (any_without_sigma || !std::isfinite(s)) s = std::min(s, declared);
+    s = std::max(s, 1e-9);
+    steps[c] = s;
+    for (std::size_t i = 0; i < g.cells(); ++i) {
+      const double v = values[c][i];
+      if (!cell_valid(v)) {
+        st[c][i] = kInvalid;
+      } else if (v == 0.0) {
+        st[c][i] = kZero;
+      } else {
+        st[c][i] = kValid;
+        q[c][i] = log_quantise(v, s);
+      }
+    }
+  }
+  for (double s : steps) w.f64(s);
+  w.block(encode_grid(g, q, st));
+  if (has_sigma) {
+    const double ls = 2.0 * std::log1p(kSigmaRelativePrecision);
+    for (std::size_t c = 0; c < nc; ++c)
+      for (std::size_t i = 0; i < g.cells(); ++i) {
+        if (st[c][i] == kInvalid) continue;
+        const double sg = sigma[c][i];
+        if (!(sg >= 0.0) || std::isinf(sg))
+          throw Error("table holds a negative or non-finite sigma");
+        if (sg == 0.0) {
+          st[c][i] = kZero;
+        } else {
+          st[c][i] = kValid;
+          q[c][i] = log_quantise(sg, ls);
+        }
+      }
+    w.f64(ls);
+    w.block(encode_grid(g, q, st));
+  }
+  if (info) {
+    nlohmann::json errs = nlohmann::json::array();
+    for (double s : steps) errs.push_back(std::expm1(s / 2));
+    (*info)["value_max_relative_error"] = errs;
+    (*info)["value_log_step"] = steps;
+    (*info)["declared_precision"] = opts.precision;
+    if (has_sigma) {
+      (*info)["sigma_step_fraction"] = kSigmaStepFraction;
+      (*info)["sigma_relative_precision"] = kSigmaRelativePrecision;
+    }
+  }
+}
+
+// Turns log-quantised integers back into values: exp(q * step) from two small tables.
+void dequantise(const std::vector<int32_t>& q, const std::vector<uint8_t>& st, double step,
+                std::vector<double>& out) {
+  out.resize(q.size());
+  int64_t lo = std::numeric_limits<int64_t>::max(), hi = std::numeric_limits<int64_t>::min();
+  for (std::size_t i = 0; i < q.size(); ++i)
+    if (st[i] == kValid) {
+      lo = std::min<int64_t>(lo, q[i]);
+      hi = std::max<int64_t>(hi, q[i]);
+    }
+  const bool tabulate = lo <= hi && hi - lo < (int64_t{1} << 24);
+  std::vector<double> low_t, high_t;
+  double base = 0;
+  if (tabulate) {
+    low_t.resize(4096);
+    for (int k = 0; k < 4096; ++k) low_t[k] = std::exp(k * step);
+    high_t.resize(static_cast<std::size_t>((hi - lo) >> 12) + 1);
+    for (std::size_t k = 0; k < high_t.size(); ++k)
+      high_t[k] = std::exp(static_cast<double>(k) * 4096.0 * step);
+    base = std::exp(static_cast<double>(lo) * step);
+  }
+  for (std::size_t i = 0; i < q.size(); ++i) {
+    if (st[i] == kInvalid) {
+      out[i] = -1.0;
+    } else if (st[i] == kZero) {
+      out[i] = 0.0;
+    } else if (tabulate) {
+      const auto k = static_cast<uint32_t>(q[i] - lo);
+      out[i] = base * high_t[k >> 12] * low_t[k & 4095];
+    } else {
+      out[i] = std::exp(q[i] * step);
+    }
+  }
+}
+
+void decode_planar(ByteReader& r, const GridDims& g, std::size_t nc, bool has_sigma,
+                   std::vector<std::vector<double>>& values,
+                   std::vector<std::vector<double>>& sigma) {
+  std::vector<double> steps(nc);
+  for (auto& s : steps) {
+    s = r.f64();
+    if (!(s >= 1e-10 && s <= 2.0)) throw CorruptData("quantisation step out of range");
+  }
+  std::vector<std::vector<int32_t>> q;
+  std::vector<std::vector<uint8_t>> st;
+  decode_grid(r.block(), g, nc, q, st);
+  values.assign(nc, {});
+  for (std::size_t c = 0; c < nc; ++c) dequantise(q[c], st[c], steps[c], values[c]);
+  sigma.clear();
+  if (has_sigma) {
+    const double ls = r.f64();
+    if (!(ls >= 1e-10 && ls <= 2.0)) throw CorruptData("sigma step out of range");
+    decode_grid(r.block(), g, nc, q, st);
+    sigma.assign(nc, {});
+    for (std::size_t c = 0; c < nc; ++c) {
+      dequantise(q[c], st[c], ls, sigma[c]);
+      for (std::size_t i = 0; i < g.cells(); ++i)
+        if (!cell_valid(values[c][i])) sigma[c][i] = 0.0;
+    }
+  }
+}
+
+uint32_t checked_dim(ByteReader& r) {
+  const uint32_t v = r.u32();
+  if (v == 0 || v > 65536) throw CorruptData("table dimension out of range");
+  return v;
+}
+
+template <class F>
+auto guarded(const std::string& source, const char* what, F&& f) {
+  try {
+    return f();
+  } catch (const CorruptData& e) {
+    throw Error(source + ": corrupt " + what + ": " + e.what());
+  } catch (const std::bad_alloc&) {
+    throw Error(source + ": corrupt " + what + ": sizes exceed available memory");
+  }
+}
+
+}  // namespace
+
+// ---- tables ---------------------------------------------------------------------------------
+
+std::vector<uint8_t> encode_table(const IsotropicTable& t, const EncodeOptions& opts,
+                                  PrecisionInfo* info) {
+  t.check_shape();
+  ByteWriter w;
+  w.u32(kMagicIso);
+  w.u8(kCodecVersion);
+  w.u32(static_cast<uint32_t>(t.n_theta_h));
+  w.u32(static_cast<uint32_t>(t.n_theta_d));
+  w.u32(static_cast<uint32_t>(t.n_phi_d));
+  w.u8(static_cast<uint8_t>(t.theta_h_mapping));
+  write_channels(w, t.channels);
+  w.u8(t.has_sigma() ? 1 : 0);
+  const GridDims g{static_cast<uint32_t>(t.n_theta_h), static_cast<uint32_t>(t.n_theta_d),
+                   static_cast<uint32_t>(t.n_phi_d)};
+  encode_planar(w, g, t.values, t.sigma, opts, info);
+  return std::move(w.data());
+}
+
+IsotropicTable decode_isotropic_table(std::span<const uint8_t> data, const std::string& source) {
+  return guarded(source, "isotropic table", [&] {
+    ByteReader r(data);
+    if (r.u32() != kMagicIso) throw CorruptData("not an isotropic table payload");
+    if (r.u8() != kCodecVersion) throw CorruptData("unsupported table codec version");
+    IsotropicTable t;
+    t.n_theta_h = static_cast<int>(checked_dim(r));
+    t.n_theta_d = static_cast<int>(checked_dim(r));
+    t.n_phi_d = static_cast<int>(checked_dim(r));
+    const uint8_t mapping = r.u8();
+    if (mapping > 1) throw CorruptData("unknown theta_h mapping");
+    t.theta_h_mapping = static_cast<ThetaHMapping>(mapping);
+    t.channels = read_channels(r);
+    const uint8_t has_sigma = r.u8();
+    if (has_sigma > 1) throw CorruptData("bad sigma flag");
+    const GridDims g{static_cast<uint32_t>(t.n_theta_h), static_cast<uint32_t>(t.n_theta_d),
+                     static_cast<uint32_t>(t.n_phi_d)};
+    if (g.cells() * t.channels.size() > max_cells_for(data.size()))
+      throw CorruptData("table size not justified by the data length");
+    decode_planar(r, g, t.channels.size(), has_sigma, t.values, t.sigma);
+    return t;
+  });
+}
+
+std::vector<uint8_t> encode_table(const AnisotropicTable& t, const EncodeOptions& opts,
+                                  PrecisionInfo* info) {
+  t.check_shape();
+  ByteWriter w;
+  w.u32(kMagicAniso);
+  w.u8(kCodecVersion);
+  for (int n : {t.n_theta_i, t.n_phi_i, t.n_theta_o, t.n_phi_o}) w.u32(static_cast<uint32_t>(n));
+  write_channels(w, t.channels);
+  w.u8(t.has_sigma() ? 1 : 0);
+  const GridDims g{static_cast<uint32_t>(t.n_theta_i * t.n_phi_i),
+                   static_cast<uint32_t>(t.n_theta_o), static_cast<uint32_t>(t.n_phi_o)};
+  encode_planar(w, g, t.values, t.sigma, opts, info);
+  return std::move(w.data());
+}
+
+AnisotropicTable decode_anisotropic_table(std::span<const uint8_t> data,
+                                          const std::string& source) {
+  return guarded(source, "anisotropic table", [&] {
+    ByteReader r(data);
+    if (r.u32() != kMagicAniso) throw CorruptData("not an anisotropic table payload");
+    if (r.u8() != kCodecVersion) throw CorruptData("unsupported table codec version");
+    AnisotropicTable t;
+    t.n_theta_i = static_cast<int>(checked_dim(r));
+    t.n_phi_i = static_cast<int>(checked_dim(r));
+    t.n_theta_o = static_cast<int>(checked_dim(r));
+    t.n_phi_o = static_cast<int>(checked_dim(r));
+    if (static_cast<uint64_t>(t.n_theta_i) * t.n_phi_i > 65536)
+      throw CorruptData("table dimension out of range");
+    t.channels = read_channels(r);
+    const uint8_t has_sigma = r.u8();
+    if (has_sigma > 1) throw CorruptData("bad sigma flag");
+    const GridDims g{static_cast<uint32_t>(t.n_theta_i * t.n_phi_i),
+                     static_cast<uint32_t>(t.n_theta_o), static_cast<uint32_t>(t.n_phi_o)};
+    if (g.cells() * t.channels.size() > max_cells_for(data.size()))
+      throw CorruptData("table size not justified by the data length");
+    decode_planar(r, g, t.channels.size(), has_sigma, t.values, t.sigma);
+    return t;
+  });
+}
+
+// ---- scattered samples ----------------------------------------------------------------------
+// Contexts: 0-3 angle deltas, 4 value kind, 5 sigma exponent delta, 6 value in sigma/4 steps,
+// 7 log-value delta (first channel), 8 log-value delta from the previous channel.
+
+namespace {
+constexpr int kSampleContexts = 9;
+enum ValueKind : uint64_t { kPositive = 0, kNegative = 1, kZeroValue = 2, kExact = 3 };
+}  // namespace
+
+std::vector<uint8_t> encode_samples(const SampleSet& s, const EncodeOptions& opts,
+                                    PrecisionInfo* info) {
+  const double vstep = precision_step(opts.precision);
+  if (!(opts.angle_step > 0.0) || opts.angle_step > 0.1)
+    throw Error("angle step must be in (0, 0.1] radians");
+  const double ls = 2.0 * std::log1p(kSigmaRelativePrecision);
+  const std::size_t nc = s.channel_count();
+  ByteWriter w;
+  w.u32(kMagicSamples);
+  w.u8(kCodecVersion);
+  w.u64(s.size());
+  write_channels(w, s.channels());
+  w.u8(s.has_sigma() ? 1 : 0);
+  w.u8(s.allow_negative() ? 1 : 0);
+  w.f64(opts.angle_step);
+  w.f64(vstep);
+  w.f64(ls);
+  IntEncoder enc(kSampleContexts);
+  std::array<int64_t, 4> prev_angle{};
+  std::vector<int64_t> prev_q(nc, 0), prev_sq(nc, 0);
+  const std::array<std::span<const double>, 4> cols{s.theta_i(), s.phi_i(), s.theta_o(), s.phi_o()};
+  for (std::size_t i = 0; i < s.size(); ++i) {
+    for (int a = 0; a < 4; ++a) {
+      const double x = cols[a][i] / opts.angle_step;
+      if (!(std::abs(x) < 9e15)) throw Error("sample angle is not finite");
+      const int64_t qa = std::llround(x);
+      enc.put_signed(a, qa - prev_angle[a]);
+      prev_angle[a] = qa;
+    }
+    int64_t q_prev_channel = 0;
+    for (std::size_t c = 0; c < nc; ++c) {
+      const double v = s.value(c)[i];
+      if (!std::isfinite(v)) throw Error("sample value is not finite");
+      if (s.has_sigma()) {
+        const double sg = s.sigma(c)[i];
+        if (!(sg >= 0.0) || !std::isfinite(sg)) throw Error("sample sigma negative or not finite");
+        if (sg == 0.0 || !(sg > 1e-300)) {
+          enc.put(4, kExact);
+          enc.put(4 + 4, std::bit_cast<uint64_t>(v));
+          continue;
+        }
+        enc.put(4, kPositive);
+        const int64_t sq = static_cast<int64_t>(std::floor(std::log(sg) / ls));
+        enc.put_signed(5, sq - prev_sq[c]);
+        prev_sq[c] = sq;
+        const double step = std::exp(static_cast<double>(sq) * ls) * kSigmaStepFraction;
+        const double x = v / step;
+        if (!(std::abs(x) < 9e15)) throw Error("sample value too large for its sigma");
+        enc.put_signed(6, std::llround(x));
+        continue;
+      }
+      if (v == 0.0) {
+        enc.put(4, kZeroValue);
+        continue;
+      }
+      enc.put(4, v > 0 ? kPositive : kNegative);
+      const int64_t q = log_quantise(std::abs(v), vstep);
+      if (c == 0) {
+        enc.put_signed(7, q - prev_q[0]);
+        prev_q[0] = q;
+      } else {
+        enc.put_signed(8, q - q_prev_channel);
+      }
+      q_prev_channel = q;
+    }
+  }
+  w.block(enc.finish());
+  if (info) {
+    (*info)["angle_step_rad"] = opts.angle_step;
+    if (s.has_sigma()) {
+      (*info)["sigma_step_fraction"] = kSigmaStepFraction;
+      (*info)["sigma_relative_precision"] = kSigmaRelativePrecision;
+    } else {
+      (*info)["value_max_relative_error"] = std::expm1(vstep / 2);
+      (*info)["declared_precision"] = opts.precision;
+    }
+  }
+  return std::move(w.data());
+}
+
+SampleSet decode_samples(std::span<const uint8_t> data, const std::string& source) {
+  return guarded(source, "sample payload", [&] {
+    ByteReader r(data);
+    if (r.u32() != kMagicSamples) throw CorruptData("not a sample payload");
+    if (r.u8() != kCodecVersion) throw CorruptData("unsupported sample codec version");
+    const uint64_t n = r.u64();
+    auto channels = read_channels(r);
+    const std::size_t nc = channels.size();
+    const uint8_t has_sigma = r.u8(), allow_negative = r.u8();
+    if (has_sigma > 1 || allow_negative > 1) throw CorruptData("bad flag");
+    const double astep = r.f64(), vstep = r.f64(), ls = r.f64();
+    if (!(astep > 0 && astep <= 0.1) || !(vstep >= 1e-10 && vstep <= 2) ||
+        !(ls >= 1e-10 && ls <= 2))
+      throw CorruptData("quantisation step out of range");
+    if (n * (4 + nc) > max_cells_for(data.size()))
+      throw CorruptData("sample count not justified by the data length");
+    IntDecoder dec(r.block(), kSampleContexts);
+    SampleSet s(channels, has_sigma);
+    s.set_allow_negative(allow_negative);
+    s.resize(static_cast<std::size_t>(n));
+    std::array<int64_t, 4> prev_angle{};
+    std::vector<int64_t> prev_q(nc, 0), prev_sq(nc, 0);
+    auto add = [](int64_t a, int64_t b) {
+      int64_t out;
+      if (__builtin_add_overflow(a, b, &out)) throw CorruptData("integer overflow");
+      return out;
+    };
+    for (std::size_t i = 0; i < n; ++i) {
+      double ang[4];
+      for (int a = 0; a < 4; ++a) {
+        prev_angle[a] = add(prev_angle[a], dec.get_signed(a));
+        ang[a] = static_cast<double>(prev_angle[a]) * astep;
+      }
+      s.set_direction(i, {ang[0], ang[1], ang[2], ang[3]});
+      int64_t q_prev_channel = 0;
+      for (std::size_t c = 0; c < nc; ++c) {
+        const uint64_t kind = dec.get(4);
+        double v = 0;
+        if (has_sigma) {
+          if (kind == kExact) {
+            v = std::bit_cast<double>(dec.get(8));
+            if (!std::isfinite(v)) throw CorruptData("non-finite value");
+            s.sigma(c)[i] = 0.0;
+          } else if (kind == kPositive) {
+            prev_sq[c] = add(prev_sq[c], dec.get_signed(5));
+            const double sg = std::exp(static_cast<double>(prev_sq[c]) * ls);
+            s.sigma(c)[i] = sg;
+            v = static_cast<double>(dec.get_signed(6)) * sg * kSigmaStepFraction;
+          } else {
+            throw CorruptData("bad value kind");
+          }
+        } else if (kind == kZeroValue) {
+          v = 0.0;
+        } else if (kind == kPositive || kind == kNegative) {
+          int64_t q;
+          if (c == 0) {
+            q = prev_q[0] = add(prev_q[0], dec.get_signed(7));
+          } else {
+            q = add(q_prev_channel, dec.get_signed(8));
+          }
+          q_prev_channel = q;
+          v = std::exp(static_cast<double>(q) * vstep);
+          if (kind == kNegative) v = -v;
+        } else {
+          throw CorruptData("bad value kind");
+        }
+        s.value(c)[i] = v;
+      }
+    }
+    dec.check_end();
+    return s;
+  });
+}
+
+}  // namespace gonio

@@ -1,0 +1,129 @@
+// Static-model rANS with per-context frequency tables (see entropy.hpp).
+#include "entropy.hpp"
+
+#include <algorithm>
+
+namespace gonio::store_detail {
+
+FrequencyTable normalise_counts(const std::array<uint64_t, kAlphabet>& counts) {
+  FrequencyTable t;
+  uint64_t total = 0;
+  for (auto c : counts) total += c;
+  if (total == 0) {
+    t.freq[0] = kProbScale;
+  } else {
+    uint64_t sum = 0;
+    for (int s = 0; s < kAlphabet; ++s) {
+      if (counts[s] == 0) continue;
+      const uint64_t f = std::max<uint64_t>(1, (counts[s] * kProbScale + total / 2) / total);
+      t.freq[s] = static_cast<uint32_t>(f);
+      sum += f;
+    }
+    // Fix the total: adjust the most frequent symbols, never dropping one below 1.
+    while (sum != kProbScale) {
+      int best = 0;
+      for (int s = 1; s < kAlphabet; ++s)
+        if (t.freq[s] > t.freq[best]) best = s;
+      if (sum < kProbScale) {
+        t.freq[best] += static_cast<uint32_t>(kProbScale - sum);
+        sum = kProbScale;
+      } else {
+        const uint64_t excess = sum - kProbScale;
+        const uint64_t take = std::min<uint64_t>(excess, t.freq[best] - 1);
+        t.freq[best] -= static_cast<uint32_t>(std::max<uint64_t>(take, 1));
+        sum -= std::max<uint64_t>(take, 1);
+      }
+    }
+  }
+  uint32_t start = 0;
+  for (int s = 0; s < kAlphabet; ++s) {
+    t.start[s] = start;
+    start += t.freq[s];
+  }
+  return t;
+}
+
+void write_table(ByteWriter& w, const FrequencyTable& t) {
+  int n = 0;
+  for (int s = 0; s < kAlphabet; ++s)
+    if (t.freq[s]) n = s + 1;
+  w.u8(static_cast<uint8_t>(n));
+  for (int s = 0; s < n; ++s) w.varint(t.freq[s]);
+}
+
+FrequencyTable read_table(ByteReader& r) {
+  FrequencyTable t;
+  const int n = r.u8();
+  if (n > kAlphabet) throw CorruptData("frequency table has too many symbols");
+  uint64_t sum = 0;
+  for (int s = 0; s < n; ++s) {
+    const uint64_t f = r.varint();
+    if (f > kProbScale) throw CorruptData("frequency out of range");
+    t.freq[s] = static_cast<uint32_t>(f);
+    sum += f;
+  }
+  if (sum != kProbScale) throw CorruptData("frequency table does not sum to the scale");
+  uint32_t start = 0;
+  for (int s = 0; s < kAlphabet; ++s) {
+    t.start[s] = start;
+    start += t.freq[s];
+  }
+  return t;
+}
+
+std::vector<uint8_t> IntEncoder::finish() {
+  std::vector<FrequencyTable> tables;
+  tables.reserve(counts_.size());
+  for (const auto& c : counts_) tables.push_back(normalise_counts(c));
+
+  std::vector<uint8_t> rev;
+  rev.reserve(sym_.size() / 2 + 16);
+  uint32_t x = IntDecoder::kRansL;
+  for (std::size_t i = sym_.size(); i-- > 0;) {
+    const FrequencyTable& t = tables[ctx_[i]];
+    const uint32_t f = t.freq[sym_[i]];
+    const uint32_t x_max = ((IntDecoder::kRansL >> kProbBits) << 8) * f;
+    while (x >= x_max) {
+      rev.push_back(static_cast<uint8_t>(x & 0xff));
+      x >>= 8;
+    }
+    x = ((x / f) << kProbBits) + (x % f) + t.start[sym_[i]];
+  }
+  for (int k = 3; k >= 0; --k) rev.push_back(static_cast<uint8_t>(x >> (8 * k)));
+  std::reverse(rev.begin(), rev.end());
+
+  ByteWriter w;
+  w.varint(tables.size());
+  for (const auto& t : tables) write_table(w, t);
+  w.block(rev);
+  w.block(bits_.finish());
+  return std::move(w.data());
+}
+
+IntDecoder::IntDecoder(std::span<const uint8_t> data, int contexts) : bits_({}) {
+  ByteReader r(data);
+  const uint64_t n = r.varint();
+  if (n != static_cast<uint64_t>(contexts)) throw CorruptData("unexpected number of contexts");
+  tables_.reserve(contexts);
+  for (int c = 0; c < contexts; ++c) tables_.push_back(read_table(r));
+  slot_sym_.resize(static_cast<std::size_t>(contexts) << kProbBits);
+  for (int c = 0; c < contexts; ++c) {
+    uint8_t* out = slot_sym_.data() + (static_cast<std::size_t>(c) << kProbBits);
+    for (int s = 0; s < kAlphabet; ++s)
+      std::fill(out + tables_[c].start[s], out + tables_[c].start[s] + tables_[c].freq[s],
+                static_cast<uint8_t>(s));
+  }
+  rans_ = r.block();
+  bits_ = BitReader(r.block());
+  if (rans_.size() < 4) throw CorruptData("entropy stream too short");
+  x_ = static_cast<uint32_t>(rans_[0]) | static_cast<uint32_t>(rans_[1]) << 8 |
+       static_cast<uint32_t>(rans_[2]) << 16 | static_cast<uint32_t>(rans_[3]) << 24;
+  pos_ = 4;
+}
+
+void IntDecoder::check_end() const {
+  if (overrun_ || bits_.overrun()) throw CorruptData("entropy stream overrun");
+  if (x_ != kRansL || pos_ != rans_.size()) throw CorruptData("entropy stream inconsistent");
+}
+
+}  // namespace gonio::store_detail

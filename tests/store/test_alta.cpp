@@ -1,0 +1,107 @@
+// ALTA data files: every supported parametrization, vertical segments, the binary variant,
+// and malformed headers.
+#include <gtest/gtest.h>
+
+#include <cstring>
+
+#include "gonio/core/error.hpp"
+#include "gonio/store/alta.hpp"
+
+using namespace gonio;
+
+namespace {
+SampleSet parse(const std::string& s) {
+  return parse_alta({reinterpret_cast<const uint8_t*>(s.data()), s.size()}, "t.alta");
+}
+}  // namespace
+
+TEST(Alta, RusinkiewiczThreeAnglesWithIntervals) {
+  const auto s = parse(
+      "#DIM 3 1\n#PARAM_IN RUSIN_TH_TD_PD\n#PARAM_OUT INV_STERADIAN\n#VS 2\n#ALTA END HEADER\n"
+      "# a comment\n0.1 0.3 1.2  0.5 0.4 0.7\n0.0 0.5 0.0 2.0 1.9 2.1\n");
+  ASSERT_EQ(s.size(), 2u);
+  ASSERT_TRUE(s.has_sigma());
+  EXPECT_DOUBLE_EQ(s.value(0)[0], 0.5);
+  EXPECT_NEAR(s.sigma(0)[0], 0.15, 1e-12);
+  const HalfDiff hd = to_half_diff(s.direction(0).wi(), s.direction(0).wo());
+  EXPECT_NEAR(hd.theta_h, 0.1, 1e-9);
+  EXPECT_NEAR(hd.theta_d, 0.3, 1e-9);
+  EXPECT_NEAR(hd.phi_d, 1.2, 1e-9);
+  // theta_h = 0, theta_d = 0.5, phi_d = 0: wi at theta 0.5 in the x-z plane, wo its mirror.
+  EXPECT_NEAR(s.theta_i()[1], 0.5, 1e-12);
+  EXPECT_NEAR(s.theta_o()[1], 0.5, 1e-12);
+}
+
+TEST(Alta, OtherParametrizations) {
+  {
+    const auto s = parse(
+        "#DIM 4 3\n#PARAM_IN SPHERICAL_TL_PL_TV_PV\n#PARAM_OUT RGB_COLOR\n"
+        "0.2 0.5 0.7 3.0 0.1 0.2 0.3\n");
+    ASSERT_EQ(s.size(), 1u);
+    EXPECT_EQ(s.channel_count(), 3u);
+    EXPECT_NEAR(s.theta_i()[0], 0.2, 1e-12);
+    EXPECT_NEAR(s.phi_i()[0], 0.5, 1e-12);
+    EXPECT_NEAR(s.phi_o()[0], 3.0, 1e-12);
+    EXPECT_DOUBLE_EQ(s.value(2)[0], 0.3);
+  }
+  {
+    // theta_l = 0.4, theta_v = 0.6 at dphi = 0.5: inputs 0.4, 0.6 cos 0.5, 0.6 sin 0.5.
+    const std::string row = "0.4 " + std::to_string(0.6 * std::cos(0.5)) + " " +
+                            std::to_string(0.6 * std::sin(0.5)) + " 2.0\n";
+    const auto s = parse(
+        "#DIM 3 1\n#PARAM_IN ISOTROPIC_TL_TV_PROJ_DPHI\n#PARAM_OUT "
+        "INV_STERADIAN_COSINE_FACTOR\n" +
+        row);
+    ASSERT_EQ(s.size(), 1u);
+    EXPECT_NEAR(s.theta_o()[0], 0.6, 1e-6);
+    EXPECT_NEAR(s.phi_o()[0] - s.phi_i()[0], 0.5, 1e-6);
+    EXPECT_NEAR(s.value(0)[0], 2.0 / std::cos(0.4), 1e-9);  // cosine factor removed
+  }
+  {
+    const auto s = parse(
+        "#DIM 6 1\n#PARAM_IN CARTESIAN\n#VS 1\n0 0 2  1 0 1  0.25 0.01\n"
+        "0 0 -1 0 0 1 0.3 0.01\n");
+    ASSERT_EQ(s.size(), 1u);  // the second row is below the horizon
+    EXPECT_NEAR(s.theta_i()[0], 0.0, 1e-12);
+    EXPECT_NEAR(s.theta_o()[0], kPi / 4, 1e-12);
+    EXPECT_DOUBLE_EQ(s.sigma(0)[0], 0.01);
+  }
+  {
+    const auto s = parse("#DIM 4 1\n#PARAM_IN RUSIN_TH_PH_TD_PD\n0.2 1.0 0.3 0.4 1.5\n");
+    const HalfDiff hd = to_half_diff(s.direction(0).wi(), s.direction(0).wo());
+    EXPECT_NEAR(hd.phi_h, 1.0, 1e-9);
+    EXPECT_NEAR(hd.theta_d, 0.3, 1e-9);
+  }
+}
+
+TEST(Alta, BinaryVariant) {
+  std::string s =
+      "#DIM 3 1\n#PARAM_IN RUSIN_TH_TD_PD\n#FORMAT binary\n#VERSION 0\n"
+      "#PRECISION ieee754-double\n#SAMPLE_COUNT 2\n#ENDIAN little\n#BEGIN_STREAM\n";
+  const double rows[8] = {0.1, 0.2, 0.3, 1.5, 0.2, 0.3, 0.4, 2.5};
+  s.append(reinterpret_cast<const char*>(rows), sizeof rows);
+  s += "\n#END_STREAM\n";
+  const auto set = parse(s);
+  ASSERT_EQ(set.size(), 2u);
+  EXPECT_DOUBLE_EQ(set.value(0)[1], 2.5);
+  // A sample count beyond the data is refused.
+  std::string forged = s;
+  forged.replace(forged.find("#SAMPLE_COUNT 2"), 15, "#SAMPLE_COUNT 9");
+  EXPECT_THROW(parse(forged), Error);
+}
+
+TEST(Alta, MalformedFiles) {
+  EXPECT_THROW(parse("#DIM 3 1\n#PARAM_IN NOPE\n0 0 0 1\n"), Error);
+  EXPECT_THROW(parse("#DIM 3 1\n#PARAM_IN RUSIN_TH_TD_PD\n0 0 1\n"), Error);
+  EXPECT_THROW(parse("#DIM 3 1\n#PARAM_IN RUSIN_TH_TD_PD\n0 0 x 1\n"), Error);
+  EXPECT_THROW(parse("#DIM 4 1\n#PARAM_IN RUSIN_TH_TD_PD\n0 0 0 0 1\n"), Error);
+  EXPECT_THROW(parse("#DIM 3 1\n#PARAM_IN RUSIN_TH_TD_PD\n0 0 nan 1\n"), Error);
+  try {
+    parse("#DIM 3 1\n#PARAM_IN RUSIN_TH_TD_PD\n0 0 0 1\n0 0 1\n");
+    FAIL();
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("t.alta:4"), std::string::npos) << e.what();
+  }
+  EXPECT_TRUE(looks_like_alta(std::vector<uint8_t>{'#', 'D', 'I', 'M', ' ', '3'}));
+  EXPECT_FALSE(looks_like_alta(std::vector<uint8_t>{'t', 'h', 'e'}));
+}

@@ -1,0 +1,187 @@
+// Codec tests: precision guarantees on random data, validity preserved, corrupted payloads.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <random>
+
+#include "gonio/core/error.hpp"
+#include "gonio/store/codec.hpp"
+#include "store_test_util.hpp"
+
+using namespace gonio;
+
+namespace {
+
+IsotropicTable random_table(int nh, int nd, int np, bool sigma, unsigned seed) {
+  std::mt19937_64 rng(seed);
+  std::uniform_real_distribution<double> u(0, 1);
+  IsotropicTable t =
+      IsotropicTable::make({{"R", 630.0}, {"X", std::nullopt}}, nh, nd, np, ThetaHMapping::Linear);
+  if (sigma) t.sigma.assign(2, std::vector<double>(t.cells(), 0.0));
+  for (int c = 0; c < 2; ++c)
+    for (std::size_t i = 0; i < t.cells(); ++i) {
+      const double r = u(rng);
+      if (r < 0.1) continue;  // invalid
+      if (r < 0.15) {
+        t.values[c][i] = 0.0;
+        continue;
+      }
+      t.values[c][i] = std::exp(-12 + 20 * u(rng));  // 6e-6 .. 3e3
+      if (sigma) t.sigma[c][i] = t.values[c][i] * (0.001 + 0.05 * u(rng));
+    }
+  return t;
+}
+
+}  // namespace
+
+TEST(Codec, RandomTableKeepsDeclaredPrecision) {
+  for (double precision : {1e-4, 2.5e-4, 1e-2}) {
+    const IsotropicTable t = random_table(7, 11, 13, false, 3);
+    EncodeOptions o;
+    o.precision = precision;
+    PrecisionInfo info;
+    const auto bytes = encode_table(t, o, &info);
+    const IsotropicTable back = decode_isotropic_table(bytes, "mem");
+    ASSERT_EQ(back.n_theta_h, 7);
+    ASSERT_EQ(back.theta_h_mapping, ThetaHMapping::Linear);
+    ASSERT_EQ(back.channels, t.channels);
+    double worst = 0;
+    for (int c = 0; c < 2; ++c)
+      for (std::size_t i = 0; i < t.cells(); ++i) {
+        const double a = t.values[c][i], b = back.values[c][i];
+        ASSERT_EQ(cell_valid(a), cell_valid(b)) << i;
+        if (!cell_valid(a)) continue;
+        if (a == 0) {
+          ASSERT_EQ(b, 0.0);
+          continue;
+        }
+        worst = std::max(worst, std::abs(b - a) / a);
+      }
+    EXPECT_LE(worst, precision);
+    EXPECT_GT(worst, precision * 0.3);  // the quantiser really uses the allowance
+    EXPECT_LE(info["value_max_relative_error"][0].get<double>(), precision);
+  }
+}
+
+TEST(Codec, SigmaDecidesTheStep) {
+  const IsotropicTable t = random_table(5, 9, 16, true, 5);
+  const auto bytes = encode_table(t, {}, nullptr);
+  const IsotropicTable back = decode_isotropic_table(bytes, "mem");
+  ASSERT_TRUE(back.has_sigma());
+  for (int c = 0; c < 2; ++c)
+    for (std::size_t i = 0; i < t.cells(); ++i) {
+      const double a = t.values[c][i];
+      if (!(a > 0)) continue;
+      // Rounding to a step of at most sigma/4 leaves at most sigma/8.
+      EXPECT_LE(std::abs(back.values[c][i] - a), t.sigma[c][i] / 8 * (1 + 1e-9));
+      EXPECT_NEAR(back.sigma[c][i] / t.sigma[c][i], 1.0, kSigmaRelativePrecision * (1 + 1e-6));
+    }
+}
+
+TEST(Codec, SmoothTableCompresses) {
+  const IsotropicTable t = test::glossy_table(30, 30, 60);
+  EncodeOptions o;
+  o.precision = 2.5e-4;
+  const auto bytes = encode_table(t, o);
+  // 30*30*60*3 float64 values are 1.3 MB; the coded table is far smaller.
+  EXPECT_LT(bytes.size(), 30u * 30 * 60 * 3 * 8 / 40);
+}
+
+TEST(Codec, AnisotropicRoundTrip) {
+  AnisotropicTable t = AnisotropicTable::make({{"Y", std::nullopt}}, 4, 6, 5, 8);
+  for (std::size_t i = 0; i < t.cells(); ++i) t.values[0][i] = i % 7 == 0 ? -1 : 0.1 + 0.01 * i;
+  const auto back = decode_anisotropic_table(encode_table(t, {}), "mem");
+  ASSERT_EQ(back.n_phi_o, 8);
+  for (std::size_t i = 0; i < t.cells(); ++i) {
+    if (!cell_valid(t.values[0][i])) {
+      EXPECT_FALSE(cell_valid(back.values[0][i]));
+      continue;
+    }
+    EXPECT_NEAR(back.values[0][i], t.values[0][i], t.values[0][i] * kDefaultPrecision);
+  }
+}
+
+TEST(Codec, SamplesRoundTripWithinPrecision) {
+  std::mt19937_64 rng(9);
+  std::uniform_real_distribution<double> u(0, 1);
+  for (bool with_sigma : {false, true}) {
+    SampleSet s(rgb_channels(), with_sigma);
+    s.set_allow_negative(true);
+    for (int i = 0; i < 500; ++i) {
+      const DirectionPair d{u(rng) * kPi / 2, u(rng) * 2 * kPi, u(rng) * kPi / 2, u(rng) * 2 * kPi};
+      std::vector<double> v(3), sg(3);
+      for (int c = 0; c < 3; ++c) {
+        v[c] = (u(rng) - 0.1) * 10;
+        if (i == 3) v[c] = 0;
+        sg[c] = i == 4 ? 0.0 : std::abs(v[c]) * 0.02 + 1e-3;
+      }
+      s.push_back(d, v, with_sigma ? std::span<const double>(sg) : std::span<const double>{});
+    }
+    EncodeOptions o;
+    o.angle_step = 1e-5;
+    const SampleSet b = decode_samples(encode_samples(s, o), "mem");
+    ASSERT_EQ(b.size(), s.size());
+    EXPECT_TRUE(b.allow_negative());
+    EXPECT_EQ(b.has_sigma(), with_sigma);
+    for (std::size_t i = 0; i < s.size(); ++i) {
+      EXPECT_LE(std::abs(b.theta_i()[i] - s.theta_i()[i]), 0.5e-5 + 1e-15);
+      EXPECT_LE(std::abs(b.phi_o()[i] - s.phi_o()[i]), 0.5e-5 + 1e-12);
+      for (int c = 0; c < 3; ++c) {
+        const double a = s.value(c)[i], r = b.value(c)[i];
+        if (with_sigma) {
+          EXPECT_LE(std::abs(r - a), s.sigma(c)[i] / 8 + 1e-15) << i;
+          if (s.sigma(c)[i] == 0) {
+            EXPECT_EQ(r, a);
+          }
+        } else {
+          EXPECT_LE(std::abs(r - a), std::abs(a) * kDefaultPrecision) << i;
+        }
+      }
+    }
+  }
+}
+
+TEST(Codec, CorruptPayloadsGiveErrorsNotCrashes) {
+  const IsotropicTable t = test::glossy_table(6, 8, 12);
+  const auto good = encode_table(t, {});
+  // Every truncation is detected.
+  for (std::size_t n = 0; n < good.size(); n += std::max<std::size_t>(1, good.size() / 97)) {
+    std::vector<uint8_t> cut(good.begin(), good.begin() + static_cast<std::ptrdiff_t>(n));
+    EXPECT_THROW(decode_isotropic_table(cut, "cut.exr"), Error) << n;
+  }
+  try {
+    decode_isotropic_table(std::vector<uint8_t>(good.begin(), good.begin() + 20), "cut.exr");
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("cut.exr"), std::string::npos);
+  }
+  // Flipped bits: either a clean error or a decoded table of the declared shape.
+  std::mt19937 rng(1);
+  int errors = 0;
+  for (int k = 0; k < 300; ++k) {
+    auto bad = good;
+    bad[rng() % bad.size()] ^= static_cast<uint8_t>(1u << (rng() % 8));
+    try {
+      const auto b = decode_isotropic_table(bad, "flip");
+      EXPECT_EQ(b.values.size(), 3u);
+    } catch (const Error&) {
+      ++errors;
+    }
+  }
+  EXPECT_GT(errors, 100);  // the store file's checksum catches the rest
+  // Absurd dimensions are refused before allocating.
+  auto huge = good;
+  for (int k = 5; k < 17; ++k) huge[k] = 0xff;
+  huge[7] = 0;
+  huge[8] = 0;
+  EXPECT_THROW(decode_isotropic_table(huge, "huge"), Error);
+}
+
+TEST(Codec, SampleCountMustBeJustified) {
+  SampleSet s(rgb_channels(), false);
+  const double v[3] = {1, 2, 3};
+  s.push_back({0.1, 0.2, 0.3, 0.4}, v);
+  auto bytes = encode_samples(s, {});
+  // Forge a sample count of 2^40.
+  for (int k = 0; k < 8; ++k) bytes[5 + k] = k == 5 ? 1 : 0;
+  EXPECT_THROW(decode_samples(bytes, "forged"), Error);
+}
