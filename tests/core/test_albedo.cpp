@@ -46,16 +46,16 @@ TEST(Albedo, LambertianEqualsKd) {
 TEST(Albedo, NormalizedLobeClosedForms) {
   // At normal incidence the whole lobe is above the horizon:
   //   (n+2)/(2 pi) * 2 pi * int_0^{pi/2} cos^(n+1) a sin a da = 1 for every n.
-  for (double n : {1.0, 2.0, 10.0, 100.0, 1000.0, 10000.0}) {
+  for (double n : {1.0, 2.0, 10.0, 100.0, 1000.0, 10000.0, 100000.0}) {
     const PhongBrdf b = phong(PhongVariant::Normalized, 0, 0, 1, n);
-    EXPECT_NEAR(albedo(b, 0), 1.0, 1e-6) << n;
+    EXPECT_NEAR(albedo(b, 0), 1.0, 1e-9) << n;
   }
   // A narrow lobe far from the horizon loses nothing to it, and cos(theta_o) averages to
   // cos(theta_r) = cos(theta_i) over the symmetric lobe: rho = cos(theta_i).
   for (double n : {3000.0, 10000.0})
     for (double t : {20.0, 45.0, 60.0}) {
       const PhongBrdf b = phong(PhongVariant::Normalized, 0, 0, 1, n);
-      EXPECT_NEAR(albedo(b, t, 33), std::cos(deg_to_rad(t)), 1e-4) << n << " " << t;
+      EXPECT_NEAR(albedo(b, t, 33), std::cos(deg_to_rad(t)), 1e-9) << n << " " << t;
     }
 }
 
