@@ -2,7 +2,7 @@
 // BRDF at the geometry the rig reports, plus stray and ambient light.
 #include "gonio/drivers/optical_bench.hpp"
 
-#include <bit>
+#include <array>
 #include <cmath>
 
 #include "gonio/core/error.hpp"
@@ -28,7 +28,6 @@ OpticalBench::OpticalBench(OpticalBenchConfig config, BrdfPtr sample, GeometryFn
 void OpticalBench::set_sample(BrdfPtr sample) {
   if (!sample || sample->channels().empty()) throw Error("optical bench: no sample BRDF");
   sample_ = std::move(sample);
-  fr_.assign(sample_->channels().size(), 0.0);
 }
 
 void OpticalBench::set_geometry(GeometryFn geometry) {
@@ -42,13 +41,21 @@ double OpticalBench::source_power(std::size_t channel) const {
 }
 
 double OpticalBench::signal_power(std::size_t channel) const {
-  if (channel >= fr_.size())
+  if (channel >= channel_count())
     throw Error("optical bench: no BRDF channel " + std::to_string(channel));
   const DirectionPair d = geometry_();
   const double cos_o = std::cos(d.theta_o);
   if (cos_o <= 0 || std::cos(d.theta_i) <= 0) return 0.0;
-  sample_->eval(d.wi(), d.wo(), fr_);
-  const double fr = std::isfinite(fr_[channel]) ? std::max(0.0, fr_[channel]) : 0.0;
+  // A local buffer keeps the bench usable from several meters at once.
+  std::array<double, 16> small{};
+  std::vector<double> large;
+  std::span<double> values(small.data(), channel_count());
+  if (channel_count() > small.size()) {
+    large.assign(channel_count(), 0.0);
+    values = large;
+  }
+  sample_->eval(d.wi(), d.wo(), values);
+  const double fr = std::isfinite(values[channel]) ? std::max(0.0, values[channel]) : 0.0;
   return source_power(channel) * fr * cos_o * config_.detector_solid_angle_sr;
 }
 

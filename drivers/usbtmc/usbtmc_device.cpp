@@ -93,6 +93,7 @@ void UsbtmcDevice::write(std::span<const std::uint8_t> message) {
 
 std::vector<std::uint8_t> UsbtmcDevice::read() {
   assembler_.reset();
+  int empty_transfers = 0;
   try {
     while (!assembler_.complete()) {
       const std::uint8_t tag = tags_.next();
@@ -110,7 +111,11 @@ std::vector<std::uint8_t> UsbtmcDevice::read() {
                           name_ + ": the device did not accept a read request within " +
                               std::to_string(options_.timeout.count()) + " ms");
       }
+      const std::size_t before = assembler_.data().size();
       read_transfer(tag, options_.read_chunk);
+      // A device that keeps sending empty transfers without EOM would never finish the message.
+      if (assembler_.data().size() == before && !assembler_.complete() && ++empty_transfers > 8)
+        fail("sent empty reply transfers without ending the message");
     }
   } catch (const DeviceError& e) {
     // A malformed reply leaves the bulk pipes in an unknown state: clear the device so the next

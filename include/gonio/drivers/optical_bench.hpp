@@ -68,7 +68,6 @@ class OpticalBench {
   BrdfPtr sample_;
   GeometryFn geometry_;
   bool shutter_open_ = true;
-  mutable std::vector<double> fr_;
 };
 
 }  // namespace gonio
