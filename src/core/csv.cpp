@@ -6,6 +6,7 @@
 #include <charconv>
 #include <cmath>
 #include <cstdio>
+#include <cstdlib>
 #include <cstring>
 #include <fstream>
 #include <map>
@@ -52,7 +53,12 @@ NumberStatus parse_number(const char* b, const char* e, double& out) {
   if (b == e) return NumberStatus::NotNumber;
   const auto r = std::from_chars(b, e, out, std::chars_format::general);
   if (r.ptr != e) return NumberStatus::NotNumber;
-  if (r.ec == std::errc::result_out_of_range) return NumberStatus::NotFinite;
+  if (r.ec == std::errc::result_out_of_range) {
+    // Overflow is infinite; underflow (e.g. 1e-400) is a legitimate tiny value or zero.
+    const std::string copy(b, e);
+    out = std::strtod(copy.c_str(), nullptr);
+    return std::isfinite(out) ? NumberStatus::Ok : NumberStatus::NotFinite;
+  }
   if (r.ec != std::errc()) return NumberStatus::NotNumber;
   if (!std::isfinite(out)) return NumberStatus::NotFinite;
   return NumberStatus::Ok;

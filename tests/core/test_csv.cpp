@@ -87,6 +87,8 @@ TEST(Csv, NanAndInfinity) {
   expect_rejected(kHeader + "1,2,3,4,5,inf\n", {"in.csv:2:", "NaN or infinite"});
   expect_rejected(kHeader + "1,-Infinity,3,4,5,6\n", {"in.csv:2:", "NaN or infinite"});
   expect_rejected(kHeader + "1,2,3,4,5,1e400\n", {"in.csv:2:", "NaN or infinite"});
+  // Underflow is not infinity: it reads as a tiny value.
+  EXPECT_LT(parse_csv(kHeader + "1,2,3,4,5,1e-400\n", "x").value(1)[0], 1e-300);
 }
 
 TEST(Csv, ThetaOutsideRange) {
