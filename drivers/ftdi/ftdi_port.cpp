@@ -8,11 +8,11 @@
 namespace gonio::ftdi {
 
 BaudSetting baud_setting(int baud) {
-  if (baud < 183 || baud > 3000000)
-    throw Error("FTDI: baud rate " + std::to_string(baud) + " is out of range (183-3000000)");
-  // Divisor in 1/8 steps of the 3 MHz base clock, rounded to nearest.
+  // Divisor in 1/8 steps of the 3 MHz base clock, rounded to nearest; 14 integer bits.
   constexpr long long kBase8 = 3000000LL * 8;
-  long long d = (kBase8 + baud / 2) / baud;
+  long long d = baud > 0 ? (kBase8 + baud / 2) / baud : 0;
+  if (baud <= 0 || baud > 3000000 || d > 0x1FFFF)
+    throw Error("FTDI: baud rate " + std::to_string(baud) + " is out of range (184-3000000)");
   BaudSetting s;
   std::uint32_t encoded;
   if (d < 14) {

@@ -263,6 +263,18 @@ LibusbBus::LibusbBus() {
 
 LibusbBus::~LibusbBus() = default;
 
+std::optional<LibusbBus::Strings> LibusbBus::cached(int bus, int address) {
+  std::lock_guard lock(cache_mutex_);
+  auto it = strings_.find({bus, address});
+  if (it == strings_.end()) return std::nullopt;
+  return it->second;
+}
+
+void LibusbBus::remember(int bus, int address, const UsbIdentity& id) {
+  std::lock_guard lock(cache_mutex_);
+  strings_[{bus, address}] = Strings{id.serial, id.manufacturer, id.product};
+}
+
 std::vector<UsbIdentity> LibusbBus::list() {
   DeviceList devices(context_.get());
   std::vector<UsbIdentity> out;
@@ -270,11 +282,17 @@ std::vector<UsbIdentity> LibusbBus::list() {
     libusb_device_descriptor desc{};
     if (libusb_get_device_descriptor(dev, &desc) != 0) continue;
     UsbIdentity id = basic_identity(dev, desc);
-    if (find_supported_device(desc.idVendor, desc.idProduct)) {
+    const int bus = libusb_get_bus_number(dev), address = libusb_get_device_address(dev);
+    if (auto s = cached(bus, address)) {
+      id.serial = s->serial;
+      id.manufacturer = s->manufacturer;
+      id.product = s->product;
+    } else if (find_supported_device(desc.idVendor, desc.idProduct)) {
       libusb_device_handle* h = nullptr;
       if (libusb_open(dev, &h) == 0) {
         read_strings(h, desc, id);
         libusb_close(h);
+        remember(bus, address, id);
       }
     }
     out.push_back(std::move(id));
@@ -295,6 +313,9 @@ std::unique_ptr<UsbTransport> LibusbBus::open(std::uint16_t vid, std::uint16_t p
     if (libusb_get_device_descriptor(dev, &desc) != 0) continue;
     if (desc.idVendor != vid || desc.idProduct != pid) continue;
     UsbIdentity id = basic_identity(dev, desc);
+    const int bus = libusb_get_bus_number(dev), address = libusb_get_device_address(dev);
+    const auto known = cached(bus, address);
+    if (known && !serial.empty() && known->serial != serial) continue;
     libusb_device_handle* h = nullptr;
     int r = libusb_open(dev, &h);
     if (r != 0) {
@@ -302,6 +323,7 @@ std::unique_ptr<UsbTransport> LibusbBus::open(std::uint16_t vid, std::uint16_t p
       continue;
     }
     read_strings(h, desc, id);
+    remember(bus, address, id);
     if (!serial.empty() && id.serial != serial) {
       libusb_close(h);
       continue;

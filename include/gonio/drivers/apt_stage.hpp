@@ -16,6 +16,7 @@
 #include <optional>
 #include <string>
 #include <string_view>
+#include <utility>
 #include <vector>
 
 #include "gonio/drivers/apt.hpp"
@@ -48,6 +49,13 @@ struct AptStageConfig {
   bool status_updates = false;  // HW_START_UPDATEMSGS after opening, with the keep-alive
   ftdi::PortOptions port;
   std::function<void(const std::string&)> log;  // diagnostics (skipped messages, HW_RESPONSE)
+
+  // The defaults above for the controller with this USB serial.
+  static AptStageConfig for_serial(std::string usb_serial) {
+    AptStageConfig config;
+    config.serial = std::move(usb_serial);
+    return config;
+  }
 };
 
 class AptStage final : public MotionStage {

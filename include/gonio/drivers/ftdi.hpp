@@ -59,7 +59,7 @@ struct BaudSetting {
 };
 
 // The SET_BAUD_RATE arguments for BM / R-type chips (3 MHz base clock, 1/8 fractional steps).
-// Throws gonio::Error for a rate out of range (< 183 or > 3 000 000 baud).
+// Throws gonio::Error for a rate out of range (< 184 or > 3 000 000 baud).
 BaudSetting baud_setting(int baud);
 
 // Removes the 2 status bytes at the start of every max_packet-sized chunk of one bulk IN transfer

@@ -12,8 +12,12 @@
 // Protocol (stall / overflow), Other.
 #pragma once
 
+#include <map>
 #include <memory>
+#include <mutex>
+#include <optional>
 #include <string>
+#include <utility>
 
 #include "gonio/drivers/usb.hpp"
 
@@ -35,7 +39,17 @@ class LibusbBus final : public UsbBus {
                                      const std::string& serial) override;
 
  private:
+  struct Strings {
+    std::string serial, manufacturer, product;
+  };
+  // Strings already read, by (bus, address): a device is not opened again just to learn its
+  // serial (a new address after a replug means a fresh read).
+  std::optional<Strings> cached(int bus, int address);
+  void remember(int bus, int address, const UsbIdentity& id);
+
   std::shared_ptr<libusb_context> context_;
+  std::mutex cache_mutex_;
+  std::map<std::pair<int, int>, Strings> strings_;
 };
 
 // The DeviceError kind for a libusb error code (LIBUSB_ERROR_*).

@@ -1,0 +1,291 @@
+// The APT stage against the simulated K10CR1 over the in-process bus (full stack: stage, APT
+// framing, FTDI packets, simulated bus, simulated controller), on a virtual clock: motion
+// timing from the trapezoidal profile, homing, backlash, limits, stalls, timeouts, malformed
+// replies, disconnects, the keep-alive and controller quirks.
+#include <gtest/gtest.h>
+
+#include <cmath>
+
+#include "gonio/drivers/apt_sim.hpp"
+#include "gonio/drivers/apt_stage.hpp"
+#include "gonio/drivers/sim_bus.hpp"
+#include "gonio/drivers/virtual_clock.hpp"
+
+namespace gonio {
+namespace {
+
+using namespace std::chrono_literals;
+
+constexpr double kCpd = 409600.0 / 3.0;
+
+struct SimRig {
+  explicit SimRig(SimAptConfig config = {}, AptStageConfig stage_config = {})
+      : clock(std::make_shared<VirtualClock>()), bus(clock) {
+    sim = std::make_shared<SimAptController>(config, clock);
+    bus.add(sim);
+    if (stage_config.serial.empty()) stage_config.serial = config.serial;
+    stage = std::make_unique<AptStage>(bus, stage_config, clock);
+  }
+  double elapsed_s(Clock::Duration since) const {
+    return std::chrono::duration<double>(clock->now() - since).count();
+  }
+  std::shared_ptr<VirtualClock> clock;
+  SimulatedBus bus;
+  std::shared_ptr<SimAptController> sim;
+  std::unique_ptr<AptStage> stage;
+};
+
+DeviceError::Kind error_kind(const std::function<void()>& f, std::string* message = nullptr) {
+  try {
+    f();
+  } catch (const DeviceError& e) {
+    if (message) *message = e.what();
+    return e.kind();
+  }
+  ADD_FAILURE() << "expected a DeviceError";
+  return DeviceError::Kind::Other;
+}
+
+TEST(StageUnits, KnownModels) {
+  EXPECT_DOUBLE_EQ(stage_units("K10CR1").counts_per_degree, 136533.33333333334);
+  EXPECT_DOUBLE_EQ(stage_units("PRM1-Z8").counts_per_degree, 1919.6418578623391);
+  EXPECT_NEAR(stage_units("PRM1-Z8").velocity_scale, 2048.0 / 6e6 * 65536, 1e-12);
+  EXPECT_DOUBLE_EQ(stage_units("NR360").counts_per_degree, 75091);
+  EXPECT_THROW(stage_units("XYZ"), Error);
+}
+
+TEST(AptStage, InfoAndIdentify) {
+  SimRig rig;
+  EXPECT_TRUE(rig.sim->port_ready());
+  const StageInfo info = rig.stage->info();
+  EXPECT_EQ(info.serial, "55000001");
+  EXPECT_EQ(info.model, "K10CR1");
+  EXPECT_EQ(info.firmware, "3.1.4");
+  EXPECT_EQ(info.channels, 1);
+  rig.stage->identify();
+  rig.stage->status();  // the identify needs no reply; a later request still works
+  EXPECT_EQ(rig.sim->identifies(), 1u);
+  EXPECT_DOUBLE_EQ(rig.stage->counts_per_degree(), kCpd);
+}
+
+TEST(AptStage, MoveFollowsTheTrapezoidalProfile) {
+  SimRig rig;  // 10 deg/s, 10 deg/s^2
+  const auto t0 = rig.clock->now();
+  const StageStatus st = rig.stage->move_absolute(45, 30s);
+  // 1 s up to speed (5 deg), 3.5 s cruising (35 deg), 1 s down (5 deg): 5.5 s.
+  EXPECT_NEAR(rig.elapsed_s(t0), 5.5, 0.05);
+  EXPECT_NEAR(st.position_deg, 45, 1 / kCpd);
+  EXPECT_FALSE(st.moving);
+  EXPECT_EQ(rig.stage->raw_status().position, 6144000);  // 45 * 409600 / 3
+  // A short move never reaches full speed: 2 * sqrt(2 deg / 10 deg/s^2) = 0.894 s.
+  const auto t1 = rig.clock->now();
+  const StageStatus back = rig.stage->move_relative(-2, 30s);
+  EXPECT_NEAR(rig.elapsed_s(t1), 2 * std::sqrt(0.2), 0.05);
+  EXPECT_NEAR(back.position_deg, 43, 1 / kCpd);
+  EXPECT_NEAR(rig.sim->motor_deg(), 43, 1 / kCpd);
+}
+
+TEST(AptStage, VelocityParametersInAptUnits) {
+  SimRig rig;
+  rig.stage->set_velocity(20, 40);
+  const auto v = rig.stage->velocity_params();
+  // 20 deg/s * 136533.33 counts/deg * 53.68; 40 deg/s^2 * 136533.33 * 53.68 * 204.94e-6.
+  EXPECT_EQ(v.max_velocity, 146582187);
+  EXPECT_EQ(v.acceleration, 60081);
+  EXPECT_EQ(v.min_velocity, 0);
+  const auto t0 = rig.clock->now();
+  rig.stage->move_absolute(90, 30s);
+  // 0.5 s to 20 deg/s (5 deg), 4 s for 80 deg, 0.5 s to stop: 5 s.
+  EXPECT_NEAR(rig.elapsed_s(t0), 5.0, 0.05);
+  EXPECT_THROW(rig.stage->set_velocity(-1, 10), Error);
+}
+
+TEST(AptStage, HomesToZero) {
+  SimAptConfig config;
+  config.initial_deg = 20;
+  SimRig rig(config);
+  EXPECT_FALSE(rig.stage->status().homed);
+  EXPECT_NEAR(rig.stage->status().position_deg, 20, 1e-5);
+  const auto t0 = rig.clock->now();
+  rig.stage->home(60s);
+  EXPECT_NEAR(rig.elapsed_s(t0), 3.0, 0.05);  // 20 deg at 10 deg/s with 1 s ramps
+  const auto st = rig.stage->status();
+  EXPECT_TRUE(st.homed);
+  EXPECT_EQ(st.position_deg, 0);
+  EXPECT_TRUE(rig.sim->homed());
+}
+
+TEST(AptStage, BacklashShowsInTheEncoder) {
+  SimAptConfig config;
+  config.backlash_deg = 0.5;
+  SimRig rig(config);
+  auto st = rig.stage->move_absolute(10, 30s);
+  EXPECT_NEAR(st.position_deg, 10, 1e-5);
+  EXPECT_NEAR(st.encoder_deg, 9.75, 1e-5);  // the output trails by half the backlash
+  st = rig.stage->move_absolute(5, 30s);
+  EXPECT_NEAR(st.position_deg, 5, 1e-5);
+  EXPECT_NEAR(st.encoder_deg, 5.25, 1e-5);
+  EXPECT_NEAR(rig.sim->output_deg(), 5.25, 1e-5);
+}
+
+TEST(AptStage, LimitSwitchStopsTheMove) {
+  SimAptConfig config;
+  config.faults.limit_at_deg = 30;
+  SimRig rig(config);
+  std::string msg;
+  EXPECT_EQ(error_kind([&] { rig.stage->move_absolute(50, 30s); }, &msg),
+            DeviceError::Kind::Limit);
+  EXPECT_NE(msg.find("CW limit"), std::string::npos) << msg;
+  EXPECT_NE(msg.find("0403:faf0 55000001"), std::string::npos) << msg;
+  const auto st = rig.stage->status();
+  EXPECT_TRUE(st.cw_limit);
+  EXPECT_NEAR(st.position_deg, 30, 1e-5);
+  // Moving away releases the switch.
+  const auto away = rig.stage->move_absolute(10, 30s);
+  EXPECT_FALSE(away.cw_limit);
+}
+
+TEST(AptStage, StalledMotorIsReportedAsStalled) {
+  SimAptConfig config;
+  config.faults.stalled = true;
+  SimRig rig(config);
+  std::string msg;
+  const auto t0 = rig.clock->now();
+  EXPECT_EQ(error_kind([&] { rig.stage->move_absolute(10, 2s); }, &msg),
+            DeviceError::Kind::Stalled);
+  EXPECT_NEAR(rig.elapsed_s(t0), 2.0, 0.3);
+  EXPECT_NE(msg.find("stalled"), std::string::npos) << msg;
+}
+
+TEST(AptStage, LostCompletionIsATimeout) {
+  SimAptConfig config;
+  config.faults.drop_reply_at = {2};  // #1 the status before the move, #2 MOVE_COMPLETED
+  SimRig rig(config);
+  EXPECT_EQ(error_kind([&] { rig.stage->move_absolute(5, 3s); }), DeviceError::Kind::Timeout);
+  EXPECT_NEAR(rig.stage->status().position_deg, 5, 1e-5);  // the move did happen
+}
+
+TEST(AptStage, SilentControllerTimesOutNamingTheDevice) {
+  SimAptConfig config;
+  config.faults.mute = true;
+  SimRig rig(config);
+  std::string msg;
+  EXPECT_EQ(error_kind([&] { rig.stage->info(); }, &msg), DeviceError::Kind::Timeout);
+  EXPECT_NE(msg.find("0403:faf0 55000001"), std::string::npos) << msg;
+  EXPECT_NE(msg.find("HW_REQ_INFO"), std::string::npos) << msg;
+}
+
+TEST(AptStage, CorruptAndTruncatedRepliesAreProtocolErrors) {
+  SimAptConfig config;
+  config.faults.corrupt_reply_at = {1};
+  config.faults.truncate_reply_at = {2};
+  SimRig rig(config);
+  std::string msg;
+  EXPECT_EQ(error_kind([&] { rig.stage->status(); }, &msg), DeviceError::Kind::Protocol);
+  EXPECT_NE(msg.find("malformed"), std::string::npos) << msg;
+  EXPECT_EQ(error_kind([&] { rig.stage->status(); }, &msg), DeviceError::Kind::Protocol);
+  EXPECT_NE(msg.find("truncated"), std::string::npos) << msg;
+  EXPECT_NO_THROW(rig.stage->status());  // the stream recovers
+}
+
+TEST(AptStage, DisconnectThenReopenBySerial) {
+  SimRig rig;
+  rig.stage->move_absolute(3, 30s);
+  FaultPlan plan;
+  plan.disconnect_at_transfer = rig.sim->transfers() + 1;
+  rig.sim->set_faults(plan);
+  EXPECT_EQ(error_kind([&] { rig.stage->status(); }), DeviceError::Kind::Disconnected);
+  EXPECT_FALSE(rig.sim->port_ready());  // the chip lost its settings
+  rig.stage->reopen();
+  EXPECT_TRUE(rig.sim->port_ready());
+  EXPECT_NEAR(rig.stage->status().position_deg, 3, 1e-5);  // the controller kept its position
+
+  rig.bus.unplug("55000001");
+  EXPECT_EQ(error_kind([&] { rig.stage->status(); }), DeviceError::Kind::Disconnected);
+  EXPECT_EQ(error_kind([&] { rig.stage->reopen(); }), DeviceError::Kind::NotFound);
+  rig.bus.replug("55000001");
+  rig.stage->reopen();
+  EXPECT_NO_THROW(rig.stage->status());
+}
+
+TEST(AptStage, KeepAliveWhileStatusUpdatesAreOn) {
+  SimAptConfig config;
+  AptStageConfig stage_config;
+  stage_config.status_updates = true;
+  SimRig rig(config, stage_config);
+  rig.stage->move_absolute(90, 30s);  // 10 s of virtual time
+  EXPECT_GE(rig.stage->keepalives_sent(), 10u);
+  EXPECT_EQ(rig.sim->keepalives(), rig.stage->keepalives_sent());
+  // Updates kept coming for the whole move (they stop without the keep-alive).
+  EXPECT_GE(rig.sim->updates_sent(), 90u);
+  ASSERT_TRUE(rig.stage->last_update().has_value());
+}
+
+TEST(AptStage, UpdatesStopWithoutKeepAlive) {
+  SimAptConfig config;
+  AptStageConfig stage_config;
+  stage_config.status_updates = true;
+  SimRig rig(config, stage_config);
+  rig.clock->advance(5s);  // nobody talks to the controller
+  rig.stage->status();
+  const auto sent = rig.sim->updates_sent();
+  EXPECT_LE(sent, 2u);
+}
+
+TEST(AptStage, ToleratesDcStatusAndHwResponse) {
+  SimAptConfig config;
+  config.reply_dc_status = true;
+  config.ack_with_hw_response = true;
+  AptStageConfig stage_config;
+  stage_config.status_updates = true;
+  SimRig rig(config, stage_config);
+  const auto st = rig.stage->move_absolute(12, 30s);
+  EXPECT_NEAR(st.position_deg, 12, 1e-5);
+  EXPECT_NEAR(rig.stage->status().position_deg, 12, 1e-5);
+  EXPECT_GT(rig.stage->responses_seen(), 0u);
+}
+
+TEST(AptStage, DisabledChannelRefusesToMove) {
+  SimRig rig;
+  rig.stage->enable(false);
+  EXPECT_FALSE(rig.sim->enabled());
+  EXPECT_FALSE(rig.stage->channel_enabled());
+  std::string msg;
+  EXPECT_EQ(error_kind([&] { rig.stage->move_absolute(5, 5s); }, &msg), DeviceError::Kind::Other);
+  EXPECT_NE(msg.find("channel disabled"), std::string::npos) << msg;
+  rig.stage->enable(true);
+  EXPECT_NEAR(rig.stage->move_absolute(5, 30s).position_deg, 5, 1e-5);
+  rig.stage->stop(true);
+  EXPECT_EQ(rig.stage->status_bits().bits & apt::bits::kEnabled, apt::bits::kEnabled);
+}
+
+TEST(AptStage, BytesBeforeThePortSetUpAreLost) {
+  auto clock = std::make_shared<VirtualClock>();
+  SimulatedBus bus(clock);
+  auto sim = std::make_shared<SimAptController>(SimAptConfig{}, clock);
+  bus.add(sim);
+  auto t = bus.open(0x0403, 0xfaf0, "55000001");
+  const auto req = apt::encode_frame(apt::header_frame(apt::kHwReqInfo, 0, 0));
+  t->bulk_write(0x02, req, 100ms);
+  EXPECT_EQ(sim->lost_bytes(), req.size());
+  std::vector<std::uint8_t> buf(64);
+  EXPECT_EQ(t->bulk_read(0x81, buf, 100ms), 2u);  // status bytes only: no reply
+}
+
+TEST(FaultPlan, ParsesAndPrints) {
+  const auto p = FaultPlan::parse("disconnect@40,drop@3+corrupt@5,truncate@7,stall,limit@45.5,mute");
+  EXPECT_EQ(p.disconnect_at_transfer, 40u);
+  EXPECT_EQ(p.drop_reply_at, std::vector<std::uint64_t>{3});
+  EXPECT_TRUE(p.stalled);
+  EXPECT_TRUE(p.mute);
+  EXPECT_FALSE(p.silent);
+  EXPECT_DOUBLE_EQ(*p.limit_at_deg, 45.5);
+  EXPECT_EQ(p.to_string(), "disconnect@40,drop@3,corrupt@5,truncate@7,mute,stall,limit@45.5");
+  EXPECT_TRUE(FaultPlan::parse("").empty());
+  EXPECT_THROW(FaultPlan::parse("drop@0"), Error);
+  EXPECT_THROW(FaultPlan::parse("explode"), Error);
+  EXPECT_THROW(FaultPlan::parse("limit@x"), Error);
+}
+
+}  // namespace
+}  // namespace gonio
