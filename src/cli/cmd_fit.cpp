@@ -1,8 +1,182 @@
-// Sub-commands of this group; not registered yet.
+// `gonio fit`: fits the Phong model to one or several sample files (several are fitted in
+// parallel, one per core) and writes FIT.json documents; a table goes to stderr.
+#include <cmath>
+#include <filesystem>
+#include <iostream>
+#include <map>
+#include <memory>
+#include <mutex>
+#include <optional>
+#include <set>
+
 #include "commands.hpp"
+#include "gonio/core/error.hpp"
+#include "gonio/core/material.hpp"
+#include "gonio/fit/fit.hpp"
+#include "gonio/store/io.hpp"
 
 namespace gonio::cli {
+namespace {
 
-void register_fit(CLI::App& /*app*/) {}
+struct FitArgs {
+  std::vector<std::string> data;
+  std::string model = "phong";
+  std::string variant = "classic";
+  std::string loss = "linear";
+  std::string robust;
+  double max_theta = 90;
+  std::string ns_mode = "shared";
+  std::string ns_range;
+  std::string output;
+  std::string out_dir;
+  bool json = false;
+  int threads = 0;
+};
+
+std::pair<double, double> parse_range(const std::string& text) {
+  const auto comma = text.find(',');
+  auto number = [&](const std::string& s) {
+    std::size_t used = 0;
+    double v = 0;
+    try {
+      v = std::stod(s, &used);
+    } catch (const std::exception&) {
+      used = 0;
+    }
+    if (used == 0 || used != s.size())
+      throw UsageError("--ns-range expects MIN,MAX (two numbers), got '" + text + "'");
+    return v;
+  };
+  if (comma == std::string::npos)
+    throw UsageError("--ns-range expects MIN,MAX (two numbers), got '" + text + "'");
+  return {number(text.substr(0, comma)), number(text.substr(comma + 1))};
+}
+
+FitOptions options_from(const FitArgs& a) {
+  if (a.model != "phong") throw UsageError("unknown model '" + a.model + "' (expected phong)");
+  FitOptions o;
+  try {
+    o.variant = parse_phong_variant(a.variant);
+  } catch (const Error& e) {
+    throw UsageError(e.what());
+  }
+  if (a.loss != "linear" && a.loss != "log" && a.loss != "cbrt")
+    throw UsageError("unknown loss '" + a.loss + "' (expected linear, log or cbrt)");
+  o.loss = a.loss;
+  if (!a.robust.empty()) o.robust = parse_robust_loss(a.robust);
+  if (!(a.max_theta > 0 && a.max_theta <= 90))
+    throw UsageError("--max-theta must be in (0, 90] degrees");
+  o.max_theta_deg = a.max_theta;
+  if (a.ns_mode != "shared" && a.ns_mode != "per-channel")
+    throw UsageError("--ns must be shared or per-channel, got '" + a.ns_mode + "'");
+  o.shared_ns = a.ns_mode == "shared";
+  if (!a.ns_range.empty()) {
+    const auto [lo, hi] = parse_range(a.ns_range);
+    if (!(lo > 0 && lo <= hi && std::isfinite(hi)))
+      throw UsageError("--ns-range needs 0 < MIN <= MAX, got '" + a.ns_range + "'");
+    o.ns_min = lo;
+    o.ns_max = hi;
+  }
+  o.threads = a.threads;
+  o.print_warnings = false;
+  return o;
+}
+
+void report(const std::string& path, const FitResult& r) {
+  std::cerr << path << ":\n" << format_fit_table(r);
+}
+
+void run_fit(const FitArgs& a) {
+  const FitOptions opts = options_from(a);
+  if (a.data.size() == 1 && a.out_dir.empty()) {
+    const FitResult r = fit_phong(read_samples(a.data[0]), opts);
+    for (const auto& w : r.info.warnings)
+      std::cerr << "gonio fit: " << a.data[0] << ": warning: " << w << "\n";
+    report(a.data[0], r);
+    const MaterialDoc doc = to_material(r);
+    if (!a.output.empty()) write_material(a.output, doc);
+    if (a.output.empty() || a.json) std::cout << to_json(doc).dump(2) << "\n";
+    return;
+  }
+  // Several files: -o names the output directory.
+  const std::filesystem::path dir = !a.out_dir.empty() ? a.out_dir : a.output;
+  if (dir.empty()) throw UsageError("several DATA files need -o DIR (or --out-dir DIR)");
+  if (!a.out_dir.empty() && !a.output.empty() && a.out_dir != a.output)
+    throw UsageError("give either -o or --out-dir for several DATA files, not both");
+  std::vector<std::filesystem::path> outputs;
+  std::set<std::string> seen;
+  for (const auto& d : a.data) {
+    const std::string name = std::filesystem::path(d).stem().string() + ".fit.json";
+    if (!seen.insert(name).second)
+      throw UsageError("two DATA files would both write " + (dir / name).string());
+    outputs.push_back(dir / name);
+  }
+  std::error_code ec;
+  std::filesystem::create_directories(dir, ec);
+  if (ec) throw Error(dir.string() + ": cannot create directory: " + ec.message());
+  std::vector<std::unique_ptr<FitResult>> results(a.data.size());
+  std::vector<std::string> errors(a.data.size());
+  std::mutex mu;
+  fit_phong_batch(
+      a.data.size(), [&](std::size_t i) { return read_samples(a.data[i]); }, opts,
+      [&](std::size_t i, FitResult* r, const std::string& err) {
+        std::string write_error;
+        if (r) {
+          try {
+            write_material(outputs[i], to_material(*r));
+          } catch (const std::exception& e) {
+            write_error = e.what();
+          }
+        }
+        std::lock_guard lock(mu);
+        if (r) results[i] = std::make_unique<FitResult>(std::move(*r));
+        errors[i] = err.empty() ? write_error : err;
+      },
+      a.threads);
+  nlohmann::json all = nlohmann::json::object();
+  std::size_t failed = 0;
+  for (std::size_t i = 0; i < a.data.size(); ++i) {
+    if (!errors[i].empty()) {
+      ++failed;
+      std::cerr << "gonio fit: " << a.data[i] << ": " << errors[i] << "\n";
+      continue;
+    }
+    for (const auto& w : results[i]->info.warnings)
+      std::cerr << "gonio fit: " << a.data[i] << ": warning: " << w << "\n";
+    report(a.data[i], *results[i]);
+    std::cerr << "  -> " << outputs[i].string() << "\n";
+    if (a.json) all[a.data[i]] = to_json(to_material(*results[i]));
+  }
+  if (a.json) std::cout << all.dump(2) << "\n";
+  if (failed > 0)
+    throw Error(std::to_string(failed) + " of " + std::to_string(a.data.size()) +
+                " file(s) could not be fitted");
+}
+
+}  // namespace
+
+void register_fit(CLI::App& app) {
+  auto args = std::make_shared<FitArgs>();
+  CLI::App* cmd = app.add_subcommand("fit", "Fit the Phong model to sample files");
+  cmd->add_option("DATA", args->data, "Sample files (store, CSV, MERL, ALTA)")->required();
+  cmd->add_option("--model", args->model, "Model to fit (phong)")->capture_default_str();
+  cmd->add_option("--variant", args->variant, "classic or normalized")->capture_default_str();
+  cmd->add_option("--loss", args->loss,
+                  "linear (sigma-weighted when the data has sigma), log or cbrt")
+      ->capture_default_str();
+  cmd->add_option("--robust", args->robust,
+                  "Robust loss huber:S or cauchy:S (S in residual units)");
+  cmd->add_option("--max-theta", args->max_theta,
+                  "Ignore samples with theta_i or theta_o above DEG")
+      ->capture_default_str();
+  cmd->add_option("--ns", args->ns_mode, "shared or per-channel exponent")->capture_default_str();
+  cmd->add_option("--ns-range", args->ns_range, "Bounds of ns as MIN,MAX (default 1,100000)");
+  cmd->add_option("-o,--output", args->output,
+                  "FIT.json to write (with several DATA files: the output directory)");
+  cmd->add_option("--out-dir", args->out_dir, "Output directory, one <stem>.fit.json per DATA");
+  cmd->add_flag("--json", args->json, "Also print the result as JSON on stdout");
+  cmd->add_option("--threads", args->threads, "Threads (0: all cores)")->capture_default_str();
+  cmd->callback([args] { run_fit(*args); });
+}
 
 }  // namespace gonio::cli

@@ -3,6 +3,8 @@
 #include <Eigen/Eigenvalues>
 #include <algorithm>
 #include <chrono>
+#include <cstdlib>
+#include <ctime>
 #include <cmath>
 #include <iostream>
 #include <limits>
@@ -10,6 +12,7 @@
 #include <sstream>
 
 #include "gonio/core/error.hpp"
+#include "gonio/core/random.hpp"
 #include "gonio/fit/fit.hpp"
 #include "initialise.hpp"
 #include "parallel.hpp"
@@ -71,30 +74,48 @@ double quantile(std::vector<float>& v, double q) {
   return v[k];
 }
 
+// Relative-error quantiles use every sample up to this many, else a deterministic uniform
+// subsample of about this size (RMSEs always use every sample).
+constexpr std::size_t kQuantileSamples = 1 << 17;
+
 GoodnessPass goodness(const PreparedData& d, const PhongModel& m, int threads) {
   const std::size_t C = d.channels, n = d.n;
+  const ChannelParams p = ChannelParams::from(m);
+  const bool classic = m.variant == PhongVariant::Classic;
+  const double keep = n <= kQuantileSamples ? 1.0 : static_cast<double>(kQuantileSamples) / n;
+  const CounterRng rng(0x600d, stream_id("fit.goodness"));
+  // Per block and channel: relative errors of the kept samples (y != 0), in block order.
+  const std::size_t blocks = (n + kBlockSize - 1) / kBlockSize;
+  std::vector<std::vector<float>> rel(blocks * C);
   // Per channel sums: [sq_y, sq_fr, n_fr, abs_y, nonzero, peak]
   constexpr std::size_t W = 6;
-  std::vector<std::vector<float>> rel(C);
-  for (auto& r : rel) r.resize(n);
-  std::vector<std::size_t> rel_count(C, 0);
-  std::vector<double> s =
+  const std::vector<double> s =
       reduce_blocks(n, C * W, threads, [&](std::size_t b, std::size_t e, double* acc) {
+        const std::size_t block = b / kBlockSize;
         for (std::size_t k = b; k < e; ++k) {
-          const PhongGeometry g{d.cos_i[k], d.log_cr[k] <= kNoLobe ? 0.0 : std::exp(d.log_cr[k])};
+          const double ci = d.cos_i[k], lc = d.log_cr[k];
+          const bool kept = keep >= 1.0 || rng.uniform(k) < keep;
+          double lobe = p.shared_ns ? lobe_of(p.ns[0], lc) : 0.0;
           for (std::size_t c = 0; c < C; ++c) {
+            if (!p.shared_ns) lobe = lobe_of(p.ns[c], lc);
+            const double basis = classic ? lobe : 0.5 * (p.ns[c] + 2.0) * ci * lobe;
+            const double ym = p.ka[c] + p.kd[c] * ci + p.ks[c] * basis;
+            const double y = data_y(d, c, k), r = ym - y;
             double* a = acc + c * W;
-            const double ym = m.eval_y(c, g), y = data_y(d, c, k), r = ym - y;
             a[0] += r * r;
-            if (g.cos_i > 0) {
-              const double rf = r / (kPi * g.cos_i);
+            if (ci > 0) {
+              const double rf = r / (kPi * ci);
               a[1] += rf * rf;
               a[2] += 1;
             }
             a[3] += std::abs(y);
-            a[5] += d.log_cr[k] * m.ns_of(c) >= -0.6931471805599453 ? 1 : 0;
-            rel[c][k] = y != 0 ? static_cast<float>(std::min(std::abs(r / y), 1e30)) : -1.0f;
-            if (y != 0) a[4] += 1;
+            a[5] += lc * p.ns[c] >= -0.6931471805599453 ? 1 : 0;
+            if (y != 0) {
+              a[4] += 1;
+              if (kept)
+                rel[block * C + c].push_back(
+                    static_cast<float>(std::min(std::abs(r / y), 1e30)));
+            }
           }
         }
       });
@@ -102,6 +123,7 @@ GoodnessPass goodness(const PreparedData& d, const PhongModel& m, int threads) {
   out.channel.resize(C);
   out.peak_samples.resize(C);
   double sq = 0, sqf = 0, nf = 0, abs_y = 0;
+  std::vector<float> all;
   for (std::size_t c = 0; c < C; ++c) {
     const double* a = s.data() + c * W;
     auto& gc = out.channel[c];
@@ -110,24 +132,16 @@ GoodnessPass goodness(const PreparedData& d, const PhongModel& m, int threads) {
     gc.rmse_fr = a[2] > 0 ? std::sqrt(a[1] / a[2]) : 0.0;
     out.peak_samples[c] = static_cast<std::size_t>(a[5]);
     if (a[4] > 0) out.all_zero = false;
-    rel_count[c] = static_cast<std::size_t>(a[4]);
     sq += a[0];
     sqf += a[1];
     nf += a[2];
     abs_y += a[3];
-  }
-  // Quantiles: drop the samples with y == 0 (marked negative), then select.
-  std::vector<float> all;
-  parallel_for(C, threads, [&](std::size_t c) {
-    auto& r = rel[c];
-    r.erase(std::remove_if(r.begin(), r.end(), [](float v) { return v < 0; }), r.end());
-    out.channel[c].median_rel = quantile(r, 0.5);
-    out.channel[c].p95_rel = quantile(r, 0.95);
-  });
-  all.reserve(std::accumulate(rel_count.begin(), rel_count.end(), std::size_t{0}));
-  for (auto& r : rel) {
+    std::vector<float> r;
+    for (std::size_t b = 0; b < blocks; ++b)
+      r.insert(r.end(), rel[b * C + c].begin(), rel[b * C + c].end());
     all.insert(all.end(), r.begin(), r.end());
-    std::vector<float>().swap(r);
+    gc.median_rel = quantile(r, 0.5);
+    gc.p95_rel = quantile(r, 0.95);
   }
   out.overall.samples = n;
   out.overall.rmse_y = std::sqrt(sq / static_cast<double>(n * C));
@@ -195,10 +209,28 @@ void uncertainty(const NormalEquations& ne, double scale2, FitResult& r,
 
 FitResult fit_phong(const SampleSet& data, const FitOptions& opts) {
   const auto t0 = std::chrono::steady_clock::now();
+  // GONIO_FIT_TRACE=1 prints the time of each phase to stderr.
+  static const bool trace = std::getenv("GONIO_FIT_TRACE") != nullptr;
+  auto cpu_now = [] {
+    timespec ts{};
+    clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &ts);
+    return static_cast<double>(ts.tv_sec) + 1e-9 * static_cast<double>(ts.tv_nsec);
+  };
+  auto phase = [&, last = t0, last_cpu = trace ? cpu_now() : 0.0](const char* name) mutable {
+    if (!trace) return;
+    const auto t = std::chrono::steady_clock::now();
+    const double c = cpu_now();
+    std::cerr << "fit phase " << name << ": "
+              << std::chrono::duration<double, std::milli>(t - last).count() << " ms wall, "
+              << 1e3 * (c - last_cpu) << " ms cpu\n";
+    last = t;
+    last_cpu = c;
+  };
   const int threads = resolve_threads(opts.threads);
   PrepareReport report;
   const PreparedData full = prepare(data, opts, threads, report);
   const std::size_t C = full.channels, n = full.n;
+  phase("prepare");
   std::vector<std::string> warnings;
   if (report.excluded_sigma > 0)
     warnings.push_back(std::to_string(report.excluded_sigma) +
@@ -210,18 +242,22 @@ FitResult fit_phong(const SampleSet& data, const FitOptions& opts) {
     start = starting_model(*opts.initial, opts, C);
   } else {
     const PreparedData sub = subsample(full, kSubsampleSize);
+    phase("subsample");
     start = initial_model(sub, &full, opts, threads);
+    phase("initialise");
     const bool nonlinear = full.loss != LossKind::Linear || opts.robust.has_value();
     if (nonlinear && sub.n < full.n) start = refine(sub, start, opts, threads).model;
   }
   const RefineResult rr = refine(full, start, opts, threads);
+  phase("refine");
   FitResult r;
   r.model = rr.model;
   r.channels = data.channels();
   for (const auto& p : r.model.parameters(r.channels, opts.ns_min, opts.ns_max))
     r.parameter_names.push_back(p.name);
   const ChannelParams cp = ChannelParams::from(r.model);
-  const NormalEquations ne = evaluate_normal_equations(full, cp, opts, threads);
+  const NormalEquations ne =
+      rr.at_solution ? *rr.at_solution : evaluate_normal_equations(full, cp, opts, threads);
   if (!std::isfinite(ne.cost)) throw Error("fit failed: the cost at the optimum is not finite");
   for (double v : r.model.to_vector())
     if (!std::isfinite(v)) throw Error("fit failed: a parameter is not finite");
@@ -235,7 +271,9 @@ FitResult fit_phong(const SampleSet& data, const FitOptions& opts) {
                        " parameters: the fit is underdetermined and its uncertainty unknown");
   uncertainty(ne, m > P || sigma_weighted ? scale2 : kInf, r, warnings);
 
+  phase("covariance");
   const GoodnessPass gp = goodness(full, r.model, threads);
+  phase("goodness");
   r.goodness = gp.channel;
   r.overall = gp.overall;
 
@@ -302,6 +340,14 @@ double phong_cost(const SampleSet& data, const PhongModel& model, const FitOptio
   const PreparedData d = prepare(data, opts, threads, report);
   if (model.channels() != d.channels) throw UsageError("model and data channel counts differ");
   return evaluate_cost(d, ChannelParams::from(model), opts, threads);
+}
+
+PhongModel initial_phong(const SampleSet& data, const FitOptions& opts) {
+  PrepareReport report;
+  const int threads = resolve_threads(opts.threads);
+  const PreparedData full = prepare(data, opts, threads, report);
+  const PreparedData sub = subsample(full, kSubsampleSize);
+  return initial_model(sub, &full, opts, threads);
 }
 
 void fit_phong_batch(std::size_t count, const std::function<SampleSet(std::size_t)>& load,

@@ -107,7 +107,7 @@ ProfilePoint evaluate_profile(const PreparedData& d, PhongVariant variant, doubl
       reduce_blocks(d.n, C * kSums, threads, [&](std::size_t b, std::size_t e, double* acc) {
         for (std::size_t k = b; k < e; ++k) {
           const double ci = d.cos_i[k];
-          double B = std::exp(ns * d.log_cr[k]);
+          double B = lobe_of(ns, d.log_cr[k]);
           if (!classic) B *= 0.5 * (ns + 2.0) * ci;
           for (std::size_t c = 0; c < C; ++c) {
             const double w2 = lin_weight2(d, c, k, floor), y = d.y_of(c, k);

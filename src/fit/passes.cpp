@@ -51,10 +51,10 @@ void accumulate(const PreparedData& d, const ChannelParams& p, const Robust& rob
   for (std::size_t k = begin; k < end; ++k) {
     const double ci = d.cos_i[k], lc = d.log_cr[k];
     const double omega = has_omega ? d.omega[k] : 1.0;
-    double lobe = p.shared_ns ? std::exp(p.ns[0] * lc) : 0.0;
+    double lobe = p.shared_ns ? lobe_of(p.ns[0], lc) : 0.0;
     for (std::size_t c = 0; c < C; ++c) {
       const double ns = p.ns[c];
-      if (!p.shared_ns) lobe = std::exp(ns * lc);
+      if (!p.shared_ns) lobe = lobe_of(ns, lc);
       double dks, dns;
       if constexpr (V == PhongVariant::Classic) {
         dks = lobe;

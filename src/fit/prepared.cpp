@@ -3,6 +3,8 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdint>
+#include <cstring>
 #include <numeric>
 
 #include "gonio/core/error.hpp"
@@ -172,23 +174,26 @@ PreparedData prepare(const SampleSet& data, const FitOptions& opts, int threads,
 PreparedData subsample(const PreparedData& full, std::size_t size) {
   const std::size_t N = full.n, C = full.channels;
   // Peak stratum: the samples with the largest cos_r, about a quarter of the budget, found by a
-  // histogram of -log cos_r on a log scale.
+  // histogram of -log cos_r over keys that grow with it (the top bits of its IEEE pattern: 16
+  // bins per octave).
   const std::size_t peak_budget = size / 4;
-  constexpr int kBins = 256;
-  std::vector<std::size_t> hist(kBins + 1, 0);
-  auto bin_of = [](double lc) {
-    // -lc in [1e-12, 1e2] over kBins log-spaced bins; no lobe goes to the last.
-    if (lc <= kNoLobe) return kBins;
-    const double x = std::log10(std::max(-lc, 1e-12));
-    return std::clamp(static_cast<int>((x + 12.0) / 14.0 * kBins), 0, kBins - 1);
+  constexpr std::size_t kKeys = std::size_t{1} << 15;
+  auto key_of = [](double lc) -> std::size_t {
+    if (lc <= kNoLobe) return kKeys - 1;
+    const double x = std::max(-lc, 0x1p-1000);
+    std::uint64_t bits;
+    std::memcpy(&bits, &x, sizeof bits);
+    return std::min<std::size_t>(static_cast<std::size_t>(bits >> 48), kKeys - 2);
   };
-  for (std::size_t k = 0; k < N; ++k) ++hist[static_cast<std::size_t>(bin_of(full.log_cr[k]))];
-  int last_peak_bin = -1;
-  std::size_t peak_count = 0;
-  for (int b = 0; b < kBins; ++b) {
-    if (peak_count + hist[static_cast<std::size_t>(b)] > peak_budget) break;
-    peak_count += hist[static_cast<std::size_t>(b)];
-    last_peak_bin = b;
+  std::vector<std::size_t> hist(kKeys, 0);
+  for (std::size_t k = 0; k < N; ++k) ++hist[key_of(full.log_cr[k])];
+  std::size_t last_peak_key = 0, peak_count = 0;
+  bool any_peak = false;
+  for (std::size_t b = 0; b + 1 < kKeys; ++b) {
+    if (peak_count + hist[b] > peak_budget) break;
+    peak_count += hist[b];
+    last_peak_key = b;
+    any_peak = true;
   }
   const std::size_t rest = N - peak_count;
   const double p =
@@ -199,7 +204,7 @@ PreparedData subsample(const PreparedData& full, std::size_t size) {
   std::vector<double> omega;
   pick.reserve(size + size / 8);
   for (std::size_t k = 0; k < N; ++k) {
-    if (bin_of(full.log_cr[k]) <= last_peak_bin) {
+    if (any_peak && key_of(full.log_cr[k]) <= last_peak_key) {
       pick.push_back(k);
       omega.push_back(1.0);
     } else if (rng.uniform(k) < p) {

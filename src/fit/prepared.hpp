@@ -2,7 +2,11 @@
 // needs (as cos_i and log cos_r), the per-channel targets in the loss's units and the weights.
 #pragma once
 
+#include <algorithm>
+#include <cmath>
 #include <cstddef>
+#include <cstdint>
+#include <cstring>
 #include <span>
 #include <string>
 #include <vector>
@@ -16,9 +20,42 @@ namespace gonio::fit_detail {
 enum class LossKind { Linear, Log, Cbrt };
 LossKind parse_loss(const std::string& name);
 
-// log cos_r for samples whose mirror cosine is <= 0 (no lobe): exp(ns * kNoLobe) == 0 and
-// 0 * kNoLobe == 0, so the kernels need no branch.
+// log cos_r for samples whose mirror cosine is <= 0 (no lobe).
 inline constexpr double kNoLobe = -1e30;
+
+// e^x for |x| <= 700, within about 2 ulp of the exact value: Cody-Waite reduction by ln 2 and a
+// degree-12 Taylor polynomial on |r| <= ln2 / 2 (truncation < 2e-16 relative). Inline and free
+// of branches and library calls so the hot loops pipeline it.
+inline double exp_bounded(double x) {
+  constexpr double kLog2e = 1.4426950408889634, kShift = 6755399441055744.0;  // 1.5 * 2^52
+  constexpr double kLn2Hi = 6.93147180369123816490e-01, kLn2Lo = 1.90821492927058770002e-10;
+  const double n = (x * kLog2e + kShift) - kShift;  // round to nearest
+  const double r = (x - n * kLn2Hi) - n * kLn2Lo;
+  double p = 1.0 / 479001600.0;
+  p = p * r + 1.0 / 39916800.0;
+  p = p * r + 1.0 / 3628800.0;
+  p = p * r + 1.0 / 362880.0;
+  p = p * r + 1.0 / 40320.0;
+  p = p * r + 1.0 / 5040.0;
+  p = p * r + 1.0 / 720.0;
+  p = p * r + 1.0 / 120.0;
+  p = p * r + 1.0 / 24.0;
+  p = p * r + 1.0 / 6.0;
+  p = p * r + 0.5;
+  p = p * r + 1.0;
+  p = p * r + 1.0;
+  const auto bits = static_cast<std::uint64_t>(static_cast<std::int64_t>(n) + 1023) << 52;
+  double scale;
+  std::memcpy(&scale, &bits, sizeof scale);
+  return p * scale;
+}
+
+// cos_r^ns from log cos_r: exactly 0 without a lobe; exponents below -700 are clamped (the lobe
+// is then < 1e-304 instead of its exact, even tinier value).
+inline double lobe_of(double ns, double log_cr) {
+  const double e = exp_bounded(std::clamp(ns * log_cr, -700.0, 700.0));
+  return log_cr > kNoLobe ? e : 0.0;
+}
 
 struct PreparedData {
   std::size_t n = 0;         // samples used

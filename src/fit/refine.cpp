@@ -9,6 +9,8 @@
 
 #include <Eigen/Eigenvalues>
 #include <cmath>
+#include <cstdlib>
+#include <iostream>
 
 namespace gonio::fit_detail {
 namespace {
@@ -34,7 +36,9 @@ class CompressedCost final : public ceres::CostFunction {
       for (std::size_t i = 1; i <= P; ++i) residuals[i] = 0;
       return true;
     }
-    const NormalEquations ne = evaluate_normal_equations(d_, p, opts_, threads_);
+    last_x_.assign(parameters[0], parameters[0] + P);
+    last_ = evaluate_normal_equations(d_, p, opts_, threads_);
+    const NormalEquations& ne = last_;
     if (!std::isfinite(ne.cost)) return false;
     Eigen::Map<const Eigen::MatrixXd> H(ne.jtj.data(), static_cast<Eigen::Index>(P),
                                         static_cast<Eigen::Index>(P));
@@ -61,6 +65,12 @@ class CompressedCost final : public ceres::CostFunction {
     return true;
   }
 
+  // The last Jacobian evaluation, if it was at x.
+  std::optional<NormalEquations> evaluated_at(const std::vector<double>& x) const {
+    if (x == last_x_) return last_;
+    return std::nullopt;
+  }
+
  private:
   ChannelParams params_of(const double* x) const {
     const std::size_t C = d_.channels;
@@ -81,6 +91,8 @@ class CompressedCost final : public ceres::CostFunction {
   const FitOptions& opts_;
   int threads_;
   std::size_t P_ = 0;
+  mutable std::vector<double> last_x_;
+  mutable NormalEquations last_;
 };
 
 }  // namespace
@@ -113,14 +125,18 @@ RefineResult refine(const PreparedData& d, const PhongModel& start, const FitOpt
   so.trust_region_strategy_type = ceres::LEVENBERG_MARQUARDT;
   so.linear_solver_type = ceres::DENSE_QR;
   so.max_num_iterations = opts.max_iterations;
-  so.function_tolerance = 1e-12;
+  so.function_tolerance = 1e-10;
   so.parameter_tolerance = 1e-10;
   so.gradient_tolerance = 1e-16;
   so.num_threads = 1;
+  // No projected line search after each bounded step: the plain projected LM step suffices and
+  // saves one gradient evaluation per iteration.
+  so.max_num_line_search_step_size_iterations = 0;
   so.logging_type = ceres::SILENT;
   so.minimizer_progress_to_stdout = false;
   ceres::Solver::Summary summary;
   ceres::Solve(so, &problem, &summary);
+  if (std::getenv("GONIO_FIT_TRACE")) std::cerr << summary.FullReport() << "\n";
 
   RefineResult r;
   r.model = start;
@@ -129,6 +145,7 @@ RefineResult refine(const PreparedData& d, const PhongModel& start, const FitOpt
   r.iterations = static_cast<int>(summary.iterations.size()) - 1;
   r.converged = summary.termination_type == ceres::CONVERGENCE;
   r.message = summary.message;
+  r.at_solution = cost.evaluated_at(x);
   return r;
 }
 

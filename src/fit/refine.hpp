@@ -2,6 +2,9 @@
 // compressed form of the per-sample residuals (see docs/fitting.md).
 #pragma once
 
+#include <optional>
+#include <string>
+
 #include "gonio/core/phong.hpp"
 #include "prepared.hpp"
 
@@ -13,6 +16,9 @@ struct RefineResult {
   int iterations = 0;
   bool converged = false;
   std::string message;
+  // The cost, gradient and Gauss-Newton matrix at `model`, when the last Jacobian evaluation
+  // was there (empty otherwise).
+  std::optional<NormalEquations> at_solution;
 };
 
 RefineResult refine(const PreparedData& d, const PhongModel& start, const FitOptions& opts,

@@ -76,6 +76,10 @@ struct FitResult {
 // take (NaN, y <= -1 for log); degenerate but usable data gives a fit with warnings.
 FitResult fit_phong(const SampleSet& data, const FitOptions& opts);
 
+// The starting point fit_phong refines when opts.initial is not given: the ns scan with exact
+// non-negative linear solves on a stratified subsample (see docs/fitting.md).
+PhongModel initial_phong(const SampleSet& data, const FitOptions& opts);
+
 // Fits `count` data sets in parallel (each fit single-threaded, one per core). load(i) provides
 // data set i and may throw; done(i, result, error) is called once per set, from worker threads
 // (error is empty on success). Results are identical to calling fit_phong one by one.
