@@ -12,6 +12,10 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <memory>
+#ifdef __linux__
+#include <sys/mman.h>
+#endif
 
 #include "entropy.hpp"
 #include "gonio/core/error.hpp"
@@ -41,7 +45,7 @@ std::size_t max_cells_for(std::size_t bytes) {
 }
 
 struct ActivityContexts {
-  std::array<uint8_t, 3 * 255 + 1> ctx{};
+  std::array<uint8_t, 5 * 255 / 2 + 1> ctx{};
   ActivityContexts() {
     for (std::size_t a = 0; a < ctx.size(); ++a)
       ctx[a] = static_cast<uint8_t>(std::min(15, static_cast<int>(2.0 * std::log2(1.0 + a))));
@@ -114,12 +118,17 @@ inline int32_t fill_value(const Rows& w, uint32_t i1, uint32_t i2) {
   return 0;
 }
 
+// Residual activity from the row above only, so a row's residuals decode without waiting for
+// the reconstruction of its values.
+inline int activity(const uint8_t* up, uint32_t i2, uint32_t e1) {
+  return (up[i2 - 1] + 2 * up[i2] + up[e1] + up[i2 - 2]) >> 1;
+}
+
 inline int residual_context(const uint8_t* rm_row, uint32_t i1, uint32_t i2, uint32_t n2) {
   if (!interior(i1, i2)) return kEdgeContext;
   const uint8_t* up = rm_row - n2;
   const uint32_t e1 = i2 + 1 >= n2 ? i2 + 1 - n2 : i2 + 1;
-  const int a = rm_row[i2 - 1] + up[i2] + ((up[i2 - 1] + up[e1]) >> 1);
-  return kActivity.ctx[a];
+  return kActivity.ctx[activity(up, i2, e1)];
 }
 
 inline uint8_t magnitude(int64_t r) {
@@ -262,8 +271,9 @@ std::vector<uint8_t> encode_grid(const GridDims& g, std::vector<std::vector<int3
 
 // ---- grid decoder ---------------------------------------------------------------------------
 
-void decode_grid(std::span<const uint8_t> data, const GridDims& g, std::size_t nc,
-                 std::vector<std::vector<int32_t>>& q, std::vector<std::vector<uint8_t>>& state) {
+// Decodes channel after channel into reused buffers and hands each to `sink(c, q, state)`.
+template <class Sink>
+void decode_grid(std::span<const uint8_t> data, const GridDims& g, std::size_t nc, Sink&& sink) {
   ByteReader r(data);
   if (r.u32() != g.n0 || r.u32() != g.n1 || r.u32() != g.n2 || r.u32() != nc)
     throw CorruptData("grid dimensions disagree with the table header");
@@ -274,70 +284,73 @@ void decode_grid(std::span<const uint8_t> data, const GridDims& g, std::size_t n
     same[c] = r.u8();
     if (same[c] > 1 || (c == 0 && same[c])) throw CorruptData("bad mask flag");
   }
-  q.assign(nc, std::vector<int32_t>(g.cells()));
-  state.assign(nc, std::vector<uint8_t>(g.cells()));
-  {
-    BinDecoder mask(r.block());
-    for (std::size_t c = 0; c < nc; ++c) {
-      if (same[c]) {
-        state[c] = state[c - 1];
-        continue;
-      }
-      std::vector<std::array<uint16_t, 2>> probs(kMaskContexts, {1024, 1024});
-      uint8_t* st = state[c].data();
-      std::size_t idx = 0;
-      for (uint32_t i0 = 0; i0 < g.n0; ++i0)
-        for (uint32_t i1 = 0; i1 < g.n1; ++i1)
-          for (uint32_t i2 = 0; i2 < g.n2; ++i2, ++idx) {
-            auto& p = probs[mask_context(st, g, i0, i1, i2)];
-            uint8_t s = kValid;
-            if (mask.get(p[0])) s = mask.get(p[1]) ? kZero : kInvalid;
-            st[idx] = s;
-          }
-      if (mask.overrun()) throw CorruptData("validity mask truncated");
-    }
-  }
+  // Every cell is written before it is read, so the buffers need no initialisation.
+  std::unique_ptr<int32_t[]> qbuf(new int32_t[g.cells()]);
+  std::unique_ptr<uint8_t[]> sbuf(new uint8_t[g.cells()]);
+  BinDecoder mask(r.block());
   const auto wbytes = r.block();
   if (wbytes.size() != nc * g.n0 * kTaps * 2) throw CorruptData("predictor table has wrong size");
   ByteReader wr(wbytes);
   IntDecoder res(r.block(), kResidualContexts);
   std::vector<uint8_t> rm(g.slice());
+  std::vector<int64_t> rrow(g.n2);
   for (std::size_t c = 0; c < nc; ++c) {
-    int32_t* qc = q[c].data();
-    const uint8_t* st = state[c].data();
+    uint8_t* st = sbuf.get();
+    if (!same[c]) {
+      std::array<std::array<uint16_t, 2>, kMaskContexts> probs;
+      for (auto& p : probs) p = {1024, 1024};
+      std::size_t idx = 0;
+      for (uint32_t i0 = 0; i0 < g.n0; ++i0)
+        for (uint32_t i1 = 0; i1 < g.n1; ++i1)
+          for (uint32_t i2 = 0; i2 < g.n2; ++i2, ++idx) {
+            auto& p = probs[mask_context(st, g, i0, i1, i2)];
+            uint8_t v = kValid;
+            if (mask.get(p[0])) v = mask.get(p[1]) ? kZero : kInvalid;
+            st[idx] = v;
+          }
+      if (mask.overrun()) throw CorruptData("validity mask truncated");
+    }
+    int32_t* qc = qbuf.get();
     for (uint32_t i0 = 0; i0 < g.n0; ++i0) {
       int16_t wt[kTaps];
       for (auto& v : wt) v = wr.i16();
       for (uint32_t i1 = 0; i1 < g.n1; ++i1) {
         const Rows rw = rows_at(qc, g, i0, i1);
-        int32_t* out = const_cast<int32_t*>(rw.r);
+        int32_t* out = qc + i0 * g.slice() + static_cast<std::size_t>(i1) * g.n2;
         const uint8_t* sr = st + i0 * g.slice() + static_cast<std::size_t>(i1) * g.n2;
         uint8_t* rmr = rm.data() + static_cast<std::size_t>(i1) * g.n2;
+        const uint8_t* up = rmr - g.n2;
+        // Phase 1: the row's residuals (contexts come from the row above).
         for (uint32_t i2 = 0; i2 < g.n2; ++i2) {
           if (sr[i2] != kValid) {
-            out[i2] = fill_value(rw, i1, i2);
             rmr[i2] = 0;
             continue;
           }
-          const bool in = interior(i1, i2);
-          const int64_t pred =
-              in ? interior_prediction(rw, i2, g.n2, wt) : edge_prediction(rw, i1, i2);
-          const int ctx = in ? [&] {
-            const uint8_t* up = rmr - g.n2;
+          int ctx = kEdgeContext;
+          if (interior(i1, i2)) {
             const uint32_t e1 = i2 + 1 >= g.n2 ? i2 + 1 - g.n2 : i2 + 1;
-            return static_cast<int>(
-                kActivity.ctx[rmr[i2 - 1] + up[i2] + ((up[i2 - 1] + up[e1]) >> 1)]);
-          }()
-                             : kEdgeContext;
-          const int64_t res_v = res.get_signed(ctx);
-          const int64_t v = pred + res_v;
+            ctx = kActivity.ctx[activity(up, i2, e1)];
+          }
+          const int64_t rv = res.get_signed(ctx);
+          rrow[i2] = rv;
+          rmr[i2] = magnitude(rv);
+        }
+        // Phase 2: reconstruction.
+        for (uint32_t i2 = 0; i2 < g.n2; ++i2) {
+          if (sr[i2] != kValid) {
+            out[i2] = fill_value(rw, i1, i2);
+            continue;
+          }
+          const int64_t pred =
+              interior(i1, i2) ? interior_prediction(rw, i2, g.n2, wt) : edge_prediction(rw, i1, i2);
+          const int64_t v = pred + rrow[i2];
           if (v < std::numeric_limits<int32_t>::min() || v > std::numeric_limits<int32_t>::max())
             throw CorruptData("decoded value out of range");
           out[i2] = static_cast<int32_t>(v);
-          rmr[i2] = magnitude(res_v);
         }
       }
     }
+    sink(c, qc, st);
   }
   res.check_end();
 }
@@ -459,12 +472,27 @@ void encode_planar(ByteWriter& w, const GridDims& g, const std::vector<std::vect
   }
 }
 
+// Output storage of n doubles without zero-filling; on Linux the pages are requested as huge
+// pages, which makes first touch of a whole table much cheaper.
+void prepare_output(std::vector<double>& out, std::size_t n) {
+  out.clear();
+  out.shrink_to_fit();
+  out.reserve(n);
+#ifdef __linux__
+  constexpr std::uintptr_t kHuge = std::uintptr_t{1} << 21;
+  const auto begin = reinterpret_cast<std::uintptr_t>(out.data());
+  const std::uintptr_t lo = (begin + kHuge - 1) & ~(kHuge - 1);
+  const std::uintptr_t hi = (begin + n * sizeof(double)) & ~(kHuge - 1);
+  if (hi > lo) madvise(reinterpret_cast<void*>(lo), hi - lo, MADV_HUGEPAGE);
+#endif
+}
+
 // Turns log-quantised integers back into values: exp(q * step) from two small tables.
-void dequantise(const std::vector<int32_t>& q, const std::vector<uint8_t>& st, double step,
+void dequantise(const int32_t* q, const uint8_t* st, std::size_t n, double step,
                 std::vector<double>& out) {
-  out.resize(q.size());
+  prepare_output(out, n);
   int64_t lo = std::numeric_limits<int64_t>::max(), hi = std::numeric_limits<int64_t>::min();
-  for (std::size_t i = 0; i < q.size(); ++i)
+  for (std::size_t i = 0; i < n; ++i)
     if (st[i] == kValid) {
       lo = std::min<int64_t>(lo, q[i]);
       hi = std::max<int64_t>(hi, q[i]);
@@ -480,17 +508,19 @@ void dequantise(const std::vector<int32_t>& q, const std::vector<uint8_t>& st, d
       high_t[k] = std::exp(static_cast<double>(k) * 4096.0 * step);
     base = std::exp(static_cast<double>(lo) * step);
   }
-  for (std::size_t i = 0; i < q.size(); ++i) {
-    if (st[i] == kInvalid) {
-      out[i] = -1.0;
-    } else if (st[i] == kZero) {
-      out[i] = 0.0;
-    } else if (tabulate) {
-      const auto k = static_cast<uint32_t>(q[i] - lo);
-      out[i] = base * high_t[k >> 12] * low_t[k & 4095];
-    } else {
-      out[i] = std::exp(q[i] * step);
-    }
+  out.resize(n);
+  double* o = out.data();
+  if (!tabulate) {
+    for (std::size_t i = 0; i < n; ++i)
+      o[i] = st[i] == kValid ? std::exp(q[i] * step) : (st[i] == kZero ? 0.0 : -1.0);
+    return;
+  }
+  const auto range = static_cast<uint32_t>(hi - lo);
+  const double special[3] = {0.0, -1.0, 0.0};  // indexed by state: valid (unused), invalid, zero
+  for (std::size_t i = 0; i < n; ++i) {
+    const uint32_t k = std::min(static_cast<uint32_t>(static_cast<int64_t>(q[i]) - lo), range);
+    const double v = base * high_t[k >> 12] * low_t[k & 4095];
+    o[i] = st[i] == kValid ? v : special[st[i] < 3 ? st[i] : 1];
   }
 }
 
@@ -502,22 +532,20 @@ void decode_planar(ByteReader& r, const GridDims& g, std::size_t nc, bool has_si
     s = r.f64();
     if (!(s >= 1e-10 && s <= 2.0)) throw CorruptData("quantisation step out of range");
   }
-  std::vector<std::vector<int32_t>> q;
-  std::vector<std::vector<uint8_t>> st;
-  decode_grid(r.block(), g, nc, q, st);
   values.assign(nc, {});
-  for (std::size_t c = 0; c < nc; ++c) dequantise(q[c], st[c], steps[c], values[c]);
+  decode_grid(r.block(), g, nc, [&](std::size_t c, const int32_t* q, const uint8_t* st) {
+    dequantise(q, st, g.cells(), steps[c], values[c]);
+  });
   sigma.clear();
   if (has_sigma) {
     const double ls = r.f64();
     if (!(ls >= 1e-10 && ls <= 2.0)) throw CorruptData("sigma step out of range");
-    decode_grid(r.block(), g, nc, q, st);
     sigma.assign(nc, {});
-    for (std::size_t c = 0; c < nc; ++c) {
-      dequantise(q[c], st[c], ls, sigma[c]);
+    decode_grid(r.block(), g, nc, [&](std::size_t c, const int32_t* q, const uint8_t* st) {
+      dequantise(q, st, g.cells(), ls, sigma[c]);
       for (std::size_t i = 0; i < g.cells(); ++i)
         if (!cell_valid(values[c][i])) sigma[c][i] = 0.0;
-    }
+    });
   }
 }
 

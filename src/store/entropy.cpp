@@ -78,8 +78,10 @@ std::vector<uint8_t> IntEncoder::finish() {
 
   std::vector<uint8_t> rev;
   rev.reserve(sym_.size() / 2 + 16);
-  uint32_t x = IntDecoder::kRansL;
+  // Symbol k uses state k & 1; encoding runs backwards so the decoder reads forwards.
+  uint32_t xs[2] = {IntDecoder::kRansL, IntDecoder::kRansL};
   for (std::size_t i = sym_.size(); i-- > 0;) {
+    uint32_t& x = xs[i & 1];
     const FrequencyTable& t = tables[ctx_[i]];
     const uint32_t f = t.freq[sym_[i]];
     const uint32_t x_max = ((IntDecoder::kRansL >> kProbBits) << 8) * f;
@@ -89,7 +91,8 @@ std::vector<uint8_t> IntEncoder::finish() {
     }
     x = ((x / f) << kProbBits) + (x % f) + t.start[sym_[i]];
   }
-  for (int k = 3; k >= 0; --k) rev.push_back(static_cast<uint8_t>(x >> (8 * k)));
+  for (int st = 1; st >= 0; --st)
+    for (int k = 3; k >= 0; --k) rev.push_back(static_cast<uint8_t>(xs[st] >> (8 * k)));
   std::reverse(rev.begin(), rev.end());
 
   ByteWriter w;
@@ -115,15 +118,18 @@ IntDecoder::IntDecoder(std::span<const uint8_t> data, int contexts) : bits_({}) 
   }
   rans_ = r.block();
   bits_ = BitReader(r.block());
-  if (rans_.size() < 4) throw CorruptData("entropy stream too short");
-  x_ = static_cast<uint32_t>(rans_[0]) | static_cast<uint32_t>(rans_[1]) << 8 |
-       static_cast<uint32_t>(rans_[2]) << 16 | static_cast<uint32_t>(rans_[3]) << 24;
-  pos_ = 4;
+  if (rans_.size() < 8) throw CorruptData("entropy stream too short");
+  for (int st = 0; st < 2; ++st) {
+    const uint8_t* b = rans_.data() + 4 * st;
+    x_[st] = static_cast<uint32_t>(b[0]) | static_cast<uint32_t>(b[1]) << 8 |
+             static_cast<uint32_t>(b[2]) << 16 | static_cast<uint32_t>(b[3]) << 24;
+  }
+  pos_ = 8;
 }
 
 void IntDecoder::check_end() const {
   if (overrun_ || bits_.overrun()) throw CorruptData("entropy stream overrun");
-  if (x_ != kRansL || pos_ != rans_.size()) throw CorruptData("entropy stream inconsistent");
+  if (x_[0] != kRansL || x_[1] != kRansL || pos_ != rans_.size()) throw CorruptData("entropy stream inconsistent");
 }
 
 }  // namespace gonio::store_detail

@@ -121,7 +121,7 @@ class ByteReader {
 
 inline constexpr int kDirect = 64;
 inline constexpr int kAlphabet = kDirect + 64;
-inline constexpr int kProbBits = 14;
+inline constexpr int kProbBits = 12;
 inline constexpr uint32_t kProbScale = 1u << kProbBits;
 
 inline uint64_t zigzag(int64_t v) {
@@ -248,17 +248,20 @@ class IntDecoder {
  public:
   // Parses the tables; throws CorruptData on malformed input.
   IntDecoder(std::span<const uint8_t> data, int contexts);
-  uint64_t get(int ctx) {
-    const uint32_t slot = x_ & (kProbScale - 1);
+  // Symbols alternate between two rANS states so consecutive decodes can overlap.
+  [[gnu::always_inline]] uint64_t get(int ctx) {
+    uint32_t& x = x_[which_];
+    which_ ^= 1;
+    const uint32_t slot = x & (kProbScale - 1);
     const uint32_t s = slot_sym_[(static_cast<std::size_t>(ctx) << kProbBits) | slot];
     const FrequencyTable& t = tables_[ctx];
-    x_ = t.freq[s] * (x_ >> kProbBits) + slot - t.start[s];
-    while (x_ < kRansL) {
+    x = t.freq[s] * (x >> kProbBits) + slot - t.start[s];
+    while (x < kRansL) {
       if (pos_ < rans_.size()) {
-        x_ = (x_ << 8) | rans_[pos_++];
+        x = (x << 8) | rans_[pos_++];
       } else {
         overrun_ = true;
-        x_ = (x_ << 8) | 0xff;
+        x = (x << 8) | 0xff;
       }
     }
     if (s < kDirect) return s;
@@ -266,7 +269,7 @@ class IntDecoder {
     const uint64_t v = (uint64_t{1} << b) + bits_.get(b);
     return v + kDirect - 1;
   }
-  int64_t get_signed(int ctx) { return unzigzag(get(ctx)); }
+  [[gnu::always_inline]] int64_t get_signed(int ctx) { return unzigzag(get(ctx)); }
   // Throws CorruptData when the stream was overrun or did not end where the encoder ended.
   void check_end() const;
 
@@ -277,7 +280,8 @@ class IntDecoder {
   std::vector<uint8_t> slot_sym_;
   std::span<const uint8_t> rans_;
   std::size_t pos_ = 0;
-  uint32_t x_ = 0;
+  uint32_t x_[2] = {0, 0};
+  int which_ = 0;
   BitReader bits_;
   bool overrun_ = false;
 };
