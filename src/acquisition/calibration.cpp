@@ -175,7 +175,16 @@ Calibration measure_calibration(Radiometer& meter, int channel_count, Calibratio
     const double drift = cal.dark_drift_rel * dark.range_w;
     ch.reference_variance_w2 =
         s.variance / opts.reference_readings + read2 / dark.readings + drift * drift;
-    ch.shot_w = std::max(0.0, s.variance - read2) / ch.reference_w;
+    if (opts.shot_w) {
+      ch.shot_w = *opts.shot_w;
+    } else {
+      // The excess of the reference variance over the read noise, when it is resolved (above
+      // twice the standard error of the two variance estimates).
+      const double excess = s.variance - read2;
+      const double se = std::sqrt(2.0 / (opts.reference_readings - 1)) * s.variance +
+                        std::sqrt(2.0 / std::max(1, dark.readings - 1)) * read2;
+      ch.shot_w = excess > 2 * se ? excess / ch.reference_w : 0.0;
+    }
   }
   fixture.set_target(CalibrationFixture::Target::Sample);
   return cal;

@@ -1,8 +1,175 @@
-// Sub-commands of this group; not registered yet.
+// `gonio acquire --device URI --plan PLAN --session DIR [--resume] [--realtime]` runs or continues
+// an acquisition session and packs it; `gonio pack SESSION -o OUT` writes a session's calibrated
+// samples. SIGINT / SIGTERM end the session after the current sample (a second one abandons it)
+// with the journal flushed, so --resume continues where it stopped.
+#include <signal.h>
+
+#include <atomic>
+#include <cstdint>
+#include <filesystem>
+#include <iostream>
+#include <memory>
+#include <string>
+
 #include "commands.hpp"
+#include "gonio/acquisition/progress.hpp"
+#include "gonio/acquisition/session.hpp"
+#include "gonio/acquisition/simulated_rig.hpp"
+#include "gonio/core/error.hpp"
+#include "gonio/core/plan.hpp"
 
 namespace gonio::cli {
 
-void register_acquisition_commands(CLI::App& /*app*/) {}
+namespace {
+
+namespace fs = std::filesystem;
+
+std::atomic<int> g_stop{0};
+
+extern "C" void on_stop_signal(int) {
+  const int level = g_stop.fetch_add(1) + 1;
+  if (level >= 3) {
+    // A third request: give up at once (the journal is consistent after every record).
+    ::signal(SIGINT, SIG_DFL);
+    ::signal(SIGTERM, SIG_DFL);
+    ::raise(SIGTERM);
+  }
+}
+
+// Installs the stop handlers for the lifetime of a session and restores the old ones after.
+class StopSignals {
+ public:
+  StopSignals() {
+    g_stop = 0;
+    struct sigaction sa {};
+    sa.sa_handler = on_stop_signal;
+    sigemptyset(&sa.sa_mask);
+    sa.sa_flags = SA_RESTART;
+    ::sigaction(SIGINT, &sa, &old_int_);
+    ::sigaction(SIGTERM, &sa, &old_term_);
+  }
+  ~StopSignals() {
+    ::sigaction(SIGINT, &old_int_, nullptr);
+    ::sigaction(SIGTERM, &old_term_, nullptr);
+  }
+  StopSignals(const StopSignals&) = delete;
+  StopSignals& operator=(const StopSignals&) = delete;
+
+ private:
+  struct sigaction old_int_ {};
+  struct sigaction old_term_ {};
+};
+
+struct AcquireArgs {
+  std::string device = "sim";
+  std::string plan;
+  std::string session;
+  std::string output;
+  bool resume = false;
+  bool realtime = false;
+  bool quiet = false;
+  bool no_pack = false;
+  std::uint64_t plan_seed = 0;
+  std::string calibration = "absolute";
+  double reflectance = 0.99;
+};
+
+void run_acquire(const AcquireArgs& a) {
+  const DeviceUri uri = parse_device_uri(a.device);
+  const SessionPaths paths{a.session};
+  const bool existing = fs::exists(paths.session());
+  if (existing && !a.resume)
+    throw UsageError(a.session +
+                     ": already holds a session; continue it with --resume or pick a new folder");
+  Plan plan;
+  if (!a.plan.empty())
+    plan = load_plan(a.plan, a.plan_seed);
+  else if (!existing)
+    throw UsageError("acquire: --plan is required for a new session");
+  // A resumed session keeps its own rig; a new one takes it from the device URI.
+  const Rig rig = existing ? read_rig(paths.rig()) : rig_for_uri(uri);
+  if (existing) {
+    const SessionContents stored = read_session(a.session);
+    if (!stored.device_uri.empty() && stored.device_uri != a.device)
+      std::cerr << "gonio: note: the session was started on '" << stored.device_uri
+                << "', continuing on '" << a.device << "'\n";
+  }
+
+  RigDevices devices = open_rig_devices(uri, rig, a.realtime);
+  ProgressReporter progress(
+      stderr, a.quiet ? ProgressReporter::Style::Quiet : ProgressReporter::Style::Auto);
+  SessionOptions opts;
+  opts.dir = a.session;
+  opts.resume = a.resume;
+  opts.device_uri = a.device;
+  opts.calibration.method = parse_calibration_method(a.calibration);
+  opts.calibration.reference_reflectance = a.reflectance;
+  opts.progress = &progress;
+  opts.stop = &g_stop;
+  // Hardware: fsync every record (a reading takes far longer than the sync). The simulation
+  // runs thousands of samples a second: group them, at most 200 records or 0.5 s wall apart.
+  if (uri.scheme == "sim" && !a.realtime) {
+    opts.sync.every_records = 200;
+    opts.sync.interval = std::chrono::milliseconds(500);
+  }
+  SessionResult result;
+  {
+    StopSignals signals;
+    result = run_session(plan, rig, devices, opts);
+  }
+  if (result.outcome == SessionOutcome::Stopped) throw Error(result.message);
+  if (result.outcome == SessionOutcome::Interrupted) throw Error(result.message);
+  if (a.no_pack) return;
+  const fs::path out = a.output.empty() ? fs::path(a.session) / "samples.csv" : fs::path(a.output);
+  const PackReport rep = pack_session(a.session, out);
+  for (const auto& w : rep.warnings) std::cerr << "gonio: warning: " << w << "\n";
+  std::cerr << "packed " << rep.samples << " samples into " << out.string() << "\n";
+}
+
+struct PackArgs {
+  std::string session;
+  std::string output;
+};
+
+void run_pack(const PackArgs& a) {
+  const PackReport rep = pack_session(a.session, a.output);
+  for (const auto& w : rep.warnings) std::cerr << "gonio: warning: " << w << "\n";
+  std::cerr << "packed " << rep.samples << " of " << rep.planned << " planned samples into "
+            << a.output << "\n";
+}
+
+}  // namespace
+
+void register_acquisition_commands(CLI::App& app) {
+  auto args = std::make_shared<AcquireArgs>();
+  CLI::App* acq = app.add_subcommand(
+      "acquire", "Run an acquisition session (or continue one with --resume) and pack its samples");
+  acq->add_option("--device", args->device,
+                  "sim[:material=M,noise=X,seed=N,faults=F,rig=R.json] or usb[:rig=RIG.json]")
+      ->required();
+  acq->add_option("--plan", args->plan,
+                  "plan file or SPEC (see gonio plan); stored in the session");
+  acq->add_option("--session", args->session, "session folder")->required();
+  acq->add_flag("--resume", args->resume, "continue the session in the folder");
+  acq->add_flag("--realtime", args->realtime,
+                "pace the simulated rig like hardware instead of on its virtual clock");
+  acq->add_option("-o,--output", args->output,
+                  "where to pack the samples (default SESSION/samples.csv)");
+  acq->add_flag("--no-pack", args->no_pack, "do not pack at the end");
+  acq->add_flag("-q,--quiet", args->quiet, "no progress output");
+  acq->add_option("--plan-seed", args->plan_seed, "seed for a random plan SPEC");
+  acq->add_option("--calibration", args->calibration, "absolute (incident beam) or relative")
+      ->check(CLI::IsMember({"absolute", "relative"}));
+  acq->add_option("--reflectance", args->reflectance,
+                  "reflectance of the diffuse reference (relative calibration)");
+  acq->callback([args] { run_acquire(*args); });
+
+  auto pargs = std::make_shared<PackArgs>();
+  CLI::App* pack = app.add_subcommand("pack", "Write the calibrated samples of a session");
+  pack->add_option("SESSION", pargs->session, "session folder")->required();
+  pack->add_option("-o,--output", pargs->output, "output file (.csv; .exr with the store)")
+      ->required();
+  pack->callback([pargs] { run_pack(*pargs); });
+}
 
 }  // namespace gonio::cli

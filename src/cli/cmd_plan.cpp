@@ -1,8 +1,79 @@
-// Sub-commands of this group; not registered yet.
+// `gonio plan SPEC -o PLAN.json [--estimate] [--rig RIG.json]`: makes a scan plan for a rig
+// (reachable targets in the order that takes the least rig time), reports unreachable targets
+// and, with --estimate, prints the predicted acquisition time.
+#include <cstdint>
+#include <iostream>
+#include <memory>
+#include <string>
+
 #include "commands.hpp"
+#include "gonio/acquisition/planning.hpp"
+#include "gonio/core/error.hpp"
 
 namespace gonio::cli {
 
-void register_plan_command(CLI::App& /*app*/) {}
+namespace {
+
+struct PlanArgs {
+  std::string spec;
+  std::string output;
+  std::string rig_path;
+  bool estimate = false;
+  bool keep_order = false;
+  bool exact = false;
+  bool json = false;
+  std::uint64_t seed = 0;
+};
+
+void run_plan(const PlanArgs& a) {
+  const Rig rig = a.rig_path.empty() ? default_sim_rig() : read_rig(a.rig_path);
+  PlanningOptions opts;
+  opts.seed = a.seed;
+  opts.optimise_order = !a.keep_order;
+  if (a.exact) opts.isotropic = false;
+  const RigPlan rp = make_rig_plan(a.spec, rig, opts);
+  if (!rp.unreachable.empty()) std::cerr << format_unreachable(rp.unreachable);
+  if (rp.plan.points.empty())
+    throw Error("plan '" + a.spec + "': no target is reachable on rig '" + rig.name + "'");
+  write_plan(a.output, rp.plan);
+  std::cerr << "wrote " << a.output << ": " << rp.plan.points.size() << " points ("
+            << rp.unreachable.size()
+            << " unreachable), order: " << rp.plan.extra.value("order", std::string()) << "\n";
+  if (a.estimate) {
+    if (a.json) {
+      nlohmann::json j = to_json(rp.estimate);
+      j["rig"] = rig.name;
+      j["generated_order_total_s"] = rp.generated_estimate.total_s();
+      j["unreachable"] = rp.unreachable.size();
+      std::cout << j.dump(2) << "\n";
+    } else {
+      std::cout << format_estimate(rp.estimate, rig);
+      std::cout << "  (in the order generated: " << format_duration(rp.generated_estimate.total_s())
+                << ")\n";
+    }
+  }
+}
+
+}  // namespace
+
+void register_plan_command(CLI::App& app) {
+  auto args = std::make_shared<PlanArgs>();
+  CLI::App* cmd = app.add_subcommand(
+      "plan",
+      "Make a scan plan for a rig: random:N, grid:STEP, isogrid:STEP, inplane:STEP, "
+      "rusinkiewicz:NH,ND,NP or adaptive:N (options after commas); a plan file is re-planned");
+  cmd->add_option("SPEC", args->spec, "plan SPEC or plan file")->required();
+  cmd->add_option("-o,--output", args->output, "plan file to write (JSON)")->required();
+  cmd->add_option("--rig", args->rig_path, "rig file (default: the simulated rig)");
+  cmd->add_flag("--estimate", args->estimate,
+                "print the predicted acquisition time (motion, settle, integration)");
+  cmd->add_flag("--keep-order", args->keep_order, "keep the order the plan is generated in");
+  cmd->add_flag("--exact", args->exact,
+                "keep the requested 4D geometries of an isogrid plan (default: rotate about the "
+                "normal and hold phi, which an isotropic material allows)");
+  cmd->add_option("--seed", args->seed, "seed for random and adaptive plans");
+  cmd->add_flag("--json", args->json, "print the estimate as one JSON document");
+  cmd->callback([args] { run_plan(*args); });
+}
 
 }  // namespace gonio::cli

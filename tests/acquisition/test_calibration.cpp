@@ -157,7 +157,7 @@ TEST(Calibration, ProcedureOnAScriptedMeter) {
   CalibrationOptions opts;
   opts.ranges_w = {1e-7, 1e-6, 1e-5, 1e-4};  // 1e-4 maps onto the 1e-5 range again
   opts.dark_readings = 4;
-  opts.reference_readings = 6;
+  opts.reference_readings = 20;
   opts.solid_angle_sr = 2e-4;
   const Calibration cal = measure_calibration(meter, 1, fixture, opts);
   ASSERT_EQ(cal.channels.size(), 1u);
@@ -173,13 +173,21 @@ TEST(Calibration, ProcedureOnAScriptedMeter) {
   // Reference: 5e-6 on the 1e-5 range, dark 1e-8 removed.
   EXPECT_NEAR(ch.reference_range_w, 1e-5, 1e-17);
   EXPECT_NEAR(ch.reference_w, 5e-6, 1e-20);
-  // Spread 1e-8 over 6 readings: variance 6e-16 / 5; of the mean / 6; plus the dark mean's.
-  const double var1 = 6e-16 / 5;
+  // Spread 1e-8 over 20 readings: variance 20e-16 / 19; of the mean / 20; plus the dark mean's.
+  const double var1 = 20e-16 / 19;
   const double dark_var = (4.0 / 3.0) * 1e-20;
-  EXPECT_NEAR(ch.reference_variance_w2, var1 / 6 + dark_var / 4, 1e-28);
+  EXPECT_NEAR(ch.reference_variance_w2, var1 / 20 + dark_var / 4, 1e-28);
+  // The excess over the read noise is resolved (above twice its standard error): shot noise.
   EXPECT_NEAR(ch.shot_w, (var1 - dark_var) / 5e-6, 1e-20);
   EXPECT_TRUE(meter.shutter_open);
   EXPECT_FALSE(meter.reference);
+
+  // Too few reference readings to resolve the excess: no shot term is claimed.
+  opts.reference_readings = 6;
+  EXPECT_EQ(measure_calibration(meter, 1, fixture, opts).channels[0].shot_w, 0.0);
+  // A known coefficient is used as given.
+  opts.shot_w = 3e-14;
+  EXPECT_EQ(measure_calibration(meter, 1, fixture, opts).channels[0].shot_w, 3e-14);
 }
 
 }  // namespace

@@ -7,6 +7,7 @@
 #include <filesystem>
 #include <functional>
 #include <nlohmann/json.hpp>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -38,8 +39,8 @@ struct ChannelCalibration {
   double reference_range_w = 0;
   double reference_w = 0;  // V_ref - V_d (or V_i - V_d)
   double reference_variance_w2 = 0;
-  // Shot-noise coefficient: the variance of one reading grows by shot_w * signal (W^2 per W),
-  // estimated from the spread of the reference readings beyond the read noise.
+  // Shot-noise coefficient: the variance of one reading grows by shot_w * signal (W^2 per W);
+  // given, or estimated from the spread of the reference readings beyond the read noise.
   double shot_w = 0;
 
   // The dark of the range closest to `range_w`; throws Error when there is none.
@@ -96,6 +97,10 @@ struct CalibrationOptions {
   double reference_cos_theta_o = 1;
   double dark_drift_rel = 0;
   double solid_angle_sr = 0;
+  // The detector's shot-noise coefficient when known (data sheet, or the simulated detector);
+  // otherwise it is estimated from the reference spread, and taken as 0 when that spread is not
+  // resolved above the read noise.
+  std::optional<double> shot_w;
   // Called before each reading with a running count, so a simulated meter can key its noise.
   std::function<void(std::uint64_t)> before_reading;
 };

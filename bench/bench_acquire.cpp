@@ -1,0 +1,80 @@
+// Samples per second of a simulated acquisition through the full protocol stack (session,
+// journal, APT over FTDI and SCPI over USBTMC on the in-process bus, on the virtual clock), the
+// rig time the session reports for it, and the ratio against the goal of 100,000 samples per
+// minute of wall time.
+//
+//   bench_acquire [SAMPLES] [PLAN_SPEC]     (defaults: 20000, random:SAMPLES)
+#include <unistd.h>
+#include <chrono>
+#include <cstdio>
+#include <cstdlib>
+#include <filesystem>
+#include <string>
+
+#include "gonio/acquisition/session.hpp"
+#include "gonio/acquisition/simulated_rig.hpp"
+#include "gonio/core/error.hpp"
+#include "gonio/core/plan.hpp"
+
+int main(int argc, char** argv) {
+  namespace fs = std::filesystem;
+  using namespace gonio;
+  try {
+    const long samples = argc > 1 ? std::atol(argv[1]) : 20000;
+    if (samples <= 0) {
+      std::fprintf(stderr, "usage: bench_acquire [SAMPLES] [PLAN_SPEC]\n");
+      return 2;
+    }
+    const std::string spec = argc > 2 ? argv[2] : "random:" + std::to_string(samples);
+    const Plan plan = make_plan(spec, 1);
+    const Rig rig = default_sim_rig();
+    SimulationConfig sim;
+    sim.material = load_sim_material("plastic");
+    sim.seed = 1;
+    const fs::path dir =
+        fs::temp_directory_path() / ("gonio_bench_acquire_" + std::to_string(::getpid()));
+    fs::remove_all(dir);
+
+    const auto t0 = std::chrono::steady_clock::now();
+    RigDevices dev = make_simulated_rig(rig, sim);
+    SessionOptions opts;
+    opts.dir = dir;
+    opts.device_uri = "sim";
+    opts.sync.every_records = 200;
+    opts.sync.interval = std::chrono::milliseconds(500);
+    const SessionResult r = run_session(plan, rig, dev, opts);
+    const double wall =
+        std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    if (r.outcome != SessionOutcome::Complete) {
+      std::fprintf(stderr, "bench_acquire: session did not complete: %s\n", r.message.c_str());
+      return 1;
+    }
+    const auto t1 = std::chrono::steady_clock::now();
+    const SampleSet packed = pack_session(dir);
+    const double pack_wall =
+        std::chrono::duration<double>(std::chrono::steady_clock::now() - t1).count();
+
+    const double n = static_cast<double>(r.summary.measured);
+    const double rate = n / wall;
+    const double goal = 100000.0 / 60.0;
+    std::printf("simulated acquisition, plan %s, default simulated rig, full protocol stack\n",
+                spec.c_str());
+    std::printf("  samples measured        %zu (%zu unreachable)\n", r.summary.measured,
+                r.summary.unreachable);
+    std::printf("  wall time               %.2f s (%.1f us per sample)\n", wall, 1e6 * wall / n);
+    std::printf("  samples per second      %.0f\n", rate);
+    std::printf("  goal                    %.0f samples/s (100,000 per minute)\n", goal);
+    std::printf("  ratio to goal           %.2fx %s\n", rate / goal,
+                rate >= goal ? "(met)" : "(NOT met)");
+    std::printf("  100,000 samples would take %.1f s of wall time\n", 100000.0 / rate);
+    std::printf("  rig time reported       %.0f s = %.2f h (%.3f s per sample)\n",
+                r.summary.rig_seconds, r.summary.rig_seconds / 3600.0, r.summary.rig_seconds / n);
+    std::printf("  rig time / wall time    %.0fx\n", r.summary.rig_seconds / wall);
+    std::printf("  pack                    %zu samples in %.2f s\n", packed.size(), pack_wall);
+    fs::remove_all(dir);
+    return 0;
+  } catch (const gonio::Error& e) {
+    std::fprintf(stderr, "bench_acquire: %s\n", e.what());
+    return 1;
+  }
+}

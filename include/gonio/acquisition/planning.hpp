@@ -1,0 +1,70 @@
+// Scan plans on a rig: every plan SPEC of the command line (core's geometric kinds plus
+// adaptive:N) goes through make_rig_plan, which solves the kinematics of each target, reports the
+// unreachable ones, orders the rest for the shortest rig time and records the estimate.
+#pragma once
+
+#include <cstdint>
+#include <optional>
+#include <string>
+#include <string_view>
+#include <vector>
+
+#include "gonio/acquisition/estimate.hpp"
+#include "gonio/acquisition/kinematics.hpp"
+#include "gonio/acquisition/motion.hpp"
+#include "gonio/acquisition/rig.hpp"
+#include "gonio/core/plan.hpp"
+
+namespace gonio {
+
+struct UnreachableTarget {
+  std::size_t index = 0;  // position in the plan as generated
+  DirectionPair target;
+  std::string reason;
+};
+
+struct PlanningOptions {
+  std::uint64_t seed = 0;
+  bool optimise_order = true;  // false keeps the order the plan was generated in
+  // Treat geometries that differ by a rotation about the sample normal as equal (an isotropic
+  // material): phi is held at 0 and each point is recorded as the geometry actually measured,
+  // with the same theta_i, theta_o and phi_o - phi_i. Unset: on for isogrid plans.
+  std::optional<bool> isotropic;
+  OrderOptions order;
+};
+
+struct RigPlan {
+  // Reachable targets in measurement order. plan.extra records: "rig", "requested",
+  // "unreachable" (each with its point and reason), "order", "estimate" and "axes" (the axis
+  // angles chosen for each point, in order).
+  Plan plan;
+  std::vector<AxisAngles> angles;  // one per plan point
+  std::vector<UnreachableTarget> unreachable;
+  TimeEstimate estimate;            // in measurement order
+  TimeEstimate generated_estimate;  // in the order generated, first solution per target
+};
+
+// The reachable axis solutions of a geometry: solve()'s choice first, then the equivalent ones
+// (other delta sign, other Euler branch, +/-360 degree turns within the limits). Empty when the
+// rig cannot reach it.
+std::vector<AxisAngles> reachable_solutions(const Rig& rig, const DirectionPair& d,
+                                            std::size_t max_choices = 8);
+
+// Solves, reports unreachable targets, orders and estimates a plan that has already been made.
+RigPlan plan_on_rig(const Plan& plan, const Rig& rig, const PlanningOptions& options = {});
+
+// The single entry point for `gonio plan`: a SPEC (random, grid, isogrid, inplane, rusinkiewicz,
+// adaptive:N) or a plan file.
+RigPlan make_rig_plan(std::string_view path_or_spec, const Rig& rig,
+                      const PlanningOptions& options = {});
+
+// The axis angles to drive for each point of a plan: those recorded by make_rig_plan when
+// present (and matching the points and the rig's limits), else solve() per point. Points the rig
+// cannot reach give std::nullopt.
+std::vector<std::optional<AxisAngles>> plan_axis_angles(const Plan& plan, const Rig& rig);
+
+// A few lines for stderr: how many targets are unreachable and why, with examples.
+std::string format_unreachable(const std::vector<UnreachableTarget>& unreachable,
+                               std::size_t max_examples = 10);
+
+}  // namespace gonio

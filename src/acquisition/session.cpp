@@ -1,0 +1,880 @@
+// Acquisition sessions: the session folder, the measurement loop over the plan, fault handling
+// (retry, reopen, range changes, clean stops), resume from the journal, and packing.
+#include "gonio/acquisition/session.hpp"
+
+#include <fcntl.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <ctime>
+#include <fstream>
+#include <set>
+#include <sstream>
+
+#include "gonio/acquisition/kinematics.hpp"
+#include "gonio/core/error.hpp"
+#include "gonio/store/io.hpp"
+
+namespace gonio {
+
+namespace {
+
+namespace fs = std::filesystem;
+using json = nlohmann::json;
+
+void fsync_path(const fs::path& p, bool directory) {
+  const int fd = ::open(p.c_str(), (directory ? O_RDONLY | O_DIRECTORY : O_RDONLY) | O_CLOEXEC);
+  if (fd >= 0) {
+    ::fsync(fd);
+    ::close(fd);
+  }
+}
+
+// Writes through a temporary file, fsync and rename, so a crash leaves the old file or the new
+// one, never half of one.
+void write_file_atomic(const fs::path& path, const std::string& text) {
+  const fs::path tmp = path.string() + ".tmp";
+  {
+    std::ofstream out(tmp, std::ios::binary | std::ios::trunc);
+    if (!out) throw Error(tmp.string() + ": cannot write");
+    out << text;
+    out.flush();
+    if (!out) throw Error(tmp.string() + ": write failed");
+  }
+  fsync_path(tmp, false);
+  std::error_code ec;
+  fs::rename(tmp, path, ec);
+  if (ec) throw Error(path.string() + ": cannot rename into place: " + ec.message());
+  fsync_path(path.parent_path(), true);
+}
+
+json read_json_file(const fs::path& path) {
+  std::ifstream in(path);
+  if (!in) throw Error(path.string() + ": cannot open");
+  try {
+    json j;
+    in >> j;
+    return j;
+  } catch (const json::exception& e) {
+    throw Error(path.string() + ": not valid JSON (" + e.what() + ")");
+  }
+}
+
+std::string utc_now() {
+  const std::time_t t = std::time(nullptr);
+  std::tm tm{};
+  gmtime_r(&t, &tm);
+  char buf[32];
+  std::strftime(buf, sizeof buf, "%Y-%m-%dT%H:%M:%SZ", &tm);
+  return buf;
+}
+
+json channels_json(const std::vector<Channel>& channels) {
+  json a = json::array();
+  for (const auto& c : channels) {
+    json jc = {{"name", c.name}};
+    if (c.wavelength_nm) jc["wavelength_nm"] = *c.wavelength_nm;
+    a.push_back(jc);
+  }
+  return a;
+}
+
+std::vector<Channel> channels_from_json(const json& a, const std::string& source) {
+  if (!a.is_array() || a.empty()) throw Error(source + ": 'channels' is missing or empty");
+  std::vector<Channel> out;
+  for (const auto& jc : a) {
+    if (!jc.is_object() || !jc.contains("name") || !jc["name"].is_string())
+      throw Error(source + ": a channel has no name");
+    Channel c{jc["name"].get<std::string>(), std::nullopt};
+    if (jc.contains("wavelength_nm") && jc["wavelength_nm"].is_number())
+      c.wavelength_nm = jc["wavelength_nm"].get<double>();
+    out.push_back(c);
+  }
+  return out;
+}
+
+// The events and faults of a session, one JSON object per line, appended and flushed at once.
+class EventLog {
+ public:
+  EventLog(const fs::path& path, const Clock& clock, std::int64_t rig_base_ns)
+      : clock_(clock), start_(clock.now()), rig_base_ns_(rig_base_ns) {
+    file_ = std::fopen(path.c_str(), "ae");
+    if (!file_) throw Error(path.string() + ": cannot open the event log");
+  }
+  ~EventLog() {
+    if (file_) {
+      std::fflush(file_);
+      ::fsync(::fileno(file_));
+      std::fclose(file_);
+    }
+  }
+  EventLog(const EventLog&) = delete;
+  EventLog& operator=(const EventLog&) = delete;
+
+  std::int64_t rig_ns() const {
+    return rig_base_ns_ +
+           std::chrono::duration_cast<std::chrono::nanoseconds>(clock_.now() - start_).count();
+  }
+  void set_rig_base(std::int64_t ns) { rig_base_ns_ = ns; }
+
+  void write(const std::string& event, const std::string& message, json extra = json::object()) {
+    extra["utc"] = utc_now();
+    extra["rig_s"] = static_cast<double>(rig_ns()) * 1e-9;
+    extra["event"] = event;
+    extra["message"] = message;
+    const std::string line = extra.dump() + "\n";
+    std::fputs(line.c_str(), file_);
+    std::fflush(file_);
+  }
+
+ private:
+  std::FILE* file_ = nullptr;
+  const Clock& clock_;
+  Clock::Duration start_;
+  std::int64_t rig_base_ns_;
+};
+
+// Ends a session: the message names the axis or device; stop_axes asks for all axes to stop.
+struct SessionStop {
+  std::string message;
+};
+
+bool is_saturation(const DeviceError& e) {
+  return e.kind() == DeviceError::Kind::Other &&
+         std::string(e.what()).find("saturat") != std::string::npos;
+}
+
+std::string kind_name(DeviceError::Kind k) {
+  switch (k) {
+    case DeviceError::Kind::Timeout:
+      return "timeout";
+    case DeviceError::Kind::Disconnected:
+      return "disconnect";
+    case DeviceError::Kind::Busy:
+      return "busy";
+    case DeviceError::Kind::AccessDenied:
+      return "access denied";
+    case DeviceError::Kind::NotFound:
+      return "not found";
+    case DeviceError::Kind::Protocol:
+      return "protocol";
+    case DeviceError::Kind::Limit:
+      return "limit";
+    case DeviceError::Kind::Stalled:
+      return "stall";
+    case DeviceError::Kind::Other:
+      return "device error";
+  }
+  return "device error";
+}
+
+struct Counters {
+  std::size_t faults = 0, retries = 0, reopens = 0, range_changes = 0;
+};
+
+// Runs device operations with the fault policy: timeouts are retried with doubling back-off,
+// disconnects reopen the device by serial and retry, everything else ends the session.
+class FaultPolicy {
+ public:
+  FaultPolicy(const SessionOptions& opts, Clock& clock, EventLog& log, Counters& counters)
+      : opts_(opts), clock_(clock), log_(log), counters_(counters) {}
+
+  std::uint64_t sample = kCalibrationSample;
+
+  template <class F, class Reopen>
+  auto run(const std::string& device, const std::string& what, F&& f, Reopen&& reopen)
+      -> decltype(f()) {
+    int timeouts = 0;
+    for (;;) {
+      try {
+        return f();
+      } catch (const DeviceError& e) {
+        if (is_saturation(e)) throw;
+        ++counters_.faults;
+        const json where = {{"device", device},
+                            {"operation", what},
+                            {"kind", kind_name(e.kind())},
+                            {"sample", sample_json()}};
+        if (e.kind() == DeviceError::Kind::Timeout) {
+          if (++timeouts > opts_.max_retries) {
+            log_.write("fault", e.what(), where);
+            throw SessionStop{device + ": " + what + " timed out " + std::to_string(timeouts) +
+                              " times in a row (" + e.what() + ")"};
+          }
+          const auto backoff = opts_.first_backoff * (1 << (timeouts - 1));
+          log_.write("fault",
+                     std::string(e.what()) + "; retry " + std::to_string(timeouts) + " after " +
+                         std::to_string(backoff.count()) + " ms",
+                     where);
+          ++counters_.retries;
+          clock_.sleep_for(backoff);
+          continue;
+        }
+        if (e.kind() == DeviceError::Kind::Disconnected) {
+          log_.write("fault", std::string(e.what()) + "; reopening by serial", where);
+          reopen_with_backoff(device, reopen);
+          continue;
+        }
+        log_.write("fault", e.what(), where);
+        if (e.kind() == DeviceError::Kind::Limit || e.kind() == DeviceError::Kind::Stalled)
+          throw SessionStop{
+              device + ": " +
+              (e.kind() == DeviceError::Kind::Limit ? "limit switch hit" : "stalled") + " during " +
+              what + " (" + e.what() + ")"};
+        throw SessionStop{device + ": " + what + " failed (" + e.what() + ")"};
+      }
+    }
+  }
+
+ private:
+  json sample_json() const {
+    return sample == kCalibrationSample ? json("calibration") : json(sample);
+  }
+
+  template <class Reopen>
+  void reopen_with_backoff(const std::string& device, Reopen& reopen) {
+    for (int attempt = 1;; ++attempt) {
+      const auto backoff = opts_.first_backoff * (1 << std::min(attempt - 1, 10));
+      clock_.sleep_for(backoff);
+      try {
+        reopen();
+        ++counters_.reopens;
+        log_.write("reopen", device + " reopened after " + std::to_string(attempt) + " attempt(s)",
+                   {{"device", device}});
+        return;
+      } catch (const DeviceError& e) {
+        ++counters_.faults;
+        log_.write("fault", std::string("reopen failed: ") + e.what(),
+                   {{"device", device}, {"kind", kind_name(e.kind())}});
+        if (attempt >= opts_.max_reopens)
+          throw SessionStop{device + ": could not be reopened after a disconnect (" + e.what() +
+                            ")"};
+      }
+    }
+  }
+
+  const SessionOptions& opts_;
+  Clock& clock_;
+  EventLog& log_;
+  Counters& counters_;
+};
+
+// A Radiometer whose every call goes through the fault policy; the calibration procedure and the
+// measurement loop both use it.
+class GuardedMeter final : public Radiometer {
+ public:
+  GuardedMeter(Radiometer& meter, FaultPolicy& policy, std::string label)
+      : meter_(meter), policy_(policy), label_(std::move(label)) {}
+  RadiometerInfo info() override {
+    return run("info", [&] { return meter_.info(); });
+  }
+  int channel_count() const override { return meter_.channel_count(); }
+  void set_wavelength(int c, double nm) override {
+    run("set wavelength", [&] { meter_.set_wavelength(c, nm); });
+  }
+  void set_averaging(int c, int n) override {
+    run("set averaging", [&] { meter_.set_averaging(c, n); });
+  }
+  void set_range(int c, double w) override {
+    run("set range", [&] { meter_.set_range(c, w); });
+  }
+  void set_auto_range(int c, bool on) override {
+    run("set auto range", [&] { meter_.set_auto_range(c, on); });
+  }
+  double range(int c) override {
+    return run("read range", [&] { return meter_.range(c); });
+  }
+  void zero(int c) override {
+    run("dark zero", [&] { meter_.zero(c); });
+  }
+  double read_power(int c) override {
+    return run("reading", [&] {
+      if (before_reading) before_reading();
+      return meter_.read_power(c);
+    });
+  }
+  void reopen() override { meter_.reopen(); }
+  std::string serial() const override { return meter_.serial(); }
+
+  std::function<void()> before_reading;
+  // Puts the settings back after a reopen (a meter that lost power starts from its defaults).
+  std::function<void(Radiometer&)> after_reopen;
+
+ private:
+  template <class F>
+  auto run(const char* what, F&& f) -> decltype(f()) {
+    return policy_.run(label_, what, f, [&] {
+      meter_.reopen();
+      if (after_reopen) after_reopen(meter_);
+    });
+  }
+  Radiometer& meter_;
+  FaultPolicy& policy_;
+  std::string label_;
+};
+
+bool same_points(const Plan& a, const Plan& b) {
+  if (a.points.size() != b.points.size()) return false;
+  for (std::size_t i = 0; i < a.points.size(); ++i) {
+    const auto& p = a.points[i];
+    const auto& q = b.points[i];
+    if (std::abs(p.theta_i - q.theta_i) > 1e-9 || std::abs(p.phi_i - q.phi_i) > 1e-9 ||
+        std::abs(p.theta_o - q.theta_o) > 1e-9 || std::abs(p.phi_o - q.phi_o) > 1e-9)
+      return false;
+  }
+  return true;
+}
+
+// Ranges the meter offers on a channel, from the calibration's darks (ascending).
+std::vector<double> calibrated_ranges(const Calibration& cal, std::size_t c) {
+  std::vector<double> r;
+  for (const auto& d : cal.channels.at(c).darks) r.push_back(d.range_w);
+  return r;
+}
+
+std::size_t nearest_index(const std::vector<double>& ranges, double w) {
+  std::size_t best = 0;
+  for (std::size_t i = 1; i < ranges.size(); ++i)
+    if (std::abs(std::log(ranges[i] / w)) < std::abs(std::log(ranges[best] / w))) best = i;
+  return best;
+}
+
+// The range the next sample starts on: one step down when the reading used less than 5% of it.
+std::size_t next_range_index(const std::vector<double>& ranges, std::size_t current,
+                             double reading) {
+  if (current > 0 && reading < 0.05 * ranges[current]) return current - 1;
+  return current;
+}
+
+class Acquisition {
+ public:
+  Acquisition(const Plan& plan, const Rig& rig, RigDevices& devices, const SessionOptions& opts)
+      : plan_(plan), rig_(rig), dev_(devices), opts_(opts), paths_{opts.dir} {}
+
+  SessionResult run();
+
+ private:
+  void prepare_folder();
+  void open_devices();
+  void calibrate_or_load();
+  void measure(std::size_t index, const AxisAngles& target);
+  void move_axis(Axis axis, double rig_deg);
+  void stop_all_axes();
+  void reopen_stage(Axis axis, MotionStage& st);
+  void configure_meter(Radiometer& m);
+  bool stop_requested(int level) const { return opts_.stop && opts_.stop->load() >= level; }
+  std::string axis_label(Axis a) const {
+    return "axis " + to_string(a) + " (stage " + rig_.axis(a).serial + ")";
+  }
+
+  Plan plan_;
+  Rig rig_;
+  RigDevices& dev_;
+  const SessionOptions& opts_;
+  SessionPaths paths_;
+  std::vector<Channel> channels_;
+  Calibration cal_;
+  std::unique_ptr<EventLog> log_;
+  std::unique_ptr<FaultPolicy> policy_;
+  std::unique_ptr<GuardedMeter> meter_;
+  std::unique_ptr<JournalWriter> writer_;
+  Counters counters_;
+  std::uint64_t reading_number_ = 0;
+  std::array<double, kAxisCount> stage_target_{};  // last commanded stage angle
+  std::array<bool, kAxisCount> stage_known_{};     // a command or home has set it
+  std::array<StageStatus, kAxisCount> stage_status_{};
+  std::vector<std::size_t> range_index_;  // per channel
+  std::vector<double> meter_range_;       // last range set on the meter
+  std::size_t records_this_run_ = 0;
+};
+
+}  // namespace
+
+SessionContents read_session(const fs::path& dir) {
+  const SessionPaths p{dir};
+  if (!fs::exists(p.session()))
+    throw Error(dir.string() + ": not a gonio session folder (no session.json)");
+  SessionContents s;
+  const json meta = read_json_file(p.session());
+  if (!meta.is_object() || meta.value("format", "") != "gonio-session")
+    throw Error(p.session().string() + ": not a gonio session description");
+  s.channels = channels_from_json(meta.value("channels", json()), p.session().string());
+  s.device_uri = meta.value("device", "");
+  s.plan = read_plan(p.plan());
+  s.rig = read_rig(p.rig());
+  if (fs::exists(p.calibration())) s.calibration = read_calibration(p.calibration());
+  s.journal = scan_journal(p.journal(), s.channels.size());
+  return s;
+}
+
+namespace {
+
+void Acquisition::prepare_folder() {
+  std::error_code ec;
+  const bool exists = fs::exists(paths_.session(), ec);
+  if (exists && !opts_.resume)
+    throw UsageError(opts_.dir.string() +
+                     ": already holds a session; continue it with --resume or pick a new folder");
+  fs::create_directories(opts_.dir, ec);
+  if (ec) throw Error(opts_.dir.string() + ": cannot create the session folder: " + ec.message());
+  if (exists) {
+    const SessionContents stored = read_session(opts_.dir);
+    if (!plan_.points.empty() && !same_points(plan_, stored.plan))
+      throw UsageError(opts_.dir.string() +
+                       ": the plan given differs from the session's plan; resume without --plan or "
+                       "with the same plan");
+    plan_ = stored.plan;
+    rig_ = stored.rig;
+    channels_ = stored.channels;
+    return;
+  }
+  if (plan_.points.empty()) throw UsageError("the plan has no points");
+  // The plan and rig the session measures are the ones read back from the folder, so a run and
+  // its resumptions use bit-identical values.
+  write_file_atomic(paths_.plan(), to_json(plan_).dump(1) + "\n");
+  write_file_atomic(paths_.rig(), to_json(rig_).dump(1) + "\n");
+  plan_ = read_plan(paths_.plan());
+  rig_ = read_rig(paths_.rig());
+  channels_ = rig_.radiometer.channels;
+  const json meta = {{"format", "gonio-session"},
+                     {"version", 1},
+                     {"device", opts_.device_uri},
+                     {"created_utc", utc_now()},
+                     {"channels", channels_json(channels_)},
+                     {"plan_points", plan_.points.size()}};
+  write_file_atomic(paths_.session(), meta.dump(1) + "\n");
+}
+
+void Acquisition::open_devices() {
+  for (int i = 0; i < kAxisCount; ++i) {
+    const Axis axis = static_cast<Axis>(i);
+    MotionStage* st = dev_.stages[static_cast<std::size_t>(i)].get();
+    if (!st) continue;
+    const AxisConfig& cfg = rig_.axis(axis);
+    const std::string label = axis_label(axis);
+    auto reopen = [this, st, axis] { reopen_stage(axis, *st); };
+    policy_->run(
+        label, "enable", [&] { st->enable(true); }, reopen);
+    policy_->run(
+        label, "set velocity",
+        [&] { st->set_velocity(cfg.max_velocity_deg_s, cfg.acceleration_deg_s2); }, reopen);
+    policy_->run(
+        label, "home", [&] { st->home(opts_.home_timeout); }, reopen);
+    stage_status_[static_cast<std::size_t>(i)] = policy_->run(
+        label, "status", [&] { return st->status(); }, reopen);
+    stage_target_[static_cast<std::size_t>(i)] = 0;
+    stage_known_[static_cast<std::size_t>(i)] = true;
+  }
+  log_->write("devices", "all axes homed");
+  const int channels = static_cast<int>(channels_.size());
+  if (meter_->channel_count() < channels)
+    throw SessionStop{"radiometer " + meter_->serial() + " has " +
+                      std::to_string(meter_->channel_count()) + " channels; the rig needs " +
+                      std::to_string(channels)};
+  for (int c = 0; c < channels; ++c) {
+    const auto& ch = channels_[static_cast<std::size_t>(c)];
+    if (ch.wavelength_nm) meter_->set_wavelength(c, *ch.wavelength_nm);
+    meter_->set_averaging(c, std::max(1, rig_.radiometer.averaging));
+  }
+  meter_->after_reopen = [this](Radiometer& m) { configure_meter(m); };
+}
+
+void Acquisition::calibrate_or_load() {
+  if (fs::exists(paths_.calibration())) {
+    cal_ = read_calibration(paths_.calibration());
+    if (cal_.channels.size() != channels_.size())
+      throw Error(paths_.calibration().string() + ": calibration has " +
+                  std::to_string(cal_.channels.size()) + " channels, the session " +
+                  std::to_string(channels_.size()));
+    log_->write("calibration", "calibration re-applied from " + paths_.calibration().string());
+    return;
+  }
+  if (!dev_.fixture)
+    throw SessionStop{"no calibration fixture for this device and no calibration in the session"};
+  CalibrationOptions co = opts_.calibration;
+  if (!co.shot_w && dev_.shot_noise_w) co.shot_w = dev_.shot_noise_w;
+  if (!(co.solid_angle_sr > 0))
+    co.solid_angle_sr =
+        aperture_solid_angle(rig_.detector.aperture_radius_mm, rig_.detector.distance_mm);
+  std::uint64_t count = 0;
+  meter_->before_reading = [&] {
+    if (dev_.before_reading) dev_.before_reading(kCalibrationSample, count);
+    ++count;
+  };
+  policy_->sample = kCalibrationSample;
+  const Calibration measured =
+      measure_calibration(*meter_, static_cast<int>(channels_.size()), *dev_.fixture, co);
+  meter_->before_reading = nullptr;
+  write_file_atomic(paths_.calibration(), to_json(measured).dump(1) + "\n");
+  // Use the stored form, as a resumed session will.
+  cal_ = read_calibration(paths_.calibration());
+  log_->write("calibration", "calibration measured (" + to_string(cal_.method) + " method, " +
+                                 std::to_string(count) + " readings)");
+}
+
+// After a reconnect: the controller may have lost its settings (and, powered down, its position).
+void Acquisition::reopen_stage(Axis axis, MotionStage& st) {
+  const AxisConfig& cfg = rig_.axis(axis);
+  st.reopen();
+  st.enable(true);
+  st.set_velocity(cfg.max_velocity_deg_s, cfg.acceleration_deg_s2);
+  if (!st.status().homed) {
+    st.home(opts_.home_timeout);
+    stage_known_[static_cast<std::size_t>(axis)] = false;
+  }
+}
+
+void Acquisition::configure_meter(Radiometer& m) {
+  for (std::size_t c = 0; c < channels_.size(); ++c) {
+    const int mc = static_cast<int>(c);
+    if (channels_[c].wavelength_nm) m.set_wavelength(mc, *channels_[c].wavelength_nm);
+    m.set_averaging(mc, std::max(1, rig_.radiometer.averaging));
+    m.set_auto_range(mc, false);
+    if (c < meter_range_.size() && meter_range_[c] > 0) m.set_range(mc, meter_range_[c]);
+  }
+}
+
+void Acquisition::stop_all_axes() {
+  for (auto& st : dev_.stages) {
+    if (!st) continue;
+    try {
+      st->stop(true);
+    } catch (const std::exception&) {
+      // Best effort: the session is ending anyway and the fault is already logged.
+    }
+  }
+}
+
+void Acquisition::move_axis(Axis axis, double rig_deg) {
+  const std::size_t i = static_cast<std::size_t>(axis);
+  MotionStage* st = dev_.stages[i].get();
+  if (!st) {
+    stage_status_[i].encoder_deg = rig_deg + rig_.axis(axis).home_offset_deg;
+    stage_status_[i].position_deg = stage_status_[i].encoder_deg;
+    return;
+  }
+  const AxisConfig& cfg = rig_.axis(axis);
+  const double target = rig_deg + cfg.home_offset_deg;
+  const double count = 1.0 / st->counts_per_degree();
+  if (stage_known_[i] && std::abs(target - stage_target_[i]) < 0.5 * count) return;
+  const std::string label = axis_label(axis);
+  auto reopen = [this, st, axis] { reopen_stage(axis, *st); };
+  auto go = [&](double deg) {
+    const StageStatus s = policy_->run(
+        label, "move to " + std::to_string(deg - cfg.home_offset_deg) + " deg",
+        [&] { return st->move_absolute(deg, opts_.move_timeout); }, reopen);
+    if (s.cw_limit || s.ccw_limit) {
+      log_->write("fault", label + ": limit switch reported after a move",
+                  {{"device", label}, {"kind", "limit"}, {"sample", policy_->sample}});
+      ++counters_.faults;
+      throw SessionStop{label + ": limit switch hit moving to " +
+                        std::to_string(deg - cfg.home_offset_deg) + " deg"};
+    }
+    stage_status_[i] = s;
+  };
+  // With backlash, every move ends in the positive direction, so the position reached does not
+  // depend on where the axis came from (which differs after a resume).
+  if (cfg.backlash_deg > 0 && (!stage_known_[i] || target < stage_status_[i].encoder_deg)) {
+    const double lo = cfg.min_deg + cfg.home_offset_deg;
+    go(std::max(lo, target - 2.0 * cfg.backlash_deg));
+  }
+  go(target);
+  stage_target_[i] = target;
+  stage_known_[i] = true;
+  const double tolerance = std::max(0.01, 2.0 * cfg.backlash_deg);
+  if (std::abs(stage_status_[i].encoder_deg - target) > tolerance) {
+    ++counters_.faults;
+    const std::string msg = label + ": stalled at " +
+                            std::to_string(stage_status_[i].encoder_deg - cfg.home_offset_deg) +
+                            " deg short of " + std::to_string(rig_deg) + " deg";
+    log_->write("fault", msg, {{"device", label}, {"kind", "stall"}, {"sample", policy_->sample}});
+    throw SessionStop{msg};
+  }
+}
+
+void Acquisition::measure(std::size_t index, const AxisAngles& target) {
+  policy_->sample = index;
+  // Delta first: it is usually the longest move, and the sample axes follow.
+  double settle = 0;
+  for (Axis a : {Axis::Delta, Axis::Omega, Axis::Tau, Axis::Phi}) {
+    const std::size_t i = static_cast<std::size_t>(a);
+    const double before = stage_target_[i];
+    const bool known = stage_known_[i];
+    move_axis(a, target[a]);
+    if (!known || stage_target_[i] != before) settle = std::max(settle, rig_.axis(a).settle_s);
+    if (stop_requested(2)) return;
+  }
+  if (settle > 0)
+    dev_.clock->sleep_for(
+        std::chrono::duration_cast<Clock::Duration>(std::chrono::duration<double>(settle)));
+
+  SampleRecord rec;
+  rec.index = index;
+  for (int a = 0; a < kAxisCount; ++a)
+    rec.encoder[static_cast<Axis>(a)] = stage_status_[static_cast<std::size_t>(a)].encoder_deg -
+                                        rig_.axes[static_cast<std::size_t>(a)].home_offset_deg;
+  std::uint64_t reading = 0;
+  meter_->before_reading = [&] {
+    if (dev_.before_reading) dev_.before_reading(index, reading);
+    ++reading;
+  };
+  for (std::size_t c = 0; c < channels_.size(); ++c) {
+    const int mc = static_cast<int>(c);
+    const auto ranges = calibrated_ranges(cal_, c);
+    for (;;) {
+      const double want = ranges[range_index_[c]];
+      if (meter_range_[c] != want) {
+        meter_->set_range(mc, want);
+        meter_range_[c] = want;
+      }
+      try {
+        const double v = meter_->read_power(mc);
+        rec.range_w.push_back(want);
+        rec.reading_w.push_back(v);
+        range_index_[c] = next_range_index(ranges, range_index_[c], v);
+        break;
+      } catch (const DeviceError& e) {
+        if (!is_saturation(e)) throw;
+        ++counters_.faults;
+        ++counters_.range_changes;
+        if (range_index_[c] + 1 >= ranges.size()) {
+          log_->write("fault", e.what(), {{"kind", "saturation"}, {"sample", index}});
+          throw SessionStop{"radiometer " + meter_->serial() + " channel " +
+                            std::to_string(mc + 1) + " saturates on its largest range (" +
+                            std::to_string(want) + " W)"};
+        }
+        ++range_index_[c];
+        log_->write("fault",
+                    std::string(e.what()) + "; range up to " +
+                        std::to_string(ranges[range_index_[c]]) + " W",
+                    {{"kind", "saturation"}, {"sample", index}});
+      }
+    }
+  }
+  meter_->before_reading = nullptr;
+  rec.attempts = static_cast<std::uint32_t>(reading);
+  if (stop_requested(2)) return;  // abandoned: not recorded, measured again on resume
+  rec.rig_time_ns = log_->rig_ns();
+  writer_->append(rec);
+  ++records_this_run_;
+  if (opts_.after_record) opts_.after_record(records_this_run_);
+}
+
+SessionResult Acquisition::run() {
+  SessionResult result;
+  SessionSummary& sum = result.summary;
+  const auto wall_start = std::chrono::steady_clock::now();
+  if (!dev_.clock) throw Error("session: the devices have no clock");
+  if (!dev_.meter) throw Error("session: no radiometer");
+
+  prepare_folder();
+  JournalScan scan = scan_journal(paths_.journal(), channels_.size());
+  std::int64_t rig_base = 0;
+  for (const auto& r : scan.records) rig_base = std::max(rig_base, r.rig_time_ns);
+  log_ = std::make_unique<EventLog>(paths_.events(), *dev_.clock, rig_base);
+  policy_ = std::make_unique<FaultPolicy>(opts_, *dev_.clock, *log_, counters_);
+  meter_ =
+      std::make_unique<GuardedMeter>(*dev_.meter, *policy_, "radiometer " + dev_.meter->serial());
+  log_->write(scan.records.empty() && !opts_.resume ? "start" : "resume",
+              "session on " + opts_.device_uri + ", " + std::to_string(scan.records.size()) +
+                  " samples in the journal");
+  for (const auto& p : scan.problems) {
+    ++counters_.faults;
+    log_->write("journal", p, {{"kind", "journal"}});
+  }
+
+  // Done set: the first intact record of each plan index.
+  std::vector<bool> done(plan_.points.size(), false);
+  std::size_t measured = 0;
+  for (const auto& r : scan.records) {
+    if (r.index < done.size() && !done[r.index]) {
+      done[r.index] = true;
+      ++measured;
+      const DirectionPair d = forward_kinematics(r.encoder);
+      sum.theta_i_max_deg = std::max(sum.theta_i_max_deg, rad_to_deg(d.theta_i));
+      sum.theta_o_max_deg = std::max(sum.theta_o_max_deg, rad_to_deg(d.theta_o));
+    }
+  }
+
+  // Axis targets for the whole plan, chained from the rest position so they do not depend on
+  // where a previous run stopped.
+  std::vector<std::optional<AxisAngles>> targets(plan_.points.size());
+  std::size_t unreachable = 0;
+  std::vector<std::string> unreachable_examples;
+  AxisAngles from{};
+  for (std::size_t i = 0; i < plan_.points.size(); ++i) {
+    const Solution s = solve_near(rig_, plan_.points[i], from);
+    if (s.angles) {
+      targets[i] = s.angles;
+      from = *s.angles;
+    } else {
+      ++unreachable;
+      if (unreachable_examples.size() < 5)
+        unreachable_examples.push_back("point " + std::to_string(i) + ": " + s.reason);
+    }
+  }
+  if (unreachable) {
+    std::string msg = std::to_string(unreachable) + " plan points are unreachable on this rig";
+    for (const auto& e : unreachable_examples) msg += "; " + e;
+    log_->write("plan", msg, {{"unreachable", unreachable}});
+  }
+  sum.planned = plan_.points.size();
+  sum.unreachable = unreachable;
+  const std::size_t reachable = plan_.points.size() - unreachable;
+
+  ProgressState progress;
+  progress.total = reachable;
+  progress.done = measured;
+  try {
+    if (measured < reachable) {
+      writer_ = std::make_unique<JournalWriter>(paths_.journal(), channels_.size(), opts_.sync,
+                                                scan.valid_end);
+      open_devices();
+      calibrate_or_load();
+      // Range state: where the last recorded sample left each channel.
+      range_index_.assign(channels_.size(), 0);
+      meter_range_.assign(channels_.size(), 0.0);
+      for (std::size_t c = 0; c < channels_.size(); ++c) {
+        const auto ranges = calibrated_ranges(cal_, c);
+        if (ranges.empty()) throw Error(paths_.calibration().string() + ": no dark levels");
+        range_index_[c] = nearest_index(ranges, opts_.initial_range_w);
+        if (!scan.records.empty()) {
+          const auto& last = scan.records.back();
+          range_index_[c] =
+              next_range_index(ranges, nearest_index(ranges, last.range_w[c]), last.reading_w[c]);
+        }
+        meter_->set_auto_range(static_cast<int>(c), false);
+      }
+      for (std::size_t i = 0; i < plan_.points.size(); ++i) {
+        if (done[i] || !targets[i]) continue;
+        if (stop_requested(1)) break;
+        measure(i, *targets[i]);
+        if (stop_requested(2)) break;
+        done[i] = true;
+        ++measured;
+        ++sum.measured_this_run;
+        const DirectionPair d = forward_kinematics([&] {
+          AxisAngles a;
+          for (int k = 0; k < kAxisCount; ++k)
+            a[static_cast<Axis>(k)] = stage_status_[static_cast<std::size_t>(k)].encoder_deg -
+                                      rig_.axes[static_cast<std::size_t>(k)].home_offset_deg;
+          return a;
+        }());
+        sum.theta_i_max_deg = std::max(sum.theta_i_max_deg, rad_to_deg(d.theta_i));
+        sum.theta_o_max_deg = std::max(sum.theta_o_max_deg, rad_to_deg(d.theta_o));
+        if (opts_.progress) {
+          progress.done = measured;
+          progress.this_run = sum.measured_this_run;
+          progress.faults = counters_.faults;
+          progress.rig_seconds = static_cast<double>(log_->rig_ns()) * 1e-9;
+          opts_.progress->update(progress);
+        }
+      }
+      writer_->sync();
+    }
+    if (measured >= reachable) {
+      result.outcome = SessionOutcome::Complete;
+      sum.outcome = "complete";
+      log_->write("complete", std::to_string(measured) + " samples measured");
+    } else {
+      result.outcome = SessionOutcome::Interrupted;
+      sum.outcome = "interrupted";
+      result.message = "interrupted after " + std::to_string(measured) + " of " +
+                       std::to_string(reachable) + " samples; continue with --resume";
+      log_->write("interrupted", result.message);
+    }
+  } catch (const DeviceError& e) {
+    stop_all_axes();
+    if (writer_) writer_->sync();
+    result.outcome = SessionOutcome::Stopped;
+    result.message = std::string(e.what()) + "; all axes stopped, " + std::to_string(measured) +
+                     " samples are in the journal (continue with --resume)";
+    sum.outcome = "stopped";
+    log_->write("stopped", result.message);
+  } catch (const SessionStop& stop) {
+    stop_all_axes();
+    if (writer_) writer_->sync();
+    result.outcome = SessionOutcome::Stopped;
+    result.message = stop.message + "; all axes stopped, " + std::to_string(measured) + " of " +
+                     std::to_string(reachable) +
+                     " samples are in the journal (continue with --resume)";
+    sum.outcome = "stopped";
+    log_->write("stopped", result.message);
+  }
+  sum.measured = measured;
+  sum.faults = counters_.faults;
+  sum.retries = counters_.retries;
+  sum.reopens = counters_.reopens;
+  sum.range_changes = counters_.range_changes;
+  sum.rig_seconds = static_cast<double>(log_->rig_ns()) * 1e-9;
+  sum.wall_seconds =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - wall_start).count();
+  if (opts_.progress) {
+    progress.done = measured;
+    progress.this_run = sum.measured_this_run;
+    progress.faults = counters_.faults;
+    progress.rig_seconds = sum.rig_seconds;
+    opts_.progress->finish(progress, sum);
+  }
+  return result;
+}
+
+}  // namespace
+
+SessionResult run_session(const Plan& plan, const Rig& rig, RigDevices& devices,
+                          const SessionOptions& opts) {
+  Acquisition acq(plan, rig, devices, opts);
+  return acq.run();
+}
+
+SampleSet pack_session(const fs::path& dir, PackReport* report) {
+  const SessionContents s = read_session(dir);
+  if (!s.calibration)
+    throw Error(dir.string() + ": the session has no calibration yet (nothing was measured)");
+  PackReport rep;
+  rep.planned = s.plan.points.size();
+  for (const auto& p : s.journal.problems) rep.warnings.push_back("journal: " + p);
+  std::vector<const SampleRecord*> by_index(s.plan.points.size(), nullptr);
+  for (const auto& r : s.journal.records) {
+    if (r.index >= by_index.size()) {
+      rep.warnings.push_back("journal record for sample " + std::to_string(r.index) +
+                             " is outside the plan; ignored");
+      continue;
+    }
+    if (!by_index[r.index]) by_index[r.index] = &r;
+  }
+  SampleSet out(s.channels, true);
+  out.set_allow_negative(true);
+  std::vector<double> values(s.channels.size()), sigmas(s.channels.size());
+  for (const SampleRecord* r : by_index) {
+    if (!r) continue;
+    const DirectionPair d = forward_kinematics(r->encoder);
+    const double cos_o = std::cos(d.theta_o);
+    if (!(cos_o > 0)) {
+      ++rep.skipped;
+      rep.warnings.push_back("sample " + std::to_string(r->index) +
+                             ": detector at or below the horizon; not packed");
+      continue;
+    }
+    for (std::size_t c = 0; c < s.channels.size(); ++c) {
+      const CalibratedValue v = calibrate(*s.calibration, c, r->reading_w[c], r->range_w[c], cos_o);
+      values[c] = v.fr;
+      sigmas[c] = v.sigma;
+    }
+    out.push_back(d, values, sigmas);
+  }
+  rep.samples = out.size();
+  if (report) *report = rep;
+  return out;
+}
+
+PackReport pack_session(const fs::path& dir, const fs::path& out) {
+  PackReport rep;
+  const SampleSet samples = pack_session(dir, &rep);
+  write_samples(out, samples);
+  return rep;
+}
+
+}  // namespace gonio

@@ -1,0 +1,405 @@
+// The simulated gonioreflectometer: simulated APT controllers and a simulated PM100 meter with
+// its optical bench on an in-process USB bus, opened through the real protocol stack; built-in
+// ground-truth materials; and opening the devices a URI names (simulation or libusb hardware).
+#include "gonio/acquisition/simulated_rig.hpp"
+
+#include <array>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <iostream>
+#include <mutex>
+#include <stdexcept>
+
+#include "gonio/acquisition/kinematics.hpp"
+#include "gonio/core/error.hpp"
+#include "gonio/core/material.hpp"
+#include "gonio/core/random.hpp"
+#include "gonio/drivers/apt_sim.hpp"
+#include "gonio/drivers/apt_stage.hpp"
+#include "gonio/drivers/faults.hpp"
+#include "gonio/drivers/libusb.hpp"
+#include "gonio/drivers/optical_bench.hpp"
+#include "gonio/drivers/pm100.hpp"
+#include "gonio/drivers/pm100_sim.hpp"
+#include "gonio/drivers/sim_bus.hpp"
+#include "gonio/drivers/virtual_clock.hpp"
+
+namespace gonio {
+
+namespace {
+
+using json = nlohmann::json;
+
+json builtin_material_json(const std::string& name) {
+  const json channels = json::array({{{"name", "R"}, {"wavelength_nm", 630}},
+                                     {{"name", "G"}, {"wavelength_nm", 532}},
+                                     {{"name", "B"}, {"wavelength_nm", 465}}});
+  json params;
+  if (name == "plastic")
+    params = {{"ka", {0.0, 0.0, 0.0}},
+              {"kd", {0.55, 0.45, 0.35}},
+              {"ks", {0.25, 0.25, 0.25}},
+              {"ns", 60.0}};
+  else if (name == "glossy")
+    params = {{"ka", {0.0, 0.0, 0.0}},
+              {"kd", {0.08, 0.08, 0.08}},
+              {"ks", {0.6, 0.6, 0.6}},
+              {"ns", 300.0}};
+  else if (name == "matte")
+    params = {
+        {"ka", {0.0, 0.0, 0.0}}, {"kd", {0.8, 0.8, 0.8}}, {"ks", {0.0, 0.0, 0.0}}, {"ns", 1.0}};
+  else
+    return nullptr;
+  return {{"model", "phong"}, {"variant", "classic"}, {"channels", channels}, {"params", params}};
+}
+
+// What the detector sees during the reference readings of the absolute method: the whole
+// incident beam. As a "BRDF" at the reference geometry that is 1 / (Omega_d cos theta_o), so the
+// bench's P_i f_r cos theta_o Omega_d is exactly P_i.
+class DirectBeam final : public Brdf {
+ public:
+  DirectBeam(std::vector<Channel> channels, double solid_angle)
+      : channels_(std::move(channels)), solid_angle_(solid_angle) {}
+  const std::vector<Channel>& channels() const override { return channels_; }
+  void eval(const Vec3&, const Vec3& wo, std::span<double> fr) const override {
+    const double v = wo.z() > 0 ? 1.0 / (solid_angle_ * wo.z()) : 0.0;
+    for (double& x : fr) x = v;
+  }
+  std::string name() const override { return "direct beam"; }
+
+ private:
+  std::vector<Channel> channels_;
+  double solid_angle_;
+};
+
+// A diffuse reference of reflectance rho (relative method): f_r = rho / pi.
+class DiffuseReference final : public Brdf {
+ public:
+  DiffuseReference(std::vector<Channel> channels, double rho)
+      : channels_(std::move(channels)), rho_(rho) {}
+  const std::vector<Channel>& channels() const override { return channels_; }
+  void eval(const Vec3& wi, const Vec3& wo, std::span<double> fr) const override {
+    const double v = wi.z() > 0 && wo.z() > 0 ? rho_ / kPi : 0.0;
+    for (double& x : fr) x = v;
+  }
+  std::string name() const override { return "diffuse reference"; }
+
+ private:
+  std::vector<Channel> channels_;
+  double rho_;
+};
+
+// The bench's shutter and target, as the calibration procedure drives them.
+class SimFixture final : public CalibrationFixture {
+ public:
+  SimFixture(std::shared_ptr<OpticalBench> bench, BrdfPtr sample, BrdfPtr reference)
+      : bench_(std::move(bench)), sample_(std::move(sample)), reference_(std::move(reference)) {}
+  void set_shutter(bool open) override { bench_->set_shutter_open(open); }
+  void set_target(Target t) override {
+    bench_->set_sample(t == Target::Reference ? reference_ : sample_);
+  }
+
+ private:
+  std::shared_ptr<OpticalBench> bench_;
+  BrdfPtr sample_, reference_;
+};
+
+// Decorates the simulated meter: after it dropped off the bus, the next transfer (from the
+// transport the host reopened) plugs it back in, as a cable re-seated by hand would.
+class ReconnectingMeter final : public UsbDeviceModel {
+ public:
+  explicit ReconnectingMeter(std::shared_ptr<SimulatedPm100> inner) : inner_(std::move(inner)) {}
+  UsbIdentity identity() const override { return inner_->identity(); }
+  UsbEndpoints endpoints() const override { return inner_->endpoints(); }
+  std::optional<std::size_t> control(std::uint8_t type, std::uint8_t request, std::uint16_t value,
+                                     std::uint16_t index, std::span<std::uint8_t> data) override {
+    revive();
+    return guard([&] { return inner_->control(type, request, value, index, data); });
+  }
+  void bulk_out(std::uint8_t ep, std::span<const std::uint8_t> data) override {
+    revive();
+    guard([&] {
+      inner_->bulk_out(ep, data);
+      return 0;
+    });
+  }
+  std::optional<std::vector<std::uint8_t>> bulk_in(std::uint8_t ep, std::size_t max) override {
+    revive();
+    return guard([&] { return inner_->bulk_in(ep, max); });
+  }
+
+ private:
+  void revive() {
+    if (dropped_) {
+      dropped_ = false;
+      // Only a single disconnect is planned: do not drop again at the same transfer count.
+      Pm100SimFaults none;
+      inner_->set_faults(none);
+      inner_->reconnect();
+    }
+  }
+  template <class F>
+  auto guard(F&& f) -> decltype(f()) {
+    try {
+      return f();
+    } catch (const DeviceError& e) {
+      if (e.kind() == DeviceError::Kind::Disconnected) dropped_ = true;
+      throw;
+    }
+  }
+  std::shared_ptr<SimulatedPm100> inner_;
+  bool dropped_ = false;
+};
+
+// Which simulated noise the URI's noise scale gives (1 = a typical silicon power sensor).
+void apply_noise(Pm100SimConfig& cfg, double scale) {
+  cfg.dark_offset_w = 2e-11;
+  cfg.shot_noise_w = 2e-14 * scale;
+  cfg.read_noise_rel = 2e-4 * scale;
+}
+
+}  // namespace
+
+std::vector<std::string> builtin_material_names() {
+  return {"plastic", "glossy", "matte"};
+}
+
+BrdfPtr load_sim_material(const std::string& name_or_path) {
+  const json builtin = builtin_material_json(name_or_path);
+  if (!builtin.is_null())
+    return make_brdf(parse_material(builtin, "built-in material " + name_or_path));
+  std::error_code ec;
+  if (!std::filesystem::exists(name_or_path, ec))
+    throw UsageError("material '" + name_or_path +
+                     "' is neither a built-in material (plastic, glossy, matte) nor a file");
+  return make_brdf(read_material(name_or_path));
+}
+
+namespace {
+
+// Everything the simulated rig consists of, kept alive by the devices opened on it.
+struct SimulatedRigParts {
+  std::shared_ptr<Clock> clock;
+  std::shared_ptr<SimulatedBus> bus;
+  std::array<std::shared_ptr<SimAptController>, kAxisCount> controllers;
+  std::shared_ptr<OpticalBench> bench;
+  std::shared_ptr<SimulatedPm100> meter;
+};
+
+// Reply numbers to lose: one in `every`, at a seed-dependent offset within each block.
+std::vector<std::uint64_t> dropped_replies(std::uint64_t every, std::uint64_t seed,
+                                           std::uint64_t stream) {
+  std::vector<std::uint64_t> at;
+  const CounterRng rng(seed, stream);
+  // Enough for long sessions; bounded so the lists stay small.
+  constexpr std::uint64_t kMaxDrops = 4000;
+  for (std::uint64_t block = 0; block < kMaxDrops; ++block)
+    at.push_back(block * every + 1 + rng.bits(block) % every);
+  return at;
+}
+
+class SimulatedRigHooks {
+ public:
+  SimulatedRigHooks(std::shared_ptr<SimulatedRigParts> parts, int stall_axis,
+                    std::uint64_t stall_from)
+      : parts_(std::move(parts)), stall_axis_(stall_axis), stall_from_(stall_from) {}
+  void before_reading(std::uint64_t sample, std::uint64_t) {
+    if (stall_axis_ < 0 || stalled_ || sample == kCalibrationSample || sample < stall_from_) return;
+    FaultPlan plan;
+    plan.stalled = true;
+    parts_->controllers[static_cast<std::size_t>(stall_axis_)]->set_faults(plan);
+    stalled_ = true;
+  }
+
+ private:
+  std::shared_ptr<SimulatedRigParts> parts_;
+  int stall_axis_;
+  std::uint64_t stall_from_;
+  bool stalled_ = false;
+};
+
+}  // namespace
+
+RigDevices make_simulated_rig(const Rig& rig, const SimulationConfig& config) {
+  if (!config.material) throw Error("simulated rig: no material");
+  if (rig.axes.size() != static_cast<std::size_t>(kAxisCount))
+    throw Error("simulated rig: the rig needs 4 axes");
+  if (!(config.noise >= 0) || !std::isfinite(config.noise))
+    throw UsageError("simulated rig: noise must be a non-negative number");
+  auto parts = std::make_shared<SimulatedRigParts>();
+  parts->clock = config.realtime ? system_clock() : std::make_shared<VirtualClock>();
+  parts->bus = std::make_shared<SimulatedBus>(parts->clock);
+  const SimFaults& faults = config.faults;
+  const int limit_axis = faults.limit_axis.empty() ? -1 : static_cast<int>(parse_axis(faults.limit_axis));
+  const int stall_axis = faults.stall_axis.empty() ? -1 : static_cast<int>(parse_axis(faults.stall_axis));
+
+  // One simulated K10CR1-like controller per axis.
+  for (int i = 0; i < kAxisCount; ++i) {
+    const AxisConfig& a = rig.axes[static_cast<std::size_t>(i)];
+    SimAptConfig c;
+    c.serial = a.serial;
+    c.stage_model = a.stage_model;
+    c.counts_per_degree = a.counts_per_degree;
+    c.max_velocity_deg_s = a.max_velocity_deg_s;
+    c.acceleration_deg_s2 = a.acceleration_deg_s2;
+    c.home_velocity_deg_s = a.max_velocity_deg_s;
+    c.backlash_deg = a.backlash_deg;
+    if (faults.timeout_every)
+      c.faults.drop_reply_at = dropped_replies(faults.timeout_every, config.seed, 100 + static_cast<std::uint64_t>(i));
+    if (faults.disconnect_after && static_cast<Axis>(i) == Axis::Omega)
+      c.faults.disconnect_at_transfer = faults.disconnect_after;
+    if (i == limit_axis) c.faults.limit_at_deg = faults.limit_deg + a.home_offset_deg;
+    auto controller = std::make_shared<SimAptController>(c, parts->clock);
+    parts->controllers[static_cast<std::size_t>(i)] = controller;
+    parts->bus->add(controller);
+  }
+
+  // The bench sees the geometry of the encoders (the stages' real output positions).
+  const double omega_d = aperture_solid_angle(rig.detector.aperture_radius_mm, rig.detector.distance_mm);
+  OpticalBenchConfig bench_cfg;
+  bench_cfg.source_power_w = {rig.source.beam_power_w};
+  bench_cfg.detector_solid_angle_sr = omega_d;
+  bench_cfg.stray_fraction = config.stray_fraction;
+  std::weak_ptr<SimulatedRigParts> weak = parts;
+  std::array<double, kAxisCount> offsets{};
+  for (int i = 0; i < kAxisCount; ++i) offsets[static_cast<std::size_t>(i)] = rig.axes[static_cast<std::size_t>(i)].home_offset_deg;
+  parts->bench = std::make_shared<OpticalBench>(bench_cfg, config.material, [weak, offsets] {
+    const auto p = weak.lock();
+    AxisAngles a;
+    if (p)
+      for (int i = 0; i < kAxisCount; ++i)
+        a[static_cast<Axis>(i)] = p->controllers[static_cast<std::size_t>(i)]->output_deg() - offsets[static_cast<std::size_t>(i)];
+    return forward_kinematics(a);
+  });
+
+  Pm100SimConfig meter_cfg;
+  meter_cfg.identity.serial = rig.radiometer.serial;
+  meter_cfg.channels = static_cast<int>(rig.radiometer.channels.size());
+  const int averaging = std::max(1, rig.radiometer.averaging);
+  meter_cfg.sample_time = std::chrono::duration_cast<std::chrono::nanoseconds>(
+      std::chrono::duration<double>(rig.radiometer.integration_s / averaging));
+  apply_noise(meter_cfg, config.noise);
+  meter_cfg.dark_drift_w_per_s = config.dark_drift_w_per_s;
+  meter_cfg.seed = config.seed;
+  meter_cfg.faults.saturate = faults.saturate;
+  if (faults.timeout_every)
+    for (std::uint64_t k : dropped_replies(faults.timeout_every, config.seed, 99))
+      meter_cfg.faults.replies.emplace_back(k, ReplyFault::NoReply);
+  meter_cfg.faults.disconnect_at_transfer = faults.disconnect_after;
+  parts->meter = std::make_shared<SimulatedPm100>(meter_cfg, parts->bench, parts->clock);
+  parts->bus->add(std::make_shared<ReconnectingMeter>(parts->meter));
+
+  // Open everything the way hardware is opened: by serial, through the protocol stack.
+  RigDevices dev;
+  dev.clock = parts->clock;
+  for (int i = 0; i < kAxisCount; ++i) {
+    const AxisConfig& a = rig.axes[static_cast<std::size_t>(i)];
+    AptStageConfig sc;
+    sc.serial = a.serial;
+    sc.stage_model = a.stage_model;
+    sc.counts_per_degree = a.counts_per_degree;
+    dev.stages[static_cast<std::size_t>(i)] = std::make_unique<AptStage>(*parts->bus, sc, parts->clock);
+  }
+  pm100::Options mo;
+  mo.channels = meter_cfg.channels;
+  dev.meter = Pm100Radiometer::open(*parts->bus, rig.radiometer.serial, mo, parts->clock);
+  const auto& channels = config.material->channels();
+  dev.fixture = std::make_unique<SimFixture>(parts->bench, config.material,
+                                             std::make_shared<DirectBeam>(channels, omega_d));
+  if (stall_axis >= 0) {
+    auto hooks = std::make_shared<SimulatedRigHooks>(parts, stall_axis, faults.stall_from_sample);
+    dev.before_reading = [hooks](std::uint64_t s, std::uint64_t r) { hooks->before_reading(s, r); };
+  }
+  // The simulated detector's data sheet: its shot-noise coefficient.
+  dev.shot_noise_w = meter_cfg.shot_noise_w / averaging;
+  dev.keep_alive = parts;
+  return dev;
+}
+
+Rig rig_for_uri(const DeviceUri& uri) {
+  const auto it = uri.params.find("rig");
+  if (it != uri.params.end()) return read_rig(it->second);
+  if (uri.scheme == "usb") throw UsageError("device 'usb' needs the rig file: usb:rig=RIG.json");
+  return default_sim_rig();
+}
+
+namespace {
+
+double number_param(const DeviceUri& uri, const char* key, double fallback) {
+  const auto it = uri.params.find(key);
+  if (it == uri.params.end()) return fallback;
+  try {
+    std::size_t used = 0;
+    const double v = std::stod(it->second, &used);
+    if (used != it->second.size() || !std::isfinite(v)) throw std::invalid_argument("");
+    return v;
+  } catch (const std::exception&) {
+    throw UsageError("device '" + uri.text + "': " + key + " '" + it->second + "' is not a number");
+  }
+}
+
+// The operator sets up the calibration on real hardware.
+class OperatorFixture final : public CalibrationFixture {
+ public:
+  void set_shutter(bool open) override {
+    ask(open ? "Open the source shutter" : "Close the source shutter");
+  }
+  void set_target(Target t) override {
+    ask(t == Target::Reference ? "Put the reference in place (absolute method: remove the sample and "
+                                 "turn the detector into the beam)"
+                               : "Mount the sample and turn the detector back");
+  }
+
+ private:
+  static void ask(const std::string& what) {
+    std::fprintf(stderr, "calibration: %s, then press Enter\n", what.c_str());
+    std::string line;
+    if (!std::getline(std::cin, line)) throw Error("calibration: no operator input (stdin closed)");
+  }
+};
+
+}  // namespace
+
+RigDevices open_rig_devices(const DeviceUri& uri, const Rig& rig, bool realtime) {
+  if (uri.scheme == "sim") {
+    SimulationConfig cfg;
+    const auto get = [&](const char* k, const std::string& d) {
+      const auto it = uri.params.find(k);
+      return it == uri.params.end() ? d : it->second;
+    };
+    cfg.material_name = get("material", "plastic");
+    cfg.material = load_sim_material(cfg.material_name);
+    cfg.noise = number_param(uri, "noise", 1.0);
+    if (cfg.noise < 0) throw UsageError("device '" + uri.text + "': noise must not be negative");
+    const double seed = number_param(uri, "seed", 1.0);
+    if (seed < 0 || seed != std::floor(seed) || seed > 9.0e15)
+      throw UsageError("device '" + uri.text + "': seed must be a whole number");
+    cfg.seed = static_cast<std::uint64_t>(seed);
+    cfg.faults = parse_sim_faults(get("faults", ""));
+    cfg.dark_drift_w_per_s = number_param(uri, "drift", 0.0);
+    cfg.stray_fraction = number_param(uri, "stray", 0.0);
+    cfg.realtime = realtime;
+    return make_simulated_rig(rig, cfg);
+  }
+  // Real hardware: every axis and the meter by serial through libusb.
+  auto bus = std::make_shared<LibusbBus>();
+  RigDevices dev;
+  dev.clock = system_clock();
+  for (int i = 0; i < kAxisCount; ++i) {
+    const AxisConfig& a = rig.axes[static_cast<std::size_t>(i)];
+    AptStageConfig sc;
+    sc.serial = a.serial;
+    sc.stage_model = a.stage_model;
+    sc.counts_per_degree = a.counts_per_degree;
+    dev.stages[static_cast<std::size_t>(i)] = std::make_unique<AptStage>(*bus, sc, dev.clock);
+  }
+  pm100::Options mo;
+  mo.channels = static_cast<int>(rig.radiometer.channels.size());
+  dev.meter = Pm100Radiometer::open(*bus, rig.radiometer.serial, mo, dev.clock);
+  dev.fixture = std::make_unique<OperatorFixture>();
+  dev.keep_alive = bus;
+  return dev;
+}
+
+}  // namespace gonio

@@ -1,0 +1,201 @@
+// Acquisition sessions on the simulated rig through the full protocol stack:
+// the folder, the event log, packing, stop requests, resume without
+// re-measuring, and refused misuse.
+#include <gtest/gtest.h>
+
+#include <unistd.h>
+
+#include <atomic>
+#include <filesystem>
+#include <fstream>
+#include <set>
+#include <sstream>
+
+#include "gonio/acquisition/session.hpp"
+#include "gonio/acquisition/simulated_rig.hpp"
+#include "gonio/core/csv.hpp"
+#include "gonio/core/error.hpp"
+#include "gonio/core/plan.hpp"
+
+namespace gonio {
+namespace {
+
+namespace fs = std::filesystem;
+
+fs::path fresh_dir(const std::string &name) {
+  const fs::path p =
+      fs::temp_directory_path() /
+      ("gonio_session_" + name + "_" + std::to_string(::getpid()));
+  fs::remove_all(p);
+  return p;
+}
+
+std::string slurp(const fs::path &p) {
+  std::ifstream in(p, std::ios::binary);
+  std::ostringstream s;
+  s << in.rdbuf();
+  return s.str();
+}
+
+SimulationConfig sim_config(const std::string &material = "plastic",
+                            std::uint64_t seed = 7) {
+  SimulationConfig c;
+  c.material = load_sim_material(material);
+  c.material_name = material;
+  c.seed = seed;
+  return c;
+}
+
+SessionOptions options(const fs::path &dir) {
+  SessionOptions o;
+  o.dir = dir;
+  o.device_uri = "sim:seed=7";
+  o.calibration.dark_readings = 4;
+  o.calibration.reference_readings = 4;
+  return o;
+}
+
+SessionResult run(const Plan &plan, const fs::path &dir, bool resume,
+                  std::function<void(SessionOptions &)> tweak = {}) {
+  const Rig rig = default_sim_rig();
+  RigDevices dev = make_simulated_rig(rig, sim_config());
+  SessionOptions o = options(dir);
+  o.resume = resume;
+  if (tweak)
+    tweak(o);
+  return run_session(plan, rig, dev, o);
+}
+
+Plan small_plan() { return make_plan("random:40", 11); }
+
+std::size_t count_events(const fs::path &dir, const std::string &event) {
+  std::ifstream in(SessionPaths{dir}.events());
+  std::size_t n = 0;
+  for (std::string line; std::getline(in, line);) {
+    const auto j = nlohmann::json::parse(line);
+    if (j.value("event", "") == event)
+      ++n;
+  }
+  return n;
+}
+
+TEST(Session, CompletesAndPacksEveryReachablePoint) {
+  const fs::path dir = fresh_dir("complete");
+  const Plan plan = small_plan();
+  const SessionResult r = run(plan, dir, false);
+  ASSERT_EQ(r.outcome, SessionOutcome::Complete) << r.message;
+  const SessionPaths p{dir};
+  for (const auto &f : {p.session(), p.plan(), p.rig(), p.calibration(),
+                        p.journal(), p.events()})
+    EXPECT_TRUE(fs::exists(f)) << f;
+  EXPECT_EQ(r.summary.planned, plan.points.size());
+  EXPECT_EQ(r.summary.measured + r.summary.unreachable, plan.points.size());
+  EXPECT_EQ(r.summary.measured_this_run, r.summary.measured);
+  EXPECT_GT(r.summary.rig_seconds,
+            1.0); // homing, moves and readings on the virtual clock
+  EXPECT_EQ(count_events(dir, "start"), 1u);
+  EXPECT_EQ(count_events(dir, "complete"), 1u);
+
+  PackReport rep;
+  const SampleSet s = pack_session(dir, &rep);
+  EXPECT_EQ(s.size(), r.summary.measured);
+  ASSERT_TRUE(s.has_sigma());
+  // The packed directions are those of the plan up to encoder quantisation, in
+  // plan order.
+  const JournalScan scan = scan_journal(p.journal(), 1);
+  ASSERT_EQ(scan.records.size(), s.size());
+  for (std::size_t i = 0; i < s.size(); ++i) {
+    const DirectionPair want = plan.points[scan.records[i].index];
+    const DirectionPair got = s.direction(i);
+    EXPECT_NEAR(got.theta_i, want.theta_i, 1e-5);
+    EXPECT_NEAR(got.theta_o, want.theta_o, 1e-5);
+    const Vec3 dwo = got.wo() - want.wo();
+    EXPECT_LT(dwo.norm(), 1e-5);
+    EXPECT_GT(s.sigma(0)[i], 0.0);
+  }
+  fs::remove_all(dir);
+}
+
+TEST(Session, ResumeOfACompleteSessionMeasuresNothing) {
+  const fs::path dir = fresh_dir("again");
+  const Plan plan = small_plan();
+  ASSERT_EQ(run(plan, dir, false).outcome, SessionOutcome::Complete);
+  const std::string journal = slurp(SessionPaths{dir}.journal());
+  // Starting again in the same folder without --resume is refused.
+  EXPECT_THROW(run(plan, dir, false), UsageError);
+  // A different plan is refused on resume.
+  EXPECT_THROW(run(make_plan("random:41", 11), dir, true), UsageError);
+  const SessionResult r = run(plan, dir, true);
+  EXPECT_EQ(r.outcome, SessionOutcome::Complete);
+  EXPECT_EQ(r.summary.measured_this_run, 0u);
+  EXPECT_EQ(slurp(SessionPaths{dir}.journal()), journal);
+  // Resuming without a plan uses the stored one.
+  EXPECT_EQ(run(Plan{}, dir, true).outcome, SessionOutcome::Complete);
+  fs::remove_all(dir);
+}
+
+TEST(Session, StopRequestFinishesTheSampleAndResumeMatchesAnUninterruptedRun) {
+  const Plan plan = small_plan();
+  const fs::path ref = fresh_dir("ref");
+  ASSERT_EQ(run(plan, ref, false).outcome, SessionOutcome::Complete);
+  const SampleSet want = pack_session(ref);
+
+  const fs::path dir = fresh_dir("stopped");
+  std::atomic<int> stop{0};
+  const SessionResult r = run(plan, dir, false, [&](SessionOptions &o) {
+    o.stop = &stop;
+    o.after_record = [&](std::size_t n) {
+      if (n == 9)
+        stop = 1; // as the first SIGINT does
+    };
+  });
+  EXPECT_EQ(r.outcome, SessionOutcome::Interrupted);
+  EXPECT_NE(r.message.find("--resume"), std::string::npos);
+  EXPECT_EQ(scan_journal(SessionPaths{dir}.journal(), 1).records.size(), 9u);
+  EXPECT_EQ(count_events(dir, "interrupted"), 1u);
+
+  const SessionResult r2 = run(plan, dir, true);
+  ASSERT_EQ(r2.outcome, SessionOutcome::Complete) << r2.message;
+  EXPECT_EQ(r2.summary.measured_this_run,
+            r.summary.planned - r.summary.unreachable - 9);
+  EXPECT_EQ(format_csv(pack_session(dir)), format_csv(want));
+  fs::remove_all(ref);
+  fs::remove_all(dir);
+}
+
+TEST(Session, SecondStopRequestAbandonsTheCurrentSample) {
+  const Plan plan = small_plan();
+  const fs::path dir = fresh_dir("abandon");
+  std::atomic<int> stop{0};
+  const Rig rig = default_sim_rig();
+  RigDevices dev = make_simulated_rig(rig, sim_config());
+  SessionOptions o = options(dir);
+  o.stop = &stop;
+  o.after_record = [&](std::size_t n) {
+    if (n == 4)
+      stop = 2;
+  };
+  const SessionResult r = run_session(plan, rig, dev, o);
+  EXPECT_EQ(r.outcome, SessionOutcome::Interrupted);
+  const JournalScan scan = scan_journal(SessionPaths{dir}.journal(), 1);
+  EXPECT_EQ(scan.records.size(), 4u);
+  std::set<std::uint64_t> seen;
+  for (const auto &rec : scan.records)
+    EXPECT_TRUE(seen.insert(rec.index).second);
+  fs::remove_all(dir);
+}
+
+TEST(Session, PackRefusesAFolderThatIsNoSession) {
+  const fs::path dir = fresh_dir("nosession");
+  fs::create_directories(dir);
+  try {
+    pack_session(dir);
+    FAIL();
+  } catch (const Error &e) {
+    EXPECT_NE(std::string(e.what()).find(dir.string()), std::string::npos);
+  }
+  fs::remove_all(dir);
+}
+
+} // namespace
+} // namespace gonio
