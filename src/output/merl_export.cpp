@@ -1,0 +1,42 @@
+// The MERL export: the material evaluated at every MERL cell centre, written as a .binary.
+#include "gonio/output/merl_export.hpp"
+
+#include "gonio/core/error.hpp"
+#include "gonio/output/export.hpp"
+#include "gonio/store/merl.hpp"
+
+namespace gonio::output {
+
+IsotropicTable tabulate_merl(const Brdf& brdf) {
+  IsotropicTable t = IsotropicTable::make(brdf.channels());
+  const std::size_t nc = brdf.channels().size();
+  std::vector<double> fr(nc);
+  for (int h = 0; h < t.n_theta_h; ++h)
+    for (int d = 0; d < t.n_theta_d; ++d)
+      for (int p = 0; p < t.n_phi_d; ++p) {
+        Vec3 wi, wo;
+        from_half_diff({t.theta_h_centre(h), 0.0, t.theta_d_centre(d), t.phi_d_centre(p)}, wi,
+                       wo);
+        const std::size_t idx = t.index(h, d, p);
+        if (!(wi.z() > 0) || !(wo.z() > 0)) continue;  // stays invalid
+        brdf.eval(wi, wo, fr);
+        for (std::size_t c = 0; c < nc; ++c) t.values[c][idx] = fr[c];
+      }
+  return t;
+}
+
+void write_merl_table(const std::filesystem::path& path, const Brdf& brdf) {
+  IsotropicTable table = tabulate_merl(brdf);
+  // MERL files hold R, G, B planes in that order.
+  std::vector<double> idx(brdf.channels().size());
+  for (std::size_t c = 0; c < idx.size(); ++c) idx[c] = static_cast<double>(c);
+  const auto rgb = to_rgb(idx, brdf.channels());
+  IsotropicTable out = table;
+  out.channels = rgb_channels();
+  out.values.clear();
+  for (double c : rgb) out.values.push_back(table.values[static_cast<std::size_t>(c)]);
+  out.sigma.clear();
+  write_merl(path, out);
+}
+
+}  // namespace gonio::output
