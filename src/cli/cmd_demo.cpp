@@ -1,8 +1,214 @@
-// Sub-commands of this group; not registered yet.
+// `gonio demo`: the main job end to end on the simulated gonioreflectometer with a built-in
+// material: plan, acquire (with progress), pack into the store, fit, export to every renderer
+// format, render, plot and report, then a summary of fitted against true parameters.
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <iomanip>
+#include <iostream>
+#include <sstream>
+
 #include "commands.hpp"
+#include "gonio/acquisition/planning.hpp"
+#include "gonio/acquisition/session.hpp"
+#include "gonio/acquisition/simulated_rig.hpp"
+#include "gonio/core/error.hpp"
+#include "gonio/core/material.hpp"
+#include "gonio/core/phong.hpp"
+#include "gonio/fit/fit.hpp"
+#include "gonio/output/export.hpp"
+#include "gonio/output/image.hpp"
+#include "gonio/output/mesh.hpp"
+#include "gonio/output/plot.hpp"
+#include "gonio/output/render.hpp"
+#include "gonio/output/report.hpp"
+#include "gonio/store/io.hpp"
+#include "gonio/store/material_file.hpp"
+
+namespace fs = std::filesystem;
 
 namespace gonio::cli {
+namespace {
 
-void register_demo(CLI::App& /*app*/) {}
+struct DemoArgs {
+  std::string out = "demo-out";
+  std::string material = "plastic";
+  std::string plan = "isogrid:5";
+  std::uint64_t seed = 1;
+  bool quiet = false;
+};
+
+using Clock = std::chrono::steady_clock;
+
+double seconds_since(Clock::time_point t0) {
+  return std::chrono::duration<double>(Clock::now() - t0).count();
+}
+
+void step(const std::string& what) { std::cerr << "\n== " << what << "\n"; }
+
+// One row of the fitted-against-true table.
+std::string compare_row(const std::string& name, double truth, double fitted, double sigma) {
+  std::ostringstream os;
+  os << "  " << std::left << std::setw(8) << name << std::right << std::setw(12)
+     << std::setprecision(5) << truth << std::setw(12) << fitted << "  +/- " << std::setw(10)
+     << std::setprecision(3) << sigma;
+  const double scale = std::max(std::abs(truth), 1e-3);
+  os << std::setw(10) << std::fixed << std::setprecision(2) << 100.0 * (fitted - truth) / scale
+     << " %" << std::defaultfloat;
+  return os.str();
+}
+
+void run_demo(const DemoArgs& a) {
+  const auto t_start = Clock::now();
+  const fs::path out = a.out;
+  fs::create_directories(out);
+  const fs::path session_dir = out / "session";
+  if (fs::exists(session_dir)) fs::remove_all(session_dir);
+
+  // Ground truth: a built-in Phong material seen by the simulated meter.
+  const BrdfPtr truth_brdf = load_sim_material(a.material);
+  const auto* truth_phong = dynamic_cast<const PhongBrdf*>(truth_brdf.get());
+  const MaterialDoc truth_doc =
+      truth_phong ? material_from_phong(truth_phong->model(), truth_phong->channels())
+                  : MaterialDoc{};
+  if (truth_phong) write_material(out / "truth.json", truth_doc);
+
+  step("plan " + a.plan + " on the simulated rig");
+  const Rig rig = default_sim_rig();
+  PlanningOptions popts;
+  popts.seed = a.seed;
+  const RigPlan rig_plan = make_rig_plan(a.plan, rig, popts);
+  write_plan(out / "plan.json", rig_plan.plan);
+  std::cerr << rig_plan.plan.points.size() << " reachable targets, " << rig_plan.unreachable.size()
+            << " unreachable\n";
+
+  step("acquire (simulated rig on its virtual clock)");
+  SimulationConfig sim;
+  sim.material = truth_brdf;
+  sim.material_name = a.material;
+  sim.seed = a.seed;
+  RigDevices devices = make_simulated_rig(rig, sim);
+  ProgressReporter progress(stderr,
+                            a.quiet ? ProgressReporter::Style::Quiet : ProgressReporter::Style::Auto,
+                            std::chrono::seconds(2));
+  SessionOptions sopts;
+  sopts.dir = session_dir;
+  sopts.device_uri = "sim:material=" + a.material + ",seed=" + std::to_string(a.seed);
+  sopts.progress = &progress;
+  sopts.sync.every_records = 500;
+  sopts.sync.interval = std::chrono::milliseconds(500);
+  const SessionResult session = run_session(rig_plan.plan, rig, devices, sopts);
+  if (session.outcome != SessionOutcome::Complete)
+    throw Error("demo: the acquisition did not complete: " + session.message);
+
+  step("pack into the compact store");
+  const fs::path store_path = out / "samples.exr";
+  const PackReport packed = pack_session(session_dir, store_path);
+  const SampleSet samples = read_samples(store_path);
+  write_samples(out / "samples.csv", samples);
+  std::cerr << packed.samples << " samples -> " << store_path.string() << " ("
+            << fs::file_size(store_path) << " bytes; CSV " << fs::file_size(out / "samples.csv")
+            << " bytes)\n";
+
+  step("fit the Phong model with Ceres");
+  FitOptions fopts;
+  fopts.max_theta_deg = 80;
+  const FitResult fit = fit_phong(samples, fopts);
+  const MaterialDoc fit_doc = to_material(fit);
+  write_material(out / "fit.json", fit_doc);
+  std::cerr << format_fit_table(fit);
+
+  step("export to renderers");
+  const fs::path export_dir = out / "export";
+  fs::create_directories(export_dir);
+  for (const output::ExportFormat f : output::kAllExportFormats) {
+    output::ExportOptions eo;
+    const fs::path target = export_dir / ("material" + output::default_extension(f));
+    if (f == output::ExportFormat::Mtl) eo.obj = export_dir / "sphere.obj";
+    const output::ExportReport rep = output::export_material(fit_doc, f, target, eo);
+    std::cerr << "  " << std::left << std::setw(14) << output::to_string(f) << std::right;
+    for (const auto& file : rep.files) std::cerr << " " << file.string();
+    if (rep.conversion) std::cerr << "  [" << rep.conversion->summary() << "]";
+    std::cerr << "\n";
+  }
+
+  step("render, plot and report");
+  const BrdfPtr fitted = make_brdf(fit_doc);
+  const BrdfPtr measured = open_material(store_path);
+  output::RenderOptions ropts;
+  ropts.width = ropts.height = 384;
+  const output::Mesh sphere = output::make_uv_sphere();
+  output::write_image(out / "render.png", output::render_image(sphere, *fitted, ropts));
+  output::write_image(out / "render.exr", output::render_image(sphere, *fitted, ropts));
+  output::write_image(out / "measured-vs-fit.png",
+                      output::render_side_by_side(sphere, {measured, fitted}, ropts));
+  ropts.shading = output::Shading::Flat;
+  output::write_image(out / "box-flat.png",
+                      output::render_image(output::make_box(), *fitted, ropts));
+  output::write_plot(out / "plot.svg", samples, fitted.get());
+  bool have_png_plot = true;
+  try {
+    output::write_plot(out / "plot.png", samples, fitted.get());
+  } catch (const Error& e) {
+    have_png_plot = false;
+    std::cerr << "gonio: note: no PNG plot (" << e.what() << "); the SVG is there\n";
+  }
+  output::ReportInputs rin;
+  rin.title = "gonio demo: " + a.material;
+  rin.data_name = store_path.string();
+  rin.data = samples;
+  rin.fit = fit_doc;
+  rin.measured = measured;
+  rin.session = output::session_facts(session_dir);
+  output::write_report(out / "report.html", rin);
+
+  step("fitted against true parameters");
+  if (truth_phong) {
+    const PhongModel& t = truth_phong->model();
+    const PhongModel& m = fit.model;
+    std::cout << "material '" << a.material << "' (" << to_string(t.variant) << " Phong), "
+              << fit.info.samples << " samples used of " << samples.size() << "\n";
+    std::cout << "  param          true      fitted      stddev        error\n";
+    for (std::size_t c = 0; c < m.channels(); ++c) {
+      const std::string ch = c < fit.channels.size() ? fit.channels[c].name : std::to_string(c);
+      std::cout << compare_row("ka[" + ch + "]", t.ka[c], m.ka[c], fit.stddev_ka(c)) << "\n";
+      std::cout << compare_row("kd[" + ch + "]", t.kd[c], m.kd[c], fit.stddev_kd(c)) << "\n";
+      std::cout << compare_row("ks[" + ch + "]", t.ks[c], m.ks[c], fit.stddev_ks(c)) << "\n";
+    }
+    std::cout << compare_row("ns", t.ns_of(0), m.ns_of(0), fit.stddev_ns(0)) << "\n";
+  }
+  std::cout << "acquisition: " << session.summary.measured << " samples, "
+            << session.summary.faults << " faults, rig time "
+            << std::fixed << std::setprecision(1) << session.summary.rig_seconds / 3600.0
+            << " h (simulated in " << session.summary.wall_seconds << " s)\n"
+            << std::defaultfloat;
+  std::cout << "files in " << out.string() << ":\n"
+            << "  session/        the acquisition session (plan, rig, calibration, journal, log)\n"
+            << "  samples.exr     the compact store;  samples.csv  the same samples as CSV\n"
+            << "  fit.json        the fitted Phong material;  truth.json  the ground truth\n"
+            << "  export/         mtl+obj, mitsuba, mitsuba3, pbrt, gltf, brdf-explorer, merl\n"
+            << "  render.png/.exr, measured-vs-fit.png, box-flat.png   preview renders\n"
+            << "  plot.svg" << (have_png_plot ? ", plot.png" : "") << "   polar slices, measured against fitted\n"
+            << "  report.html     everything on one page (opens offline)\n";
+  std::cout << "demo finished in " << std::fixed << std::setprecision(1) << seconds_since(t_start)
+            << " s\n";
+}
+
+}  // namespace
+
+void register_demo(CLI::App& app) {
+  auto args = std::make_shared<DemoArgs>();
+  CLI::App* demo = app.add_subcommand(
+      "demo",
+      "The main job on the simulated gonioreflectometer: plan, acquire, pack, fit, export, "
+      "render, plot, report");
+  demo->add_option("--out", args->out, "output folder (default demo-out)");
+  demo->add_option("--material", args->material, "built-in material: plastic, glossy or matte");
+  demo->add_option("--plan", args->plan, "plan SPEC (default isogrid:5)");
+  demo->add_option("--seed", args->seed, "simulation seed");
+  demo->add_flag("-q,--quiet", args->quiet, "no progress bar");
+  demo->callback([args] { run_demo(*args); });
+}
 
 }  // namespace gonio::cli

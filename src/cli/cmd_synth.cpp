@@ -1,8 +1,58 @@
-// Sub-commands of this group; not registered yet.
+// `gonio synth`: samples from an analytic material (no device simulation), written to a sample
+// file whose format follows the output extension.
+#include <iostream>
+
 #include "commands.hpp"
+#include "gonio/core/error.hpp"
+#include "gonio/core/material.hpp"
+#include "gonio/core/plan.hpp"
+#include "gonio/core/synth.hpp"
+#include "gonio/store/io.hpp"
 
 namespace gonio::cli {
 
-void register_synth(CLI::App& /*app*/) {}
+namespace {
+
+struct SynthArgs {
+  std::string material, plan, output;
+  double noise = 0;
+  double floor = -1;  // < 0: the default floor
+  std::uint64_t seed = 0;
+};
+
+void run_synth(const SynthArgs& a) {
+  const MaterialDoc doc = read_material(a.material);
+  const BrdfPtr brdf = make_brdf(doc);
+  const Plan plan = load_plan(a.plan, a.seed);
+  if (plan.points.empty()) throw Error("plan '" + a.plan + "' has no points");
+  SynthOptions opts;
+  opts.noise = a.noise;
+  if (a.floor >= 0) opts.floor = a.floor;
+  opts.seed = a.seed;
+  const SampleSet samples = synthesize(*brdf, plan.points, opts);
+  write_samples(a.output, samples);
+  std::cerr << "gonio synth: wrote " << samples.size() << " samples of " << doc.model << " ("
+            << samples.channel_count() << " channel(s)) to " << a.output << "\n";
+}
+
+}  // namespace
+
+void register_synth(CLI::App& app) {
+  auto args = std::make_shared<SynthArgs>();
+  CLI::App* cmd = app.add_subcommand("synth", "samples from a model, without device simulation");
+  cmd->add_option("--material", args->material, "material JSON (phong or ggx)")->required();
+  cmd->add_option("--plan", args->plan,
+                  "plan file or SPEC (random:N, grid:STEP, isogrid:STEP, "
+                  "inplane:STEP, rusinkiewicz:NH,ND,NP)")
+      ->required();
+  cmd->add_option("-o,--output", args->output, "output sample file (.csv, ...)")->required();
+  cmd->add_option("--noise", args->noise,
+                  "relative Gaussian noise REL; sigma = sqrt((REL f_r)^2 + floor^2)")
+      ->check(CLI::NonNegativeNumber);
+  cmd->add_option("--floor", args->floor, "additive noise floor in 1/sr (default 0.01 * REL)")
+      ->check(CLI::NonNegativeNumber);
+  cmd->add_option("--seed", args->seed, "seed of the noise and of random plans (default 0)");
+  cmd->callback([args] { run_synth(*args); });
+}
 
 }  // namespace gonio::cli
