@@ -1,0 +1,9 @@
+# Tests of the output layer: images, meshes, the renderer, exports checked by real consumers
+# (Assimp, the Khronos glTF-Validator, an XML parser), plots and the HTML report in Chromium.
+find_package(assimp REQUIRED)
+find_package(EXPAT REQUIRED)
+file(GLOB output_tests CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/test_*.cpp)
+gonio_add_test(gonio_output_tests SOURCES ${output_tests} LIBS gonio_output assimp::assimp
+               EXPAT::EXPAT)
+target_compile_definitions(gonio_output_tests PRIVATE
+                           GONIO_JS_TOOLS="${PROJECT_SOURCE_DIR}/tools/js")

@@ -1,0 +1,503 @@
+// Export tests with real consumers: Assimp loads the MTL + OBJ, the Khronos glTF-Validator checks
+// the glTF asset, expat parses the XML outputs, the .brdf file is checked against BRDF
+// Explorer's grammar, the MERL table is read back by the store; the conversion fits are checked
+// against known answers and against an independent recomputation of their error.
+#include <assimp/cimport.h>
+#include <assimp/material.h>
+#include <assimp/postprocess.h>
+#include <assimp/scene.h>
+#include <expat.h>
+#include <gtest/gtest.h>
+#include <unistd.h>
+
+#include <cmath>
+#include <cstdio>
+#include <fstream>
+#include <map>
+#include <memory>
+#include <nlohmann/json.hpp>
+#include <regex>
+#include <set>
+#include <sstream>
+
+#include "gonio/core/error.hpp"
+#include "gonio/core/material.hpp"
+#include "gonio/output/conversion.hpp"
+#include "gonio/output/export.hpp"
+#include "gonio/output/merl_export.hpp"
+#include "gonio/store/merl.hpp"
+
+using namespace gonio;
+using namespace gonio::output;
+namespace fs = std::filesystem;
+
+namespace {
+
+fs::path temp_dir() {
+  auto d = fs::temp_directory_path() / ("gonio_export_tests_" + std::to_string(::getpid()));
+  fs::create_directories(d);
+  return d;
+}
+
+std::string slurp(const fs::path& p) {
+  std::ifstream in(p, std::ios::binary);
+  std::ostringstream os;
+  os << in.rdbuf();
+  return os.str();
+}
+
+MaterialDoc phong_doc(PhongVariant v, double ns = 40) {
+  PhongModel m(v, 3, true);
+  m.ka = {0.01, 0.01, 0.01};
+  m.kd = {0.5, 0.3, 0.2};
+  m.ks = {0.4, 0.35, 0.3};
+  m.ns = {ns};
+  return material_from_phong(m, rgb_channels());
+}
+
+// A minimal DOM from expat: element name, attributes, children; throws on malformed XML.
+struct XmlNode {
+  std::string name;
+  std::map<std::string, std::string> attrs;
+  std::vector<std::unique_ptr<XmlNode>> children;
+  const XmlNode* child(const std::string& n) const {
+    for (const auto& c : children)
+      if (c->name == n) return c.get();
+    return nullptr;
+  }
+  // The child element with attribute name="...".
+  const XmlNode* named(const std::string& n) const {
+    for (const auto& c : children)
+      if (c->attrs.count("name") && c->attrs.at("name") == n) return c.get();
+    return nullptr;
+  }
+};
+
+std::unique_ptr<XmlNode> parse_xml(const std::string& text) {
+  struct State {
+    std::unique_ptr<XmlNode> root;
+    std::vector<XmlNode*> stack;
+  } st;
+  XML_Parser p = XML_ParserCreate("UTF-8");
+  XML_SetUserData(p, &st);
+  XML_SetElementHandler(
+      p,
+      [](void* ud, const XML_Char* name, const XML_Char** atts) {
+        auto* s = static_cast<State*>(ud);
+        auto node = std::make_unique<XmlNode>();
+        node->name = name;
+        for (int i = 0; atts[i]; i += 2) node->attrs[atts[i]] = atts[i + 1];
+        XmlNode* raw = node.get();
+        if (s->stack.empty()) s->root = std::move(node);
+        else s->stack.back()->children.push_back(std::move(node));
+        s->stack.push_back(raw);
+      },
+      [](void* ud, const XML_Char*) { static_cast<State*>(ud)->stack.pop_back(); });
+  const bool ok = XML_Parse(p, text.data(), static_cast<int>(text.size()), 1) != XML_STATUS_ERROR;
+  std::string err = ok ? "" : XML_ErrorString(XML_GetErrorCode(p));
+  XML_ParserFree(p);
+  if (!ok) throw std::runtime_error("XML parse error: " + err);
+  return std::move(st.root);
+}
+
+std::vector<double> numbers(const std::string& s) {
+  std::vector<double> v;
+  std::string t = s;
+  for (char& c : t)
+    if (c == ',') c = ' ';
+  std::istringstream is(t);
+  for (double x; is >> x;) v.push_back(x);
+  return v;
+}
+
+// The "RMS relative error X%" figure written into a comment.
+double recorded_error(const std::string& text) {
+  std::smatch m;
+  const std::regex re("RMS relative error ([0-9.eE+-]+)%");
+  if (!std::regex_search(text, m, re)) return -1;
+  return std::stod(m[1]) / 100.0;
+}
+
+}  // namespace
+
+TEST(Conversion, RecoversANormalizedPhongSourceExactly) {
+  const auto src = make_brdf(phong_doc(PhongVariant::Normalized, 80));
+  const auto stripped = without_ambient(src);
+  ConversionReport rep;
+  const PhongModel m = fit_phong_to(*stripped, PhongVariant::Normalized, true, rep);
+  EXPECT_LT(rep.rms_relative, 1e-6);
+  EXPECT_NEAR(m.ns[0], 80, 1e-3);
+  EXPECT_NEAR(m.kd[0], 0.5, 1e-6);
+  EXPECT_NEAR(m.ks[2], 0.3, 1e-6);
+  EXPECT_GT(rep.samples, 1000u);
+}
+
+TEST(Conversion, RecoversAGgxSourceAndReportsTheSameErrorAsAnIndependentCheck) {
+  GgxModel g;
+  g.kd = {0.4, 0.3, 0.2};
+  g.ks = {1, 1, 1};
+  g.f0 = {0.05, 0.04, 0.03};
+  g.alpha = {0.15};
+  const GgxBrdf src(g, rgb_channels());
+  ConversionReport rep;
+  const GgxModel m = fit_ggx_to(src, rep);
+  EXPECT_LT(rep.rms_relative, 1e-5);
+  EXPECT_NEAR(m.alpha[0], 0.15, 1e-4);
+  EXPECT_NEAR(m.f0[0], 0.05, 1e-4);
+  EXPECT_NEAR(m.kd[2], 0.2, 1e-4);
+
+  // Phong -> GGX: the reported error equals relative_rms between source and result.
+  const auto ph = without_ambient(make_brdf(phong_doc(PhongVariant::Classic)));
+  ConversionReport r2;
+  const GgxModel fitted = fit_ggx_to(*ph, r2);
+  const GgxBrdf fb(fitted, rgb_channels());
+  EXPECT_NEAR(relative_rms(*ph, fb, hemisphere_sampling()), r2.rms_relative, 1e-9);
+  EXPECT_GT(r2.rms_relative, 0.001);  // Phong is not GGX
+  EXPECT_LT(r2.rms_relative, 0.5);
+  // It beats Walter et al.'s closed form alpha = sqrt(2 / (ns + 2)) at the fitted kd and f0.
+  GgxModel walter = fitted;
+  walter.alpha = {std::sqrt(2.0 / 42.0)};
+  EXPECT_LT(r2.rms_relative,
+            relative_rms(*ph, GgxBrdf(walter, rgb_channels()), hemisphere_sampling()));
+}
+
+TEST(ExportMtl, AssimpLoadsMaterialAndSphere) {
+  const auto dir = temp_dir();
+  const MaterialDoc doc = phong_doc(PhongVariant::Classic, 40);
+  ExportOptions opts;
+  opts.obj = dir / "sphere.obj";
+  const ExportReport rep = export_material(doc, ExportFormat::Mtl, dir / "mat.mtl", opts);
+  ASSERT_TRUE(rep.conversion);
+  EXPECT_TRUE(rep.conversion->exact);
+  ASSERT_EQ(rep.files.size(), 2u);
+
+  const aiScene* scene = aiImportFile((dir / "sphere.obj").c_str(), aiProcess_ValidateDataStructure);
+  ASSERT_NE(scene, nullptr) << aiGetErrorString();
+  ASSERT_GE(scene->mNumMeshes, 1u);
+  EXPECT_GT(scene->mMeshes[0]->mNumFaces, 1000u);
+  EXPECT_TRUE(scene->mMeshes[0]->HasNormals());
+  const aiMaterial* mat = scene->mMaterials[scene->mMeshes[0]->mMaterialIndex];
+  aiString name;
+  ASSERT_EQ(mat->Get(AI_MATKEY_NAME, name), AI_SUCCESS);
+  EXPECT_STREQ(name.C_Str(), "gonio_material");
+  aiColor3D kd, ks, ka;
+  float shininess = 0;
+  int model = 0;
+  ASSERT_EQ(mat->Get(AI_MATKEY_COLOR_DIFFUSE, kd), AI_SUCCESS);
+  ASSERT_EQ(mat->Get(AI_MATKEY_COLOR_SPECULAR, ks), AI_SUCCESS);
+  ASSERT_EQ(mat->Get(AI_MATKEY_COLOR_AMBIENT, ka), AI_SUCCESS);
+  ASSERT_EQ(mat->Get(AI_MATKEY_SHININESS, shininess), AI_SUCCESS);
+  ASSERT_EQ(mat->Get(AI_MATKEY_SHADING_MODEL, model), AI_SUCCESS);
+  EXPECT_FLOAT_EQ(kd.r, 0.5f);
+  EXPECT_FLOAT_EQ(kd.g, 0.3f);
+  EXPECT_FLOAT_EQ(kd.b, 0.2f);
+  EXPECT_FLOAT_EQ(ks.r, 0.4f);
+  EXPECT_FLOAT_EQ(ks.b, 0.3f);
+  EXPECT_FLOAT_EQ(ka.g, 0.01f);
+  EXPECT_FLOAT_EQ(shininess, 40.0f);
+  EXPECT_EQ(model, aiShadingMode_Phong);  // illum 2
+  aiReleaseImport(scene);
+}
+
+TEST(ExportMtl, NormalizedSourceIsFittedAndTheErrorRecorded) {
+  const auto dir = temp_dir();
+  const MaterialDoc doc = phong_doc(PhongVariant::Normalized, 60);
+  const ExportReport rep = export_material(doc, ExportFormat::Mtl, dir / "n.mtl");
+  ASSERT_TRUE(rep.conversion);
+  EXPECT_FALSE(rep.conversion->exact);
+  const std::string text = slurp(dir / "n.mtl");
+  const double recorded = recorded_error(text);
+  EXPECT_NEAR(recorded, rep.conversion->rms_relative, 1e-3 * rep.conversion->rms_relative + 1e-9);
+  EXPECT_GT(recorded, 0.0);
+}
+
+TEST(ExportMitsuba, NormalizedIsExactAndParses) {
+  const auto dir = temp_dir();
+  const ExportReport rep =
+      export_material(phong_doc(PhongVariant::Normalized, 55), ExportFormat::Mitsuba, dir / "m.xml");
+  EXPECT_TRUE(rep.conversion->exact);
+  const auto root = parse_xml(slurp(dir / "m.xml"));
+  EXPECT_EQ(root->name, "scene");
+  EXPECT_EQ(root->attrs.at("version"), "0.6.0");
+  const XmlNode* bsdf = root->child("bsdf");
+  ASSERT_NE(bsdf, nullptr);
+  EXPECT_EQ(bsdf->attrs.at("type"), "phong");
+  ASSERT_NE(bsdf->named("diffuseReflectance"), nullptr);
+  EXPECT_EQ(numbers(bsdf->named("diffuseReflectance")->attrs.at("value")),
+            (std::vector<double>{0.5, 0.3, 0.2}));
+  EXPECT_EQ(numbers(bsdf->named("specularReflectance")->attrs.at("value")),
+            (std::vector<double>{0.4, 0.35, 0.3}));
+  EXPECT_EQ(bsdf->named("exponent")->name, "float");
+  EXPECT_EQ(std::stod(bsdf->named("exponent")->attrs.at("value")), 55.0);
+}
+
+TEST(ExportMitsuba, ClassicIsFittedAndTheRecordedErrorMatchesARecomputation) {
+  const auto dir = temp_dir();
+  const MaterialDoc doc = phong_doc(PhongVariant::Classic, 40);
+  export_material(doc, ExportFormat::Mitsuba, dir / "c.xml");
+  const std::string text = slurp(dir / "c.xml");
+  const auto root = parse_xml(text);
+  const XmlNode* bsdf = root->child("bsdf");
+  ASSERT_NE(bsdf, nullptr);
+  PhongModel m(PhongVariant::Normalized, 3, true);
+  m.kd = numbers(bsdf->named("diffuseReflectance")->attrs.at("value"));
+  m.ks = numbers(bsdf->named("specularReflectance")->attrs.at("value"));
+  m.ns = {std::stod(bsdf->named("exponent")->attrs.at("value"))};
+  const PhongBrdf parsed(m, rgb_channels());
+  const auto src = without_ambient(make_brdf(doc));
+  const double recomputed = relative_rms(*src, parsed, hemisphere_sampling());
+  const double recorded = recorded_error(text);
+  ASSERT_GT(recorded, 0);
+  EXPECT_NEAR(recomputed, recorded, 0.01 * recorded + 1e-4);
+  EXPECT_LT(recorded, 0.3);
+  EXPECT_NE(text.find("ambient ka dropped"), std::string::npos);
+}
+
+TEST(ExportMitsuba3, RoughPlasticParses) {
+  const auto dir = temp_dir();
+  const ExportReport rep =
+      export_material(phong_doc(PhongVariant::Classic), ExportFormat::Mitsuba3, dir / "m3.xml");
+  const auto root = parse_xml(slurp(dir / "m3.xml"));
+  EXPECT_EQ(root->attrs.at("version"), "3.0.0");
+  const XmlNode* bsdf = root->child("bsdf");
+  ASSERT_NE(bsdf, nullptr);
+  EXPECT_EQ(bsdf->attrs.at("type"), "roughplastic");
+  EXPECT_EQ(bsdf->named("distribution")->attrs.at("value"), "ggx");
+  const double alpha = std::stod(bsdf->named("alpha")->attrs.at("value"));
+  EXPECT_GT(alpha, 0.05);
+  EXPECT_LT(alpha, 0.5);
+  EXPECT_GT(std::stod(bsdf->named("int_ior")->attrs.at("value")), 1.0);
+  const auto kd = numbers(bsdf->named("diffuse_reflectance")->attrs.at("value"));
+  ASSERT_EQ(kd.size(), 3u);
+  EXPECT_GT(kd[0], kd[1]);
+  EXPECT_GT(kd[1], kd[2]);
+  EXPECT_FALSE(rep.conversion->exact);
+  EXPECT_GT(recorded_error(slurp(dir / "m3.xml")), 0);
+}
+
+TEST(ExportPbrt, CoatedDiffuseStatement) {
+  const auto dir = temp_dir();
+  export_material(phong_doc(PhongVariant::Classic), ExportFormat::Pbrt, dir / "m.pbrt");
+  const std::string text = slurp(dir / "m.pbrt");
+  // Every non-comment line: the MakeNamedMaterial statement, then "type name" [ values ].
+  std::istringstream is(text);
+  std::string line;
+  std::map<std::string, std::string> params;
+  bool statement = false;
+  const std::regex param("^\\s+\"(\\w+) ([\\w.]+)\" \\[ (.+) \\]$");
+  while (std::getline(is, line)) {
+    if (line.empty() || line[0] == '#') continue;
+    if (line.rfind("MakeNamedMaterial \"gonio_material\"", 0) == 0) {
+      statement = true;
+      continue;
+    }
+    std::smatch m;
+    ASSERT_TRUE(std::regex_match(line, m, param)) << line;
+    params[m[1].str() + " " + m[2].str()] = m[3];
+  }
+  EXPECT_TRUE(statement);
+  EXPECT_EQ(params["string type"], "\"coateddiffuse\"");
+  EXPECT_EQ(numbers(params["rgb reflectance"]).size(), 3u);
+  EXPECT_EQ(params["bool remaproughness"], "false");
+  EXPECT_GT(numbers(params["float roughness"]).at(0), 0.0);
+  EXPECT_GT(numbers(params["float eta"]).at(0), 1.0);
+}
+
+namespace {
+
+// Runs the Khronos glTF-Validator on a file; returns its report (JSON) or skips without node.
+nlohmann::json validate_gltf(const fs::path& file) {
+  if (std::system("node --version > /dev/null 2>&1") != 0) return nullptr;
+  const fs::path tools = GONIO_JS_TOOLS;
+  const fs::path script = temp_dir() / "validate.js";
+  {
+    std::ofstream s(script);
+    s << "const validator = require(process.argv[2]);\n"
+         "const fs = require('fs');\n"
+         "const data = new Uint8Array(fs.readFileSync(process.argv[3]));\n"
+         "validator.validateBytes(data, {maxIssues: 100})\n"
+         "  .then((r) => { console.log(JSON.stringify(r)); })\n"
+         "  .catch((e) => { console.error(String(e)); process.exit(2); });\n";
+  }
+  const fs::path out = temp_dir() / "validate.out";
+  const std::string cmd = "node '" + script.string() + "' '" +
+                          (tools / "node_modules" / "gltf-validator").string() + "' '" +
+                          file.string() + "' > '" + out.string() + "' 2>&1";
+  const int rc = std::system(cmd.c_str());
+  const std::string text = slurp(out);
+  if (rc != 0) throw std::runtime_error("glTF-Validator failed to run (run scripts/setup-js): " + text);
+  return nlohmann::json::parse(text);
+}
+
+}  // namespace
+
+TEST(ExportGltf, KhronosValidatorReportsNoErrors) {
+  if (std::system("node --version > /dev/null 2>&1") != 0) GTEST_SKIP() << "node is not installed";
+  const auto dir = temp_dir();
+  for (const char* name : {"m.gltf", "m.glb"}) {
+    const ExportReport rep =
+        export_material(phong_doc(PhongVariant::Classic), ExportFormat::Gltf, dir / name);
+    const nlohmann::json r = validate_gltf(dir / name);
+    ASSERT_TRUE(r.is_object());
+    EXPECT_EQ(r["issues"]["numErrors"], 0) << r["issues"].dump(2);
+    EXPECT_EQ(r["issues"]["numWarnings"], 0) << r["issues"].dump(2);
+    EXPECT_EQ(r["info"]["version"], "2.0");
+    EXPECT_FALSE(rep.conversion->exact);
+  }
+  const nlohmann::json g = nlohmann::json::parse(slurp(dir / "m.gltf"));
+  const auto& mat = g["materials"][0];
+  EXPECT_EQ(mat["pbrMetallicRoughness"]["metallicFactor"], 0.0);
+  EXPECT_TRUE(mat["extensions"].contains("KHR_materials_specular"));
+  EXPECT_GT(mat["extras"]["gonio_conversion"]["rms_relative"].get<double>(), 0.0);
+  // The validator must also catch a broken asset: an accessor past the end of its buffer.
+  nlohmann::json bad = g;
+  bad["accessors"][0]["count"] = 1000000;
+  std::ofstream(dir / "bad.gltf") << bad.dump();
+  const nlohmann::json rb = validate_gltf(dir / "bad.gltf");
+  EXPECT_GT(rb["issues"]["numErrors"].get<int>(), 0);
+}
+
+namespace {
+
+// BRDF Explorer's analytic grammar: "analytic" first, a parameters block of float / bool /
+// color lines, a shader block defining vec3 BRDF(vec3 L, vec3 V, vec3 N, vec3 X, vec3 Y).
+void check_brdf_grammar(const std::string& text, std::map<std::string, std::vector<double>>& params,
+                        std::string& shader) {
+  std::istringstream is(text);
+  std::string line;
+  ASSERT_TRUE(std::getline(is, line));
+  ASSERT_EQ(line, "analytic");
+  enum { Outside, Params, Shader } state = Outside;
+  int blocks = 0;
+  const std::string num = "-?[0-9]+(\\.[0-9]*)?([eE][-+]?[0-9]+)?";
+  const std::regex fl("^float (\\w+) (" + num + ") (" + num + ") (" + num + ")$");
+  const std::regex bo("^bool (\\w+) ([01])$");
+  const std::regex co("^color (\\w+) (" + num + ") (" + num + ") (" + num + ")$");
+  while (std::getline(is, line)) {
+    if (state != Shader && (line.empty() || line[0] == '#')) continue;
+    if (line == "::begin parameters") {
+      ASSERT_EQ(state, Outside);
+      state = Params;
+    } else if (line == "::end parameters") {
+      ASSERT_EQ(state, Params);
+      state = Outside;
+      ++blocks;
+    } else if (line == "::begin shader") {
+      ASSERT_EQ(state, Outside);
+      state = Shader;
+    } else if (line == "::end shader") {
+      ASSERT_EQ(state, Shader);
+      state = Outside;
+      ++blocks;
+    } else if (state == Params) {
+      std::smatch m;
+      if (std::regex_match(line, m, fl)) {
+        const double lo = std::stod(m[2]), hi = std::stod(m[5]), def = std::stod(m[8]);
+        EXPECT_LE(lo, def) << line;
+        EXPECT_LE(def, hi) << line;
+        params[m[1]] = {def};
+      } else if (std::regex_match(line, m, bo)) {
+        params[m[1]] = {std::stod(m[2])};
+      } else if (std::regex_match(line, m, co)) {
+        params[m[1]] = {std::stod(m[2]), std::stod(m[5]), std::stod(m[8])};
+      } else {
+        ADD_FAILURE() << "not a parameter line: " << line;
+      }
+    } else if (state == Shader) {
+      shader += line + "\n";
+    } else {
+      ADD_FAILURE() << "text outside the blocks: " << line;
+    }
+  }
+  EXPECT_EQ(state, Outside);
+  EXPECT_EQ(blocks, 2);
+  EXPECT_TRUE(std::regex_search(
+      shader, std::regex("vec3\\s+BRDF\\s*\\(\\s*vec3\\s+L\\s*,\\s*vec3\\s+V\\s*,\\s*vec3\\s+N\\s*,"
+                         "\\s*vec3\\s+X\\s*,\\s*vec3\\s+Y\\s*\\)")));
+  int depth = 0;
+  for (char c : shader) {
+    depth += c == '{' ? 1 : c == '}' ? -1 : 0;
+    ASSERT_GE(depth, 0);
+  }
+  EXPECT_EQ(depth, 0);
+  for (const auto& [name, v] : params)
+    EXPECT_TRUE(std::regex_search(shader, std::regex("\\b" + name + "\\b"))) << name << " unused";
+}
+
+}  // namespace
+
+TEST(ExportBrdfExplorer, PhongAndGgxFilesFollowTheGrammar) {
+  const auto dir = temp_dir();
+  export_material(phong_doc(PhongVariant::Classic, 40), ExportFormat::BrdfExplorer, dir / "p.brdf");
+  std::map<std::string, std::vector<double>> params;
+  std::string shader;
+  check_brdf_grammar(slurp(dir / "p.brdf"), params, shader);
+  EXPECT_EQ(params["kd"], (std::vector<double>{0.5, 0.3, 0.2}));
+  EXPECT_EQ(params["ns"], (std::vector<double>{40}));
+  EXPECT_EQ(params["normalized"], (std::vector<double>{0}));
+
+  GgxModel g;
+  g.kd = {0.4, 0.3, 0.2};
+  g.ks = {1, 1, 1};
+  g.fresnel = FresnelKind::Dielectric;
+  g.eta = 1.5;
+  g.alpha = {0.2};
+  export_material(material_from_ggx(g, rgb_channels()), ExportFormat::BrdfExplorer, dir / "g.brdf");
+  params.clear();
+  shader.clear();
+  check_brdf_grammar(slurp(dir / "g.brdf"), params, shader);
+  EXPECT_EQ(params["eta"], (std::vector<double>{1.5}));
+  EXPECT_EQ(params["alpha_g"], (std::vector<double>{0.2}));
+}
+
+TEST(ExportMerl, TableReadsBackThroughTheStore) {
+  const auto dir = temp_dir();
+  const MaterialDoc doc = phong_doc(PhongVariant::Normalized, 30);
+  export_material(doc, ExportFormat::Merl, dir / "m.binary");
+  EXPECT_EQ(fs::file_size(dir / "m.binary"), kMerlFileSize);
+  const IsotropicTable t = read_merl(dir / "m.binary");
+  ASSERT_TRUE(t.is_merl_layout());
+  const auto src = make_brdf(doc);
+  std::vector<double> fr(3);
+  int checked = 0;
+  for (int h : {0, 5, 40, 89})
+    for (int d : {0, 30, 60})
+      for (int p : {0, 45, 90, 179}) {
+        Vec3 wi, wo;
+        from_half_diff({t.theta_h_centre(h), 0.0, t.theta_d_centre(d), t.phi_d_centre(p)}, wi, wo);
+        const std::size_t idx = t.index(h, d, p);
+        if (wi.z() <= 0 || wo.z() <= 0) {
+          EXPECT_FALSE(cell_valid(t.values[0][idx]));
+          continue;
+        }
+        src->eval(wi, wo, fr);
+        for (int c = 0; c < 3; ++c)
+          EXPECT_NEAR(t.values[static_cast<std::size_t>(c)][idx], fr[static_cast<std::size_t>(c)],
+                      1e-9 * fr[static_cast<std::size_t>(c)]);
+        ++checked;
+      }
+  EXPECT_GT(checked, 20);
+}
+
+TEST(Export, RejectsBadRequests) {
+  const auto dir = temp_dir();
+  EXPECT_THROW(parse_export_format("obj"), UsageError);
+  ExportOptions o;
+  o.obj = dir / "x.obj";
+  EXPECT_THROW(export_material(phong_doc(PhongVariant::Classic), ExportFormat::Mitsuba,
+                               dir / "x.xml", o),
+               UsageError);
+  ExportOptions bad;
+  bad.material_name = "a b";
+  EXPECT_THROW(export_material(phong_doc(PhongVariant::Classic), ExportFormat::Mtl, dir / "x.mtl", bad),
+               UsageError);
+  EXPECT_THROW(export_material(phong_doc(PhongVariant::Classic), ExportFormat::Mtl,
+                               dir / "no" / "such" / "dir.mtl"),
+               Error);
+  PhongModel two(PhongVariant::Classic, 2, true);
+  two.kd = {0.1, 0.2};
+  two.ks = {0.1, 0.1};
+  std::vector<Channel> ch = {{"A", 500.0}, {"B2", 600.0}};
+  EXPECT_THROW(export_material(material_from_phong(two, ch), ExportFormat::Mtl, dir / "x.mtl"),
+               Error);
+}
