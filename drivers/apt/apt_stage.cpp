@@ -14,6 +14,8 @@ namespace {
 using namespace std::chrono_literals;
 
 constexpr double kT = 2048.0 / 6e6;  // DC servo controller sampling interval, seconds
+// Longest a profiled stop may take to decelerate, beyond the reply timeout.
+constexpr std::chrono::milliseconds kProfiledStop{30000};
 
 const std::vector<StageUnits>& units_table() {
   static const std::vector<StageUnits> table = {
@@ -368,9 +370,21 @@ StageStatus AptStage::move_relative(double deg, std::chrono::milliseconds timeou
 
 void AptStage::stop(bool immediate) {
   pending_done_.reset();
-  request(apt::header_frame(apt::kMotMoveStop, static_cast<std::uint8_t>(config_.channel),
-                            immediate ? 1 : 2, config_.destination),
-          {apt::kMotMoveStopped});
+  send(apt::header_frame(apt::kMotMoveStop, static_cast<std::uint8_t>(config_.channel),
+                         immediate ? 1 : 2, config_.destination));
+  // A profiled stop answers once the motor has decelerated to rest: allow for that.
+  const auto timeout = immediate ? config_.reply_timeout : config_.reply_timeout + kProfiledStop;
+  const auto deadline = clock_->now() + timeout;
+  for (;;) {
+    auto f = receive(deadline);
+    if (!f)
+      fail(DeviceError::Kind::Timeout,
+           std::string("no MOT_MOVE_STOPPED after ") + (immediate ? "an immediate" : "a profiled") +
+               " stop within " + std::to_string(timeout.count()) + " ms");
+    if (f->id == apt::kMotMoveStopped) return;
+    if (f->id == apt::kMotMoveCompleted || f->id == apt::kMotMoveHomed) continue;  // too late
+    note(*f);
+  }
 }
 
 void AptStage::set_velocity(double max_velocity, double acceleration) {

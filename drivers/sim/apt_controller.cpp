@@ -198,6 +198,7 @@ void SimAptController::send(const apt::Frame& f) {
 }
 
 double SimAptController::move_duration() const {
+  if (motion_ == Motion::Stopping) return move_v_ / move_a_;
   const double distance = std::abs(move_to_ - move_from_);
   const double v = move_v_, a = move_a_;
   const double d_acc = v * v / (2 * a);
@@ -211,7 +212,11 @@ double SimAptController::profile_position(double t) const {
   const double v = move_v_, a = move_a_;
   const double total = move_duration();
   double s;
-  if (t <= 0) {
+  if (motion_ == Motion::Stopping) {
+    // Decelerating from move_v_ to rest: the distance left is v^2 / 2a.
+    const double tc = std::clamp(t, 0.0, total);
+    s = std::min(distance, v * tc - 0.5 * a * tc * tc);
+  } else if (t <= 0) {
     s = 0;
   } else if (t >= total) {
     s = distance;
@@ -226,6 +231,18 @@ double SimAptController::profile_position(double t) const {
       s = distance - 0.5 * a * (total - t) * (total - t);
   }
   return move_from_ + sign * s;
+}
+
+double SimAptController::profile_speed(double t) const {
+  const double total = move_duration();
+  if (t <= 0 || t >= total) return motion_ == Motion::Stopping && t <= 0 ? move_v_ : 0;
+  if (motion_ == Motion::Stopping) return move_v_ - move_a_ * t;
+  const double distance = std::abs(move_to_ - move_from_);
+  const double d_acc = move_v_ * move_v_ / (2 * move_a_);
+  const double t_acc = 2 * d_acc >= distance ? total / 2 : move_v_ / move_a_;
+  if (t < t_acc) return move_a_ * t;
+  if (t <= total - t_acc) return move_a_ * t_acc;
+  return move_a_ * (total - t);
 }
 
 void SimAptController::start_move(double target, double velocity, double acceleration,
@@ -257,7 +274,7 @@ void SimAptController::advance(Clock::Duration now) {
     double p = profile_position(std::min(t, total));
     const double half = config_.backlash_deg * counts_per_degree_ / 2;
     bool stopped_at_limit = false;
-    if (motion_ == Motion::Moving) {
+    if (motion_ != Motion::Homing) {
       std::optional<double> cw, ccw;
       if (config_.cw_limit_deg) cw = *config_.cw_limit_deg * counts_per_degree_;
       if (config_.ccw_limit_deg) ccw = *config_.ccw_limit_deg * counts_per_degree_;
@@ -292,9 +309,10 @@ void SimAptController::advance(Clock::Duration now) {
         homed_ = true;
         send(apt::header_frame(apt::kMotMoveHomed, 1, 0, apt::kHost, apt::kUsbUnit));
       } else {
+        const bool stopping = motion_ == Motion::Stopping;
         motion_ = Motion::Idle;
         motor_ = move_to_;
-        finish_motion(apt::kMotMoveCompleted);
+        finish_motion(stopping ? apt::kMotMoveStopped : apt::kMotMoveCompleted);
       }
     }
   }
@@ -425,10 +443,27 @@ void SimAptController::handle(const apt::Frame& f) {
       start_move(target, velocity, accel, Motion::Moving);
       break;
     }
-    case kMotMoveStop:
+    case kMotMoveStop: {
+      // param2 1: stop at once; 2: a profiled stop, decelerating at the set acceleration (the
+      // MOVE_STOPPED reply comes once the motor is at rest). A homing always stops at once.
+      const double t = now_s - move_start_s_;
+      const double v = motion_ == Motion::Idle ? 0 : profile_speed(t);
+      if (f.param2 == 2 && motion_ != Motion::Homing && motion_ != Motion::Idle && v > 0 &&
+          !config_.faults.stalled) {
+        const double sign = move_to_ >= move_from_ ? 1.0 : -1.0;
+        const double a = move_a_;
+        move_start_s_ = now_s;
+        move_from_ = motor_;
+        move_to_ = motor_ + sign * v * v / (2 * a);
+        move_v_ = v;
+        move_lag0_ = lag_;
+        motion_ = Motion::Stopping;
+        break;
+      }
       motion_ = Motion::Idle;
       finish_motion(kMotMoveStopped);
       break;
+    }
     case kMotReqStatusUpdate:
       if (config_.reply_dc_status)
         data_reply(kMotGetDcStatusUpdate, encode_dc_status_update(current_status()));

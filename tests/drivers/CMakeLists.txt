@@ -8,7 +8,7 @@ if(umockdev_test_sources)
 endif()
 
 if(driver_test_sources)
-  gonio_add_test(gonio_drivers_tests SOURCES ${driver_test_sources} LIBS gonio_drivers)
+  gonio_add_test(gonio_drivers_tests SOURCES ${driver_test_sources} LIBS gonio_drivers gonio_store)
 endif()
 
 if(umockdev_test_sources)
@@ -19,4 +19,9 @@ if(umockdev_test_sources)
   # Without the preload library libusb sees no emulated devices.
   target_link_libraries(gonio_umockdev_tests PRIVATE
     -Wl,--push-state,--no-as-needed -lumockdev-preload -Wl,--pop-state)
+  # test_umockdev_cli.cpp runs the gonio executable under the preload library.
+  if(TARGET gonio)
+    target_compile_definitions(gonio_umockdev_tests PRIVATE GONIO_EXE="$<TARGET_FILE:gonio>")
+    add_dependencies(gonio_umockdev_tests gonio)
+  endif()
 endif()

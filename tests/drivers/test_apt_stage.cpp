@@ -100,6 +100,40 @@ TEST(AptStage, VelocityParametersInAptUnits) {
   EXPECT_THROW(rig.stage->set_velocity(-1, 10), Error);
 }
 
+TEST(AptStage, ImmediateStopHaltsAMove) {
+  SimRig rig;  // 10 deg/s, 10 deg/s^2
+  // The 90-degree move needs 10 s; after 2 s it is at about 15 deg and still going.
+  EXPECT_EQ(error_kind([&] { rig.stage->move_absolute(90, 2s); }), DeviceError::Kind::Timeout);
+  EXPECT_TRUE(rig.stage->status().moving);
+  rig.stage->stop(true);
+  const double at = rig.stage->status().position_deg;
+  EXPECT_NEAR(at, 15, 0.5);
+  EXPECT_FALSE(rig.stage->status().moving);
+  rig.clock->advance(20s);  // nothing moves on afterwards
+  const StageStatus later = rig.stage->status();
+  EXPECT_FALSE(later.moving);
+  EXPECT_DOUBLE_EQ(later.position_deg, at);
+  EXPECT_NEAR(rig.sim->motor_deg(), at, 1 / kCpd);
+  // The stage still moves normally after a stop.
+  EXPECT_NEAR(rig.stage->move_absolute(20, 30s).position_deg, 20, 1 / kCpd);
+}
+
+TEST(AptStage, ProfiledStopDeceleratesToRest) {
+  SimRig rig;
+  EXPECT_EQ(error_kind([&] { rig.stage->move_absolute(90, 2s); }), DeviceError::Kind::Timeout);
+  const double before = rig.stage->status().position_deg;
+  const auto t0 = rig.clock->now();
+  rig.stage->stop(false);
+  // From 10 deg/s at 10 deg/s^2: 1 s and v^2 / 2a = 5 deg more before MOVE_STOPPED.
+  EXPECT_NEAR(rig.elapsed_s(t0), 1.0, 0.05);
+  const StageStatus st = rig.stage->status();
+  EXPECT_FALSE(st.moving);
+  EXPECT_NEAR(st.position_deg - before, 5, 0.1);
+  // A stop while idle answers at once and changes nothing.
+  rig.stage->stop(false);
+  EXPECT_DOUBLE_EQ(rig.stage->status().position_deg, st.position_deg);
+}
+
 TEST(AptStage, HomesToZero) {
   SimAptConfig config;
   config.initial_deg = 20;
@@ -133,8 +167,7 @@ TEST(AptStage, LimitSwitchStopsTheMove) {
   config.faults.limit_at_deg = 30;
   SimRig rig(config);
   std::string msg;
-  EXPECT_EQ(error_kind([&] { rig.stage->move_absolute(50, 30s); }, &msg),
-            DeviceError::Kind::Limit);
+  EXPECT_EQ(error_kind([&] { rig.stage->move_absolute(50, 30s); }, &msg), DeviceError::Kind::Limit);
   EXPECT_NE(msg.find("CW limit"), std::string::npos) << msg;
   EXPECT_NE(msg.find("0403:faf0 55000001"), std::string::npos) << msg;
   const auto st = rig.stage->status();
@@ -273,7 +306,8 @@ TEST(AptStage, BytesBeforeThePortSetUpAreLost) {
 }
 
 TEST(FaultPlan, ParsesAndPrints) {
-  const auto p = FaultPlan::parse("disconnect@40,drop@3+corrupt@5,truncate@7,stall,limit@45.5,mute");
+  const auto p =
+      FaultPlan::parse("disconnect@40,drop@3+corrupt@5,truncate@7,stall,limit@45.5,mute");
   EXPECT_EQ(p.disconnect_at_transfer, 40u);
   EXPECT_EQ(p.drop_reply_at, std::vector<std::uint64_t>{3});
   EXPECT_TRUE(p.stalled);

@@ -80,7 +80,7 @@ class SimAptController final : public UsbDeviceModel {
   void set_faults(const FaultPlan& faults);
 
  private:
-  enum class Motion { Idle, Moving, Homing };
+  enum class Motion { Idle, Moving, Homing, Stopping };  // Stopping: a profiled stop
 
   void advance(Clock::Duration now);
   void handle(const apt::Frame& f);
@@ -89,6 +89,7 @@ class SimAptController final : public UsbDeviceModel {
   std::uint32_t status_bits() const;
   void start_move(double target_counts, double velocity, double acceleration, Motion kind);
   double profile_position(double t) const;  // motor counts at t seconds into the move
+  double profile_speed(double t) const;     // counts/s at t seconds into the move
   double move_duration() const;
   void finish_motion(std::uint16_t id);
   void count_transfer();
