@@ -3,9 +3,9 @@
 #include <Eigen/Eigenvalues>
 #include <algorithm>
 #include <chrono>
+#include <cmath>
 #include <cstdlib>
 #include <ctime>
-#include <cmath>
 #include <iostream>
 #include <limits>
 #include <numeric>
@@ -113,8 +113,7 @@ GoodnessPass goodness(const PreparedData& d, const PhongModel& m, int threads) {
             if (y != 0) {
               a[4] += 1;
               if (kept)
-                rel[block * C + c].push_back(
-                    static_cast<float>(std::min(std::abs(r / y), 1e30)));
+                rel[block * C + c].push_back(static_cast<float>(std::min(std::abs(r / y), 1e30)));
             }
           }
         }
@@ -152,9 +151,11 @@ GoodnessPass goodness(const PreparedData& d, const PhongModel& m, int threads) {
   return out;
 }
 
-// Covariance from J'J at the optimum; parameters the data does not determine get infinity.
-void uncertainty(const NormalEquations& ne, double scale2, FitResult& r,
-                 std::vector<std::string>& warnings) {
+// Covariance from J'J at the optimum: scale2 (J'J)^-1, or with the gradient covariance M of
+// propagated data noise the sandwich (J'J)^-1 M (J'J)^-1. Parameters the data does not
+// determine get infinity.
+void uncertainty(const NormalEquations& ne, const NormalEquations* meat, double scale2,
+                 FitResult& r, std::vector<std::string>& warnings) {
   const std::size_t P = ne.size;
   r.stddev.assign(P, kInf);
   r.correlation.assign(P, std::vector<double>(P, 0.0));
@@ -192,6 +193,13 @@ void uncertainty(const NormalEquations& ne, double scale2, FitResult& r,
       if (undetermined[static_cast<std::size_t>(a)])
         names += (names.empty() ? "" : ", ") + r.parameter_names[live[a]];
     warnings.push_back("the data cannot separate " + names + ": their uncertainty is unbounded");
+  }
+  if (meat) {
+    Eigen::MatrixXd Mn(L, L);
+    for (Eigen::Index a = 0; a < L; ++a)
+      for (Eigen::Index b = 0; b < L; ++b)
+        Mn(a, b) = meat->jtj[live[a] * P + live[b]] * dinv(a) * dinv(b);
+    inv = (inv * Mn * inv).eval();
   }
   for (Eigen::Index a = 0; a < L; ++a) {
     if (undetermined[static_cast<std::size_t>(a)]) continue;
@@ -269,7 +277,16 @@ FitResult fit_phong(const SampleSet& data, const FitOptions& opts) {
   if (m <= P)
     warnings.push_back("only " + std::to_string(m) + " residual(s) for " + std::to_string(P) +
                        " parameters: the fit is underdetermined and its uncertainty unknown");
-  uncertainty(ne, m > P || sigma_weighted ? scale2 : kInf, r, warnings);
+  // Losses that do not weight by sigma (log, cbrt) on data with sigma: the sandwich covariance
+  // with the noise each residual inherits from sigma, since that noise varies from sample to
+  // sample and a single residual variance would misstate it.
+  std::optional<NormalEquations> meat;
+  if (!full.noise.empty()) {
+    meat = evaluate_gradient_covariance(full, cp, opts, threads);
+    scale2 = 1.0;
+  }
+  uncertainty(ne, meat ? &*meat : nullptr, m > P || sigma_weighted || meat ? scale2 : kInf, r,
+              warnings);
 
   phase("covariance");
   const GoodnessPass gp = goodness(full, r.model, threads);
@@ -281,22 +298,32 @@ FitResult fit_phong(const SampleSet& data, const FitOptions& opts) {
   if (gp.all_zero) warnings.push_back("every data value is zero: the fitted model is zero");
   const double tiny_ks = 1e-6 * std::max(gp.mean_abs_y, 1e-300);
   std::vector<bool> no_lobe(C);
-  for (std::size_t c = 0; c < C; ++c) no_lobe[c] = !(r.model.ks[c] > tiny_ks);
+  // A lobe counts when ks is clearly above 0: above a tiny fraction of the data, and (where its
+  // stddev is known) more than kLobeSigmas stddevs. Noise alone, fitted with a free ns, gives
+  // lobes of a few stddevs; ns of such a lobe is not determined by the data, whatever the
+  // linearisation at the optimum says.
+  constexpr double kLobeSigmas = 3;
+  for (std::size_t c = 0; c < C; ++c) {
+    const double ks = r.model.ks[c], sd = r.stddev_ks(c);
+    no_lobe[c] = !(ks > tiny_ks) || (std::isfinite(sd) && !(ks > kLobeSigmas * sd));
+  }
   const bool any_lobe = std::find(no_lobe.begin(), no_lobe.end(), false) != no_lobe.end();
   if (!gp.all_zero) {
     if (!any_lobe) {
-      warnings.push_back("no specular lobe (ks = 0): ns is undetermined");
+      warnings.push_back(
+          "no specular lobe (ks = 0 within 3 stddev in every channel): ns is undetermined");
     } else {
       for (std::size_t c = 0; c < C; ++c)
         if (no_lobe[c] && (C > 1))
           warnings.push_back("channel " + channel_label(r.channels, c) +
-                             ": no specular lobe (ks = 0)" +
+                             ": no specular lobe (ks = 0 within 3 stddev)" +
                              (r.model.shared_ns() ? std::string() : ": its ns is undetermined"));
     }
   }
-  for (std::size_t c = 0; c < C; ++c) {
+  for (std::size_t c = 0, warned = 0; c < C; ++c) {
     if (no_lobe[c] || gp.all_zero) continue;
-    if (gp.peak_samples[c] < 3 && (r.model.shared_ns() ? c == 0 : true))
+    // With a shared ns every channel has the same peak samples: one warning.
+    if (gp.peak_samples[c] < 3 && !(r.model.shared_ns() && warned++ > 0))
       warnings.push_back(
           (r.model.shared_ns() ? std::string() : "channel " + channel_label(r.channels, c) + ": ") +
           "only " + std::to_string(gp.peak_samples[c]) +
@@ -311,6 +338,16 @@ FitResult fit_phong(const SampleSet& data, const FitOptions& opts) {
       warnings.push_back(who + " reached its upper bound " + fmt(opts.ns_max));
     else if (opts.ns_max > opts.ns_min && r.model.ns[k] <= opts.ns_min * (1 + 1e-9))
       warnings.push_back(who + " reached its lower bound " + fmt(opts.ns_min));
+  }
+  // Without a lobe (ks ~ 0 in every channel that uses it) ns changes the model by nothing the
+  // data can see: its uncertainty is unbounded, whatever a vanishing Jacobian column suggests.
+  for (std::size_t k = 0; k < r.model.ns.size(); ++k) {
+    const bool lobe = r.model.shared_ns() ? any_lobe : !no_lobe[k];
+    if (lobe && !gp.all_zero) continue;
+    const std::size_t i = 3 * C + k;
+    r.stddev[i] = kInf;
+    for (std::size_t j = 0; j < r.correlation.size(); ++j)
+      if (j != i) r.correlation[i][j] = r.correlation[j][i] = 0.0;
   }
   if (!rr.converged) warnings.push_back("the optimiser did not converge: " + rr.message);
 
@@ -327,6 +364,9 @@ FitResult fit_phong(const SampleSet& data, const FitOptions& opts) {
   r.info.extra["max_theta_deg"] = opts.max_theta_deg;
   r.info.extra["robust"] = opts.robust ? nlohmann::json(to_string(*opts.robust)) : nlohmann::json();
   r.info.extra["sigma_weighted"] = sigma_weighted;
+  r.info.extra["stddev_from"] = sigma_weighted ? "sigma"
+                                : meat         ? "sigma propagated through the loss"
+                                               : "residual variance";
   r.info.extra["excluded_samples"] = report.excluded_theta + report.excluded_sigma;
   if (opts.print_warnings)
     for (const auto& w : warnings) std::cerr << "gonio fit: warning: " << w << "\n";

@@ -2,6 +2,8 @@
 // accumulating the cost, or the cost with its gradient and Gauss-Newton matrix.
 #include <cmath>
 
+#include "gonio/core/error.hpp"
+
 #include "parallel.hpp"
 #include "prepared.hpp"
 
@@ -41,12 +43,16 @@ struct Robust {
   }
 };
 
-template <PhongVariant V, LossKind L, bool Jac>
+// What a pass accumulates: the cost; the cost, J'J and J'r; or the gradient covariance.
+enum class Pass { Cost, Jacobian, Noise };
+
+template <PhongVariant V, LossKind L, Pass Mode>
 void accumulate(const PreparedData& d, const ChannelParams& p, const Robust& robust,
                 std::size_t begin, std::size_t end, double* acc) {
   const std::size_t C = d.channels;
   const bool weighted = !d.weight.empty();
   const bool has_omega = !d.omega.empty();
+  constexpr bool Jac = Mode != Pass::Cost;
   double cost = 0;
   for (std::size_t k = begin; k < end; ++k) {
     const double ci = d.cos_i[k], lc = d.log_cr[k];
@@ -82,7 +88,11 @@ void accumulate(const PreparedData& d, const ChannelParams& p, const Robust& rob
       if (robust.kind != 0) robust.eval(sq, rho, rho1);
       cost += omega * rho;
       if constexpr (Jac) {
-        const double a = omega * rho1;
+        double a = omega * rho1;
+        if constexpr (Mode == Pass::Noise) {
+          const double nz = d.noise[c][k];
+          a *= rho1 * omega * nz * nz;
+        }
         const double j0 = s, j1 = s * ci, j2 = s * dks, j3 = s * dns;
         double* h = acc + c * kLocal;
         const double a0 = a * j0, a1 = a * j1, a2 = a * j2, a3 = a * j3;
@@ -106,29 +116,29 @@ void accumulate(const PreparedData& d, const ChannelParams& p, const Robust& rob
   acc[Jac ? C * kLocal : 0] += 0.5 * cost;
 }
 
-template <bool Jac>
+template <Pass Mode>
 std::vector<double> run(const PreparedData& d, const ChannelParams& p, const FitOptions& opts,
                         int threads) {
   const Robust robust(opts.robust);
-  const std::size_t width = Jac ? d.channels * kLocal + 1 : 1;
+  const std::size_t width = Mode != Pass::Cost ? d.channels * kLocal + 1 : 1;
   auto body = [&](std::size_t b, std::size_t e, double* acc) {
     const bool classic = p.variant == PhongVariant::Classic;
     switch (d.loss) {
       case LossKind::Linear:
-        return classic ? accumulate<PhongVariant::Classic, LossKind::Linear, Jac>(d, p, robust, b,
-                                                                                  e, acc)
-                       : accumulate<PhongVariant::Normalized, LossKind::Linear, Jac>(d, p, robust,
-                                                                                     b, e, acc);
+        return classic ? accumulate<PhongVariant::Classic, LossKind::Linear, Mode>(d, p, robust, b,
+                                                                                   e, acc)
+                       : accumulate<PhongVariant::Normalized, LossKind::Linear, Mode>(d, p, robust,
+                                                                                      b, e, acc);
       case LossKind::Log:
         return classic
-                   ? accumulate<PhongVariant::Classic, LossKind::Log, Jac>(d, p, robust, b, e, acc)
-                   : accumulate<PhongVariant::Normalized, LossKind::Log, Jac>(d, p, robust, b, e,
-                                                                              acc);
-      case LossKind::Cbrt:
-        return classic
-                   ? accumulate<PhongVariant::Classic, LossKind::Cbrt, Jac>(d, p, robust, b, e, acc)
-                   : accumulate<PhongVariant::Normalized, LossKind::Cbrt, Jac>(d, p, robust, b, e,
+                   ? accumulate<PhongVariant::Classic, LossKind::Log, Mode>(d, p, robust, b, e, acc)
+                   : accumulate<PhongVariant::Normalized, LossKind::Log, Mode>(d, p, robust, b, e,
                                                                                acc);
+      case LossKind::Cbrt:
+        return classic ? accumulate<PhongVariant::Classic, LossKind::Cbrt, Mode>(d, p, robust, b, e,
+                                                                                 acc)
+                       : accumulate<PhongVariant::Normalized, LossKind::Cbrt, Mode>(d, p, robust, b,
+                                                                                    e, acc);
     }
   };
   return reduce_blocks(d.n, width, threads, body);
@@ -138,12 +148,13 @@ std::vector<double> run(const PreparedData& d, const ChannelParams& p, const Fit
 
 double evaluate_cost(const PreparedData& d, const ChannelParams& p, const FitOptions& opts,
                      int threads) {
-  return run<false>(d, p, opts, threads)[0];
+  return run<Pass::Cost>(d, p, opts, threads)[0];
 }
 
-NormalEquations evaluate_normal_equations(const PreparedData& d, const ChannelParams& p,
-                                          const FitOptions& opts, int threads) {
-  const std::vector<double> acc = run<true>(d, p, opts, threads);
+namespace {
+
+NormalEquations assemble(const std::vector<double>& acc, const PreparedData& d,
+                         const ChannelParams& p) {
   const std::size_t C = d.channels;
   const std::size_t P = parameter_count(C, p.shared_ns);
   NormalEquations ne;
@@ -162,6 +173,19 @@ NormalEquations evaluate_normal_equations(const PreparedData& d, const ChannelPa
     }
   }
   return ne;
+}
+
+}  // namespace
+
+NormalEquations evaluate_normal_equations(const PreparedData& d, const ChannelParams& p,
+                                          const FitOptions& opts, int threads) {
+  return assemble(run<Pass::Jacobian>(d, p, opts, threads), d, p);
+}
+
+NormalEquations evaluate_gradient_covariance(const PreparedData& d, const ChannelParams& p,
+                                             const FitOptions& opts, int threads) {
+  if (d.noise.empty()) throw Error("internal: no propagated noise for the gradient covariance");
+  return assemble(run<Pass::Noise>(d, p, opts, threads), d, p);
 }
 
 }  // namespace gonio::fit_detail

@@ -161,6 +161,25 @@ PreparedData prepare(const SampleSet& data, const FitOptions& opts, int threads,
       }
     }
   }
+  if (data.has_sigma() && d.loss != LossKind::Linear) {
+    // Delta method: r = g(y_m) - g(y) moves by g'(y) sigma_y. For cbrt, g' is unbounded at
+    // y = 0; below |y| = sigma_y the spread of cbrt(y + e) is about sigma_y^(1/3) / 3, which
+    // max(|y|, sigma_y) in g' gives.
+    d.noise.assign(C, std::vector<double>(n));
+    for (std::size_t c = 0; c < C; ++c) {
+      auto s = data.sigma(c);
+      for (std::size_t j = 0; j < n; ++j) {
+        const double sy = kPi * s[src(j)] * d.cos_i[j];
+        if (d.loss == LossKind::Log) {
+          d.noise[c][j] = sy / std::exp(d.target[c][j]);  // 1 / (1 + y)
+        } else {
+          const double t = d.target[c][j];
+          const double a = std::cbrt(std::max(std::abs(t * t * t), sy));
+          d.noise[c][j] = sy > 0 ? sy / (3.0 * a * a) : 0.0;
+        }
+      }
+    }
+  }
   if (weighted) {
     d.weight.assign(C, std::vector<double>(n));
     for (std::size_t c = 0; c < C; ++c) {

@@ -70,6 +70,9 @@ struct PreparedData {
   std::vector<std::vector<double>> target;
   // Per channel residual weights 1 / sigma_y (linear loss with sigma); empty otherwise.
   std::vector<std::vector<double>> weight;
+  // Per channel standard deviation of each residual propagated from the data's sigma, for the
+  // losses that do not weight by sigma (log, cbrt): |d r / d y| sigma_y. Empty otherwise.
+  std::vector<std::vector<double>> noise;
   // Per sample weights of a stratified subsample; empty means 1.
   std::vector<double> omega;
   // Index of each used sample in the source set; empty when all are used in order.
@@ -128,5 +131,10 @@ double evaluate_cost(const PreparedData& d, const ChannelParams& p, const FitOpt
 // Cost, gradient and Gauss-Newton matrix (robust weights rho' applied), one pass.
 NormalEquations evaluate_normal_equations(const PreparedData& d, const ChannelParams& p,
                                           const FitOptions& opts, int threads);
+// The covariance of the gradient from the propagated data noise (d.noise must be set):
+// sum over residuals of rho'^2 noise^2 J_k J_k^T, in jtj (the "meat" of the sandwich
+// covariance H^-1 M H^-1 of an estimator whose loss does not weight by sigma).
+NormalEquations evaluate_gradient_covariance(const PreparedData& d, const ChannelParams& p,
+                                             const FitOptions& opts, int threads);
 
 }  // namespace gonio::fit_detail

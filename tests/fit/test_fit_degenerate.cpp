@@ -42,9 +42,22 @@ TEST(FitDegenerate, NoSpecularLobe) {
   expect_finite(r);
   EXPECT_TRUE(has_warning(r, "no specular lobe")) << format_fit_table(r);
   for (std::size_t c = 0; c < 3; ++c) EXPECT_NEAR(r.model.kd[c], truth.kd[c], 0.02);
-  EXPECT_TRUE(std::isinf(r.stddev_ns(0)));
+  EXPECT_TRUE(std::isinf(r.stddev_ns(0))) << format_fit_table(r);
   // FIT.json writes the undetermined stddev as null.
   EXPECT_TRUE(to_material(r).stddev["ns"].is_null());
+}
+
+TEST(FitDegenerate, WarningsAlsoGoToStderr) {
+  const SampleSet data = test::make_samples(
+      test::random_plan(200, 16), 1,
+      [](std::size_t, const PhongGeometry&, const DirectionPair&) { return 0.25; }, 0, 0, false);
+  FitOptions o;  // print_warnings defaults to true
+  testing::internal::CaptureStderr();
+  const FitResult r = fit_phong(data, o);
+  const std::string err = testing::internal::GetCapturedStderr();
+  ASSERT_FALSE(r.info.warnings.empty());
+  for (const auto& w : r.info.warnings) EXPECT_NE(err.find(w), std::string::npos) << w;
+  EXPECT_NE(err.find("warning"), std::string::npos) << err;
 }
 
 TEST(FitDegenerate, NoSamplesNearThePeak) {

@@ -1,7 +1,7 @@
-// Global optimum: on data from other models (two-lobe sums, GGX) the fitted cost equals, within
-// 1e-6 relative, the minimum found by an independent dense ns scan with exact linear solves.
-// The scan here builds the design matrix and solves each non-negative problem by QR on every
-// support, sharing no code with the fitter.
+// Global optimum: on data from other models (two-lobe sums, GGX, a MERL-layout table) the fitted
+// cost equals, within 1e-6 relative, the minimum found by an independent dense ns scan with exact
+// linear solves. The scan here builds the design matrix and solves each non-negative problem by QR
+// on every support, sharing no code with the fitter.
 #include <gtest/gtest.h>
 
 #include <Eigen/Dense>
@@ -145,6 +145,41 @@ SampleSet ggx_data(bool sigma) {
       0.005, 5, sigma);
 }
 
+// A measured table in the MERL layout: samples at the centres of (theta_h, theta_d, phi_d)
+// cells (theta_h on the square-root mapping), stored in single precision, from a GGX material
+// with a Fresnel term and a slight per-cell measurement error, as a real table would be read.
+SampleSet tabulated_data() {
+  GgxModel m;
+  m.kd = {0.3, 0.2, 0.1};
+  m.ks = {0.9, 0.9, 0.9};
+  m.alpha = {0.08};
+  m.f0 = {0.05, 0.05, 0.06};
+  const GgxBrdf brdf(m, rgb_channels());
+  const CounterRng rng(23, stream_id("test.global.table"));
+  SampleSet s(rgb_channels(), false);
+  std::size_t cell = 0;
+  for (int ih = 0; ih < 90; ih += 3)
+    for (int id = 0; id < 90; id += 6)
+      for (int ip = 0; ip < 180; ip += 12, ++cell) {
+        const double u = (ih + 0.5) / 90.0;
+        HalfDiff hd;
+        hd.theta_h = u * u * kPi / 2;
+        hd.theta_d = (id + 0.5) / 90.0 * kPi / 2;
+        hd.phi_d = (ip + 0.5) / 180.0 * kPi;
+        Vec3 wi, wo;
+        from_half_diff(hd, wi, wo);
+        if (wi.z() <= 0.01 || wo.z() <= 0.01) continue;
+        const DirectionPair d = DirectionPair::from_vectors(wi, wo);
+        double fr[3];
+        brdf.eval(wi, wo, fr);
+        double v[3];
+        for (std::size_t c = 0; c < 3; ++c)
+          v[c] = static_cast<float>(fr[c] * (1 + 0.01 * rng.normal(cell, c)));
+        s.push_back(d, v);
+      }
+  return s;
+}
+
 void expect_global(const SampleSet& data, PhongVariant variant, bool shared) {
   FitOptions o;
   o.variant = variant;
@@ -173,6 +208,14 @@ TEST(FitGlobal, GgxSigmaWeighted) {
 }
 TEST(FitGlobal, GgxNormalized) {
   expect_global(ggx_data(false), PhongVariant::Normalized, true);
+}
+TEST(FitGlobal, TabulatedClassic) {
+  const SampleSet data = tabulated_data();
+  ASSERT_GT(data.size(), 1500u);
+  expect_global(data, PhongVariant::Classic, true);
+}
+TEST(FitGlobal, TabulatedNormalizedPerChannel) {
+  expect_global(tabulated_data(), PhongVariant::Normalized, false);
 }
 
 }  // namespace

@@ -11,12 +11,13 @@
 namespace gonio {
 namespace {
 
-void check_calibration(bool with_sigma, PhongVariant variant) {
+void check_calibration(bool with_sigma, PhongVariant variant, const std::string& loss = "linear") {
   const PhongModel truth =
       test::phong(variant, {0.02, 0.01, 0.03}, {0.5, 0.3, 0.2}, {0.4, 0.35, 0.3}, {30});
   const auto plan = test::random_plan(test::scaled(1500), 11);
   FitOptions o;
   o.variant = variant;
+  o.loss = loss;
   o.print_warnings = false;
   o.threads = 1;
   const std::size_t P = truth.parameter_count();
@@ -55,6 +56,16 @@ TEST(FitUncertainty, CalibratedFromResidualVariance) {
 }
 TEST(FitUncertainty, CalibratedNormalized) {
   check_calibration(true, PhongVariant::Normalized);
+}
+
+// The log and cbrt losses do not weight by sigma, and 1% relative noise is not uniform in their
+// units (the bright peak samples are noisier): the stddevs come from the sandwich covariance with
+// the noise each residual inherits from sigma.
+TEST(FitUncertainty, CalibratedLogLossWithSigma) {
+  check_calibration(true, PhongVariant::Normalized, "log");
+}
+TEST(FitUncertainty, CalibratedCbrtLossWithSigma) {
+  check_calibration(true, PhongVariant::Classic, "cbrt");
 }
 
 TEST(FitUncertainty, CorrelationMatrixIsValid) {
