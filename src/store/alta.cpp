@@ -71,6 +71,11 @@ std::vector<Channel> output_channels(const std::string& p, int n_out, const std:
       throw Error(source + ": RGB_COLOR needs 3 outputs, #DIM gives " + std::to_string(n_out));
     return rgb_channels();
   }
+  if (p == "XYZ_COLOR") {
+    if (n_out != 3)
+      throw Error(source + ": XYZ_COLOR needs 3 outputs, #DIM gives " + std::to_string(n_out));
+    return {{"X", std::nullopt}, {"Y", std::nullopt}, {"Z", std::nullopt}};
+  }
   if (p != "INV_STERADIAN" && p != "INV_STERADIAN_COSINE_FACTOR")
     throw Error(source + ": unsupported #PARAM_OUT '" + p + "'");
   if (n_out == 1) return {{"Y", std::nullopt}};

@@ -341,8 +341,8 @@ void decode_grid(std::span<const uint8_t> data, const GridDims& g, std::size_t n
             out[i2] = fill_value(rw, i1, i2);
             continue;
           }
-          const int64_t pred =
-              interior(i1, i2) ? interior_prediction(rw, i2, g.n2, wt) : edge_prediction(rw, i1, i2);
+          const int64_t pred = interior(i1, i2) ? interior_prediction(rw, i2, g.n2, wt)
+                                                : edge_prediction(rw, i1, i2);
           const int64_t v = pred + rrow[i2];
           if (v < std::numeric_limits<int32_t>::min() || v > std::numeric_limits<int32_t>::max())
             throw CorruptData("decoded value out of range");
@@ -400,25 +400,97 @@ int32_t log_quantise(double v, double step) {
   return static_cast<int32_t>(std::llround(x));
 }
 
-// Writes value (and sigma) grids for a planar table with `g` grid dims.
+// Sigma modes of a table payload: none; log-quantised values and sigma (one log step per channel
+// small enough for every cell); or sigma first, then each value in steps of a quarter of its own
+// kept sigma (used when every positive value has a positive sigma).
+constexpr uint8_t kSigmaNone = 0, kSigmaLogStep = 1, kSigmaUnits = 2;
+constexpr double kUnitStep = kSigmaStepFraction / (1.0 + kSigmaRelativePrecision);
+
+void dequantise(const int32_t* q, const uint8_t* st, std::size_t n, double step,
+                std::vector<double>& out);
+
+// Writes the sigma mode, value and sigma grids for a planar table with `g` grid dims.
 void encode_planar(ByteWriter& w, const GridDims& g, const std::vector<std::vector<double>>& values,
                    const std::vector<std::vector<double>>& sigma, const EncodeOptions& opts,
                    PrecisionInfo* info) {
   const std::size_t nc = values.size();
   const bool has_sigma = !sigma.empty();
   const double declared = precision_step(opts.precision);
-  std::vector<double> steps(nc);
+  const double ls = 2.0 * std::log1p(kSigmaRelativePrecision);
   std::vector<std::vector<int32_t>> q(nc, std::vector<int32_t>(g.cells()));
   std::vector<std::vector<uint8_t>> st(nc, std::vector<uint8_t>(g.cells()));
+  for (std::size_t c = 0; c < nc; ++c)
+    for (std::size_t i = 0; i < g.cells(); ++i) {
+      const double v = values[c][i];
+      if (std::isinf(v)) throw Error("table holds an infinite value");
+      st[c][i] = !cell_valid(v) ? kInvalid : (v == 0.0 ? kZero : kValid);
+      if (has_sigma && st[c][i] != kInvalid) {
+        const double sg = sigma[c][i];
+        if (!(sg >= 0.0) || std::isinf(sg))
+          throw Error("table holds a negative or non-finite sigma");
+      }
+    }
+  // Sigma units need a usable sigma at every positive value.
+  bool units = has_sigma;
+  for (std::size_t c = 0; c < nc && units; ++c)
+    for (std::size_t i = 0; i < g.cells() && units; ++i)
+      if (st[c][i] == kValid && !(sigma[c][i] > 1e-300 && values[c][i] / sigma[c][i] < 1e8 &&
+                                  sigma[c][i] / values[c][i] < 1e8))
+        units = false;
+
+  if (units) {
+    w.u8(kSigmaUnits);
+    // Sigma on its log grid; the value step is a quarter of the kept sigma shrunk by the sigma's
+    // own rounding allowance, so it never exceeds a quarter of the true sigma.
+    std::vector<std::vector<uint8_t>> sst(nc, std::vector<uint8_t>(g.cells()));
+    for (std::size_t c = 0; c < nc; ++c)
+      for (std::size_t i = 0; i < g.cells(); ++i) {
+        if (st[c][i] == kInvalid) {
+          sst[c][i] = kInvalid;
+          continue;
+        }
+        const double sg = sigma[c][i];
+        if (!(sg > 1e-300)) {
+          sst[c][i] = kZero;
+          continue;
+        }
+        sst[c][i] = kValid;
+        q[c][i] = log_quantise(sg, ls);
+      }
+    w.f64(ls);
+    w.block(encode_grid(g, q, sst));
+    std::vector<double> kept, worst(nc, 0.0);
+    for (std::size_t c = 0; c < nc; ++c) {
+      // The decoder's own dequantisation, so both sides use identical steps.
+      dequantise(q[c].data(), sst[c].data(), g.cells(), ls, kept);
+      for (std::size_t i = 0; i < g.cells(); ++i) {
+        if (st[c][i] != kValid) continue;
+        const double step = kept[i] * kUnitStep;
+        const double k = std::round(values[c][i] / step);
+        q[c][i] = static_cast<int32_t>(k);
+        worst[c] = std::max(worst[c], 0.5 * step / values[c][i]);
+      }
+    }
+    w.block(encode_grid(g, q, st));
+    if (info) {
+      (*info)["value_max_relative_error"] = worst;
+      (*info)["value_step"] = "a quarter of each cell's kept sigma";
+      (*info)["declared_precision"] = opts.precision;
+      (*info)["sigma_step_fraction"] = kSigmaStepFraction;
+      (*info)["sigma_relative_precision"] = kSigmaRelativePrecision;
+    }
+    return;
+  }
+
+  w.u8(has_sigma ? kSigmaLogStep : kSigmaNone);
+  std::vector<double> steps(nc);
   for (std::size_t c = 0; c < nc; ++c) {
     double s = has_sigma ? std::numeric_limits<double>::infinity() : declared;
     bool any_without_sigma = false;
     for (std::size_t i = 0; i < g.cells(); ++i) {
       const double v = values[c][i];
-      if (std::isinf(v)) throw Error("table holds an infinite value");
       if (!has_sigma || !(v > 0.0)) continue;
       const double sg = sigma[c][i];
-      if (!(sg >= 0.0) || std::isinf(sg)) throw Error("table holds a negative or non-finite sigma");
       if (sg == 0.0)
         any_without_sigma = true;
       else
@@ -427,28 +499,16 @@ void encode_planar(ByteWriter& w, const GridDims& g, const std::vector<std::vect
     if (any_without_sigma || !std::isfinite(s)) s = std::min(s, declared);
     s = std::max(s, 1e-9);
     steps[c] = s;
-    for (std::size_t i = 0; i < g.cells(); ++i) {
-      const double v = values[c][i];
-      if (!cell_valid(v)) {
-        st[c][i] = kInvalid;
-      } else if (v == 0.0) {
-        st[c][i] = kZero;
-      } else {
-        st[c][i] = kValid;
-        q[c][i] = log_quantise(v, s);
-      }
-    }
+    for (std::size_t i = 0; i < g.cells(); ++i)
+      if (st[c][i] == kValid) q[c][i] = log_quantise(values[c][i], s);
   }
   for (double s : steps) w.f64(s);
   w.block(encode_grid(g, q, st));
   if (has_sigma) {
-    const double ls = 2.0 * std::log1p(kSigmaRelativePrecision);
     for (std::size_t c = 0; c < nc; ++c)
       for (std::size_t i = 0; i < g.cells(); ++i) {
         if (st[c][i] == kInvalid) continue;
         const double sg = sigma[c][i];
-        if (!(sg >= 0.0) || std::isinf(sg))
-          throw Error("table holds a negative or non-finite sigma");
         if (sg == 0.0) {
           st[c][i] = kZero;
         } else {
@@ -524,20 +584,44 @@ void dequantise(const int32_t* q, const uint8_t* st, std::size_t n, double step,
   }
 }
 
-void decode_planar(ByteReader& r, const GridDims& g, std::size_t nc, bool has_sigma,
+void decode_planar(ByteReader& r, const GridDims& g, std::size_t nc, uint8_t sigma_mode,
                    std::vector<std::vector<double>>& values,
                    std::vector<std::vector<double>>& sigma) {
+  values.assign(nc, {});
+  sigma.clear();
+  if (sigma_mode == kSigmaUnits) {
+    const double ls = r.f64();
+    if (!(ls >= 1e-10 && ls <= 2.0)) throw CorruptData("sigma step out of range");
+    sigma.assign(nc, {});
+    decode_grid(r.block(), g, nc, [&](std::size_t c, const int32_t* q, const uint8_t* st) {
+      dequantise(q, st, g.cells(), ls, sigma[c]);
+    });
+    decode_grid(r.block(), g, nc, [&](std::size_t c, const int32_t* q, const uint8_t* st) {
+      prepare_output(values[c], g.cells());
+      values[c].resize(g.cells());
+      double* o = values[c].data();
+      double* sg = sigma[c].data();
+      for (std::size_t i = 0; i < g.cells(); ++i) {
+        if (st[i] == kValid) {
+          const double v = static_cast<double>(q[i]) * (kUnitStep * sg[i]);
+          o[i] = v >= 0.0 ? v : -1.0;
+        } else {
+          o[i] = st[i] == kZero ? 0.0 : -1.0;
+        }
+        if (!(o[i] >= 0.0) || !(sg[i] >= 0.0)) sg[i] = 0.0;
+      }
+    });
+    return;
+  }
   std::vector<double> steps(nc);
   for (auto& s : steps) {
     s = r.f64();
     if (!(s >= 1e-10 && s <= 2.0)) throw CorruptData("quantisation step out of range");
   }
-  values.assign(nc, {});
   decode_grid(r.block(), g, nc, [&](std::size_t c, const int32_t* q, const uint8_t* st) {
     dequantise(q, st, g.cells(), steps[c], values[c]);
   });
-  sigma.clear();
-  if (has_sigma) {
+  if (sigma_mode == kSigmaLogStep) {
     const double ls = r.f64();
     if (!(ls >= 1e-10 && ls <= 2.0)) throw CorruptData("sigma step out of range");
     sigma.assign(nc, {});
@@ -581,7 +665,6 @@ std::vector<uint8_t> encode_table(const IsotropicTable& t, const EncodeOptions& 
   w.u32(static_cast<uint32_t>(t.n_phi_d));
   w.u8(static_cast<uint8_t>(t.theta_h_mapping));
   write_channels(w, t.channels);
-  w.u8(t.has_sigma() ? 1 : 0);
   const GridDims g{static_cast<uint32_t>(t.n_theta_h), static_cast<uint32_t>(t.n_theta_d),
                    static_cast<uint32_t>(t.n_phi_d)};
   encode_planar(w, g, t.values, t.sigma, opts, info);
@@ -602,7 +685,7 @@ IsotropicTable decode_isotropic_table(std::span<const uint8_t> data, const std::
     t.theta_h_mapping = static_cast<ThetaHMapping>(mapping);
     t.channels = read_channels(r);
     const uint8_t has_sigma = r.u8();
-    if (has_sigma > 1) throw CorruptData("bad sigma flag");
+    if (has_sigma > kSigmaUnits) throw CorruptData("bad sigma mode");
     const GridDims g{static_cast<uint32_t>(t.n_theta_h), static_cast<uint32_t>(t.n_theta_d),
                      static_cast<uint32_t>(t.n_phi_d)};
     if (g.cells() * t.channels.size() > max_cells_for(data.size()))
@@ -620,7 +703,6 @@ std::vector<uint8_t> encode_table(const AnisotropicTable& t, const EncodeOptions
   w.u8(kCodecVersion);
   for (int n : {t.n_theta_i, t.n_phi_i, t.n_theta_o, t.n_phi_o}) w.u32(static_cast<uint32_t>(n));
   write_channels(w, t.channels);
-  w.u8(t.has_sigma() ? 1 : 0);
   const GridDims g{static_cast<uint32_t>(t.n_theta_i * t.n_phi_i),
                    static_cast<uint32_t>(t.n_theta_o), static_cast<uint32_t>(t.n_phi_o)};
   encode_planar(w, g, t.values, t.sigma, opts, info);
@@ -642,7 +724,7 @@ AnisotropicTable decode_anisotropic_table(std::span<const uint8_t> data,
       throw CorruptData("table dimension out of range");
     t.channels = read_channels(r);
     const uint8_t has_sigma = r.u8();
-    if (has_sigma > 1) throw CorruptData("bad sigma flag");
+    if (has_sigma > kSigmaUnits) throw CorruptData("bad sigma mode");
     const GridDims g{static_cast<uint32_t>(t.n_theta_i * t.n_phi_i),
                      static_cast<uint32_t>(t.n_theta_o), static_cast<uint32_t>(t.n_phi_o)};
     if (g.cells() * t.channels.size() > max_cells_for(data.size()))
@@ -755,7 +837,7 @@ SampleSet decode_samples(std::span<const uint8_t> data, const std::string& sourc
     if (!(astep > 0 && astep <= 0.1) || !(vstep >= 1e-10 && vstep <= 2) ||
         !(ls >= 1e-10 && ls <= 2))
       throw CorruptData("quantisation step out of range");
-    if (n * (4 + nc) > max_cells_for(data.size()))
+    if (n > max_cells_for(data.size()) / (4 + nc))
       throw CorruptData("sample count not justified by the data length");
     IntDecoder dec(r.block(), kSampleContexts);
     SampleSet s(channels, has_sigma);

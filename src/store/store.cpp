@@ -2,9 +2,11 @@
 // payload part carries coded bytes in a UINT channel "payload" of a scanline image.
 #include "gonio/store/store.hpp"
 
+#include <IexBaseExc.h>
 #include <ImfChannelList.h>
 #include <ImfFrameBuffer.h>
 #include <ImfHeader.h>
+#include <ImfIO.h>
 #include <ImfInputPart.h>
 #include <ImfIntAttribute.h>
 #include <ImfMultiPartInputFile.h>
@@ -16,7 +18,9 @@
 #include <algorithm>
 #include <array>
 #include <cmath>
+#include <cstring>
 #include <exception>
+#include <fstream>
 
 #include "gonio/core/error.hpp"
 
@@ -132,6 +136,87 @@ std::vector<uint8_t> read_payload(Imf::MultiPartInputFile& file, int index,
     throw Error(source + ": part " + std::to_string(index) + " (" + h.name() +
                 ") fails its checksum: the file is damaged");
   return out;
+}
+
+// An OpenEXR input stream over bytes already in memory.
+class MemoryIStream final : public Imf::IStream {
+ public:
+  MemoryIStream(std::span<const uint8_t> bytes, const std::string& name)
+      : Imf::IStream(name.c_str()), bytes_(bytes) {}
+  bool read(char c[], int n) override {
+    if (n < 0 || static_cast<uint64_t>(n) > bytes_.size() - pos_)
+      throw IEX_NAMESPACE::InputExc("unexpected end of file");
+    if (n > 0) std::memcpy(c, bytes_.data() + pos_, static_cast<std::size_t>(n));
+    pos_ += static_cast<uint64_t>(n);
+    return pos_ < bytes_.size();
+  }
+  uint64_t tellg() override { return pos_; }
+  void seekg(uint64_t pos) override { pos_ = std::min<uint64_t>(pos, bytes_.size()); }
+
+ private:
+  std::span<const uint8_t> bytes_;
+  uint64_t pos_ = 0;
+};
+
+// Walks the OpenEXR headers (attribute name, type, int32 size, value; a null byte ends a header,
+// an empty header ends the list of a multi-part file) and refuses attribute sizes the file cannot
+// hold, so the OpenEXR library never allocates more than the file justifies.
+void check_exr_headers(std::span<const uint8_t> b, const std::string& source) {
+  auto fail = [&](const std::string& what) {
+    throw Error(source + ": not a readable OpenEXR store file: " + what);
+  };
+  if (b.size() < 8 || !looks_like_exr(b.data(), b.size())) fail("no OpenEXR magic number");
+  const uint32_t flags = static_cast<uint32_t>(b[5]) | static_cast<uint32_t>(b[6]) << 8 |
+                         static_cast<uint32_t>(b[7]) << 16;
+  const bool multipart = (flags & 0x10) != 0;  // bit 12 of the version field
+  std::size_t pos = 8;
+  auto read_name = [&](const char* what) {
+    const std::size_t start = pos;
+    while (pos < b.size() && b[pos] != 0) ++pos;
+    if (pos >= b.size()) fail(std::string("header truncated in an attribute ") + what);
+    if (pos - start > 255) fail(std::string("attribute ") + what + " longer than 255 bytes");
+    ++pos;
+    return std::string(reinterpret_cast<const char*>(b.data()) + start, pos - 1 - start);
+  };
+  for (int header = 0;; ++header) {
+    if (pos >= b.size()) fail("header truncated");
+    if (b[pos] == 0) {  // end of the header list (multi-part) or an empty header
+      if (multipart && header > 0) return;
+      fail("empty header");
+    }
+    while (true) {
+      if (pos >= b.size()) fail("header truncated");
+      if (b[pos] == 0) {
+        ++pos;
+        break;
+      }
+      const std::string name = read_name("name");
+      (void)read_name("type");
+      if (b.size() - pos < 4) fail("header truncated in attribute '" + name + "'");
+      const int32_t size = static_cast<int32_t>(
+          static_cast<uint32_t>(b[pos]) | static_cast<uint32_t>(b[pos + 1]) << 8 |
+          static_cast<uint32_t>(b[pos + 2]) << 16 | static_cast<uint32_t>(b[pos + 3]) << 24);
+      pos += 4;
+      if (size < 0 || static_cast<std::size_t>(size) > b.size() - pos)
+        fail("attribute '" + name + "' declares " + std::to_string(size) +
+             " bytes, more than the file holds (truncated or corrupt)");
+      pos += static_cast<std::size_t>(size);
+    }
+    if (!multipart) return;
+    if (header > 4096) fail("implausible number of parts");
+  }
+}
+
+std::vector<uint8_t> read_file_bytes(const std::filesystem::path& path) {
+  std::error_code ec;
+  const auto size = std::filesystem::file_size(path, ec);
+  if (ec) throw Error(path.string() + ": cannot open file");
+  std::ifstream in(path, std::ios::binary);
+  if (!in) throw Error(path.string() + ": cannot open file");
+  std::vector<uint8_t> bytes(static_cast<std::size_t>(size));
+  if (!in.read(reinterpret_cast<char*>(bytes.data()), static_cast<std::streamsize>(bytes.size())))
+    throw Error(path.string() + ": read failed");
+  return bytes;
 }
 
 template <class F>
@@ -255,8 +340,11 @@ void write_store(const std::filesystem::path& path, const StoreContents& sc,
 
 StoreSummary inspect_store(const std::filesystem::path& path) {
   const std::string source = path.string();
+  const std::vector<uint8_t> bytes = read_file_bytes(path);
+  check_exr_headers(bytes, source);
   return exr_guard(source, [&] {
-    Imf::MultiPartInputFile file(source.c_str());
+    MemoryIStream in(bytes, source);
+    Imf::MultiPartInputFile file(in);
     StoreSummary s;
     check_version(file.header(0), source, s.version_major, s.version_minor);
     const Imf::Header& h0 = file.header(0);
@@ -281,37 +369,51 @@ StoreSummary inspect_store(const std::filesystem::path& path) {
   });
 }
 
-StoreContents read_store(const std::filesystem::path& path) {
-  const std::string source = path.string();
-  std::error_code ec;
-  const auto file_size = std::filesystem::file_size(path, ec);
-  if (ec) throw Error(source + ": cannot open file");
-  return exr_guard(source, [&] {
-    Imf::MultiPartInputFile file(source.c_str());
-    StoreContents sc;
-    int major = 0, minor = 0;
-    check_version(file.header(0), source, major, minor);
-    const Imf::Header& h0 = file.header(0);
-    for (auto it = h0.begin(); it != h0.end(); ++it) {
-      const std::string name = it.name();
-      if (name.rfind("gonio.meta.", 0) != 0) continue;
-      sc.metadata[name.substr(11)] = parse_json_attr(h0, name.c_str(), source);
-    }
-    for (int i = 1; i < file.parts(); ++i) {
-      const std::string* kind = string_attr(file.header(i), "gonio.kind");
-      if (!kind) continue;  // parts added by other tools are ignored
-      const auto bytes = read_payload(file, i, file_size, source);
-      if (*kind == "samples") {
-        sc.samples = decode_samples(bytes, source);
-      } else if (*kind == "isotropic") {
-        sc.isotropic = decode_isotropic_table(bytes, source);
-      } else if (*kind == "anisotropic") {
-        sc.anisotropic = decode_anisotropic_table(bytes, source);
-      } else if (minor <= kStoreVersionMinor) {
+namespace {
+
+StoreContents read_parts(Imf::MultiPartInputFile& file, std::uintmax_t file_size,
+                         const std::string& source) {
+  StoreContents sc;
+  int major = 0, minor = 0;
+  check_version(file.header(0), source, major, minor);
+  const Imf::Header& h0 = file.header(0);
+  for (auto it = h0.begin(); it != h0.end(); ++it) {
+    const std::string name = it.name();
+    if (name.rfind("gonio.meta.", 0) != 0) continue;
+    sc.metadata[name.substr(11)] = parse_json_attr(h0, name.c_str(), source);
+  }
+  for (int i = 1; i < file.parts(); ++i) {
+    const std::string* kind = string_attr(file.header(i), "gonio.kind");
+    if (!kind) continue;  // parts added by other tools are ignored
+    if (*kind != "samples" && *kind != "isotropic" && *kind != "anisotropic") {
+      if (minor <= kStoreVersionMinor)
         throw Error(source + ": unknown store part kind '" + *kind + "'");
-      }
+      continue;
     }
-    return sc;
+    const auto bytes = read_payload(file, i, file_size, source);
+    if (*kind == "samples") {
+      sc.samples = decode_samples(bytes, source);
+    } else if (*kind == "isotropic") {
+      sc.isotropic = decode_isotropic_table(bytes, source);
+    } else {
+      sc.anisotropic = decode_anisotropic_table(bytes, source);
+    }
+  }
+  return sc;
+}
+
+}  // namespace
+
+StoreContents read_store(const std::filesystem::path& path) {
+  return parse_store(read_file_bytes(path), path.string());
+}
+
+StoreContents parse_store(std::span<const uint8_t> bytes, const std::string& source) {
+  check_exr_headers(bytes, source);
+  return exr_guard(source, [&] {
+    MemoryIStream in(bytes, source);
+    Imf::MultiPartInputFile file(in);
+    return read_parts(file, bytes.size(), source);
   });
 }
 

@@ -131,6 +131,26 @@ inline void axis_periodic(double x, int n, int& i0, int& i1, double& t) {
 
 }  // namespace
 
+namespace {
+// theta_h, theta_d and phi_d of unit wi, wo (the isotropic lookup needs no phi_h).
+inline void fast_rusinkiewicz(const Vec3& wi, const Vec3& wo, double& theta_h, double& theta_d,
+                              double& phi_d) {
+  const Vec3 h = (wi + wo).normalized();
+  const double st = std::sqrt(h.x() * h.x() + h.y() * h.y());
+  theta_h = fast_acos(h.z());
+  double x1 = wi.x(), y1 = wi.y();
+  if (st > 1e-12) {
+    const double inv = 1.0 / st, cp = h.x() * inv, sp = h.y() * inv;
+    x1 = cp * wi.x() + sp * wi.y();
+    y1 = -sp * wi.x() + cp * wi.y();
+  }
+  const double dx = h.z() * x1 - st * wi.z();
+  const double dz = st * x1 + h.z() * wi.z();
+  theta_d = fast_acos(dz);
+  phi_d = fast_atan2(y1, dx);
+}
+}  // namespace
+
 HalfDiff fast_half_diff(const Vec3& wi, const Vec3& wo) {
   const Vec3 h = (wi + wo).normalized();
   HalfDiff hd;
@@ -239,9 +259,10 @@ void TabulatedBrdf::eval(const Vec3& wi, const Vec3& wo, std::span<double> fr) c
     return;
   }
   if (iso_) {
-    const HalfDiff hd = fast_half_diff(wi, wo);
-    lookup_coords(theta_h_coordinate(hd.theta_h, mapping_, n_[0]), hd.theta_d / (kPi / 2.0) * n_[1],
-                  fold_phi_d(hd.phi_d) / kPi * n_[2], fr);
+    double th, td, pd;
+    fast_rusinkiewicz(wi, wo, th, td, pd);
+    lookup_coords(theta_h_coordinate(th, mapping_, n_[0]), td * (2.0 / kPi) * n_[1],
+                  fold_phi_d(pd) * (1.0 / kPi) * n_[2], fr);
     return;
   }
   // Anisotropic: quadrilinear in (theta_i, phi_i, theta_o, phi_o).

@@ -105,3 +105,34 @@ TEST(Alta, MalformedFiles) {
   EXPECT_TRUE(looks_like_alta(std::vector<uint8_t>{'#', 'D', 'I', 'M', ' ', '3'}));
   EXPECT_FALSE(looks_like_alta(std::vector<uint8_t>{'t', 'h', 'e'}));
 }
+
+TEST(Alta, VerticalSegmentsZeroOneTwoAndXyz) {
+  {
+    const auto s = parse(
+        "#DIM 3 3\n#PARAM_IN RUSIN_TH_TD_PD\n#PARAM_OUT XYZ_COLOR\n#VS 0\n"
+        "0.1 0.2 0.3  0.4 0.5 0.6\n");
+    ASSERT_EQ(s.size(), 1u);
+    EXPECT_FALSE(s.has_sigma());
+    ASSERT_EQ(s.channel_count(), 3u);
+    EXPECT_EQ(s.channels()[0].name, "X");
+    EXPECT_EQ(s.channels()[2].name, "Z");
+    EXPECT_DOUBLE_EQ(s.value(1)[0], 0.5);
+  }
+  {
+    // One entry per output: none, a radius, min and max.
+    const auto s = parse(
+        "#DIM 3 3\n#PARAM_IN RUSIN_TH_TD_PD\n#PARAM_OUT RGB_COLOR\n#VS 0 1 2\n"
+        "0.1 0.2 0.3  0.4  0.5 0.05  0.6 0.5 0.9\n");
+    ASSERT_EQ(s.size(), 1u);
+    ASSERT_TRUE(s.has_sigma());
+    EXPECT_DOUBLE_EQ(s.value(0)[0], 0.4);
+    EXPECT_DOUBLE_EQ(s.sigma(0)[0], 0.0);
+    EXPECT_DOUBLE_EQ(s.value(1)[0], 0.5);
+    EXPECT_DOUBLE_EQ(s.sigma(1)[0], 0.05);
+    EXPECT_DOUBLE_EQ(s.value(2)[0], 0.6);
+    EXPECT_NEAR(s.sigma(2)[0], 0.2, 1e-12);
+  }
+  EXPECT_THROW(parse("#DIM 3 1\n#PARAM_IN RUSIN_TH_TD_PD\n#VS 3\n0 0 0 1 1 1 1\n"), Error);
+  EXPECT_THROW(parse("#DIM 3 2\n#PARAM_IN RUSIN_TH_TD_PD\n#PARAM_OUT XYZ_COLOR\n0 0 0 1 1\n"),
+               Error);
+}

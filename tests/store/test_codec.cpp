@@ -184,4 +184,68 @@ TEST(Codec, SampleCountMustBeJustified) {
   // Forge a sample count of 2^40.
   for (int k = 0; k < 8; ++k) bytes[5 + k] = k == 5 ? 1 : 0;
   EXPECT_THROW(decode_samples(bytes, "forged"), Error);
+  // A count whose product with the channel count wraps around 2^64 is refused as well.
+  const uint64_t wrap = (~uint64_t{0}) / 7 + 1;  // 7 = 4 angles + 3 channels
+  for (int k = 0; k < 8; ++k) bytes[5 + k] = static_cast<uint8_t>(wrap >> (8 * k));
+  try {
+    (void)decode_samples(bytes, "forged.exr");
+    FAIL() << "accepted a forged sample count";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("forged.exr"), std::string::npos) << e.what();
+  }
+}
+
+TEST(Codec, ConstantMerlTableCodesTinyAndDecodes) {
+  // A Lambertian table: every valid cell holds the same value, so residuals cost almost nothing
+  // and the payload is far smaller than the cell count; the size limits must still accept it.
+  IsotropicTable t = IsotropicTable::make(rgb_channels());
+  for (int h = 0; h < t.n_theta_h; ++h)
+    for (int d = 0; d < t.n_theta_d; ++d)
+      for (int p = 0; p < t.n_phi_d; ++p) {
+        Vec3 wi, wo;
+        from_half_diff({t.theta_h_centre(h), 0, t.theta_d_centre(d), t.phi_d_centre(p)}, wi, wo);
+        if (wi.z() <= 0 || wo.z() <= 0) continue;
+        for (int c = 0; c < 3; ++c) t.values[c][t.index(h, d, p)] = (0.2 + 0.1 * c) / kPi;
+      }
+  const auto bytes = encode_table(t, {});
+  EXPECT_LT(bytes.size(), 64u * 1024);
+  const IsotropicTable back = decode_isotropic_table(bytes, "lambert.exr");
+  for (int c = 0; c < 3; ++c)
+    for (std::size_t i = 0; i < t.cells(); i += 97) {
+      ASSERT_EQ(cell_valid(t.values[c][i]), cell_valid(back.values[c][i])) << i;
+      if (cell_valid(t.values[c][i])) {
+        ASSERT_NEAR(back.values[c][i], t.values[c][i], t.values[c][i] * kDefaultPrecision);
+      }
+    }
+}
+
+TEST(Codec, SigmaUnitsAndLogStepModesBothKeepTheirBounds) {
+  // All positive values with sigma: each value is coded in quarter steps of its own sigma.
+  IsotropicTable t = test::glossy_table(10, 12, 24, 0.01, 4);
+  PrecisionInfo units;
+  const IsotropicTable a = decode_isotropic_table(encode_table(t, {}, &units), "units");
+  EXPECT_FALSE(units.contains("value_log_step"));
+  // One positive value without sigma: one log step per channel, the declared precision there.
+  IsotropicTable u = t;
+  std::size_t zero_at = 0;
+  while (!(u.values[1][zero_at] > 0)) ++zero_at;
+  u.sigma[1][zero_at] = 0.0;
+  PrecisionInfo logstep;
+  const IsotropicTable b = decode_isotropic_table(encode_table(u, {}, &logstep), "logstep");
+  EXPECT_TRUE(logstep.contains("value_log_step"));
+  for (const auto* pair : {&a, &b}) {
+    const IsotropicTable& back = *pair;
+    const IsotropicTable& in = pair == &a ? t : u;
+    for (int c = 0; c < 3; ++c)
+      for (std::size_t i = 0; i < in.cells(); ++i) {
+        const double v = in.values[c][i];
+        ASSERT_EQ(cell_valid(v), cell_valid(back.values[c][i]));
+        if (!(v > 0)) continue;
+        const double bound = in.sigma[c][i] > 0 ? in.sigma[c][i] / 8 : v * kDefaultPrecision;
+        ASSERT_LE(std::abs(back.values[c][i] - v), bound * (1 + 1e-9)) << c << " " << i;
+        if (in.sigma[c][i] > 0) {
+          ASSERT_NEAR(back.sigma[c][i] / in.sigma[c][i], 1.0, kSigmaRelativePrecision * 1.000001);
+        }
+      }
+  }
 }

@@ -8,6 +8,7 @@
 #include <ImfIntAttribute.h>
 #include <ImfOutputFile.h>
 
+#include <algorithm>
 #include <cstdlib>
 #include <random>
 
@@ -75,6 +76,21 @@ TEST(StoreFile, AllPartsRoundTrip) {
   std::filesystem::remove_all(dir);
 }
 
+TEST(StoreFile, ParsesFromMemoryLikeFromDisk) {
+  const auto dir = test::temp_dir("memory");
+  const auto path = dir / "m.exr";
+  const StoreContents sc = sample_contents();
+  write_store(path, sc);
+  const auto bytes = test::read_bytes(path);
+  const StoreContents a = read_store(path), b = parse_store(bytes, "m.exr");
+  ASSERT_TRUE(b.samples && b.isotropic && b.anisotropic);
+  EXPECT_EQ(a.isotropic->values, b.isotropic->values);
+  EXPECT_EQ(a.anisotropic->values, b.anisotropic->values);
+  EXPECT_EQ(a.samples->value(2)[11], b.samples->value(2)[11]);
+  EXPECT_EQ(a.metadata, b.metadata);
+  std::filesystem::remove_all(dir);
+}
+
 TEST(StoreFile, StandardToolsOpenIt) {
   if (std::system("command -v exrheader > /dev/null 2>&1") != 0) GTEST_SKIP() << "no exrheader";
   const auto dir = test::temp_dir("exrtool");
@@ -129,6 +145,8 @@ TEST(StoreFile, DamagedFilesGiveErrors) {
                       {good.begin(), good.begin() + static_cast<std::ptrdiff_t>(n)});
     const std::string e = error_of([&] { read_store(dir / "cut.exr"); });
     EXPECT_NE(e.find("cut.exr"), std::string::npos) << n;
+    const std::string m = error_of([&] { parse_store({good.data(), n}, "cut-in-memory.exr"); });
+    EXPECT_NE(m.find("cut-in-memory.exr"), std::string::npos) << n;
   }
   std::mt19937 rng(3);
   for (int k = 0; k < 40; ++k) {
@@ -141,5 +159,24 @@ TEST(StoreFile, DamagedFilesGiveErrors) {
       EXPECT_NE(std::string(e.what()).find("flip.exr"), std::string::npos);
     }
   }
+  std::filesystem::remove_all(dir);
+}
+
+TEST(StoreFile, AbsurdHeaderAttributeSizeIsRefusedBeforeAllocating) {
+  const auto dir = test::temp_dir("absurd");
+  write_store(dir / "m.exr", sample_contents());
+  auto bytes = test::read_bytes(dir / "m.exr");
+  const std::string key = std::string("gonio.summary") + '\0' + "string" + '\0';
+  const auto it = std::search(bytes.begin(), bytes.end(), key.begin(), key.end());
+  ASSERT_NE(it, bytes.end());
+  const auto at = static_cast<std::size_t>(it - bytes.begin()) + key.size();
+  for (int k = 0; k < 4; ++k) bytes[at + k] = k == 3 ? 0x7f : 0xff;  // 2^31 - 1 bytes
+  test::write_bytes(dir / "absurd.exr", bytes);
+  const std::string e = error_of([&] { read_store(dir / "absurd.exr"); });
+  EXPECT_NE(e.find("absurd.exr"), std::string::npos) << e;
+  EXPECT_NE(e.find("gonio.summary"), std::string::npos) << e;
+  EXPECT_NE(e.find("more than the file holds"), std::string::npos) << e;
+  EXPECT_NE(error_of([&] { inspect_store(dir / "absurd.exr"); }).find("absurd.exr"),
+            std::string::npos);
   std::filesystem::remove_all(dir);
 }

@@ -2,8 +2,8 @@
 // #PARAM_OUT, #VS, ...) then rows of inputs and outputs. Supported input parametrizations:
 // RUSIN_TH_TD_PD, RUSIN_TH_PH_TD_PD, ISOTROPIC_TL_TV_PROJ_DPHI, CARTESIAN,
 // SPHERICAL_TL_PL_TV_PV; outputs INV_STERADIAN, INV_STERADIAN_COSINE_FACTOR (f_r cos theta_l),
-// RGB_COLOR. Vertical segments: VS 1 (a radius, kept as sigma), VS 2 (min and max; sigma is half
-// the range).
+// RGB_COLOR, XYZ_COLOR (channels X, Y, Z). Vertical segments: VS 1 (a radius, kept as sigma), VS 2
+// (min and max; sigma is half the range).
 #pragma once
 
 #include <cstdint>

@@ -6,6 +6,7 @@
 #include <filesystem>
 #include <nlohmann/json.hpp>
 #include <optional>
+#include <span>
 #include <string>
 #include <vector>
 
@@ -30,6 +31,8 @@ struct StoreContents {
 void write_store(const std::filesystem::path& path, const StoreContents& contents,
                  const EncodeOptions& opts = {});
 StoreContents read_store(const std::filesystem::path& path);
+// The same from a whole file's bytes; `source` names it in errors.
+StoreContents parse_store(std::span<const uint8_t> bytes, const std::string& source);
 
 // Header-level description without decoding payloads.
 struct StorePart {
