@@ -7,6 +7,8 @@
 #include <ImfOutputFile.h>
 #include <half.h>
 
+#include <time.h>
+
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -123,6 +125,13 @@ double seconds_since(std::chrono::steady_clock::time_point t0) {
   return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
 }
 
+// CPU time of the calling thread: "on one core" even when other processes share the machine.
+double thread_cpu_seconds() {
+  timespec ts{};
+  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
+  return static_cast<double>(ts.tv_sec) + 1e-9 * static_cast<double>(ts.tv_nsec);
+}
+
 struct Result {
   bool ok = true;
 };
@@ -142,12 +151,23 @@ void run_case(const char* name, const IsotropicTable& t, double precision, bool 
 
   PrecisionInfo info;
   const auto payload = encode_table(t, opts, &info);
-  double best = 1e9;
+  double best = 1e9, best_wall = 1e9;
   IsotropicTable back;
   for (int k = 0; k < 5; ++k) {
     const auto t0 = std::chrono::steady_clock::now();
+    const double c0 = thread_cpu_seconds();
     back = decode_isotropic_table(payload, "bench");
-    best = std::min(best, seconds_since(t0));
+    best = std::min(best, thread_cpu_seconds() - c0);
+    best_wall = std::min(best_wall, seconds_since(t0));
+  }
+  // Where the bytes go: the same values without the sigma grid, at the same value step.
+  double sigma_share = 0;
+  if (noisy && info.contains("value_log_step")) {
+    IsotropicTable plain = t;
+    plain.sigma.clear();
+    EncodeOptions po;
+    po.precision = std::expm1(info["value_log_step"][0].get<double>() / 2) * (1 + 1e-9);
+    sigma_share = 1.0 - static_cast<double>(encode_table(plain, po).size()) / payload.size();
   }
   const auto t1 = std::chrono::steady_clock::now();
   const StoreContents rd = read_store(store);
@@ -179,8 +199,12 @@ void run_case(const char* name, const IsotropicTable& t, double precision, bool 
                 max_step_over_sigma, max_rel);
   else
     std::printf("%-26s max relative error %.3e (declared %.1e)\n", "", max_rel, precision);
-  std::printf("%-26s decode payload %.1f ms (target 50 ms), read_store %.1f ms, invalid kept %s\n",
-              "", best * 1e3, read_s * 1e3, invalid_kept ? "yes" : "NO");
+  if (sigma_share > 0)
+    std::printf("%-26s sigma grid %.1f%% of the payload\n", "", 100 * sigma_share);
+  std::printf(
+      "%-26s decode payload %.1f ms CPU, %.1f ms wall (target 50 ms), read_store %.1f ms wall, "
+      "invalid kept %s\n",
+      "", best * 1e3, best_wall * 1e3, read_s * 1e3, invalid_kept ? "yes" : "NO");
   const bool pass = r_half >= (noisy ? 1.8 : 2.0) && r_merl >= (noisy ? 19.0 : 45.0) &&
                     invalid_kept && (noisy ? max_step_over_sigma <= 0.125 : max_rel <= precision) &&
                     best <= 0.050;
@@ -206,26 +230,27 @@ void run_lookups(const IsotropicTable& t) {
   }
   double fr[3], sink = 0;
   // Baseline in the same run: nearest-cell lookups through the same table.
-  auto t0 = std::chrono::steady_clock::now();
+  double t0 = thread_cpu_seconds();
   for (int i = 0; i < n; ++i) {
     brdf.nearest(hd[i].theta_h, hd[i].theta_d, hd[i].phi_d, fr);
     sink += fr[0];
   }
-  const double t_nearest = seconds_since(t0);
-  t0 = std::chrono::steady_clock::now();
+  const double t_nearest = thread_cpu_seconds() - t0;
+  t0 = thread_cpu_seconds();
   for (int i = 0; i < n; ++i) {
     brdf.lookup(hd[i].theta_h, hd[i].theta_d, hd[i].phi_d, fr);
     sink += fr[1];
   }
-  const double t_angles = seconds_since(t0);
-  t0 = std::chrono::steady_clock::now();
+  const double t_angles = thread_cpu_seconds() - t0;
+  t0 = thread_cpu_seconds();
   for (int i = 0; i < n; ++i) {
     brdf.eval(wi[i], wo[i], fr);
     sink += fr[2];
   }
-  const double t_eval = seconds_since(t0);
+  const double t_eval = thread_cpu_seconds() - t0;
   std::printf(
-      "lookups (random directions, one core): nearest-cell %.1f M/s; trilinear by angles "
+      "lookups (random directions, CPU time of one core): nearest-cell %.1f M/s; trilinear by "
+      "angles "
       "%.1f M/s (%.2fx nearest); trilinear eval(wi, wo) %.1f M/s (target 20 M/s) %s\n",
       n / t_nearest / 1e6, n / t_angles / 1e6, t_nearest / t_angles, n / t_eval / 1e6,
       n / t_eval >= 20e6 ? "PASS" : "MISS");
