@@ -231,7 +231,7 @@ SampleSet parse_csv(std::string_view text, const std::string& source, CsvReadOpt
       layout = parse_header(std::string_view(b, static_cast<std::size_t>(e - b)), source, line);
       for (const auto& [name, nm] : directives.wavelengths) {
         auto it = std::find_if(layout->channels.begin(), layout->channels.end(),
-                               [&](const Channel& c) { return c.name == name; });
+                               [&key = name](const Channel& c) { return c.name == key; });
         if (it == layout->channels.end())
           fail_at(source, line, "wavelengths_nm names channel '" + name + "' which has no column");
         it->wavelength_nm = nm;
