@@ -24,6 +24,7 @@
 #include "gonio/drivers/pm100_sim.hpp"
 #include "gonio/drivers/sim_bus.hpp"
 #include "gonio/drivers/virtual_clock.hpp"
+#include "gonio/store/material_file.hpp"
 
 namespace gonio {
 
@@ -173,7 +174,8 @@ BrdfPtr load_sim_material(const std::string& name_or_path) {
   if (!std::filesystem::exists(name_or_path, ec))
     throw UsageError("material '" + name_or_path +
                      "' is neither a built-in material (plastic, glossy, matte) nor a file");
-  return make_brdf(read_material(name_or_path));
+  // A material JSON (analytic model), or a measured MERL .binary / store file (tabulated).
+  return open_material(name_or_path);
 }
 
 namespace {

@@ -1,5 +1,5 @@
-// `gonio synth`: samples from an analytic material (no device simulation), written to a sample
-// file whose format follows the output extension.
+// `gonio synth`: samples from an analytic or tabulated material (no device simulation), written to
+// a sample file whose format follows the output extension.
 #include <iostream>
 
 #include "commands.hpp"
@@ -8,6 +8,7 @@
 #include "gonio/core/plan.hpp"
 #include "gonio/core/synth.hpp"
 #include "gonio/store/io.hpp"
+#include "gonio/store/material_file.hpp"
 
 namespace gonio::cli {
 
@@ -21,8 +22,7 @@ struct SynthArgs {
 };
 
 void run_synth(const SynthArgs& a) {
-  const MaterialDoc doc = read_material(a.material);
-  const BrdfPtr brdf = make_brdf(doc);
+  const BrdfPtr brdf = open_material(a.material);
   const Plan plan = load_plan(a.plan, a.seed);
   if (plan.points.empty()) throw Error("plan '" + a.plan + "' has no points");
   SynthOptions opts;
@@ -31,7 +31,7 @@ void run_synth(const SynthArgs& a) {
   opts.seed = a.seed;
   const SampleSet samples = synthesize(*brdf, plan.points, opts);
   write_samples(a.output, samples);
-  std::cerr << "gonio synth: wrote " << samples.size() << " samples of " << doc.model << " ("
+  std::cerr << "gonio synth: wrote " << samples.size() << " samples of " << brdf->name() << " ("
             << samples.channel_count() << " channel(s)) to " << a.output << "\n";
 }
 
@@ -40,7 +40,9 @@ void run_synth(const SynthArgs& a) {
 void register_synth(CLI::App& app) {
   auto args = std::make_shared<SynthArgs>();
   CLI::App* cmd = app.add_subcommand("synth", "samples from a model, without device simulation");
-  cmd->add_option("--material", args->material, "material JSON (phong or ggx)")->required();
+  cmd->add_option("--material", args->material,
+                  "material JSON (phong or ggx), MERL .binary or store file")
+      ->required();
   cmd->add_option("--plan", args->plan,
                   "plan file or SPEC (random:N, grid:STEP, isogrid:STEP, "
                   "inplane:STEP, rusinkiewicz:NH,ND,NP)")

@@ -59,7 +59,8 @@ struct SimulationConfig {
   bool realtime = false;  // pace the virtual clock like hardware
 };
 
-// A built-in material by name ("plastic", "glossy", "matte") or a material JSON file.
+// A built-in material by name ("plastic", "glossy", "matte"), a material JSON file, or a measured
+// material (MERL .binary or store file, used as a tabulated BRDF).
 BrdfPtr load_sim_material(const std::string& name_or_path);
 std::vector<std::string> builtin_material_names();
 
