@@ -5,6 +5,10 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <optional>
+#include <span>
+#include <string>
+#include <vector>
 
 #include "gonio/drivers/apt_sim.hpp"
 #include "gonio/drivers/apt_stage.hpp"
@@ -303,6 +307,56 @@ TEST(AptStage, BytesBeforeThePortSetUpAreLost) {
   EXPECT_EQ(sim->lost_bytes(), req.size());
   std::vector<std::uint8_t> buf(64);
   EXPECT_EQ(t->bulk_read(0x81, buf, 100ms), 2u);  // status bytes only: no reply
+}
+
+// Wraps the simulated controller and slips messages gonio does not know into the byte stream,
+// each in a transfer of its own, ahead of the controller's next reply.
+class UnknownMessages final : public UsbDeviceModel {
+ public:
+  explicit UnknownMessages(std::shared_ptr<SimAptController> inner) : inner_(std::move(inner)) {}
+  UsbIdentity identity() const override { return inner_->identity(); }
+  UsbEndpoints endpoints() const override { return inner_->endpoints(); }
+  std::optional<std::size_t> control(std::uint8_t type, std::uint8_t request, std::uint16_t value,
+                                     std::uint16_t index, std::span<std::uint8_t> data) override {
+    return inner_->control(type, request, value, index, data);
+  }
+  void bulk_out(std::uint8_t endpoint, std::span<const std::uint8_t> data) override {
+    inner_->bulk_out(endpoint, data);
+  }
+  std::optional<std::vector<std::uint8_t>> bulk_in(std::uint8_t endpoint,
+                                                   std::size_t max_length) override {
+    if (pending_.empty()) return inner_->bulk_in(endpoint, max_length);
+    std::vector<std::uint8_t> packet{ftdi::kIdleModemStatus, ftdi::kIdleLineStatus};
+    packet.insert(packet.end(), pending_.front().begin(), pending_.front().end());
+    pending_.erase(pending_.begin());
+    return packet;
+  }
+  void inject(std::vector<std::uint8_t> bytes) { pending_.push_back(std::move(bytes)); }
+
+ private:
+  std::shared_ptr<SimAptController> inner_;
+  std::vector<std::vector<std::uint8_t>> pending_;
+};
+
+TEST(AptStage, UnknownMessagesAreSkippedAndLogged) {
+  auto clock = std::make_shared<VirtualClock>();
+  SimulatedBus bus(clock);
+  auto sim = std::make_shared<SimAptController>(SimAptConfig{}, clock);
+  auto model = std::make_shared<UnknownMessages>(sim);
+  bus.add(model);
+  std::vector<std::string> log;
+  AptStageConfig config = AptStageConfig::for_serial("55000001");
+  config.log = [&](const std::string& line) { log.push_back(line); };
+  AptStage stage(bus, config, clock);
+  model->inject(apt::encode_frame(apt::header_frame(0x0777, 1, 2, apt::kHost, apt::kUsbUnit)));
+  const std::vector<std::uint8_t> data(20, 0xEE);
+  model->inject(apt::encode_frame(apt::data_frame(0x0778, data, apt::kHost, apt::kUsbUnit)));
+  EXPECT_NEAR(stage.move_absolute(4, 30s).position_deg, 4, 1 / kCpd);
+  ASSERT_GE(log.size(), 2u);
+  EXPECT_NE(log[0].find("skipped unknown APT message 0x0777"), std::string::npos) << log[0];
+  EXPECT_NE(log[0].find("0403:faf0 55000001"), std::string::npos) << log[0];
+  EXPECT_NE(log[1].find("0x0778 (20 data bytes)"), std::string::npos) << log[1];
+  EXPECT_NEAR(stage.status().position_deg, 4, 1 / kCpd);
 }
 
 TEST(FaultPlan, ParsesAndPrints) {

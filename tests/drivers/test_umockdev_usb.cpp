@@ -155,3 +155,32 @@ TEST_F(UmockdevUsb, TwoDevicesOpenAtOnce) {
 
 }  // namespace
 }  // namespace gonio
+
+namespace gonio {
+namespace {
+
+TEST_F(UmockdevUsb, ADeviceInUseIsBusyUntilReleased) {
+  bed().add_device(std::make_shared<test::LoopbackModel>("LOOP-1"));
+  LibusbBus bus, other;  // two programs, in effect
+  auto held = bus.open(0x1209, 0x0001, "LOOP-1");
+  try {
+    other.open(0x1209, 0x0001, "LOOP-1");
+    FAIL() << "a claimed interface was claimed again";
+  } catch (const DeviceError& e) {
+    EXPECT_EQ(e.kind(), DeviceError::Kind::Busy);
+    const std::string what = e.what();
+    EXPECT_NE(what.find("1209:0001 LOOP-1"), std::string::npos) << what;
+    EXPECT_NE(what.find("claiming interface 0"), std::string::npos) << what;
+    EXPECT_NE(what.find("in use by another program or driver"), std::string::npos) << what;
+  }
+  held.reset();  // releases the interface
+  auto t = other.open(0x1209, 0x0001, "LOOP-1");
+  std::vector<std::uint8_t> msg{9};
+  t->bulk_write(0x02, msg, std::chrono::milliseconds(200));
+  std::vector<std::uint8_t> buf(8);
+  ASSERT_EQ(t->bulk_read(0x81, buf, std::chrono::milliseconds(200)), 1u);
+  EXPECT_EQ(buf[0], 9);
+}
+
+}  // namespace
+}  // namespace gonio

@@ -12,6 +12,7 @@
 #include <deque>
 #include <mutex>
 #include <optional>
+#include <set>
 #include <stdexcept>
 #include <vector>
 
@@ -109,6 +110,7 @@ struct Node {
   std::string dev_path, sys_path;
   bool alive = true;
   std::size_t submitted = 0;
+  std::set<unsigned int> claimed;  // interfaces claimed (by any open handle), as the kernel tracks
   std::deque<Urb> pending, completed, discarded;
 };
 
@@ -258,13 +260,30 @@ gboolean UmockdevBed::Impl::on_ioctl(UMockdevIoctlBase* /*handler*/, UMockdevIoc
       return TRUE;
     }
     case USBDEVFS_CLAIMINTERFACE:
-    case USBDEVFS_RELEASEINTERFACE:
+    case USBDEVFS_DISCONNECT_CLAIM:  // what libusb uses with auto-detach; interface comes first
+    case USBDEVFS_RELEASEINTERFACE: {
+      if (!n.alive) {
+        umockdev_ioctl_client_complete(client, -1, ENODEV);
+        return TRUE;
+      }
+      UMockdevIoctlData* d = umockdev_ioctl_data_resolve(arg, 0, sizeof(unsigned int), nullptr);
+      const unsigned int itf = *reinterpret_cast<unsigned int*>(d->data);
+      umockdev_ioctl_data_unref(d);
+      if (request == USBDEVFS_RELEASEINTERFACE) {
+        const bool was = n.claimed.erase(itf) > 0;
+        umockdev_ioctl_client_complete(client, was ? 0 : -1, was ? 0 : EINVAL);
+      } else if (!n.claimed.insert(itf).second) {
+        umockdev_ioctl_client_complete(client, -1, EBUSY);  // another handle holds it
+      } else {
+        umockdev_ioctl_client_complete(client, 0, 0);
+      }
+      return TRUE;
+    }
     case USBDEVFS_CLEAR_HALT:
     case USBDEVFS_RESET:
     case USBDEVFS_RESETEP:
     case USBDEVFS_SETINTERFACE:
     case USBDEVFS_SETCONFIGURATION:
-    case USBDEVFS_DISCONNECT_CLAIM:
       if (n.alive)
         umockdev_ioctl_client_complete(client, 0, 0);
       else
