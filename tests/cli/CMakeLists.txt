@@ -1,0 +1,5 @@
+# End-to-end tests of the gonio executable: the command-line contract of docs (exit codes,
+# one-line errors naming the file, results on stdout or in -o files) and whole pipelines.
+gonio_add_test(gonio_cli_tests SOURCES test_cli.cpp LIBS gonio_core nlohmann_json::nlohmann_json)
+target_compile_definitions(gonio_cli_tests PRIVATE GONIO_EXE="$<TARGET_FILE:gonio>")
+add_dependencies(gonio_cli_tests gonio)

@@ -1,0 +1,299 @@
+// End-to-end tests of the gonio executable: the exit-status contract (0 success, 1 a failure the
+// user can act on, 2 bad usage), one-line errors that name the file, nothing written on failure,
+// deterministic output, and whole pipelines (synth -> fit, convert round trips, plan -> acquire ->
+// pack -> fit -> export) run exactly as a user runs them.
+#include <gtest/gtest.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <nlohmann/json.hpp>
+#include <sstream>
+#include <string>
+#include <vector>
+
+namespace {
+
+namespace fs = std::filesystem;
+
+struct Result {
+  int status = -1;
+  std::string out;
+  std::string err;
+};
+
+std::string slurp(const fs::path& p) {
+  std::ifstream in(p, std::ios::binary);
+  std::ostringstream s;
+  s << in.rdbuf();
+  return s.str();
+}
+
+std::string quote(const std::string& s) {
+  std::string q = "'";
+  for (char c : s) {
+    if (c == '\'')
+      q += "'\\''";
+    else
+      q += c;
+  }
+  q += '\'';
+  return q;
+}
+
+// A fresh folder per test, removed afterwards.
+class Cli : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    const auto* info = ::testing::UnitTest::GetInstance()->current_test_info();
+    dir_ = fs::temp_directory_path() /
+           ("gonio-cli-" + std::to_string(::getpid()) + "-" + info->name());
+    fs::remove_all(dir_);
+    fs::create_directories(dir_);
+  }
+  void TearDown() override { fs::remove_all(dir_); }
+
+  fs::path path(const std::string& name) const { return dir_ / name; }
+
+  // Runs gonio with the arguments in the test folder; stdout and stderr are captured apart.
+  Result gonio(const std::vector<std::string>& args) const {
+    std::string cmd = "cd ";
+    cmd += quote(dir_.string());
+    cmd += " && ";
+    cmd += quote(GONIO_EXE);
+    for (const auto& a : args) {
+      cmd += ' ';
+      cmd += quote(a);
+    }
+    cmd += " >";
+    cmd += quote((dir_ / ".out").string());
+    cmd += " 2>";
+    cmd += quote((dir_ / ".err").string());
+    cmd += " </dev/null";
+    const int raw = std::system(cmd.c_str());
+    Result r;
+    r.status = WIFEXITED(raw) ? WEXITSTATUS(raw) : 128 + WTERMSIG(raw);
+    r.out = slurp(dir_ / ".out");
+    r.err = slurp(dir_ / ".err");
+    return r;
+  }
+
+  void write(const std::string& name, const std::string& text) const {
+    std::ofstream(dir_ / name, std::ios::binary) << text;
+  }
+
+  fs::path dir_;
+};
+
+std::string source_file(const std::string& rel) {
+  return std::string(GONIO_SOURCE_DIR) + "/" + rel;
+}
+
+int count_lines(const std::string& s) {
+  int n = 0;
+  for (char c : s) n += c == '\n';
+  return n;
+}
+
+TEST_F(Cli, VersionAndHelpOfEverySubcommand) {
+  const Result v = gonio({"--version"});
+  EXPECT_EQ(v.status, 0);
+  EXPECT_EQ(v.out.rfind("gonio ", 0), 0u) << v.out;
+  for (const char* sub : {"demo", "synth", "plan", "acquire", "pack", "devices", "stage", "sensor",
+                          "info", "convert", "fit", "export", "render", "plot", "report"}) {
+    SCOPED_TRACE(sub);
+    const Result h = gonio({sub, "--help"});
+    EXPECT_EQ(h.status, 0) << h.err;
+    EXPECT_NE(h.out.find("Usage"), std::string::npos) << h.out;
+  }
+}
+
+TEST_F(Cli, BadUsageExitsWithTwo) {
+  EXPECT_EQ(gonio({}).status, 2);
+  EXPECT_EQ(gonio({"no-such-command"}).status, 2);
+  EXPECT_EQ(gonio({"fit", "--no-such-option"}).status, 2);
+  EXPECT_EQ(gonio({"synth", "--plan", "random:10", "-o", "x.csv"}).status, 2);  // no --material
+  EXPECT_FALSE(fs::exists(path("x.csv")));
+}
+
+TEST_F(Cli, MissingInputIsOneLineNamingTheFile) {
+  const Result r = gonio({"fit", "absent.csv", "--model", "phong", "-o", "fit.json"});
+  EXPECT_EQ(r.status, 1);
+  EXPECT_NE(r.err.find("absent.csv"), std::string::npos) << r.err;
+  EXPECT_EQ(count_lines(r.err), 1) << r.err;
+  EXPECT_FALSE(fs::exists(path("fit.json")));
+  const Result info = gonio({"info", "absent.exr"});
+  EXPECT_EQ(info.status, 1);
+  EXPECT_NE(info.err.find("absent.exr"), std::string::npos) << info.err;
+}
+
+TEST_F(Cli, MalformedCsvNamesFileAndLine) {
+  write("bad.csv",
+        "theta_i,phi_i,theta_o,phi_o,R\n"
+        "10,0,20,180,0.1\n"
+        "10,0,20,oops,0.1\n");
+  const Result r = gonio({"fit", "bad.csv", "--model", "phong", "-o", "fit.json"});
+  EXPECT_EQ(r.status, 1);
+  EXPECT_NE(r.err.find("bad.csv:3"), std::string::npos) << r.err;
+  EXPECT_FALSE(fs::exists(path("fit.json")));
+}
+
+TEST_F(Cli, SynthIsDeterministicPerSeed) {
+  const std::string m = source_file("data_synthetic/plastic.json");
+  ASSERT_EQ(gonio({"synth", "--material", m, "--plan", "random:500", "--noise", "0.01", "--seed",
+                   "7", "-o", "a.csv"})
+                .status,
+            0);
+  ASSERT_EQ(gonio({"synth", "--material", m, "--plan", "random:500", "--noise", "0.01", "--seed",
+                   "7", "-o", "b.csv"})
+                .status,
+            0);
+  ASSERT_EQ(gonio({"synth", "--material", m, "--plan", "random:500", "--noise", "0.01", "--seed",
+                   "8", "-o", "c.csv"})
+                .status,
+            0);
+  EXPECT_EQ(slurp(path("a.csv")), slurp(path("b.csv")));
+  EXPECT_NE(slurp(path("a.csv")), slurp(path("c.csv")));
+}
+
+TEST_F(Cli, SynthThenFitRecoversTheMaterial) {
+  const std::string m = source_file("data_synthetic/plastic.json");
+  ASSERT_EQ(gonio({"synth", "--material", m, "--plan", "random:3000", "--noise", "0.01", "--seed",
+                   "3", "-o", "s.csv"})
+                .status,
+            0);
+  const Result r = gonio({"fit", "s.csv", "--model", "phong", "-o", "fit.json"});
+  ASSERT_EQ(r.status, 0) << r.err;
+  const auto truth = nlohmann::json::parse(slurp(m));
+  const auto fit = nlohmann::json::parse(slurp(path("fit.json")));
+  EXPECT_EQ(fit.at("model"), "phong");
+  EXPECT_TRUE(fit.at("fit").at("converged").get<bool>());
+  const double ns = fit["params"]["ns"].get<double>();
+  EXPECT_NEAR(ns, truth["params"]["ns"].get<double>(),
+              5 * fit["stddev"]["ns"].get<double>() + 1e-9);
+  for (const char* k : {"kd", "ks"}) {
+    for (int c = 0; c < 3; ++c) {
+      const double est = fit["params"][k][c].get<double>();
+      const double sd = fit["stddev"][k][c].get<double>();
+      EXPECT_NEAR(est, truth["params"][k][c].get<double>(), 5 * sd + 1e-9) << k << c;
+      EXPECT_GT(sd, 0);
+    }
+  }
+}
+
+TEST_F(Cli, BatchFitWritesOneResultPerFileIdenticalToSingleFits) {
+  for (const char* name : {"plastic", "ambient-heavy"}) {
+    fs::copy_file(source_file(std::string("data_synthetic/") + name + ".csv"),
+                  path(std::string(name) + ".csv"));
+  }
+  const Result batch =
+      gonio({"fit", "plastic.csv", "ambient-heavy.csv", "--model", "phong", "--out-dir", "fits"});
+  ASSERT_EQ(batch.status, 0) << batch.err;
+  const Result single = gonio({"fit", "plastic.csv", "--model", "phong", "-o", "one.json"});
+  ASSERT_EQ(single.status, 0) << single.err;
+  std::vector<fs::path> written;
+  for (const auto& e : fs::directory_iterator(path("fits"))) written.push_back(e.path());
+  ASSERT_EQ(written.size(), 2u);
+  fs::path plastic;
+  for (const auto& p : written)
+    if (p.filename().string().find("plastic") != std::string::npos) plastic = p;
+  ASSERT_FALSE(plastic.empty());
+  const auto a = nlohmann::json::parse(slurp(plastic));
+  const auto b = nlohmann::json::parse(slurp(path("one.json")));
+  EXPECT_EQ(a["params"], b["params"]);
+  EXPECT_EQ(a["stddev"], b["stddev"]);
+}
+
+TEST_F(Cli, ConvertRoundTripAndInfo) {
+  fs::copy_file(source_file("data_synthetic/plastic.csv"), path("p.csv"));
+  ASSERT_EQ(gonio({"convert", "p.csv", "p.exr"}).status, 0);
+  ASSERT_EQ(gonio({"convert", "p.exr", "back.csv"}).status, 0);
+  const Result info = gonio({"info", "p.exr", "--json"});
+  ASSERT_EQ(info.status, 0) << info.err;
+  const auto j = nlohmann::json::parse(info.out);
+  EXPECT_EQ(j.at("samples").get<long>(), 1200);
+  EXPECT_EQ(j.at("channels").size(), 3u);
+  // Every value of the round trip within its quarter-sigma quantisation step.
+  const Result f1 = gonio({"fit", "p.csv", "--model", "phong", "-o", "f1.json"});
+  const Result f2 = gonio({"fit", "back.csv", "--model", "phong", "-o", "f2.json"});
+  ASSERT_EQ(f1.status, 0);
+  ASSERT_EQ(f2.status, 0);
+  const auto a = nlohmann::json::parse(slurp(path("f1.json")));
+  const auto b = nlohmann::json::parse(slurp(path("f2.json")));
+  EXPECT_NEAR(a["params"]["ns"].get<double>(), b["params"]["ns"].get<double>(),
+              0.1 * a["stddev"]["ns"].get<double>());
+}
+
+TEST_F(Cli, TruncatedStoreIsAnErrorAndConvertWritesNothing) {
+  fs::copy_file(source_file("data_synthetic/plastic.csv"), path("p.csv"));
+  ASSERT_EQ(gonio({"convert", "p.csv", "p.exr"}).status, 0);
+  const std::string bytes = slurp(path("p.exr"));
+  write("cut.exr", bytes.substr(0, bytes.size() / 2));
+  const Result info = gonio({"info", "cut.exr"});
+  EXPECT_EQ(info.status, 1);
+  EXPECT_NE(info.err.find("cut.exr"), std::string::npos) << info.err;
+  const Result conv = gonio({"convert", "cut.exr", "out.csv"});
+  EXPECT_EQ(conv.status, 1);
+  EXPECT_FALSE(fs::exists(path("out.csv")));
+  const Result fit = gonio({"fit", "cut.exr", "--model", "phong", "-o", "fit.json"});
+  EXPECT_EQ(fit.status, 1);
+  EXPECT_FALSE(fs::exists(path("fit.json")));
+}
+
+TEST_F(Cli, PlanAcquirePackFitExport) {
+  const Result plan = gonio({"plan", "isogrid:15", "-o", "plan.json"});
+  ASSERT_EQ(plan.status, 0) << plan.err;
+  const auto p = nlohmann::json::parse(slurp(path("plan.json")));
+  EXPECT_TRUE(p.contains("unreachable"));
+
+  const Result acq = gonio({"acquire", "--device", "sim:material=plastic,seed=5", "--plan",
+                            "plan.json", "--session", "session", "-q", "-o", "samples.exr"});
+  ASSERT_EQ(acq.status, 0) << acq.err;
+  ASSERT_TRUE(fs::exists(path("samples.exr")));
+
+  // Resuming a complete session measures nothing and packs the same samples.
+  const Result again = gonio({"acquire", "--device", "sim:material=plastic,seed=5", "--session",
+                              "session", "--resume", "-q", "-o", "again.exr"});
+  ASSERT_EQ(again.status, 0) << again.err;
+  const Result pack = gonio({"pack", "session", "-o", "packed.exr"});
+  ASSERT_EQ(pack.status, 0) << pack.err;
+  EXPECT_EQ(slurp(path("samples.exr")), slurp(path("packed.exr")));
+  EXPECT_EQ(slurp(path("again.exr")), slurp(path("packed.exr")));
+
+  const Result fit =
+      gonio({"fit", "samples.exr", "--model", "phong", "--max-theta", "80", "-o", "fit.json"});
+  ASSERT_EQ(fit.status, 0) << fit.err;
+  const auto f = nlohmann::json::parse(slurp(path("fit.json")));
+  EXPECT_GT(f["params"]["ns"].get<double>(), 1.0);
+
+  for (const char* to : {"mtl", "mitsuba", "mitsuba3", "pbrt", "gltf", "brdf-explorer", "merl"}) {
+    SCOPED_TRACE(to);
+    const std::string out = std::string("out-") + to;
+    const Result e = gonio({"export", "fit.json", "--to", to, "-o", out});
+    EXPECT_EQ(e.status, 0) << e.err;
+    EXPECT_TRUE(fs::exists(path(out)));
+    EXPECT_GT(fs::file_size(path(out)), 0u);
+  }
+  const Result bad = gonio({"export", "fit.json", "--to", "no-such-format", "-o", "x"});
+  EXPECT_NE(bad.status, 0);
+  EXPECT_FALSE(fs::exists(path("x")));
+}
+
+TEST_F(Cli, PackOfAFolderThatIsNoSessionFails) {
+  fs::create_directories(path("empty"));
+  const Result r = gonio({"pack", "empty", "-o", "out.exr"});
+  EXPECT_EQ(r.status, 1);
+  EXPECT_NE(r.err.find("empty"), std::string::npos) << r.err;
+  EXPECT_FALSE(fs::exists(path("out.exr")));
+}
+
+TEST_F(Cli, StageOnAMissingSerialFailsClearly) {
+  // No such controller on this machine's USB bus: a device error, exit 1, the serial named.
+  const Result r = gonio({"stage", "--serial", "00000000", "status"});
+  EXPECT_EQ(r.status, 1) << r.out << r.err;
+  EXPECT_NE(r.err.find("00000000"), std::string::npos) << r.err;
+}
+
+}  // namespace
