@@ -7,6 +7,7 @@
 #include <sstream>
 
 #include "gonio/core/error.hpp"
+#include "gonio/core/json_file.hpp"
 
 namespace gonio {
 
@@ -204,16 +205,7 @@ MaterialDoc parse_material(const json& j, const std::string& source) {
 }
 
 MaterialDoc read_material(const std::filesystem::path& path) {
-  std::ifstream in(path, std::ios::binary);
-  if (!in) throw Error(path.string() + ": cannot open material file");
-  std::ostringstream buf;
-  buf << in.rdbuf();
-  json j;
-  try {
-    j = json::parse(buf.str());
-  } catch (const json::exception& e) {
-    throw Error(path.string() + ": not valid JSON (" + e.what() + ")");
-  }
+  const json j = read_json_file(path, "material file");
   return parse_material(j, path.string());
 }
 

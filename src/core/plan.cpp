@@ -7,6 +7,7 @@
 #include <sstream>
 
 #include "gonio/core/error.hpp"
+#include "gonio/core/json_file.hpp"
 #include "gonio/core/random.hpp"
 
 namespace gonio {
@@ -300,16 +301,7 @@ Plan plan_from_json(const json& j, const std::string& source) {
 }
 
 Plan read_plan(const std::filesystem::path& path) {
-  std::ifstream in(path, std::ios::binary);
-  if (!in) throw Error(path.string() + ": cannot open plan file");
-  std::ostringstream buf;
-  buf << in.rdbuf();
-  json j;
-  try {
-    j = json::parse(buf.str());
-  } catch (const json::exception& e) {
-    throw Error(path.string() + ": not valid JSON (" + e.what() + ")");
-  }
+  const json j = read_json_file(path, "plan file");
   return plan_from_json(j, path.string());
 }
 
