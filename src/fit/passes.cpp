@@ -46,30 +46,50 @@ struct Robust {
 // What a pass accumulates: the cost; the cost, J'J and J'r; or the gradient covariance.
 enum class Pass { Cost, Jacobian, Noise };
 
-template <PhongVariant V, LossKind L, Pass Mode>
+// NC > 0: the channel count, known at compile time; the parameters and the sums then live in
+// local arrays the compiler can keep in registers (the output `acc` could alias the data).
+template <PhongVariant V, LossKind L, Pass Mode, std::size_t NC = 0>
 void accumulate(const PreparedData& d, const ChannelParams& p, const Robust& robust,
                 std::size_t begin, std::size_t end, double* acc) {
-  const std::size_t C = d.channels;
+  const std::size_t C = NC > 0 ? NC : d.channels;
   const bool weighted = !d.weight.empty();
   const bool has_omega = !d.omega.empty();
   constexpr bool Jac = Mode != Pass::Cost;
+  constexpr std::size_t kL = NC > 0 ? NC : 1;
+  [[maybe_unused]] double lka[kL], lkd[kL], lks[kL], lns[kL], sums[Jac ? kL * kLocal : 1] = {};
+  const double *ka = p.ka.data(), *kd = p.kd.data(), *ks = p.ks.data(), *nsv = p.ns.data();
+  double* H = acc;
+  if constexpr (NC > 0) {
+    for (std::size_t c = 0; c < NC; ++c) {
+      lka[c] = p.ka[c];
+      lkd[c] = p.kd[c];
+      lks[c] = p.ks[c];
+      lns[c] = p.ns[c];
+    }
+    ka = lka;
+    kd = lkd;
+    ks = lks;
+    nsv = lns;
+    H = sums;
+  }
+  const bool shared = p.shared_ns;
   double cost = 0;
   for (std::size_t k = begin; k < end; ++k) {
     const double ci = d.cos_i[k], lc = d.log_cr[k];
     const double omega = has_omega ? d.omega[k] : 1.0;
-    double lobe = p.shared_ns ? lobe_of(p.ns[0], lc) : 0.0;
+    double lobe = shared ? lobe_of(nsv[0], lc) : 0.0;
     for (std::size_t c = 0; c < C; ++c) {
-      const double ns = p.ns[c];
-      if (!p.shared_ns) lobe = lobe_of(ns, lc);
+      const double ns = nsv[c];
+      if (!shared) lobe = lobe_of(ns, lc);
       double dks, dns;
       if constexpr (V == PhongVariant::Classic) {
         dks = lobe;
-        dns = p.ks[c] * lobe * lc;
+        dns = ks[c] * lobe * lc;
       } else {
         dks = 0.5 * (ns + 2.0) * ci * lobe;
-        dns = p.ks[c] * ci * 0.5 * lobe * (1.0 + (ns + 2.0) * lc);
+        dns = ks[c] * ci * 0.5 * lobe * (1.0 + (ns + 2.0) * lc);
       }
-      const double ym = p.ka[c] + p.kd[c] * ci + p.ks[c] * dks;
+      const double ym = ka[c] + kd[c] * ci + ks[c] * dks;
       double r, s;
       if constexpr (L == LossKind::Linear) {
         const double w = weighted ? d.weight[c][k] : 1.0;
@@ -94,7 +114,7 @@ void accumulate(const PreparedData& d, const ChannelParams& p, const Robust& rob
           a *= rho1 * omega * nz * nz;
         }
         const double j0 = s, j1 = s * ci, j2 = s * dks, j3 = s * dns;
-        double* h = acc + c * kLocal;
+        double* h = H + c * kLocal;
         const double a0 = a * j0, a1 = a * j1, a2 = a * j2, a3 = a * j3;
         h[0] += a0 * j0;
         h[1] += a0 * j1;
@@ -113,6 +133,8 @@ void accumulate(const PreparedData& d, const ChannelParams& p, const Robust& rob
       }
     }
   }
+  if constexpr (NC > 0 && Jac)
+    for (std::size_t i = 0; i < NC * kLocal; ++i) acc[i] += sums[i];
   acc[Jac ? C * kLocal : 0] += 0.5 * cost;
 }
 
@@ -123,6 +145,12 @@ std::vector<double> run(const PreparedData& d, const ChannelParams& p, const Fit
   const std::size_t width = Mode != Pass::Cost ? d.channels * kLocal + 1 : 1;
   auto body = [&](std::size_t b, std::size_t e, double* acc) {
     const bool classic = p.variant == PhongVariant::Classic;
+    // The common case, three channels under the linear loss, with the channel loop unrolled.
+    if (d.loss == LossKind::Linear && d.channels == 3)
+      return classic ? accumulate<PhongVariant::Classic, LossKind::Linear, Mode, 3>(d, p, robust, b,
+                                                                                    e, acc)
+                     : accumulate<PhongVariant::Normalized, LossKind::Linear, Mode, 3>(d, p, robust,
+                                                                                       b, e, acc);
     switch (d.loss) {
       case LossKind::Linear:
         return classic ? accumulate<PhongVariant::Classic, LossKind::Linear, Mode>(d, p, robust, b,

@@ -66,7 +66,7 @@ PreparedData prepare(const SampleSet& data, const FitOptions& opts, int threads,
   const double max_theta = deg_to_rad(opts.max_theta_deg) * (1 + 1e-12);
 
   // Pass 1 (parallel): geometry for every sample, and whether it is used.
-  std::vector<double> cos_i(N), log_cr(N);
+  SampleBuffer cos_i(N), log_cr(N);
   std::vector<unsigned char> used(N);
   auto ti = data.theta_i(), pi_ = data.phi_i(), to = data.theta_o(), po = data.phi_o();
   std::vector<std::string> errors(1);
@@ -131,8 +131,8 @@ PreparedData prepare(const SampleSet& data, const FitOptions& opts, int threads,
       d.cos_i[j] = cos_i[d.source_index[j]];
       d.log_cr[j] = log_cr[d.source_index[j]];
     }
-    std::vector<double>().swap(cos_i);
-    std::vector<double>().swap(log_cr);
+    SampleBuffer().swap(cos_i);
+    SampleBuffer().swap(log_cr);
   }
   auto src = [&](std::size_t j) { return all_used ? j : d.source_index[j]; };
 

@@ -7,8 +7,10 @@
 #include <cstddef>
 #include <cstdint>
 #include <cstring>
+#include <memory>
 #include <span>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "gonio/core/phong.hpp"
@@ -57,11 +59,34 @@ inline double lobe_of(double ns, double log_cr) {
   return log_cr > kNoLobe ? e : 0.0;
 }
 
+// std::allocator that leaves value-initialised elements uninitialised: large per-sample arrays
+// are written once in parallel instead of being zeroed first on one thread.
+template <class T>
+struct UninitAllocator : std::allocator<T> {
+  using value_type = T;
+  template <class U>
+  struct rebind {
+    using other = UninitAllocator<U>;
+  };
+  UninitAllocator() = default;
+  template <class U>
+  UninitAllocator(const UninitAllocator<U>&) noexcept {}
+  template <class U>
+  void construct(U* p) noexcept {
+    ::new (static_cast<void*>(p)) U;
+  }
+  template <class U, class... A>
+  void construct(U* p, A&&... a) {
+    ::new (static_cast<void*>(p)) U(std::forward<A>(a)...);
+  }
+};
+using SampleBuffer = std::vector<double, UninitAllocator<double>>;
+
 struct PreparedData {
   std::size_t n = 0;         // samples used
   std::size_t channels = 0;  // C
   LossKind loss = LossKind::Linear;
-  std::vector<double> cos_i, log_cr;
+  SampleBuffer cos_i, log_cr;
   // y = pi f_r cos_i per channel: either read from the source columns (raw_f, when every sample
   // is used: y = pi cos_i f) or stored compactly (y).
   std::vector<const double*> raw_f;

@@ -25,5 +25,31 @@ TEST(FitBasic, RecoversNoiseFreeClassic) {
   EXPECT_TRUE(r.info.converged);
 }
 
+TEST(FitBasic, NsBoundsAreSettable) {
+  const PhongModel truth =
+      test::phong(PhongVariant::Classic, {0.01}, {0.4}, {0.5}, {std::vector<double>{300}});
+  const SampleSet data =
+      test::phong_samples(test::random_plan(test::scaled(3000), 2), truth, 0.01, 3, false);
+  FitOptions o;
+  o.print_warnings = false;
+  o.ns_min = 5;
+  o.ns_max = 100;  // below the truth: the fit stops at the bound and says so
+  const FitResult capped = fit_phong(data, o);
+  EXPECT_DOUBLE_EQ(capped.model.ns[0], 100);
+  bool warned = false;
+  for (const auto& w : capped.info.warnings) warned |= w.find("upper bound") != std::string::npos;
+  EXPECT_TRUE(warned);
+  o.ns_min = 500;  // above the truth
+  o.ns_max = 1e4;
+  const FitResult floored = fit_phong(data, o);
+  EXPECT_DOUBLE_EQ(floored.model.ns[0], 500);
+  o.ns_min = 100;  // bracketing the truth: no effect
+  o.ns_max = 1000;
+  const FitResult free = fit_phong(data, o);
+  EXPECT_NEAR(free.model.ns[0], 300, 5 * free.stddev_ns(0));
+  EXPECT_GT(free.model.ns[0], 100);
+  EXPECT_LT(free.model.ns[0], 1000);
+}
+
 }  // namespace
 }  // namespace gonio
