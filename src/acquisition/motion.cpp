@@ -422,26 +422,52 @@ OrderResult order_for_time(const Rig& rig, const std::vector<std::vector<AxisAng
   const std::size_t budget = options.work_budget
                                  ? options.work_budget
                                  : std::clamp<std::size_t>(400 * (n + 1), 2'000'000, 60'000'000);
-  PathSearch search(rig, nodes, path, nb, budget);
-  search.run();
 
-  std::vector<std::size_t> order;
-  order.reserve(n);
-  for (std::size_t i = 1; i < search.path().size(); ++i) order.push_back(search.path()[i]);
-  std::vector<AxisAngles> angles = best_solutions_for_order(rig, choices, order, start);
+  // Local search from a start tour, then the exact solution choice for the order it reaches and
+  // one more round with the chosen solutions (the choice can change the best order).
+  auto improve = [&](const std::vector<std::size_t>& tour, std::size_t work) {
+    PathSearch search(rig, nodes, tour, nb, work);
+    search.run();
+    std::vector<std::size_t> o(search.path().begin() + 1, search.path().end());
+    std::vector<AxisAngles> a = best_solutions_for_order(rig, choices, o, start);
+    std::vector<AxisAngles> chosen = nodes;
+    for (std::size_t i = 0; i < n; ++i) chosen[o[i]] = a[i];
+    PathSearch second(rig, chosen, search.path(), nb, work / 2);
+    second.run();
+    std::vector<std::size_t> o2(second.path().begin() + 1, second.path().end());
+    std::vector<AxisAngles> a2 = best_solutions_for_order(rig, choices, o2, start);
+    if (path_cost(rig, a2, start) < path_cost(rig, a, start)) {
+      o.swap(o2);
+      a.swap(a2);
+    }
+    return std::make_pair(std::move(o), std::move(a));
+  };
 
-  // The solution choice can change the best order: one more round with the chosen solutions.
-  std::vector<AxisAngles> chosen = nodes;
-  for (std::size_t i = 0; i < n; ++i) chosen[order[i]] = angles[i];
-  PathSearch second(rig, chosen, search.path(), nb, budget / 2);
-  second.run();
-  std::vector<std::size_t> order2;
-  order2.reserve(n);
-  for (std::size_t i = 1; i < second.path().size(); ++i) order2.push_back(second.path()[i]);
-  std::vector<AxisAngles> angles2 = best_solutions_for_order(rig, choices, order2, start);
-  if (path_cost(rig, angles2, start) < path_cost(rig, angles, start)) {
-    order.swap(order2);
-    angles.swap(angles2);
+  auto [order, angles] = improve(path, budget);
+  double cost = path_cost(rig, angles, start);
+
+  // The order the targets came in is a candidate too: it may already be well ordered (a grid
+  // swept axis by axis), so it is improved the same way and the result is never slower than it.
+  std::vector<std::size_t> given(n + 1);
+  given[0] = n;
+  std::iota(given.begin() + 1, given.end(), std::size_t{0});
+  std::vector<std::size_t> identity(given.begin() + 1, given.end());
+  std::vector<AxisAngles> given_angles = best_solutions_for_order(rig, choices, identity, start);
+  double given_cost = path_cost(rig, given_angles, start);
+  {
+    auto [o, a] = improve(given, budget / 2);
+    const double c = path_cost(rig, a, start);
+    if (c < given_cost) {
+      identity = std::move(o);
+      given_angles = std::move(a);
+      given_cost = c;
+    }
+  }
+  if (given_cost < cost) {
+    order = std::move(identity);
+    angles = std::move(given_angles);
+    cost = given_cost;
+    result.method = "the order given, improved by 2-opt and Or-opt on move time";
   }
   result.order = std::move(order);
   result.angles = std::move(angles);

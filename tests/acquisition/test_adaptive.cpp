@@ -102,5 +102,41 @@ TEST(Adaptive, ClosedLoopRecoversAGlossyMaterial) {
   EXPECT_GT(near_peak, 15);
 }
 
+// adaptive:200 against a dense isotropic grid (thousands of samples), same noise: the fitted
+// kd, ks and ns agree within 2%, and ka (a small offset) within 2% of the albedo, for a
+// plastic-like and a glossy material.
+TEST(Adaptive, TwoHundredMeasurementsMatchADenseGridFit) {
+  const Rig rig = default_sim_rig();
+  FitOptions fo;
+  fo.print_warnings = false;
+  fo.threads = 1;
+  std::vector<DirectionPair> dense_points;
+  for (const auto& d : make_plan("isogrid:6").points)
+    if (solve(rig, d).angles) dense_points.push_back(d);
+  ASSERT_GT(dense_points.size(), 2000u);
+  struct Case {
+    const char* name;
+    PhongModel truth;
+  };
+  PhongModel plastic = material(0.5, 0.05, 20.0), glossy = material(0.15, 0.6, 300.0);
+  plastic.ka = {0.005};
+  glossy.ka = {0.005};
+  for (const Case& c : {Case{"plastic", plastic}, Case{"glossy", glossy}}) {
+    SyntheticMeter dense_meter{c.truth};
+    const FitResult dense = fit_phong(dense_meter(dense_points), fo);
+    AdaptivePlanner planner(rig, parse_adaptive_spec("adaptive:200"));
+    SyntheticMeter meter{c.truth};
+    meter.calls = 1u << 20;  // noise independent of the dense run
+    const SampleSet all = run_adaptive(planner, [&](const auto& b) { return meter(b); });
+    ASSERT_EQ(all.size(), 200u) << c.name;
+    const FitResult fit = fit_phong(all, fo);
+    const double albedo = dense.model.ka[0] + dense.model.kd[0] + dense.model.ks[0];
+    EXPECT_NEAR(fit.model.kd[0], dense.model.kd[0], 0.02 * dense.model.kd[0]) << c.name;
+    EXPECT_NEAR(fit.model.ks[0], dense.model.ks[0], 0.02 * dense.model.ks[0]) << c.name;
+    EXPECT_NEAR(fit.model.ns[0], dense.model.ns[0], 0.02 * dense.model.ns[0]) << c.name;
+    EXPECT_NEAR(fit.model.ka[0], dense.model.ka[0], 0.02 * albedo) << c.name;
+  }
+}
+
 }  // namespace
 }  // namespace gonio

@@ -52,6 +52,32 @@ TEST(Planning, OrderIsNearTheBruteForceOptimum) {
   }
 }
 
+TEST(Planning, OrderIsNearTheBruteForceOptimumWithAxesOfTheirOwnDynamics) {
+  // A slow detector arm, a quick but slowly settling tilt: the move time is the slowest axis's.
+  Rig rig = default_sim_rig();
+  rig.axes[3].max_velocity_deg_s = 3;
+  rig.axes[3].acceleration_deg_s2 = 2;
+  rig.axes[1].max_velocity_deg_s = 25;
+  rig.axes[1].acceleration_deg_s2 = 40;
+  rig.axes[1].settle_s = 0.8;
+  for (std::uint64_t seed = 21; seed <= 23; ++seed) {
+    const auto pts = random_angles(8, seed);
+    std::vector<std::vector<AxisAngles>> choices;
+    for (const auto& p : pts) choices.push_back({p});
+    std::vector<std::size_t> perm(pts.size());
+    std::iota(perm.begin(), perm.end(), 0);
+    double best = std::numeric_limits<double>::infinity();
+    do {
+      std::vector<AxisAngles> seq;
+      for (std::size_t i : perm) seq.push_back(pts[i]);
+      best = std::min(best, tour_time(rig, seq));
+    } while (std::next_permutation(perm.begin(), perm.end()));
+    const OrderResult r = order_for_time(rig, choices);
+    EXPECT_LE(tour_time(rig, r.angles), best * 1.05) << "seed " << seed;
+    EXPECT_GE(tour_time(rig, r.angles), best - 1e-9);
+  }
+}
+
 TEST(Planning, SolutionChoiceIsExactForAFixedOrder) {
   const Rig rig = default_sim_rig();
   const auto a = random_angles(6, 11), b = random_angles(6, 12);
@@ -135,13 +161,56 @@ TEST(Planning, OptimisedOrderBeatsTheGeneratedOrder) {
   keep.optimise_order = false;
   const RigPlan kept = make_rig_plan("isogrid:10", rig, keep);
   EXPECT_EQ(kept.estimate.total_s(), kept.generated_estimate.total_s());
-  EXPECT_LT(rp.estimate.total_s(), 0.8 * kept.estimate.total_s());
+  // The grid comes swept axis by axis, already within 30% of the nearest-neighbour bound, so the
+  // gain is modest; a fifth is out of reach (the bound alone leaves less than that).
+  EXPECT_LT(rp.estimate.total_s(), 0.9 * kept.estimate.total_s());
+  std::vector<std::vector<AxisAngles>> choices;
+  for (const auto& d : make_plan("isogrid:10").points) {
+    Rig iso = rig;
+    iso.isotropic_only = true;
+    auto sols = reachable_solutions(iso, d);
+    if (!sols.empty()) choices.push_back(std::move(sols));
+  }
+  const double bound = nearest_neighbour_bound(rig, choices);
+  EXPECT_LT(rp.estimate.motion_s + rp.estimate.settle_s, 1.1 * bound);
   // Same samples, same reading time: only motion and settling differ.
   EXPECT_EQ(rp.estimate.samples, kept.estimate.samples);
   EXPECT_NEAR(rp.estimate.integration_s, kept.estimate.integration_s, 1e-9);
   // Deterministic.
   const RigPlan again = make_rig_plan("isogrid:10", rig);
   EXPECT_EQ(to_json(again.plan), to_json(rp.plan));
+}
+
+TEST(Planning, OrderIsNeverSlowerThanTheOrderGiven) {
+  const Rig rig = default_sim_rig();
+  const RigPlan rp = make_rig_plan("isogrid:10", rig);
+  // An order that is already good, given with one solution per target: the optimiser may only
+  // improve on it.
+  std::vector<std::vector<AxisAngles>> choices;
+  for (const auto& a : rp.angles) choices.push_back({a});
+  const double given = tour_time(rig, rp.angles);
+  const OrderResult r = order_for_time(rig, choices);
+  ASSERT_EQ(r.order.size(), choices.size());
+  EXPECT_LE(tour_time(rig, r.angles), given + 1e-9);
+  // Also with a tiny search budget, which cannot reach such an order from scratch.
+  OrderOptions tiny;
+  tiny.work_budget = 1000;
+  EXPECT_LE(tour_time(rig, order_for_time(rig, choices, home_position(), tiny).angles),
+            given + 1e-9);
+  // Re-planning an optimised plan file never makes it slower.
+  const RigPlan again = plan_on_rig(rp.plan, rig);
+  EXPECT_EQ(again.plan.points.size(), rp.plan.points.size());
+  EXPECT_LE(again.estimate.total_s(), rp.estimate.total_s() + 1e-6);
+  // A shuffled plan is ordered about as well as the grid.
+  Plan shuffled = make_plan("isogrid:10");
+  const CounterRng rng(5, stream_id("test.shuffle"));
+  for (std::size_t k = shuffled.points.size(); k > 1; --k)
+    std::swap(
+        shuffled.points[k - 1],
+        shuffled.points[static_cast<std::size_t>(rng.uniform(k, 0) * static_cast<double>(k))]);
+  const RigPlan from_shuffled = plan_on_rig(shuffled, rig);
+  EXPECT_LT(from_shuffled.estimate.total_s(), 0.5 * from_shuffled.generated_estimate.total_s());
+  EXPECT_LT(from_shuffled.estimate.total_s(), 1.1 * rp.estimate.total_s());
 }
 
 TEST(Planning, IsotropicPlansHoldPhiAndKeepTheIsotropicAngles) {

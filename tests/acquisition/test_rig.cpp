@@ -58,12 +58,35 @@ TEST(Rig, JsonRoundTrip) {
   rig.axes[3].min_deg = -150;
   rig.radiometer.channels = {{"R", 630.0}, {"G", std::nullopt}};
   rig.isotropic_only = true;
+  // Every per-axis field, the detector and the source survive with their values.
+  rig.axes[0].serial = "27001234";
+  rig.axes[0].stage_model = "PRM1-Z8";
+  rig.axes[0].counts_per_degree = 1919.6418578623391;
+  rig.axes[2].home_offset_deg = -12.25;
+  rig.axes[2].acceleration_deg_s2 = 3.5;
+  rig.axes[3].settle_s = 0.4;
+  rig.detector.aperture_radius_mm = 1.5;
+  rig.detector.distance_mm = 310;
+  rig.source.min_detector_separation_deg = 7;
+  rig.source.beam_power_w = 2e-3;
   const fs::path p = fs::temp_directory_path() / "gonio_test_rig_roundtrip.json";
   write_rig(p, rig);
   const Rig back = read_rig(p);
   EXPECT_EQ(to_json(back), to_json(rig));
   EXPECT_EQ(back.radiometer.channels, rig.radiometer.channels);
   EXPECT_EQ(back.axis(Axis::Tau).max_velocity_deg_s, 7.5);
+  EXPECT_EQ(back.axis(Axis::Omega).serial, "27001234");
+  EXPECT_EQ(back.axis(Axis::Omega).stage_model, "PRM1-Z8");
+  EXPECT_EQ(back.axis(Axis::Omega).counts_per_degree, 1919.6418578623391);
+  EXPECT_EQ(back.axis(Axis::Phi).home_offset_deg, -12.25);
+  EXPECT_EQ(back.axis(Axis::Phi).acceleration_deg_s2, 3.5);
+  EXPECT_EQ(back.axis(Axis::Delta).settle_s, 0.4);
+  EXPECT_EQ(back.axis(Axis::Delta).min_deg, -150);
+  EXPECT_EQ(back.detector.aperture_radius_mm, 1.5);
+  EXPECT_EQ(back.detector.distance_mm, 310);
+  EXPECT_EQ(back.source.min_detector_separation_deg, 7);
+  EXPECT_EQ(back.source.beam_power_w, 2e-3);
+  EXPECT_TRUE(back.isotropic_only);
   fs::remove(p);
 }
 

@@ -28,7 +28,10 @@ struct OrderResult {
 };
 
 // `choices[k]` holds the reachable axis solutions of target k (at least one each); the tour
-// starts at `start`, visits every target once and picks one solution per target.
+// starts at `start`, visits every target once and picks one solution per target. The local
+// search runs from a nearest-neighbour tour and from the order given (target 0, 1, ...); the
+// result is never slower than visiting the targets in the order given with the best solution
+// per target.
 OrderResult order_for_time(const Rig& rig, const std::vector<std::vector<AxisAngles>>& choices,
                            const AxisAngles& start = home_position(),
                            const OrderOptions& options = {});
