@@ -24,28 +24,52 @@ ExportFormat parse_export_format(std::string_view name) {
 
 std::string to_string(ExportFormat f) {
   switch (f) {
-    case ExportFormat::Mtl: return "mtl";
-    case ExportFormat::Mitsuba: return "mitsuba";
-    case ExportFormat::Mitsuba3: return "mitsuba3";
-    case ExportFormat::Pbrt: return "pbrt";
-    case ExportFormat::Gltf: return "gltf";
-    case ExportFormat::BrdfExplorer: return "brdf-explorer";
-    case ExportFormat::Merl: return "merl";
+    case ExportFormat::Mtl:
+      return "mtl";
+    case ExportFormat::Mitsuba:
+      return "mitsuba";
+    case ExportFormat::Mitsuba3:
+      return "mitsuba3";
+    case ExportFormat::Pbrt:
+      return "pbrt";
+    case ExportFormat::Gltf:
+      return "gltf";
+    case ExportFormat::BrdfExplorer:
+      return "brdf-explorer";
+    case ExportFormat::Merl:
+      return "merl";
   }
   return "unknown";
 }
 
 std::string default_extension(ExportFormat f) {
   switch (f) {
-    case ExportFormat::Mtl: return ".mtl";
-    case ExportFormat::Mitsuba: return ".xml";
-    case ExportFormat::Mitsuba3: return ".xml";
-    case ExportFormat::Pbrt: return ".pbrt";
-    case ExportFormat::Gltf: return ".gltf";
-    case ExportFormat::BrdfExplorer: return ".brdf";
-    case ExportFormat::Merl: return ".binary";
+    case ExportFormat::Mtl:
+      return ".mtl";
+    case ExportFormat::Mitsuba:
+      return ".xml";
+    case ExportFormat::Mitsuba3:
+      return ".xml";
+    case ExportFormat::Pbrt:
+      return ".pbrt";
+    case ExportFormat::Gltf:
+      return ".gltf";
+    case ExportFormat::BrdfExplorer:
+      return ".brdf";
+    case ExportFormat::Merl:
+      return ".binary";
   }
   return "";
+}
+
+std::string default_file_name(ExportFormat f, std::string_view stem) {
+  const std::string ext = default_extension(f);
+  bool shared = false;
+  for (ExportFormat g : kAllExportFormats)
+    if (g != f && default_extension(g) == ext) shared = true;
+  std::string name(stem);
+  if (shared) name += "-" + to_string(f);
+  return name + ext;
 }
 
 nlohmann::json ExportReport::to_json() const {
@@ -83,17 +107,28 @@ std::string rgb_text(const std::array<double, 3>& c, const char* sep = " ") {
   return num(c[0]) + sep + num(c[1]) + sep + num(c[2]);
 }
 
-double mean3(const std::array<double, 3>& c) { return (c[0] + c[1] + c[2]) / 3.0; }
+double mean3(const std::array<double, 3>& c) {
+  return (c[0] + c[1] + c[2]) / 3.0;
+}
 
 std::string xml_escape(std::string_view s) {
   std::string out;
   for (char c : s) {
     switch (c) {
-      case '<': out += "&lt;"; break;
-      case '>': out += "&gt;"; break;
-      case '&': out += "&amp;"; break;
-      case '"': out += "&quot;"; break;
-      default: out += c;
+      case '<':
+        out += "&lt;";
+        break;
+      case '>':
+        out += "&gt;";
+        break;
+      case '&':
+        out += "&amp;";
+        break;
+      case '"':
+        out += "&quot;";
+        break;
+      default:
+        out += c;
     }
   }
   return out;
@@ -110,10 +145,14 @@ double eta_from_f0(double f0) {
   const double r = std::sqrt(std::clamp(f0, 1e-4, 0.81));
   return (1 + r) / (1 - r);
 }
-double f0_from_eta(double eta) { return std::pow((eta - 1) / (eta + 1), 2); }
+double f0_from_eta(double eta) {
+  return std::pow((eta - 1) / (eta + 1), 2);
+}
 
 // Where the source is a Phong model, its parameters; otherwise nullptr.
-const PhongBrdf* as_phong(const BrdfPtr& b) { return dynamic_cast<const PhongBrdf*>(b.get()); }
+const PhongBrdf* as_phong(const BrdfPtr& b) {
+  return dynamic_cast<const PhongBrdf*>(b.get());
+}
 
 std::string describe_source(const MaterialDoc& doc) {
   std::string s = doc.model;
@@ -185,8 +224,9 @@ GgxTarget ggx_target(const MaterialDoc& doc, const ExportOptions& opts) {
   t.f0 = to_rgb(f0, doc.channels);
   t.alpha = m.alpha[0];
   if (m.f0[0] == 1.0) {
-    const std::string n = "best fit has a constant Fresnel factor; the renderer's Fresnel rises "
-                          "towards grazing angles from f0 = ks";
+    const std::string n =
+        "best fit has a constant Fresnel factor; the renderer's Fresnel rises "
+        "towards grazing angles from f0 = ks";
     t.conversion.note = t.conversion.note.empty() ? n : t.conversion.note + "; " + n;
   }
   return t;
@@ -194,12 +234,14 @@ GgxTarget ggx_target(const MaterialDoc& doc, const ExportOptions& opts) {
 
 // Below this diffuse albedo the material is written as a conductor.
 constexpr double kMetalKd = 0.01;
-bool metal_like(const GgxTarget& t) { return std::max({t.kd[0], t.kd[1], t.kd[2]}) < kMetalKd; }
+bool metal_like(const GgxTarget& t) {
+  return std::max({t.kd[0], t.kd[1], t.kd[2]}) < kMetalKd;
+}
 
 // --- writers --------------------------------------------------------------------------------
 
-void export_mtl(const MaterialDoc& doc, const std::filesystem::path& out,
-                const ExportOptions& opts, ExportReport& rep) {
+void export_mtl(const MaterialDoc& doc, const std::filesystem::path& out, const ExportOptions& opts,
+                ExportReport& rep) {
   PhongTarget t = phong_target(doc, PhongVariant::Classic, opts, rep.notes);
   const auto ka = to_rgb(t.model.ka, doc.channels), kd = to_rgb(t.model.kd, doc.channels),
              ks = to_rgb(t.model.ks, doc.channels);
@@ -224,8 +266,8 @@ void export_mtl(const MaterialDoc& doc, const std::filesystem::path& out,
   if (opts.obj) {
     ObjWriteOptions o;
     std::error_code ec;
-    const auto rel = std::filesystem::relative(std::filesystem::absolute(out),
-                                               std::filesystem::absolute(*opts.obj).parent_path(), ec);
+    const auto rel = std::filesystem::relative(
+        std::filesystem::absolute(out), std::filesystem::absolute(*opts.obj).parent_path(), ec);
     o.mtllib = ec || rel.empty() ? out.filename().string() : rel.generic_string();
     o.material = opts.material_name;
     o.comment = "gonio preview sphere using material " + opts.material_name;
@@ -287,8 +329,9 @@ void export_mitsuba3(const MaterialDoc& doc, const std::filesystem::path& out,
     body << "    <rgb name=\"specular_reflectance\" value=\"" << rgb_text(tint, ", ") << "\"/>\n";
     body << "    <boolean name=\"nonlinear\" value=\"false\"/>\n";
     body << "  </bsdf>\n";
-    rep.notes.push_back("int_ior from the mean f0; specular_reflectance carries the f0 tint; "
-                        "roughplastic's internal scattering differs from a plain Lambert base");
+    rep.notes.push_back(
+        "int_ior from the mean f0; specular_reflectance carries the f0 tint; "
+        "roughplastic's internal scattering differs from a plain Lambert base");
   }
   std::ostringstream os;
   os << "<?xml version=\"1.0\" encoding=\"utf-8\"?>\n";
@@ -420,8 +463,7 @@ void export_gltf(const MaterialDoc& doc, const std::filesystem::path& out,
       {"buffers", {buffer}},
       {"bufferViews",
        {{{"buffer", 0}, {"byteOffset", 0}, {"byteLength", nv * 12}, {"target", 34962}},
-        {{"buffer", 0}, {"byteOffset", normals_offset}, {"byteLength", nv * 12},
-         {"target", 34962}},
+        {{"buffer", 0}, {"byteOffset", normals_offset}, {"byteLength", nv * 12}, {"target", 34962}},
         {{"buffer", 0}, {"byteOffset", uv_offset}, {"byteLength", nv * 8}, {"target", 34962}},
         {{"buffer", 0},
          {"byteOffset", index_offset},
@@ -509,10 +551,14 @@ void export_brdf_explorer(const MaterialDoc& doc, const std::filesystem::path& o
         "    float cosI = dot(N, L);\n"
         "    if (cosI <= 0.0 || dot(N, V) <= 0.0) return vec3(0.0);\n"
         "    vec3 R = reflect(-L, N);\n"
-        "    vec3 lobe = pow(vec3(max(0.0, dot(R, V))), " + nsv + ");\n"
+        "    vec3 lobe = pow(vec3(max(0.0, dot(R, V))), " +
+        nsv +
+        ");\n"
         "    vec3 f;\n"
         "    if (normalized)\n"
-        "        f = kd / PI + ks * (" + nsv + " + 2.0) / (2.0 * PI) * lobe;\n"
+        "        f = kd / PI + ks * (" +
+        nsv +
+        " + 2.0) / (2.0 * PI) * lobe;\n"
         "    else\n"
         "        f = kd / PI + ks * lobe / (PI * cosI);\n"
         "    if (include_ambient)\n"
@@ -610,13 +656,27 @@ ExportReport export_material(const MaterialDoc& doc, ExportFormat format,
   if (opts.obj && format != ExportFormat::Mtl)
     throw UsageError("--obj is only meaningful with --to mtl");
   switch (format) {
-    case ExportFormat::Mtl: export_mtl(doc, out, opts, rep); break;
-    case ExportFormat::Mitsuba: export_mitsuba(doc, out, opts, rep); break;
-    case ExportFormat::Mitsuba3: export_mitsuba3(doc, out, opts, rep); break;
-    case ExportFormat::Pbrt: export_pbrt(doc, out, opts, rep); break;
-    case ExportFormat::Gltf: export_gltf(doc, out, opts, rep); break;
-    case ExportFormat::BrdfExplorer: export_brdf_explorer(doc, out, opts, rep); break;
-    case ExportFormat::Merl: export_merl(doc, out, opts, rep); break;
+    case ExportFormat::Mtl:
+      export_mtl(doc, out, opts, rep);
+      break;
+    case ExportFormat::Mitsuba:
+      export_mitsuba(doc, out, opts, rep);
+      break;
+    case ExportFormat::Mitsuba3:
+      export_mitsuba3(doc, out, opts, rep);
+      break;
+    case ExportFormat::Pbrt:
+      export_pbrt(doc, out, opts, rep);
+      break;
+    case ExportFormat::Gltf:
+      export_gltf(doc, out, opts, rep);
+      break;
+    case ExportFormat::BrdfExplorer:
+      export_brdf_explorer(doc, out, opts, rep);
+      break;
+    case ExportFormat::Merl:
+      export_merl(doc, out, opts, rep);
+      break;
   }
   return rep;
 }

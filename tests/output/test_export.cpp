@@ -88,8 +88,10 @@ std::unique_ptr<XmlNode> parse_xml(const std::string& text) {
         node->name = name;
         for (int i = 0; atts[i]; i += 2) node->attrs[atts[i]] = atts[i + 1];
         XmlNode* raw = node.get();
-        if (s->stack.empty()) s->root = std::move(node);
-        else s->stack.back()->children.push_back(std::move(node));
+        if (s->stack.empty())
+          s->root = std::move(node);
+        else
+          s->stack.back()->children.push_back(std::move(node));
         s->stack.push_back(raw);
       },
       [](void* ud, const XML_Char*) { static_cast<State*>(ud)->stack.pop_back(); });
@@ -171,7 +173,8 @@ TEST(ExportMtl, AssimpLoadsMaterialAndSphere) {
   EXPECT_TRUE(rep.conversion->exact);
   ASSERT_EQ(rep.files.size(), 2u);
 
-  const aiScene* scene = aiImportFile((dir / "sphere.obj").c_str(), aiProcess_ValidateDataStructure);
+  const aiScene* scene =
+      aiImportFile((dir / "sphere.obj").c_str(), aiProcess_ValidateDataStructure);
   ASSERT_NE(scene, nullptr) << aiGetErrorString();
   ASSERT_GE(scene->mNumMeshes, 1u);
   EXPECT_GT(scene->mMeshes[0]->mNumFaces, 1000u);
@@ -213,8 +216,8 @@ TEST(ExportMtl, NormalizedSourceIsFittedAndTheErrorRecorded) {
 
 TEST(ExportMitsuba, NormalizedIsExactAndParses) {
   const auto dir = temp_dir();
-  const ExportReport rep =
-      export_material(phong_doc(PhongVariant::Normalized, 55), ExportFormat::Mitsuba, dir / "m.xml");
+  const ExportReport rep = export_material(phong_doc(PhongVariant::Normalized, 55),
+                                           ExportFormat::Mitsuba, dir / "m.xml");
   EXPECT_TRUE(rep.conversion->exact);
   const auto root = parse_xml(slurp(dir / "m.xml"));
   EXPECT_EQ(root->name, "scene");
@@ -325,7 +328,8 @@ nlohmann::json validate_gltf(const fs::path& file) {
                           file.string() + "' > '" + out.string() + "' 2>&1";
   const int rc = std::system(cmd.c_str());
   const std::string text = slurp(out);
-  if (rc != 0) throw std::runtime_error("glTF-Validator failed to run (run scripts/setup-js): " + text);
+  if (rc != 0)
+    throw std::runtime_error("glTF-Validator failed to run (run scripts/setup-js): " + text);
   return nlohmann::json::parse(text);
 }
 
@@ -484,13 +488,14 @@ TEST(Export, RejectsBadRequests) {
   EXPECT_THROW(parse_export_format("obj"), UsageError);
   ExportOptions o;
   o.obj = dir / "x.obj";
-  EXPECT_THROW(export_material(phong_doc(PhongVariant::Classic), ExportFormat::Mitsuba,
-                               dir / "x.xml", o),
-               UsageError);
+  EXPECT_THROW(
+      export_material(phong_doc(PhongVariant::Classic), ExportFormat::Mitsuba, dir / "x.xml", o),
+      UsageError);
   ExportOptions bad;
   bad.material_name = "a b";
-  EXPECT_THROW(export_material(phong_doc(PhongVariant::Classic), ExportFormat::Mtl, dir / "x.mtl", bad),
-               UsageError);
+  EXPECT_THROW(
+      export_material(phong_doc(PhongVariant::Classic), ExportFormat::Mtl, dir / "x.mtl", bad),
+      UsageError);
   EXPECT_THROW(export_material(phong_doc(PhongVariant::Classic), ExportFormat::Mtl,
                                dir / "no" / "such" / "dir.mtl"),
                Error);
@@ -500,4 +505,70 @@ TEST(Export, RejectsBadRequests) {
   std::vector<Channel> ch = {{"A", 500.0}, {"B2", 600.0}};
   EXPECT_THROW(export_material(material_from_phong(two, ch), ExportFormat::Mtl, dir / "x.mtl"),
                Error);
+}
+
+TEST(Export, EveryFormatHasADistinctDefaultFileName) {
+  // Every format written into one folder under its default name: no file overwrites another.
+  std::set<std::string> names;
+  for (ExportFormat f : kAllExportFormats) {
+    const std::string n = default_file_name(f);
+    EXPECT_EQ(fs::path(n).extension().string(), default_extension(f)) << n;
+    EXPECT_EQ(n.rfind("material", 0), 0u) << n;
+    names.insert(n);
+  }
+  EXPECT_EQ(names.size(), std::size(kAllExportFormats));
+  EXPECT_EQ(default_file_name(ExportFormat::Mitsuba), "material-mitsuba.xml");
+  EXPECT_EQ(default_file_name(ExportFormat::Mitsuba3), "material-mitsuba3.xml");
+  EXPECT_EQ(default_file_name(ExportFormat::Mtl, "fit"), "fit.mtl");
+
+  const auto dir = temp_dir() / "all";
+  fs::create_directories(dir);
+  const MaterialDoc doc = phong_doc(PhongVariant::Classic, 40);
+  for (ExportFormat f : kAllExportFormats) {
+    if (f == ExportFormat::Merl) continue;  // 35 MB; covered by its own test
+    export_material(doc, f, dir / default_file_name(f));
+  }
+  const auto m06 = parse_xml(slurp(dir / "material-mitsuba.xml"));
+  const auto m3 = parse_xml(slurp(dir / "material-mitsuba3.xml"));
+  EXPECT_EQ(m06->attrs.at("version"), "0.6.0");
+  EXPECT_EQ(m3->attrs.at("version"), "3.0.0");
+  std::size_t files = 0;
+  for (const auto& e : fs::directory_iterator(dir)) files += e.is_regular_file() ? 1 : 0;
+  EXPECT_EQ(files, std::size(kAllExportFormats) - 1);
+}
+
+TEST(Export, MetalLikeSourcesBecomeConductors) {
+  // No diffuse term: Mitsuba 3 roughconductor, pbrt-v4 conductor, a glTF metal; the fitted
+  // roughness is the GGX source's own.
+  GgxModel g;
+  g.kd = {0, 0, 0};
+  g.ks = {1, 1, 1};
+  g.f0 = {0.9, 0.6, 0.3};
+  g.alpha = {0.2};
+  const MaterialDoc doc = material_from_ggx(g, rgb_channels());
+  const auto dir = temp_dir();
+  export_material(doc, ExportFormat::Mitsuba3, dir / "metal.xml");
+  const auto root = parse_xml(slurp(dir / "metal.xml"));
+  const XmlNode* bsdf = root->child("bsdf");
+  ASSERT_NE(bsdf, nullptr);
+  EXPECT_EQ(bsdf->attrs.at("type"), "roughconductor");
+  EXPECT_NEAR(std::stod(bsdf->named("alpha")->attrs.at("value")), 0.2, 1e-4);
+  EXPECT_EQ(numbers(bsdf->named("specular_reflectance")->attrs.at("value")),
+            (std::vector<double>{0.9, 0.6, 0.3}));
+
+  export_material(doc, ExportFormat::Pbrt, dir / "metal.pbrt");
+  const std::string pbrt = slurp(dir / "metal.pbrt");
+  EXPECT_NE(pbrt.find("\"string type\" [ \"conductor\" ]"), std::string::npos) << pbrt;
+  EXPECT_NE(pbrt.find("\"rgb reflectance\" [ 0.9 0.6 0.3 ]"), std::string::npos) << pbrt;
+
+  export_material(doc, ExportFormat::Gltf, dir / "metal.gltf");
+  const nlohmann::json gl = nlohmann::json::parse(slurp(dir / "metal.gltf"));
+  const auto& pbr = gl["materials"][0]["pbrMetallicRoughness"];
+  EXPECT_EQ(pbr["metallicFactor"], 1.0);
+  EXPECT_NEAR(pbr["baseColorFactor"][0].get<double>(), 0.9, 1e-6);
+  EXPECT_NEAR(pbr["roughnessFactor"].get<double>(), std::sqrt(0.2), 1e-4);
+  if (std::system("node --version > /dev/null 2>&1") == 0) {
+    const nlohmann::json r = validate_gltf(dir / "metal.gltf");
+    EXPECT_EQ(r["issues"]["numErrors"], 0) << r["issues"].dump(2);
+  }
 }

@@ -30,6 +30,11 @@ std::string to_string(ExportFormat f);
 // The usual file extension, with the dot: ".mtl", ".xml", ".xml", ".pbrt", ".gltf", ".brdf",
 // ".binary".
 std::string default_extension(ExportFormat f);
+// A default file name for the format, distinct for every format so that all of them can be
+// written into one folder: stem + extension where the extension is the format's own
+// ("material.mtl", "material.gltf"), stem-format + extension where formats share one
+// ("material-mitsuba.xml", "material-mitsuba3.xml").
+std::string default_file_name(ExportFormat f, std::string_view stem = "material");
 
 struct ExportOptions {
   // mtl only: also write a UV-sphere OBJ here that uses the material (mtllib + usemtl).
