@@ -4,9 +4,12 @@
 #include "gonio/output/render.hpp"
 
 #include <algorithm>
+#include <atomic>
 #include <chrono>
 #include <cmath>
+#include <exception>
 #include <sstream>
+#include <thread>
 
 #include "bvh.hpp"
 #include "gonio/core/albedo.hpp"
@@ -24,9 +27,12 @@ Shading parse_shading(std::string_view s) {
 
 std::string to_string(Shading s) {
   switch (s) {
-    case Shading::Flat: return "flat";
-    case Shading::Gouraud: return "gouraud";
-    case Shading::Phong: return "phong";
+    case Shading::Flat:
+      return "flat";
+    case Shading::Gouraud:
+      return "gouraud";
+    case Shading::Phong:
+      return "phong";
   }
   return "unknown";
 }
@@ -142,7 +148,8 @@ class Shader {
     std::vector<double> idx(brdf.channels().size());
     for (std::size_t c = 0; c < idx.size(); ++c) idx[c] = static_cast<double>(c);
     const auto rgb = to_rgb(idx, brdf.channels());
-    for (int k = 0; k < 3; ++k) rgb_index_[k] = static_cast<std::size_t>(rgb[static_cast<std::size_t>(k)]);
+    for (int k = 0; k < 3; ++k)
+      rgb_index_[k] = static_cast<std::size_t>(rgb[static_cast<std::size_t>(k)]);
     if (opts.ambient > 0) {
       AlbedoOptions ao;
       ao.nodes_per_panel = 6;
@@ -218,6 +225,15 @@ class Shader {
   AlbedoTable albedo_;
 };
 
+// Worker threads for per-pixel shading: `requested` when positive, else one per hardware thread
+// (at most 8); small images are shaded on the calling thread.
+int render_threads(int requested, std::size_t pixels) {
+  if (requested > 0) return std::min(requested, 64);
+  if (pixels < 128 * 128) return 1;
+  const unsigned hw = std::thread::hardware_concurrency();
+  return static_cast<int>(std::clamp(hw, 1u, 8u));
+}
+
 Vec3 rotate(const Vec3& p, double yaw, double pitch) {
   const double cy = std::cos(yaw), sy = std::sin(yaw), cp = std::cos(pitch), sp = std::sin(pitch);
   const Vec3 a(cy * p.x() + sy * p.z(), p.y(), -sy * p.x() + cy * p.z());
@@ -268,7 +284,8 @@ Image render_image(const Mesh& mesh_in, const Brdf& brdf, const RenderOptions& o
   std::vector<Vec3> face_normal(T.size());
   for (std::size_t f = 0; f < T.size(); ++f) {
     const Vec3& a = P[static_cast<std::size_t>(T[f][0])];
-    const Vec3 n = (P[static_cast<std::size_t>(T[f][1])] - a).cross(P[static_cast<std::size_t>(T[f][2])] - a);
+    const Vec3 n =
+        (P[static_cast<std::size_t>(T[f][1])] - a).cross(P[static_cast<std::size_t>(T[f][2])] - a);
     face_normal[f] = n.norm() > 0 ? n.normalized() : N[static_cast<std::size_t>(T[f][0])];
   }
 
@@ -343,8 +360,8 @@ Image render_image(const Mesh& mesh_in, const Brdf& brdf, const RenderOptions& o
         const double w2 = 1.0 - w0 - w1;
         if (w0 < 0 || w1 < 0 || w2 < 0) continue;
         const double iz = w0 * a.iz + w1 * b.iz + w2 * c.iz;
-        const std::size_t pi = static_cast<std::size_t>(y) * static_cast<std::size_t>(W) +
-                               static_cast<std::size_t>(x);
+        const std::size_t pi =
+            static_cast<std::size_t>(y) * static_cast<std::size_t>(W) + static_cast<std::size_t>(x);
         if (iz <= inv_z[pi]) continue;
         inv_z[pi] = static_cast<float>(iz);
         tri_id[pi] = static_cast<int>(f);
@@ -355,7 +372,9 @@ Image render_image(const Mesh& mesh_in, const Brdf& brdf, const RenderOptions& o
   }
 
   Shader shader(brdf, opts, bvh.get());
-  auto floor_albedo_of = [&](std::size_t f) { return f >= object_triangles ? opts.floor_albedo : -1.0; };
+  auto floor_albedo_of = [&](std::size_t f) {
+    return f >= object_triangles ? opts.floor_albedo : -1.0;
+  };
   Image img(W, H, opts.background, 0.0f);
 
   // Per-vertex (Gouraud) and per-face (flat) illumination, computed on first use.
@@ -369,10 +388,11 @@ Image render_image(const Mesh& mesh_in, const Brdf& brdf, const RenderOptions& o
     face_done.assign(T.size(), 0);
   }
 
-  for (int y = 0; y < H; ++y)
+  // One row of pixels with `sh` (its own BRDF scratch), counting into `rays` and `pixels`.
+  auto shade_row = [&](const Shader& sh, int y, std::size_t& rays, std::size_t& pixels) {
     for (int x = 0; x < W; ++x) {
-      const std::size_t pi = static_cast<std::size_t>(y) * static_cast<std::size_t>(W) +
-                             static_cast<std::size_t>(x);
+      const std::size_t pi =
+          static_cast<std::size_t>(y) * static_cast<std::size_t>(W) + static_cast<std::size_t>(x);
       const int fid = tri_id[pi];
       if (fid < 0) continue;
       const std::size_t f = static_cast<std::size_t>(fid);
@@ -383,10 +403,11 @@ Image render_image(const Mesh& mesh_in, const Brdf& brdf, const RenderOptions& o
       switch (opts.shading) {
         case Shading::Flat: {
           if (!face_done[f]) {
-            const Vec3 centroid = (P[static_cast<std::size_t>(tri[0])] + P[static_cast<std::size_t>(tri[1])] +
-                                   P[static_cast<std::size_t>(tri[2])]) / 3.0;
-            face_colour[f] = shader.shade(centroid, face_normal[f], face_normal[f], cam.eye, fa,
-                                          st.shadow_rays);
+            const Vec3 centroid =
+                (P[static_cast<std::size_t>(tri[0])] + P[static_cast<std::size_t>(tri[1])] +
+                 P[static_cast<std::size_t>(tri[2])]) /
+                3.0;
+            face_colour[f] = sh.shade(centroid, face_normal[f], face_normal[f], cam.eye, fa, rays);
             face_done[f] = 1;
             ++st.faces_shaded;
           }
@@ -398,7 +419,7 @@ Image render_image(const Mesh& mesh_in, const Brdf& brdf, const RenderOptions& o
           for (int k = 0; k < 3; ++k) {
             const std::size_t v = static_cast<std::size_t>(tri[static_cast<std::size_t>(k)]);
             if (!vertex_done[v]) {
-              vertex_colour[v] = shader.shade(P[v], N[v], N[v], cam.eye, fa, st.shadow_rays);
+              vertex_colour[v] = sh.shade(P[v], N[v], N[v], cam.eye, fa, rays);
               vertex_done[v] = 1;
               ++st.vertices_shaded;
             }
@@ -410,18 +431,54 @@ Image render_image(const Mesh& mesh_in, const Brdf& brdf, const RenderOptions& o
           break;
         }
         case Shading::Phong: {
-          const Vec3 p = b0 * P[static_cast<std::size_t>(tri[0])] + b1 * P[static_cast<std::size_t>(tri[1])] +
+          const Vec3 p = b0 * P[static_cast<std::size_t>(tri[0])] +
+                         b1 * P[static_cast<std::size_t>(tri[1])] +
                          b2 * P[static_cast<std::size_t>(tri[2])];
-          const Vec3 n = b0 * N[static_cast<std::size_t>(tri[0])] + b1 * N[static_cast<std::size_t>(tri[1])] +
+          const Vec3 n = b0 * N[static_cast<std::size_t>(tri[0])] +
+                         b1 * N[static_cast<std::size_t>(tri[1])] +
                          b2 * N[static_cast<std::size_t>(tri[2])];
-          c = shader.shade(p, n, face_normal[f], cam.eye, fa, st.shadow_rays);
-          ++st.pixels_shaded;
+          c = sh.shade(p, n, face_normal[f], cam.eye, fa, rays);
+          ++pixels;
           break;
         }
       }
       img.at(x, y) = c;
       img.alpha(x, y) = 1.0f;
     }
+  };
+
+  // Flat and Gouraud shading fill per-face / per-vertex caches as they go: one thread. Phong
+  // shading is independent per pixel: rows are handed out to worker threads, each with its own
+  // copy of the shader, so the image is the same for any number of threads.
+  const int threads = opts.shading == Shading::Phong ? render_threads(opts.threads, npix) : 1;
+  if (threads <= 1) {
+    for (int y = 0; y < H; ++y) shade_row(shader, y, st.shadow_rays, st.pixels_shaded);
+  } else {
+    std::atomic<int> next_row{0};
+    std::vector<std::size_t> rays(static_cast<std::size_t>(threads), 0),
+        pixels(static_cast<std::size_t>(threads), 0);
+    std::vector<std::exception_ptr> failure(static_cast<std::size_t>(threads));
+    auto worker = [&](std::size_t k) {
+      try {
+        const Shader own = shader;
+        for (int y; (y = next_row.fetch_add(1)) < H;) shade_row(own, y, rays[k], pixels[k]);
+      } catch (...) {
+        failure[k] = std::current_exception();
+        next_row = H;
+      }
+    };
+    std::vector<std::thread> pool;
+    for (std::size_t k = 1; k < static_cast<std::size_t>(threads); ++k)
+      pool.emplace_back(worker, k);
+    worker(0);
+    for (auto& t : pool) t.join();
+    for (const auto& e : failure)
+      if (e) std::rethrow_exception(e);
+    for (std::size_t k = 0; k < rays.size(); ++k) {
+      st.shadow_rays += rays[k];
+      st.pixels_shaded += pixels[k];
+    }
+  }
   st.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   if (stats) *stats = st;
   return img;

@@ -2,17 +2,19 @@
 // per-face normals, soft shadows from area lights, side-by-side layout and the EXR output.
 #include <gtest/gtest.h>
 
+#include <unistd.h>
 #include <cmath>
 #include <filesystem>
 #include <set>
-#include <unistd.h>
 
 #include "gonio/core/error.hpp"
 #include "gonio/core/ggx.hpp"
 #include "gonio/core/phong.hpp"
 #include "gonio/output/image.hpp"
+#include "gonio/output/merl_export.hpp"
 #include "gonio/output/mesh.hpp"
 #include "gonio/output/render.hpp"
+#include "gonio/store/material_file.hpp"
 
 using namespace gonio;
 using namespace gonio::output;
@@ -40,7 +42,8 @@ RenderOptions head_on(int size) {
 }
 
 std::filesystem::path temp_dir() {
-  auto d = std::filesystem::temp_directory_path() / ("gonio_output_tests_" + std::to_string(::getpid()));
+  auto d =
+      std::filesystem::temp_directory_path() / ("gonio_output_tests_" + std::to_string(::getpid()));
   std::filesystem::create_directories(d);
   return d;
 }
@@ -69,8 +72,8 @@ TEST(Render, LambertianCentrePixelMatchesHandValue) {
   // normal (sin 60, 0, cos 60) is seen at atan(sin 60 / (d - cos 60)) off axis, the silhouette
   // at asin(1 / d).
   const double d = 1.0 / std::sin(deg_to_rad(o.fov_deg / 2) * o.fill);
-  const double expected = std::tan(std::atan(std::sin(deg_to_rad(60)) / (d - 0.5))) /
-                          std::tan(std::asin(1.0 / d));
+  const double expected =
+      std::tan(std::atan(std::sin(deg_to_rad(60)) / (d - 0.5))) / std::tan(std::asin(1.0 / d));
   EXPECT_NEAR((best + 0.5 - 100.5) / radius_px, expected, 0.02);
 }
 
@@ -230,4 +233,59 @@ TEST(Render, ParsesLights) {
   EXPECT_THROW(parse_light("point:1,x,3"), gonio::UsageError);
   EXPECT_THROW(parse_light("point:1,2"), gonio::UsageError);
   EXPECT_THROW(parse_shading("smooth"), gonio::UsageError);
+}
+
+TEST(Render, MeasuredTableByLookupBesideItsFit) {
+  // A measured data file (a MERL table of a known material) rendered by table lookup beside the
+  // analytic material: the two halves agree to the table's interpolation error, and differ
+  // clearly from a different material.
+  const auto fit = std::make_shared<PhongBrdf>(phong(0.5, 0.3, 20));
+  const auto dir = temp_dir();
+  write_merl_table(dir / "measured.binary", *fit);
+  const BrdfPtr measured = open_material(dir / "measured.binary");
+  EXPECT_EQ(measured->name(), "tabulated");
+  RenderOptions o;
+  o.width = o.height = 80;
+  o.shadows = false;
+  const Image pair = render_side_by_side(make_uv_sphere(), {measured, fit}, o);
+  ASSERT_EQ(pair.width(), 160);
+  const Image other = render_image(make_uv_sphere(), phong(0.5, 0.3, 200), o);
+  double diff = 0, diff_other = 0, sum = 0;
+  int covered = 0;
+  for (int y = 0; y < 80; ++y)
+    for (int x = 0; x < 80; ++x) {
+      EXPECT_EQ(pair.alpha(x, y), pair.alpha(80 + x, y));
+      if (pair.alpha(x, y) == 0) continue;
+      ++covered;
+      const double a = pair.at(x, y).g, b = pair.at(80 + x, y).g;
+      diff += std::abs(a - b);
+      diff_other += std::abs(other.at(x, y).g - b);
+      sum += b;
+    }
+  ASSERT_GT(covered, 2000);
+  ASSERT_GT(sum, 0);
+  EXPECT_LT(diff / sum, 0.03);
+  EXPECT_GT(diff_other / sum, 0.05);
+}
+
+TEST(Render, ImageDoesNotDependOnTheNumberOfThreads) {
+  const PhongBrdf b = phong(0.4, 0.5, 80);
+  RenderOptions o;
+  o.width = o.height = 150;
+  o.floor = true;
+  o.lights = {parse_light("area:1,4,2,1.5,3,20"), parse_light("dir:1,0.2,1,0.3")};
+  RenderStats s1, s3;
+  o.threads = 1;
+  const Image one = render_image(make_uv_sphere(16, 32), b, o, &s1);
+  o.threads = 3;
+  const Image three = render_image(make_uv_sphere(16, 32), b, o, &s3);
+  EXPECT_EQ(s1.pixels_shaded, s3.pixels_shaded);
+  EXPECT_EQ(s1.shadow_rays, s3.shadow_rays);
+  EXPECT_GT(s1.shadow_rays, s1.pixels_shaded);
+  for (int y = 0; y < 150; ++y)
+    for (int x = 0; x < 150; ++x) {
+      ASSERT_EQ(one.at(x, y).r, three.at(x, y).r) << x << "," << y;
+      ASSERT_EQ(one.at(x, y).b, three.at(x, y).b) << x << "," << y;
+      ASSERT_EQ(one.alpha(x, y), three.alpha(x, y));
+    }
 }

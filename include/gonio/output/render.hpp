@@ -36,7 +36,7 @@ std::string to_string(Shading s);
 // UsageError on malformed text.
 Light parse_light(std::string_view text);
 
-// The lights used when none are given: a key area light above-left-front and a weak fill
+// The lights used when none are given: a key point light above-left-front and a weak fill
 // directional light from the right.
 std::vector<Light> default_lights();
 
@@ -44,25 +44,28 @@ struct RenderOptions {
   int width = 512, height = 512;
   Shading shading = Shading::Phong;
   std::vector<Light> lights = default_lights();
-  double ambient = 0.05;     // intensity of the uniform ambient light
-  bool shadows = true;       // cast shadow rays
-  bool floor = false;        // a grey Lambertian floor under the object (to catch shadows)
+  double ambient = 0.05;  // intensity of the uniform ambient light
+  bool shadows = true;    // cast shadow rays
+  bool floor = false;     // a grey Lambertian floor under the object (to catch shadows)
   double floor_albedo = 0.5;
   // Object orientation (degrees): rotation about the vertical axis, then about the horizontal.
   double yaw_deg = 0, pitch_deg = 0;
-  double fov_deg = 30;          // vertical field of view
+  double fov_deg = 30;  // vertical field of view
   Rgb background = {0.0f, 0.0f, 0.0f};
   // The mesh is scaled to a unit bounding sphere at the origin; the camera looks at the origin
   // from +z at the distance d = 1 / sin(fill * fov / 2), where the sphere spans `fill` of the
   // frame height (raised 18 degrees when there is a floor).
   double fill = 0.85;
+  // Threads shading pixels in Phong mode: 0 = one per hardware thread (at most 8; images under
+  // 128 x 128 use one). The image does not depend on the number.
+  int threads = 0;
 };
 
 struct RenderStats {
   std::size_t triangles_drawn = 0;
-  std::size_t pixels_shaded = 0;   // illumination evaluations at pixels
-  std::size_t vertices_shaded = 0; // illumination evaluations at vertices (Gouraud)
-  std::size_t faces_shaded = 0;    // illumination evaluations at faces (flat)
+  std::size_t pixels_shaded = 0;    // illumination evaluations at pixels
+  std::size_t vertices_shaded = 0;  // illumination evaluations at vertices (Gouraud)
+  std::size_t faces_shaded = 0;     // illumination evaluations at faces (flat)
   std::size_t shadow_rays = 0;
   double seconds = 0;
 };
