@@ -19,11 +19,16 @@ namespace {
 std::string esc(std::string_view s) {
   std::string o;
   for (char c : s) {
-    if (c == '<') o += "&lt;";
-    else if (c == '>') o += "&gt;";
-    else if (c == '&') o += "&amp;";
-    else if (c == '"') o += "&quot;";
-    else o += c;
+    if (c == '<')
+      o += "&lt;";
+    else if (c == '>')
+      o += "&gt;";
+    else if (c == '&')
+      o += "&amp;";
+    else if (c == '"')
+      o += "&quot;";
+    else
+      o += c;
   }
   return o;
 }
@@ -53,8 +58,8 @@ std::string fit_table(const MaterialDoc& doc) {
                                    ? &doc.stddev.at(it.key())
                                    : nullptr;
     for (std::size_t c = 0; c < doc.channels.size(); ++c) {
-      const nlohmann::json& v = it.value().is_array() && c < it.value().size() ? it.value()[c]
-                                                                                 : it.value();
+      const nlohmann::json& v =
+          it.value().is_array() && c < it.value().size() ? it.value()[c] : it.value();
       if (!it.value().is_array() && c > 0) {
         os << "<td class=\"shared\">(shared)</td>";
         continue;
@@ -62,8 +67,10 @@ std::string fit_table(const MaterialDoc& doc) {
       os << "<td>" << (v.is_number() ? fmt(v.get<double>()) : esc(v.dump()));
       if (sd) {
         const nlohmann::json& s = sd->is_array() && c < sd->size() ? (*sd)[c] : *sd;
-        if (s.is_number()) os << " &#177; " << fmt(s.get<double>(), 2);
-        else if (s.is_null()) os << " &#177; &#8734;";
+        if (s.is_number())
+          os << " &#177; " << fmt(s.get<double>(), 2);
+        else if (s.is_null())
+          os << " &#177; &#8734;";
       }
       os << "</td>";
     }
@@ -111,7 +118,8 @@ nlohmann::json session_facts(const std::filesystem::path& dir) {
     nlohmann::json j = nlohmann::json::parse(in, nullptr, false);
     if (j.is_discarded() || !j.is_object()) continue;
     for (auto it = j.begin(); it != j.end(); ++it) {
-      if (it.value().is_primitive()) facts[p.stem().string() + "." + it.key()] = it.value();
+      if (it.value().is_primitive())
+        facts[p.stem().string() + "." + it.key()] = it.value();
       else if (it.value().is_object())
         for (auto jt = it.value().begin(); jt != it.value().end(); ++jt)
           if (jt.value().is_primitive())
@@ -127,8 +135,25 @@ std::string report_html(const ReportInputs& in, const ReportOptions& opts) {
   os << "<!DOCTYPE html>\n<html lang=\"en\">\n<head>\n<meta charset=\"utf-8\">\n";
   os << "<title>" << esc(in.title) << "</title>\n";
   // Error recording first, so that it sees everything after it.
+  // Script errors, rejected promises, resources that fail to load and console.error calls all
+  // count as errors.
   os << "<script>\nwindow.__gonioErrors = [];\n"
-        "window.onerror = function (msg) { window.__gonioErrors.push(String(msg)); };\n"
+        "window.addEventListener('error', function (e) {\n"
+        "  var t = e.target;\n"
+        "  window.__gonioErrors.push(t && t !== window && (t.src || t.href)\n"
+        "      ? 'failed to load ' + (t.src || t.href) : String(e.message));\n"
+        "}, true);\n"
+        "window.addEventListener('unhandledrejection', function (e) {\n"
+        "  window.__gonioErrors.push('unhandled rejection: ' + String(e.reason));\n"
+        "});\n"
+        "(function () {\n"
+        "  var original = console.error;\n"
+        "  console.error = function () {\n"
+        "    window.__gonioErrors.push('console.error: ' + Array.prototype.join.call(arguments, ' "
+        "'));\n"
+        "    return original.apply(console, arguments);\n"
+        "  };\n"
+        "})();\n"
         "</script>\n";
   os << "<style>\nbody{font-family:sans-serif;margin:24px;color:#222;max-width:1280px}\n"
         "table{border-collapse:collapse;margin:8px 0 16px}\n"
@@ -219,7 +244,12 @@ std::string report_html(const ReportInputs& in, const ReportOptions& opts) {
         "  for (var i = 0; i < imgs.length; i++)\n"
         "    if (!imgs[i].complete || imgs[i].naturalWidth === 0) broken++;\n"
         "  var el = document.getElementById('render-check');\n"
+        "  var external = 0, entries = performance.getEntriesByType('resource');\n"
+        "  for (var j = 0; j < entries.length; j++)\n"
+        "    if (!/^(data|blob|about):/.test(entries[j].name)) external++;\n"
         "  el.setAttribute('data-errors', String(window.__gonioErrors.length));\n"
+        "  el.setAttribute('data-error-text', window.__gonioErrors.join(' | '));\n"
+        "  el.setAttribute('data-external-requests', String(external));\n"
         "  el.setAttribute('data-broken-images', String(broken));\n"
         "  el.setAttribute('data-images', String(imgs.length));\n"
         "  el.setAttribute('data-svgs', String(document.querySelectorAll('svg').length));\n"

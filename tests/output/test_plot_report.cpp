@@ -52,7 +52,8 @@ SampleSet inplane_data(const Brdf& b) {
       for (double po : {0.0, 180.0}) {
         const DirectionPair d{deg_to_rad(ti), 0.0, deg_to_rad(to), deg_to_rad(po)};
         b.eval(d.wi(), d.wo(), fr);
-        for (int c = 0; c < 3; ++c) sg[static_cast<std::size_t>(c)] = 0.02 * fr[static_cast<std::size_t>(c)] + 1e-4;
+        for (int c = 0; c < 3; ++c)
+          sg[static_cast<std::size_t>(c)] = 0.02 * fr[static_cast<std::size_t>(c)] + 1e-4;
         s.push_back(d, fr, sg);
       }
   return s;
@@ -67,8 +68,9 @@ std::map<std::string, int> element_counts(const std::string& xml) {
     ++(*static_cast<std::map<std::string, int>*>(ud))[name];
   });
   const bool ok = XML_Parse(p, xml.data(), static_cast<int>(xml.size()), 1) != XML_STATUS_ERROR;
-  if (!ok) ADD_FAILURE() << "XML error: " << XML_ErrorString(XML_GetErrorCode(p)) << " at line "
-                         << XML_GetCurrentLineNumber(p);
+  if (!ok)
+    ADD_FAILURE() << "XML error: " << XML_ErrorString(XML_GetErrorCode(p)) << " at line "
+                  << XML_GetCurrentLineNumber(p);
   XML_ParserFree(p);
   return counts;
 }
@@ -92,8 +94,9 @@ TEST(Plot, SvgHasSlicesPointsSigmaBarsAndCurves) {
   // Three circles per point (one per channel) plus the legend's.
   EXPECT_EQ(counts.at("circle"), 3 * 34 * 3 + 3);
   const std::regex sigma("class=\"sigma\"");
-  EXPECT_EQ(std::distance(std::sregex_iterator(svg.begin(), svg.end(), sigma), std::sregex_iterator()),
-            3 * 34 * 3);
+  EXPECT_EQ(
+      std::distance(std::sregex_iterator(svg.begin(), svg.end(), sigma), std::sregex_iterator()),
+      3 * 34 * 3);
   // Without a fit: no curves, one table image.
   const auto c2 = element_counts(plot_svg(data, nullptr));
   EXPECT_EQ(c2.count("polyline"), 0u);
@@ -114,7 +117,8 @@ TEST(Plot, WritesSvgAndPngAndRejectsOtherTypes) {
   EXPECT_EQ(png.substr(1, 3), "PNG");
   // The IHDR width is the SVG's width (1200).
   const auto be32 = [&](std::size_t o) {
-    return (static_cast<unsigned char>(png[o]) << 24) | (static_cast<unsigned char>(png[o + 1]) << 16) |
+    return (static_cast<unsigned char>(png[o]) << 24) |
+           (static_cast<unsigned char>(png[o + 1]) << 16) |
            (static_cast<unsigned char>(png[o + 2]) << 8) | static_cast<unsigned char>(png[o + 3]);
   };
   EXPECT_EQ(be32(16), 1200);
@@ -128,8 +132,10 @@ TEST(Report, OpensInHeadlessChromiumWithoutErrors) {
   in.data = inplane_data(*make_brdf(doc));
   in.data_name = "inplane.csv";
   in.fit = doc;
-  in.fit->stddev = {{"ka", {1e-4, 1e-4, 1e-4}}, {"kd", {1e-3, 1e-3, 1e-3}},
-                    {"ks", {2e-3, 2e-3, 2e-3}}, {"ns", 0.3}};
+  in.fit->stddev = {{"ka", {1e-4, 1e-4, 1e-4}},
+                    {"kd", {1e-3, 1e-3, 1e-3}},
+                    {"ks", {2e-3, 2e-3, 2e-3}},
+                    {"ns", 0.3}};
   FitInfo info;
   info.samples = in.data.size();
   info.converged = true;
@@ -150,9 +156,11 @@ TEST(Report, OpensInHeadlessChromiumWithoutErrors) {
   EXPECT_NE(html.find("session.device"), std::string::npos);
 
   std::string out, err;
-  const int rc = run_chromium({"--dump-dom", "--enable-logging=stderr", "--v=0",
-                               "file://" + (dir / "r.html").string()},
-                              &out, &err);
+  // Offline: no host name resolves.
+  const int rc =
+      run_chromium({"--dump-dom", "--enable-logging=stderr", "--v=0",
+                    "--host-resolver-rules=MAP * ~NOTFOUND", "file://" + (dir / "r.html").string()},
+                   &out, &err);
   ASSERT_EQ(rc, 0) << err;
   std::smatch m;
   ASSERT_TRUE(std::regex_search(out, m, std::regex("id=\"render-check\"[^>]*")));
@@ -161,10 +169,12 @@ TEST(Report, OpensInHeadlessChromiumWithoutErrors) {
   EXPECT_NE(check.find("data-broken-images=\"0\""), std::string::npos) << check;
   EXPECT_NE(check.find("data-images=\"4\""), std::string::npos) << check;
   EXPECT_NE(check.find("data-svgs=\"1\""), std::string::npos) << check;
+  EXPECT_NE(check.find("data-external-requests=\"0\""), std::string::npos) << check;
   // No console errors from the page in Chromium's log.
   EXPECT_EQ(err.find("Uncaught"), std::string::npos) << err;
-  EXPECT_EQ(err.find("CONSOLE(") != std::string::npos && err.find(":ERROR:CONSOLE") != std::string::npos,
-            false)
+  EXPECT_EQ(
+      err.find("CONSOLE(") != std::string::npos && err.find(":ERROR:CONSOLE") != std::string::npos,
+      false)
       << err;
 
   // The check itself must be able to fail: a page with a script error.
@@ -175,4 +185,23 @@ TEST(Report, OpensInHeadlessChromiumWithoutErrors) {
   run_chromium({"--dump-dom", "file://" + (dir / "bad.html").string()}, &out2, nullptr);
   ASSERT_TRUE(std::regex_search(out2, m, std::regex("id=\"render-check\"[^>]*")));
   EXPECT_NE(m[0].str().find("data-errors=\"1\""), std::string::npos) << m[0];
+
+  // ... and so must the checks for console errors and for resources fetched from outside.
+  std::string bad2 = report_html(in, {96, false});
+  bad2.insert(bad2.find("</body>"),
+              "<img src=\"http://gonio-report-test.invalid/x.png\" alt=\"\">\n"
+              "<script>console.error('reported');</script>\n");
+  std::ofstream(dir / "bad2.html") << bad2;
+  std::string out3;
+  run_chromium({"--dump-dom", "--host-resolver-rules=MAP * ~NOTFOUND",
+                "file://" + (dir / "bad2.html").string()},
+               &out3, nullptr);
+  ASSERT_TRUE(std::regex_search(out3, m, std::regex("id=\"render-check\"[^>]*")));
+  const std::string check2 = m[0];
+  EXPECT_NE(check2.find("data-errors=\"2\""), std::string::npos) << check2;
+  EXPECT_NE(check2.find("console.error: reported"), std::string::npos) << check2;
+  EXPECT_NE(check2.find("failed to load http://gonio-report-test.invalid/x.png"), std::string::npos)
+      << check2;
+  EXPECT_NE(check2.find("data-external-requests=\"1\""), std::string::npos) << check2;
+  EXPECT_NE(check2.find("data-broken-images=\"1\""), std::string::npos) << check2;
 }
