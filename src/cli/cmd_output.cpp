@@ -1,7 +1,9 @@
 // Sub-commands of the output group: `export` (a material for renderers), `render` (a preview
 // image), `plot` (slices of data against a fit) and `report` (one self-contained HTML page).
 #include <algorithm>
+#include <cctype>
 #include <filesystem>
+#include <initializer_list>
 #include <iostream>
 #include <memory>
 #include <optional>
@@ -27,6 +29,20 @@ namespace {
 namespace fs = std::filesystem;
 using namespace gonio::output;
 
+// Checks the output file's type before any work is done: UsageError naming the file otherwise.
+void require_extension(const std::string& path, std::initializer_list<const char*> exts,
+                       const char* what) {
+  std::string ext = fs::path(path).extension().string();
+  std::transform(ext.begin(), ext.end(), ext.begin(),
+                 [](unsigned char c) { return static_cast<char>(std::tolower(c)); });
+  std::string known;
+  for (const char* e : exts) {
+    if (ext == e) return;
+    known += known.empty() ? e : std::string(" or ") + e;
+  }
+  throw UsageError(path + ": unknown " + what + " type '" + ext + "' (use " + known + ")");
+}
+
 void register_export(CLI::App& app) {
   auto* cmd = app.add_subcommand("export", "write a fitted material for a renderer");
   struct Args {
@@ -38,7 +54,10 @@ void register_export(CLI::App& app) {
   cmd->add_option("--to", a->format,
                   "mtl | mitsuba | mitsuba3 | pbrt | gltf | brdf-explorer | merl")
       ->required();
-  cmd->add_option("-o,--output", a->out, "output file (gltf: .gltf or .glb)")->required();
+  cmd->add_option("-o,--output", a->out,
+                  "output file (gltf: .gltf or .glb), or a folder to write the format's default "
+                  "file name in")
+      ->required();
   cmd->add_option("--obj", a->obj, "mtl: also write a sphere OBJ using the material");
   cmd->add_option("--name", a->name, "material name in the output");
   cmd->add_flag("--json", a->json, "print the export report as JSON");
@@ -48,7 +67,9 @@ void register_export(CLI::App& app) {
     ExportOptions opts;
     opts.material_name = a->name;
     if (!a->obj.empty()) opts.obj = fs::path(a->obj);
-    const ExportReport rep = export_material(doc, f, a->out, opts);
+    fs::path out = a->out;
+    if (fs::is_directory(out)) out /= default_file_name(f);
+    const ExportReport rep = export_material(doc, f, out, opts);
     if (a->json) {
       std::cout << rep.to_json().dump(2) << "\n";
       return;
@@ -86,6 +107,7 @@ void register_render(CLI::App& app) {
   cmd->add_flag("--floor", a->floor, "put a grey floor under the object");
   cmd->callback([a] {
     if (a->size < 8 || a->size > 8192) throw UsageError("--size must be between 8 and 8192");
+    require_extension(a->out, {".png", ".exr"}, "image");
     RenderOptions o;
     o.width = o.height = a->size;
     o.shading = parse_shading(a->shading);
@@ -132,6 +154,7 @@ void register_plot(CLI::App& app) {
       ->delimiter(',');
   cmd->add_option("-o,--output", a->out, "PLOT.svg or PLOT.png")->required();
   cmd->callback([a] {
+    require_extension(a->out, {".svg", ".png"}, "plot");
     const SampleSet data = read_samples(a->data);
     BrdfPtr fit;
     if (!a->fit.empty()) fit = make_brdf(read_material(a->fit));
@@ -171,14 +194,17 @@ void register_report(CLI::App& app) {
                   "a measured material (MERL .binary or store) rendered beside the fit");
   cmd->add_option("-o,--output", a->out, "REPORT.html")->required();
   cmd->callback([a] {
+    require_extension(a->out, {".html", ".htm"}, "report");
     ReportInputs in;
     fs::path data_path = a->input;
     if (fs::is_directory(data_path)) {
       in.session = session_facts(data_path);
       in.title = "gonio report: session " + data_path.filename().string();
       const auto found = session_data(data_path);
-      if (found) data_path = *found;
-      else data_path.clear();
+      if (found)
+        data_path = *found;
+      else
+        data_path.clear();
     } else {
       in.title = "gonio report: " + data_path.filename().string();
     }

@@ -7,3 +7,6 @@ gonio_add_test(gonio_output_tests SOURCES ${output_tests} LIBS gonio_output assi
                EXPAT::EXPAT)
 target_compile_definitions(gonio_output_tests PRIVATE
                            GONIO_JS_TOOLS="${PROJECT_SOURCE_DIR}/tools/js")
+# test_cli_output.cpp runs the gonio executable.
+target_compile_definitions(gonio_output_tests PRIVATE GONIO_EXE="$<TARGET_FILE:gonio>")
+add_dependencies(gonio_output_tests gonio)
