@@ -21,6 +21,7 @@
 #include <cstring>
 #include <exception>
 #include <fstream>
+#include <utility>
 
 #include "gonio/core/error.hpp"
 
@@ -168,13 +169,16 @@ void check_exr_headers(std::span<const uint8_t> b, const std::string& source) {
   if (b.size() < 8 || !looks_like_exr(b.data(), b.size())) fail("no OpenEXR magic number");
   const uint32_t flags = static_cast<uint32_t>(b[5]) | static_cast<uint32_t>(b[6]) << 8 |
                          static_cast<uint32_t>(b[7]) << 16;
-  const bool multipart = (flags & 0x10) != 0;  // bit 12 of the version field
+  const bool multipart = (flags & 0x10) != 0;                   // bit 12 of the version field
+  const std::size_t max_name = (flags & 0x04) != 0 ? 255 : 31;  // bit 10: long names
   std::size_t pos = 8;
   auto read_name = [&](const char* what) {
     const std::size_t start = pos;
     while (pos < b.size() && b[pos] != 0) ++pos;
     if (pos >= b.size()) fail(std::string("header truncated in an attribute ") + what);
-    if (pos - start > 255) fail(std::string("attribute ") + what + " longer than 255 bytes");
+    if (pos - start > max_name)
+      fail(std::string("attribute ") + what + " longer than " + std::to_string(max_name) +
+           " bytes");
     ++pos;
     return std::string(reinterpret_cast<const char*>(b.data()) + start, pos - 1 - start);
   };
@@ -191,7 +195,7 @@ void check_exr_headers(std::span<const uint8_t> b, const std::string& source) {
         break;
       }
       const std::string name = read_name("name");
-      (void)read_name("type");
+      const std::string type = read_name("type");
       if (b.size() - pos < 4) fail("header truncated in attribute '" + name + "'");
       const int32_t size = static_cast<int32_t>(
           static_cast<uint32_t>(b[pos]) | static_cast<uint32_t>(b[pos + 1]) << 8 |
@@ -200,6 +204,76 @@ void check_exr_headers(std::span<const uint8_t> b, const std::string& source) {
       if (size < 0 || static_cast<std::size_t>(size) > b.size() - pos)
         fail("attribute '" + name + "' declares " + std::to_string(size) +
              " bytes, more than the file holds (truncated or corrupt)");
+      // The library reads fixed-size and self-delimiting values by their type, not by the
+      // declared size; a mismatch would desynchronise it from this walk.
+      static const std::pair<const char*, int> kFixed[] = {{"int", 4},
+                                                           {"float", 4},
+                                                           {"double", 8},
+                                                           {"box2i", 16},
+                                                           {"box2f", 16},
+                                                           {"v2i", 8},
+                                                           {"v2f", 8},
+                                                           {"v2d", 16},
+                                                           {"v3i", 12},
+                                                           {"v3f", 12},
+                                                           {"v3d", 24},
+                                                           {"m33f", 36},
+                                                           {"m33d", 72},
+                                                           {"m44f", 64},
+                                                           {"m44d", 128},
+                                                           {"compression", 1},
+                                                           {"lineOrder", 1},
+                                                           {"envmap", 1},
+                                                           {"deepImageState", 1},
+                                                           {"tiledesc", 9},
+                                                           {"rational", 8},
+                                                           {"timecode", 8},
+                                                           {"keycode", 28},
+                                                           {"chromaticities", 32}};
+      for (const auto& [t, n] : kFixed)
+        if (type == t && size != n)
+          fail("attribute '" + name + "' of type " + type + " declares " + std::to_string(size) +
+               " bytes, not " + std::to_string(n));
+      if (type == "chlist") {  // entries: name, 16 bytes; a null name ends the list
+        std::size_t q = pos;
+        const std::size_t end = pos + static_cast<std::size_t>(size);
+        while (q < end && b[q] != 0) {
+          while (q < end && b[q] != 0) ++q;
+          q += 1 + 16;
+        }
+        if (q + 1 != end) fail("channel list '" + name + "' does not match its declared size");
+      }
+      if (type == "preview") {
+        if (size < 8) fail("preview attribute too short");
+        const auto pw = static_cast<uint64_t>(
+            static_cast<uint32_t>(b[pos]) | static_cast<uint32_t>(b[pos + 1]) << 8 |
+            static_cast<uint32_t>(b[pos + 2]) << 16 | static_cast<uint32_t>(b[pos + 3]) << 24);
+        const auto ph = static_cast<uint64_t>(
+            static_cast<uint32_t>(b[pos + 4]) | static_cast<uint32_t>(b[pos + 5]) << 8 |
+            static_cast<uint32_t>(b[pos + 6]) << 16 | static_cast<uint32_t>(b[pos + 7]) << 24);
+        if (pw * ph * 4 != static_cast<uint64_t>(size) - 8)
+          fail("preview image does not match its declared size");
+      }
+      auto i32_at = [&](std::size_t at) {
+        return static_cast<int64_t>(static_cast<int32_t>(
+            static_cast<uint32_t>(b[at]) | static_cast<uint32_t>(b[at + 1]) << 8 |
+            static_cast<uint32_t>(b[at + 2]) << 16 | static_cast<uint32_t>(b[at + 3]) << 24));
+      };
+      // The library sizes its tables from the data window and the chunk count: every chunk
+      // costs at least an 8-byte offset, and a chunk holds at most 256 scanlines.
+      const auto limit = static_cast<int64_t>(b.size()) * 32 + 64;
+      if (name == "dataWindow" && type == "box2i" && size == 16) {
+        const int64_t w = i32_at(pos + 8) - i32_at(pos) + 1;
+        const int64_t h = i32_at(pos + 12) - i32_at(pos + 4) + 1;
+        if (w <= 0 || h <= 0 || w > limit || h > limit)
+          fail("data window " + std::to_string(w) + " x " + std::to_string(h) +
+               " is not justified by the file size");
+      }
+      if (name == "chunkCount" && type == "int" && size == 4) {
+        const int64_t n = i32_at(pos);
+        if (n < 0 || n > static_cast<int64_t>(b.size() / 8))
+          fail("chunk count " + std::to_string(n) + " is not justified by the file size");
+      }
       pos += static_cast<std::size_t>(size);
     }
     if (!multipart) return;

@@ -180,3 +180,30 @@ TEST(StoreFile, AbsurdHeaderAttributeSizeIsRefusedBeforeAllocating) {
             std::string::npos);
   std::filesystem::remove_all(dir);
 }
+
+TEST(StoreFile, AbsurdDataWindowAndChunkCountAreRefused) {
+  const auto dir = test::temp_dir("window");
+  write_store(dir / "m.exr", sample_contents());
+  const auto good = test::read_bytes(dir / "m.exr");
+  auto value_of = [&](const std::string& name, const std::string& type) {
+    const std::string key = name + '\0' + type + '\0';
+    const auto it = std::search(good.begin(), good.end(), key.begin(), key.end());
+    EXPECT_NE(it, good.end()) << name;
+    return static_cast<std::size_t>(it - good.begin()) + key.size() + 4;  // past the size
+  };
+  auto forged = good;
+  const std::size_t window = value_of("dataWindow", "box2i");
+  for (int k = 0; k < 4; ++k) forged[window + 12 + k] = k == 3 ? 0x40 : 0;  // ymax = 2^30
+  test::write_bytes(dir / "window.exr", forged);
+  std::string e = error_of([&] { read_store(dir / "window.exr"); });
+  EXPECT_NE(e.find("window.exr"), std::string::npos) << e;
+  EXPECT_NE(e.find("data window"), std::string::npos) << e;
+  forged = good;
+  const std::size_t chunks = value_of("chunkCount", "int");
+  for (int k = 0; k < 4; ++k) forged[chunks + k] = k == 3 ? 0x20 : 0;
+  test::write_bytes(dir / "chunks.exr", forged);
+  e = error_of([&] { read_store(dir / "chunks.exr"); });
+  EXPECT_NE(e.find("chunks.exr"), std::string::npos) << e;
+  EXPECT_NE(e.find("chunk count"), std::string::npos) << e;
+  std::filesystem::remove_all(dir);
+}
