@@ -66,8 +66,8 @@ CalibratedValue calibrate(const Calibration& cal, std::size_t channel, double re
   const double read2 = dark.read_sigma_w * dark.read_sigma_w;
   const double dark_mean_var = dark.readings > 0 ? read2 / dark.readings : 0.0;
   const double drift = cal.dark_drift_rel * dark.range_w;
-  const double signal_var =
-      ch.shot_w * std::max(signal, 0.0) + read2 + dark_mean_var + drift * drift;
+  // The reading's own noise, independent from one sample to the next.
+  const double signal_var = ch.shot_w * std::max(signal, 0.0) + read2 + drift * drift;
 
   double k = 0;
   if (cal.method == CalibrationMethod::Absolute) {
@@ -79,9 +79,10 @@ CalibratedValue calibrate(const Calibration& cal, std::size_t channel, double re
   const double den = ch.reference_w;
   CalibratedValue v;
   v.fr = k * signal / den;
-  const double var =
-      k * k * signal_var / (den * den) + v.fr * v.fr * ch.reference_variance_w2 / (den * den);
-  v.sigma = std::sqrt(var);
+  v.sigma = std::sqrt(k * k * signal_var) / den;
+  // The errors of the dark mean (shared by every reading on the range) and of the reference
+  // mean (shared by every reading): common to many samples, so kept out of sigma.
+  v.systematic = std::sqrt(k * k * dark_mean_var + v.fr * v.fr * ch.reference_variance_w2) / den;
   return v;
 }
 
@@ -148,15 +149,32 @@ Calibration measure_calibration(Radiometer& meter, int channel_count, Calibratio
               [](const DarkLevel& a, const DarkLevel& b) { return a.range_w < b.range_w; });
   }
 
-  // The reference on the range auto-ranging picks, then held fixed for the repeats.
+  // The reference on the smallest range that holds it, then held fixed for the repeats. Auto
+  // range starts there; a beam just above a range's nominal full scale (1 mW on the 1 mW range
+  // plus the dark) is still read on that range when the meter does not report it over range,
+  // with the range's read noise instead of ten times more on the next one.
   fixture.set_target(CalibrationFixture::Target::Reference);
   fixture.set_shutter(true);
   for (int c = 0; c < channel_count; ++c) {
     auto& ch = cal.channels[static_cast<std::size_t>(c)];
     meter.set_auto_range(c, true);
     (void)reading(c);
-    const double range = meter.range(c);
+    double range = meter.range(c);
     meter.set_auto_range(c, false);
+    for (auto it = std::find_if(ch.darks.rbegin(), ch.darks.rend(),
+                                [&](const DarkLevel& d) { return d.range_w < range * (1 - 1e-6); });
+         it != ch.darks.rend(); ++it) {
+      meter.set_range(c, it->range_w);
+      try {
+        (void)reading(c);
+      } catch (const DeviceError& e) {
+        if (e.kind() != DeviceError::Kind::Other ||
+            std::string(e.what()).find("saturat") == std::string::npos)
+          throw;
+        break;
+      }
+      range = meter.range(c);
+    }
     meter.set_range(c, range);
     const double actual_range = meter.range(c);
     std::vector<double> values;

@@ -1,8 +1,8 @@
 // Parsing of device URIs (sim[:k=v,...], usb[:rig=RIG.json]) and of the simulated fault list.
 #include <charconv>
 #include <cmath>
-#include <stdexcept>
 #include <set>
+#include <stdexcept>
 
 #include "gonio/acquisition/simulated_rig.hpp"
 #include "gonio/core/error.hpp"
@@ -71,6 +71,10 @@ SimFaults parse_sim_faults(const std::string& text) {
     if (kind == "timeout") {
       f.timeout_every = arg.empty() ? 50 : parse_count(arg, "timeout interval");
       if (f.timeout_every < 2) throw UsageError("faults: timeout interval must be at least 2");
+    } else if (kind == "corrupt" || kind == "truncate") {
+      std::uint64_t& every = kind == "corrupt" ? f.corrupt_every : f.truncate_every;
+      every = arg.empty() ? 50 : parse_count(arg, kind + " interval");
+      if (every < 2) throw UsageError("faults: " + kind + " interval must be at least 2");
     } else if (kind == "disconnect") {
       f.disconnect_after = arg.empty() ? 500 : parse_count(arg, "disconnect point");
       if (f.disconnect_after == 0) throw UsageError("faults: disconnect point must be positive");
@@ -104,8 +108,10 @@ SimFaults parse_sim_faults(const std::string& text) {
         f.stall_from_sample = parse_count(where, "sample number");
       }
     } else {
-      throw UsageError("faults: unknown fault '" + item +
-                       "' (timeout[:N], disconnect[:N], saturate, limit:AXIS@DEG, stall:AXIS@N)");
+      throw UsageError(
+          "faults: unknown fault '" + item +
+          "' (timeout[:N], corrupt[:N], truncate[:N], disconnect[:N], saturate, limit:AXIS@DEG, "
+          "stall:AXIS@N)");
     }
     if (plus == std::string::npos) break;
     pos = plus + 1;

@@ -197,11 +197,16 @@ class FaultPolicy {
                             {"operation", what},
                             {"kind", kind_name(e.kind())},
                             {"sample", sample_json()}};
-        if (e.kind() == DeviceError::Kind::Timeout) {
+        // A timeout or a malformed reply (corrupted or truncated frame; the drivers resynchronise
+        // their framing before reporting it) is retried: every operation the session repeats is
+        // idempotent (absolute moves, settings, readings).
+        if (e.kind() == DeviceError::Kind::Timeout || e.kind() == DeviceError::Kind::Protocol) {
           if (++timeouts > opts_.max_retries) {
             log_.write("fault", e.what(), where);
-            throw SessionStop{device + ": " + what + " timed out " + std::to_string(timeouts) +
-                              " times in a row (" + e.what() + ")"};
+            throw SessionStop{device + ": " + what +
+                              (e.kind() == DeviceError::Kind::Timeout ? " timed out "
+                                                                      : " got a malformed reply ") +
+                              std::to_string(timeouts) + " times in a row (" + e.what() + ")"};
           }
           const auto backoff = opts_.first_backoff * (1 << (timeouts - 1));
           log_.write("fault",
@@ -348,6 +353,8 @@ std::size_t next_range_index(const std::vector<double>& ranges, std::size_t curr
   return current;
 }
 
+constexpr std::size_t kNone = ~std::size_t{0};
+
 class Acquisition {
  public:
   Acquisition(const Plan& plan, const Rig& rig, RigDevices& devices, const SessionOptions& opts)
@@ -364,6 +371,8 @@ class Acquisition {
   void stop_all_axes();
   void reopen_stage(Axis axis, MotionStage& st);
   void configure_meter(Radiometer& m);
+  void remember(const SampleRecord& r);
+  void start_ranges(std::size_t index);
   bool stop_requested(int level) const { return opts_.stop && opts_.stop->load() >= level; }
   std::string axis_label(Axis a) const {
     return "axis " + to_string(a) + " (stage " + rig_.axis(a).serial + ")";
@@ -387,6 +396,13 @@ class Acquisition {
   std::array<StageStatus, kAxisCount> stage_status_{};
   std::vector<std::size_t> range_index_;  // per channel
   std::vector<double> meter_range_;       // last range set on the meter
+  // The range and reading of every recorded sample (plan index * channels + channel) and the
+  // previous reachable plan point of each: the range a sample starts on is a function of the
+  // previous point's record, so it is the same whether that point was measured just before, by
+  // an earlier run, or again after its record was damaged.
+  std::vector<double> recorded_range_, recorded_reading_;
+  std::vector<char> recorded_;
+  std::vector<std::size_t> previous_reachable_;
   std::size_t records_this_run_ = 0;
 };
 
@@ -536,6 +552,29 @@ void Acquisition::configure_meter(Radiometer& m) {
   }
 }
 
+void Acquisition::remember(const SampleRecord& r) {
+  if (r.index >= recorded_.size() || recorded_[r.index]) return;
+  recorded_[r.index] = 1;
+  for (std::size_t c = 0; c < channels_.size(); ++c) {
+    recorded_range_[r.index * channels_.size() + c] = r.range_w[c];
+    recorded_reading_[r.index * channels_.size() + c] = r.reading_w[c];
+  }
+}
+
+void Acquisition::start_ranges(std::size_t index) {
+  const std::size_t prev = previous_reachable_[index];
+  for (std::size_t c = 0; c < channels_.size(); ++c) {
+    const auto ranges = calibrated_ranges(cal_, c);
+    if (prev != kNone && recorded_[prev]) {
+      const std::size_t k = prev * channels_.size() + c;
+      range_index_[c] =
+          next_range_index(ranges, nearest_index(ranges, recorded_range_[k]), recorded_reading_[k]);
+    } else {
+      range_index_[c] = nearest_index(ranges, opts_.initial_range_w);
+    }
+  }
+}
+
 void Acquisition::stop_all_axes() {
   for (auto& st : dev_.stages) {
     if (!st) continue;
@@ -620,6 +659,7 @@ void Acquisition::measure(std::size_t index, const AxisAngles& target) {
     if (dev_.before_reading) dev_.before_reading(index, reading);
     ++reading;
   };
+  start_ranges(index);
   for (std::size_t c = 0; c < channels_.size(); ++c) {
     const int mc = static_cast<int>(c);
     const auto ranges = calibrated_ranges(cal_, c);
@@ -658,6 +698,7 @@ void Acquisition::measure(std::size_t index, const AxisAngles& target) {
   if (stop_requested(2)) return;  // abandoned: not recorded, measured again on resume
   rec.rig_time_ns = log_->rig_ns();
   writer_->append(rec);
+  remember(rec);
   ++records_this_run_;
   if (opts_.after_record) opts_.after_record(records_this_run_);
 }
@@ -733,19 +774,23 @@ SessionResult Acquisition::run() {
                                                 scan.valid_end);
       open_devices();
       calibrate_or_load();
-      // Range state: where the last recorded sample left each channel.
+      // Range state: set before each sample from the previous plan point's record.
       range_index_.assign(channels_.size(), 0);
       meter_range_.assign(channels_.size(), 0.0);
       for (std::size_t c = 0; c < channels_.size(); ++c) {
-        const auto ranges = calibrated_ranges(cal_, c);
-        if (ranges.empty()) throw Error(paths_.calibration().string() + ": no dark levels");
-        range_index_[c] = nearest_index(ranges, opts_.initial_range_w);
-        if (!scan.records.empty()) {
-          const auto& last = scan.records.back();
-          range_index_[c] =
-              next_range_index(ranges, nearest_index(ranges, last.range_w[c]), last.reading_w[c]);
-        }
+        if (calibrated_ranges(cal_, c).empty())
+          throw Error(paths_.calibration().string() + ": no dark levels");
         meter_->set_auto_range(static_cast<int>(c), false);
+      }
+      recorded_range_.assign(plan_.points.size() * channels_.size(), 0.0);
+      recorded_reading_.assign(plan_.points.size() * channels_.size(), 0.0);
+      recorded_.assign(plan_.points.size(), 0);
+      for (const auto& r : scan.records)
+        if (r.index < recorded_.size() && !recorded_[r.index]) remember(r);
+      previous_reachable_.assign(plan_.points.size(), kNone);
+      for (std::size_t i = 0, last = kNone; i < plan_.points.size(); ++i) {
+        previous_reachable_[i] = last;
+        if (targets[i]) last = i;
       }
       for (std::size_t i = 0; i < plan_.points.size(); ++i) {
         if (done[i] || !targets[i]) continue;
@@ -835,6 +880,9 @@ SampleSet pack_session(const fs::path& dir, PackReport* report) {
     throw Error(dir.string() + ": the session has no calibration yet (nothing was measured)");
   PackReport rep;
   rep.planned = s.plan.points.size();
+  for (const auto& ch : s.calibration->channels)
+    rep.scale_rel_sigma.push_back(
+        ch.reference_w > 0 ? std::sqrt(ch.reference_variance_w2) / ch.reference_w : 0.0);
   for (const auto& p : s.journal.problems) rep.warnings.push_back("journal: " + p);
   std::vector<const SampleRecord*> by_index(s.plan.points.size(), nullptr);
   for (const auto& r : s.journal.records) {

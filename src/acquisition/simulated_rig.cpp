@@ -233,8 +233,10 @@ RigDevices make_simulated_rig(const Rig& rig, const SimulationConfig& config) {
   parts->clock = config.realtime ? system_clock() : std::make_shared<VirtualClock>();
   parts->bus = std::make_shared<SimulatedBus>(parts->clock);
   const SimFaults& faults = config.faults;
-  const int limit_axis = faults.limit_axis.empty() ? -1 : static_cast<int>(parse_axis(faults.limit_axis));
-  const int stall_axis = faults.stall_axis.empty() ? -1 : static_cast<int>(parse_axis(faults.stall_axis));
+  const int limit_axis =
+      faults.limit_axis.empty() ? -1 : static_cast<int>(parse_axis(faults.limit_axis));
+  const int stall_axis =
+      faults.stall_axis.empty() ? -1 : static_cast<int>(parse_axis(faults.stall_axis));
 
   // One simulated K10CR1-like controller per axis.
   for (int i = 0; i < kAxisCount; ++i) {
@@ -247,8 +249,14 @@ RigDevices make_simulated_rig(const Rig& rig, const SimulationConfig& config) {
     c.acceleration_deg_s2 = a.acceleration_deg_s2;
     c.home_velocity_deg_s = a.max_velocity_deg_s;
     c.backlash_deg = a.backlash_deg;
+    const auto stream = static_cast<std::uint64_t>(i);
     if (faults.timeout_every)
-      c.faults.drop_reply_at = dropped_replies(faults.timeout_every, config.seed, 100 + static_cast<std::uint64_t>(i));
+      c.faults.drop_reply_at = dropped_replies(faults.timeout_every, config.seed, 100 + stream);
+    if (faults.corrupt_every)
+      c.faults.corrupt_reply_at = dropped_replies(faults.corrupt_every, config.seed, 200 + stream);
+    if (faults.truncate_every)
+      c.faults.truncate_reply_at =
+          dropped_replies(faults.truncate_every, config.seed, 300 + stream);
     if (faults.disconnect_after && static_cast<Axis>(i) == Axis::Omega)
       c.faults.disconnect_at_transfer = faults.disconnect_after;
     if (i == limit_axis) c.faults.limit_at_deg = faults.limit_deg + a.home_offset_deg;
@@ -258,20 +266,23 @@ RigDevices make_simulated_rig(const Rig& rig, const SimulationConfig& config) {
   }
 
   // The bench sees the geometry of the encoders (the stages' real output positions).
-  const double omega_d = aperture_solid_angle(rig.detector.aperture_radius_mm, rig.detector.distance_mm);
+  const double omega_d =
+      aperture_solid_angle(rig.detector.aperture_radius_mm, rig.detector.distance_mm);
   OpticalBenchConfig bench_cfg;
   bench_cfg.source_power_w = {rig.source.beam_power_w};
   bench_cfg.detector_solid_angle_sr = omega_d;
   bench_cfg.stray_fraction = config.stray_fraction;
   std::weak_ptr<SimulatedRigParts> weak = parts;
   std::array<double, kAxisCount> offsets{};
-  for (int i = 0; i < kAxisCount; ++i) offsets[static_cast<std::size_t>(i)] = rig.axes[static_cast<std::size_t>(i)].home_offset_deg;
+  for (int i = 0; i < kAxisCount; ++i)
+    offsets[static_cast<std::size_t>(i)] = rig.axes[static_cast<std::size_t>(i)].home_offset_deg;
   parts->bench = std::make_shared<OpticalBench>(bench_cfg, config.material, [weak, offsets] {
     const auto p = weak.lock();
     AxisAngles a;
     if (p)
       for (int i = 0; i < kAxisCount; ++i)
-        a[static_cast<Axis>(i)] = p->controllers[static_cast<std::size_t>(i)]->output_deg() - offsets[static_cast<std::size_t>(i)];
+        a[static_cast<Axis>(i)] = p->controllers[static_cast<std::size_t>(i)]->output_deg() -
+                                  offsets[static_cast<std::size_t>(i)];
     return forward_kinematics(a);
   });
 
@@ -288,6 +299,15 @@ RigDevices make_simulated_rig(const Rig& rig, const SimulationConfig& config) {
   if (faults.timeout_every)
     for (std::uint64_t k : dropped_replies(faults.timeout_every, config.seed, 99))
       meter_cfg.faults.replies.emplace_back(k, ReplyFault::NoReply);
+  if (faults.corrupt_every) {
+    const auto at = dropped_replies(faults.corrupt_every, config.seed, 199);
+    for (std::size_t n = 0; n < at.size(); ++n)
+      meter_cfg.faults.replies.emplace_back(at[n],
+                                            n % 2 ? ReplyFault::Garbage : ReplyFault::WrongTag);
+  }
+  if (faults.truncate_every)
+    for (std::uint64_t k : dropped_replies(faults.truncate_every, config.seed, 299))
+      meter_cfg.faults.replies.emplace_back(k, ReplyFault::Truncated);
   meter_cfg.faults.disconnect_at_transfer = faults.disconnect_after;
   parts->meter = std::make_shared<SimulatedPm100>(meter_cfg, parts->bench, parts->clock);
   parts->bus->add(std::make_shared<ReconnectingMeter>(parts->meter));
@@ -301,10 +321,13 @@ RigDevices make_simulated_rig(const Rig& rig, const SimulationConfig& config) {
     sc.serial = a.serial;
     sc.stage_model = a.stage_model;
     sc.counts_per_degree = a.counts_per_degree;
-    dev.stages[static_cast<std::size_t>(i)] = std::make_unique<AptStage>(*parts->bus, sc, parts->clock);
+    dev.stages[static_cast<std::size_t>(i)] =
+        std::make_unique<AptStage>(*parts->bus, sc, parts->clock);
   }
   pm100::Options mo;
   mo.channels = meter_cfg.channels;
+  // The session retries (with back-off) and logs every fault itself.
+  mo.read_retries = 0;
   dev.meter = Pm100Radiometer::open(*parts->bus, rig.radiometer.serial, mo, parts->clock);
   const auto& channels = config.material->channels();
   dev.fixture = std::make_unique<SimFixture>(parts->bench, config.material,
@@ -348,9 +371,10 @@ class OperatorFixture final : public CalibrationFixture {
     ask(open ? "Open the source shutter" : "Close the source shutter");
   }
   void set_target(Target t) override {
-    ask(t == Target::Reference ? "Put the reference in place (absolute method: remove the sample and "
-                                 "turn the detector into the beam)"
-                               : "Mount the sample and turn the detector back");
+    ask(t == Target::Reference
+            ? "Put the reference in place (absolute method: remove the sample and "
+              "turn the detector into the beam)"
+            : "Mount the sample and turn the detector back");
   }
 
  private:
@@ -398,6 +422,7 @@ RigDevices open_rig_devices(const DeviceUri& uri, const Rig& rig, bool realtime)
   }
   pm100::Options mo;
   mo.channels = static_cast<int>(rig.radiometer.channels.size());
+  mo.read_retries = 0;
   dev.meter = Pm100Radiometer::open(*bus, rig.radiometer.serial, mo, dev.clock);
   dev.fixture = std::make_unique<OperatorFixture>();
   dev.keep_alive = bus;

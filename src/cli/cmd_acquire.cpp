@@ -2,8 +2,6 @@
 // an acquisition session and packs it; `gonio pack SESSION -o OUT` writes a session's calibrated
 // samples. SIGINT / SIGTERM end the session after the current sample (a second one abandons it)
 // with the journal flushed, so --resume continues where it stopped.
-#include <signal.h>
-
 #include <atomic>
 #include <cstdint>
 #include <filesystem>
@@ -15,6 +13,7 @@
 #include "gonio/acquisition/progress.hpp"
 #include "gonio/acquisition/session.hpp"
 #include "gonio/acquisition/simulated_rig.hpp"
+#include "gonio/acquisition/stop_signals.hpp"
 #include "gonio/core/error.hpp"
 #include "gonio/core/plan.hpp"
 
@@ -23,42 +22,6 @@ namespace gonio::cli {
 namespace {
 
 namespace fs = std::filesystem;
-
-std::atomic<int> g_stop{0};
-
-extern "C" void on_stop_signal(int) {
-  const int level = g_stop.fetch_add(1) + 1;
-  if (level >= 3) {
-    // A third request: give up at once (the journal is consistent after every record).
-    ::signal(SIGINT, SIG_DFL);
-    ::signal(SIGTERM, SIG_DFL);
-    ::raise(SIGTERM);
-  }
-}
-
-// Installs the stop handlers for the lifetime of a session and restores the old ones after.
-class StopSignals {
- public:
-  StopSignals() {
-    g_stop = 0;
-    struct sigaction sa {};
-    sa.sa_handler = on_stop_signal;
-    sigemptyset(&sa.sa_mask);
-    sa.sa_flags = SA_RESTART;
-    ::sigaction(SIGINT, &sa, &old_int_);
-    ::sigaction(SIGTERM, &sa, &old_term_);
-  }
-  ~StopSignals() {
-    ::sigaction(SIGINT, &old_int_, nullptr);
-    ::sigaction(SIGTERM, &old_term_, nullptr);
-  }
-  StopSignals(const StopSignals&) = delete;
-  StopSignals& operator=(const StopSignals&) = delete;
-
- private:
-  struct sigaction old_int_ {};
-  struct sigaction old_term_ {};
-};
 
 struct AcquireArgs {
   std::string device = "sim";
@@ -73,6 +36,13 @@ struct AcquireArgs {
   std::string calibration = "absolute";
   double reflectance = 0.99;
 };
+
+// The calibration's scale uncertainty, common to all samples and not in their sigma.
+void print_scale(const PackReport& rep) {
+  for (std::size_t c = 0; c < rep.scale_rel_sigma.size(); ++c)
+    std::cerr << "calibration scale uncertainty of channel " << c + 1 << ": "
+              << 100.0 * rep.scale_rel_sigma[c] << "% (common to all samples; not in sigma)\n";
+}
 
 void run_acquire(const AcquireArgs& a) {
   const DeviceUri uri = parse_device_uri(a.device);
@@ -105,7 +75,7 @@ void run_acquire(const AcquireArgs& a) {
   opts.calibration.method = parse_calibration_method(a.calibration);
   opts.calibration.reference_reflectance = a.reflectance;
   opts.progress = &progress;
-  opts.stop = &g_stop;
+  opts.stop = &StopSignals::requests();
   // Hardware: fsync every record (a reading takes far longer than the sync). The simulation
   // runs thousands of samples a second: group them, at most 200 records or 0.5 s wall apart.
   if (uri.scheme == "sim" && !a.realtime) {
@@ -124,6 +94,7 @@ void run_acquire(const AcquireArgs& a) {
   const PackReport rep = pack_session(a.session, out);
   for (const auto& w : rep.warnings) std::cerr << "gonio: warning: " << w << "\n";
   std::cerr << "packed " << rep.samples << " samples into " << out.string() << "\n";
+  print_scale(rep);
 }
 
 struct PackArgs {
@@ -136,6 +107,7 @@ void run_pack(const PackArgs& a) {
   for (const auto& w : rep.warnings) std::cerr << "gonio: warning: " << w << "\n";
   std::cerr << "packed " << rep.samples << " of " << rep.planned << " planned samples into "
             << a.output << "\n";
+  print_scale(rep);
 }
 
 }  // namespace

@@ -59,15 +59,20 @@ struct Calibration {
 
 // One calibrated value.
 struct CalibratedValue {
-  double fr = 0;     // 1/sr
-  double sigma = 0;  // 1/sr
+  double fr = 0;  // 1/sr
+  // 1-sigma of the reading noise (shot, read, dark drift), independent between samples; 1/sr.
+  double sigma = 0;
+  // 1-sigma of the calibration's own errors (the dark mean of the range and the reference
+  // mean), common to every sample read on the same range with the same calibration, so not a
+  // scatter between samples and not part of sigma; 1/sr.
+  double systematic = 0;
 };
 
 // f_r from a raw reading V_s (watts) taken on `range_w`, with the detector at cos theta_o:
 //   absolute: f_r = (V_s - V_d) / ((V_i - V_d) Omega_d cos theta_o)
 //   relative: f_r = (rho / pi) (V_s - V_d) / (V_ref - V_d) cos theta_o,ref / cos theta_o
-// sigma combines the variance of the reading (shot * signal + read^2 + dark-mean variance +
-// drift^2) and of the reference, to first order.
+// sigma propagates the variance of the reading (shot * signal + read^2 + drift^2) to first
+// order; `systematic` that of the dark mean and of the reference mean.
 CalibratedValue calibrate(const Calibration& cal, std::size_t channel, double reading_w,
                           double range_w, double cos_theta_o);
 
@@ -91,8 +96,10 @@ class CalibrationFixture {
 struct CalibrationOptions {
   CalibrationMethod method = CalibrationMethod::Absolute;
   std::vector<double> ranges_w = {1e-9, 1e-8, 1e-7, 1e-6, 1e-5, 1e-4, 1e-3, 1e-2};
-  int dark_readings = 16;
-  int reference_readings = 16;
+  // 64 readings estimate a read noise to about 9% and a mean to 1/8 of the read noise, for a
+  // few seconds of rig time per range.
+  int dark_readings = 64;
+  int reference_readings = 64;
   double reference_reflectance = 0.99;
   double reference_cos_theta_o = 1;
   double dark_drift_rel = 0;
@@ -106,7 +113,8 @@ struct CalibrationOptions {
 };
 
 // Runs the procedure: darks on every range with the shutter closed, then the reference readings
-// with auto range, then restores the sample and opens the shutter. Meter channels are numbered
+// on the smallest range that holds the reference without saturating, then restores the sample
+// and opens the shutter. Meter channels are numbered
 // from 0, as in the Radiometer interface; the session passes a meter that retries and reopens on
 // faults.
 Calibration measure_calibration(Radiometer& meter, int channel_count, CalibrationFixture& fixture,

@@ -103,6 +103,9 @@ SessionContents read_session(const std::filesystem::path& dir);
 
 struct PackReport {
   std::size_t samples = 0, planned = 0, skipped = 0;
+  // Per channel: the relative 1-sigma of the calibration's reference, a scale error common to
+  // every sample (not in the samples' sigma, which is the reading noise).
+  std::vector<double> scale_rel_sigma;
   std::vector<std::string> warnings;
 };
 

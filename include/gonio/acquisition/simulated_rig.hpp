@@ -32,6 +32,11 @@ DeviceUri parse_device_uri(const std::string& text);
 struct SimFaults {
   // One reply in this many from every device is lost (the host times out and retries); 0: never.
   std::uint64_t timeout_every = 0;
+  // One reply in this many from every device is corrupted (an APT frame declaring a wrong
+  // length; a USBTMC reply with a wrong bTag or text that is not a number), or cut short (half
+  // an APT frame; a USBTMC header announcing more data than follows); 0: never.
+  std::uint64_t corrupt_every = 0;
+  std::uint64_t truncate_every = 0;
   // The meter and the omega stage drop off the bus at this transfer and come back (the session
   // reopens them by serial); 0: never.
   std::uint64_t disconnect_after = 0;
@@ -44,14 +49,14 @@ struct SimFaults {
   std::string stall_axis;
   std::uint64_t stall_from_sample = 0;
 };
-// "timeout", "timeout:50", "disconnect:200", "saturate", "limit:tau@30", "stall:omega@12",
-// joined with '+'. Throws UsageError naming the bad item.
+// "timeout", "timeout:50", "corrupt:40", "truncate:40", "disconnect:200", "saturate",
+// "limit:tau@30", "stall:omega@12", joined with '+'. Throws UsageError naming the bad item.
 SimFaults parse_sim_faults(const std::string& text);
 
 struct SimulationConfig {
   BrdfPtr material;  // ground truth seen by the simulated meter
   std::string material_name = "plastic";
-  double noise = 1.0;  // scale of the detector noise model (0: noiseless)
+  double noise = 1.0;             // scale of the detector noise model (0: noiseless)
   double dark_drift_w_per_s = 0;  // detector dark drift (breaks bit-identical resumes)
   double stray_fraction = 0;      // source light reaching the detector regardless of sample
   std::uint64_t seed = 1;
