@@ -90,9 +90,7 @@ void run_fit(const FitArgs& a) {
   const FitOptions opts = options_from(a);
   if (a.data.size() == 1 && a.out_dir.empty()) {
     const FitResult r = fit_phong(read_samples(a.data[0]), opts);
-    for (const auto& w : r.info.warnings)
-      std::cerr << "gonio fit: " << a.data[0] << ": warning: " << w << "\n";
-    report(a.data[0], r);
+    report(a.data[0], r);  // the table ends with the warnings
     const MaterialDoc doc = to_material(r);
     if (!a.output.empty()) write_material(a.output, doc);
     if (a.output.empty() || a.json) std::cout << to_json(doc).dump(2) << "\n";
@@ -141,8 +139,6 @@ void run_fit(const FitArgs& a) {
       std::cerr << "gonio fit: " << a.data[i] << ": " << errors[i] << "\n";
       continue;
     }
-    for (const auto& w : results[i]->info.warnings)
-      std::cerr << "gonio fit: " << a.data[i] << ": warning: " << w << "\n";
     report(a.data[i], *results[i]);
     std::cerr << "  -> " << outputs[i].string() << "\n";
     if (a.json) all[a.data[i]] = to_json(to_material(*results[i]));
