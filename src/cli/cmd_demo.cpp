@@ -1,6 +1,7 @@
 // `gonio demo`: the main job end to end on the simulated gonioreflectometer with a built-in
 // material: plan, acquire (with progress), pack into the store, fit, export to every renderer
 // format, render, plot and report, then a summary of fitted against true parameters.
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -170,11 +171,27 @@ void run_demo(const DemoArgs& a) {
     std::cout << "material '" << a.material << "' (" << to_string(t.variant) << " Phong), "
               << fit.info.samples << " samples used of " << samples.size() << "\n";
     std::cout << "  param          true      fitted      stddev        error\n";
+    const auto& truth_channels = truth_phong->channels();
     for (std::size_t c = 0; c < m.channels(); ++c) {
-      const std::string ch = c < fit.channels.size() ? fit.channels[c].name : std::to_string(c);
-      std::cout << compare_row("ka[" + ch + "]", t.ka[c], m.ka[c], fit.stddev_ka(c)) << "\n";
-      std::cout << compare_row("kd[" + ch + "]", t.kd[c], m.kd[c], fit.stddev_kd(c)) << "\n";
-      std::cout << compare_row("ks[" + ch + "]", t.ks[c], m.ks[c], fit.stddev_ks(c)) << "\n";
+      std::string ch = c < fit.channels.size() ? fit.channels[c].name : std::to_string(c);
+      // The meter's channel sees the truth channel nearest in wavelength (532 nm: G).
+      std::size_t tc = std::min(c, truth_channels.size() - 1);
+      if (c < fit.channels.size() && fit.channels[c].wavelength_nm) {
+        double best = -1;
+        for (std::size_t k = 0; k < truth_channels.size(); ++k) {
+          if (!truth_channels[k].wavelength_nm) continue;
+          const double d =
+              std::abs(*truth_channels[k].wavelength_nm - *fit.channels[c].wavelength_nm);
+          if (best < 0 || d < best) {
+            best = d;
+            tc = k;
+          }
+        }
+      }
+      if (truth_channels[tc].name != ch) ch += " vs " + truth_channels[tc].name;
+      std::cout << compare_row("ka[" + ch + "]", t.ka[tc], m.ka[c], fit.stddev_ka(c)) << "\n";
+      std::cout << compare_row("kd[" + ch + "]", t.kd[tc], m.kd[c], fit.stddev_kd(c)) << "\n";
+      std::cout << compare_row("ks[" + ch + "]", t.ks[tc], m.ks[c], fit.stddev_ks(c)) << "\n";
     }
     std::cout << compare_row("ns", t.ns_of(0), m.ns_of(0), fit.stddev_ns(0)) << "\n";
   }
