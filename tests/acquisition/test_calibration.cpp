@@ -49,10 +49,12 @@ TEST(Calibration, AbsoluteMethodHandValues) {
   // f_r = 1e-7 / (1e-3 * 1e-3 * 0.5) = 0.2 / sr.
   const CalibratedValue v = calibrate(cal, 0, 1e-7 + 1e-9, 1e-6, 0.5);
   EXPECT_NEAR(v.fr, 0.2, 1e-12);
-  // Signal variance: shot 1e-12 * 1e-7 + read 1e-20 + dark mean 1e-20 / 10 + drift (1e-3 * 1e-6)^2
-  // = 1.111e-18 W^2; with K = 1 / (Omega cos) = 2000 and the reference term
-  // 0.2^2 * 1e-14 / 1e-6: sigma = sqrt(4.444e-6 + 4e-10) = 2.108174565827033e-3.
-  EXPECT_NEAR(v.sigma, 2.108174565827033e-3, 1e-15);
+  // Reading variance: shot 1e-12 * 1e-7 + read 1e-20 + drift (1e-3 * 1e-6)^2 = 1.11e-18 W^2;
+  // with K = 1 / (Omega cos) = 2000: sigma = sqrt(4e6 * 1.11e-18) / 1e-3 = 2.107130750570547e-3.
+  EXPECT_NEAR(v.sigma, 2.107130750570547e-3, 1e-15);
+  // Common to the samples: the dark mean, read 1e-20 / 10, and the reference mean 1e-14:
+  // sqrt(4e6 * 1e-21 + 0.2^2 * 1e-14) / 1e-3 = 6.633249580710799e-5.
+  EXPECT_NEAR(v.systematic, 6.633249580710799e-5, 1e-17);
   // The dark of the range used is subtracted: the same signal on the 1 mW range.
   const CalibratedValue w = calibrate(cal, 0, 1e-7 + 5e-8, 1e-3, 0.5);
   EXPECT_NEAR(w.fr, 0.2, 1e-12);
@@ -60,7 +62,8 @@ TEST(Calibration, AbsoluteMethodHandValues) {
   // A reading at the dark level gives zero with a sigma from the noise floor alone.
   const CalibratedValue z = calibrate(cal, 0, 1e-9, 1e-6, 1.0);
   EXPECT_NEAR(z.fr, 0.0, 1e-15);
-  EXPECT_NEAR(z.sigma, std::sqrt(1e-20 + 1e-21 + 1e-18) / (1e-3 * 1e-3), 1e-12);
+  EXPECT_NEAR(z.sigma, std::sqrt(1e-20 + 1e-18) / (1e-3 * 1e-3), 1e-12);
+  EXPECT_NEAR(z.systematic, std::sqrt(1e-21) / (1e-3 * 1e-3), 1e-12);
 }
 
 TEST(Calibration, RelativeMethodHandValues) {
@@ -70,8 +73,10 @@ TEST(Calibration, RelativeMethodHandValues) {
   const CalibratedValue v = calibrate(cal, 0, 1e-7 + 1e-9, 1e-6, 0.5);
   EXPECT_NEAR(v.fr, 0.03151267873219527, 1e-15);
   const double k = 0.99 / kPi * 2.0;
-  const double var = k * k * 1.111e-18 / 4e-12 + v.fr * v.fr * 1e-14 / 4e-12;
+  const double var = k * k * 1.11e-18 / 4e-12;
   EXPECT_NEAR(v.sigma, std::sqrt(var), 1e-12 * std::sqrt(var));
+  const double sys = k * k * 1e-21 / 4e-12 + v.fr * v.fr * 1e-14 / 4e-12;
+  EXPECT_NEAR(v.systematic, std::sqrt(sys), 1e-12 * std::sqrt(sys));
 }
 
 TEST(Calibration, RejectsImpossibleInputs) {
@@ -129,6 +134,8 @@ class ScriptedMeter final : public Radiometer {
     const double level = shutter_open && reference ? 5e-6 : 0.0;
     if (auto_) set_range(0, level);
     const double dark = range_ * 1e-3;  // each range has its own offset
+    if (level + dark > 1.1 * range_)
+      throw DeviceError(DeviceError::Kind::Other, "scripted: channel 1 saturated");
     const double dev = shutter_open && reference ? 1e-8 : 1e-10;
     return level + dark + ((n_++ % 2) ? dev : -dev);
   }
@@ -170,7 +177,7 @@ TEST(Calibration, ProcedureOnAScriptedMeter) {
     // +/- 1e-10 alternating over 4 readings: sample sigma 1e-10 sqrt(4 / 3).
     EXPECT_NEAR(ch.darks[i].read_sigma_w, 1e-10 * std::sqrt(4.0 / 3.0), 1e-22);
   }
-  // Reference: 5e-6 on the 1e-5 range, dark 1e-8 removed.
+  // Reference: 5e-6 on the 1e-5 range (the 1e-6 one saturates), dark 1e-8 removed.
   EXPECT_NEAR(ch.reference_range_w, 1e-5, 1e-17);
   EXPECT_NEAR(ch.reference_w, 5e-6, 1e-20);
   // Spread 1e-8 over 20 readings: variance 20e-16 / 19; of the mean / 20; plus the dark mean's.

@@ -7,7 +7,9 @@
 
 #include <cmath>
 #include <filesystem>
+#include <fstream>
 
+#include "gonio/acquisition/kinematics.hpp"
 #include "gonio/acquisition/session.hpp"
 #include "gonio/acquisition/simulated_rig.hpp"
 #include "gonio/core/error.hpp"
@@ -22,7 +24,8 @@ TEST(DeviceUri, ParsesSchemesAndPairs) {
   const DeviceUri a = parse_device_uri("sim");
   EXPECT_EQ(a.scheme, "sim");
   EXPECT_TRUE(a.params.empty());
-  const DeviceUri b = parse_device_uri("sim:material=glossy,noise=0.5,seed=3,faults=timeout:20+saturate");
+  const DeviceUri b =
+      parse_device_uri("sim:material=glossy,noise=0.5,seed=3,faults=timeout:20+saturate");
   EXPECT_EQ(b.params.at("material"), "glossy");
   EXPECT_EQ(b.params.at("noise"), "0.5");
   EXPECT_EQ(b.params.at("faults"), "timeout:20+saturate");
@@ -35,7 +38,8 @@ TEST(DeviceUri, ParsesSchemesAndPairs) {
 }
 
 TEST(DeviceUri, ParsesFaultLists) {
-  const SimFaults f = parse_sim_faults("timeout:20+disconnect:300+saturate+limit:tau@-30.5+stall:omega@7");
+  const SimFaults f =
+      parse_sim_faults("timeout:20+disconnect:300+saturate+limit:tau@-30.5+stall:omega@7");
   EXPECT_EQ(f.timeout_every, 20u);
   EXPECT_EQ(f.disconnect_after, 300u);
   EXPECT_TRUE(f.saturate);
@@ -72,7 +76,8 @@ SampleSet acquire(const std::string& material, double noise, const fs::path& dir
 }
 
 TEST(SimulatedRig, NoiselessAcquisitionRecoversTheMaterial) {
-  const fs::path dir = fs::temp_directory_path() / ("gonio_simrig_exact_" + std::to_string(::getpid()));
+  const fs::path dir =
+      fs::temp_directory_path() / ("gonio_simrig_exact_" + std::to_string(::getpid()));
   fs::remove_all(dir);
   const Plan plan = make_plan("random:25", 4);
   const SampleSet s = acquire("plastic", 0.0, dir, plan);
@@ -89,7 +94,8 @@ TEST(SimulatedRig, NoiselessAcquisitionRecoversTheMaterial) {
 }
 
 TEST(SimulatedRig, NoisyValuesScatterAsTheirSigmaSays) {
-  const fs::path dir = fs::temp_directory_path() / ("gonio_simrig_noisy_" + std::to_string(::getpid()));
+  const fs::path dir =
+      fs::temp_directory_path() / ("gonio_simrig_noisy_" + std::to_string(::getpid()));
   fs::remove_all(dir);
   const Plan plan = make_plan("random:120", 6);
   const SampleSet s = acquire("matte", 30.0, dir, plan);  // strong noise to see it
@@ -104,6 +110,55 @@ TEST(SimulatedRig, NoisyValuesScatterAsTheirSigmaSays) {
   const double reduced = chi2 / static_cast<double>(s.size());
   EXPECT_GT(reduced, 0.6);
   EXPECT_LT(reduced, 1.6);
+  fs::remove_all(dir);
+}
+
+// A pure Lambertian surface of albedo kd has f_r = kd / pi at every geometry, so pi f_r recovers
+// the albedo of the channel the meter sees (532 nm: G of an R, G, B material) within its
+// uncertainty: the reading noise averaged over the samples plus the calibration's common error.
+// A lost or doubled diffuse level (a dark or stray level subtracted wrongly, a wrong reference or
+// solid angle, f_r confused with y) or a channel mix-up fails it.
+TEST(SimulatedRig, LambertianAcquisitionRecoversTheAlbedoWithinItsSigma) {
+  const fs::path dir =
+      fs::temp_directory_path() / ("gonio_simrig_lambert_" + std::to_string(::getpid()));
+  fs::remove_all(dir);
+  fs::create_directories(dir);
+  const fs::path material = dir / "lambert.json";
+  {
+    std::ofstream out(material);
+    out << R"({"model": "phong", "variant": "classic",
+      "channels": [{"name": "R", "wavelength_nm": 630}, {"name": "G", "wavelength_nm": 532},
+                   {"name": "B", "wavelength_nm": 465}],
+      "params": {"ka": [0, 0, 0], "kd": [0.7, 0.5, 0.3], "ks": [0, 0, 0], "ns": 1}})";
+  }
+  const fs::path session = dir / "session";
+  const SampleSet s = acquire(material.string(), 1.0, session, make_plan("random:150", 8));
+  ASSERT_GT(s.size(), 100u);
+  double sum_w = 0, sum_wx = 0;
+  for (std::size_t i = 0; i < s.size(); ++i) {
+    const double kd = kPi * s.value(0)[i], sigma = kPi * s.sigma(0)[i];
+    ASSERT_GT(sigma, 0.0);
+    sum_w += 1 / (sigma * sigma);
+    sum_wx += kd / (sigma * sigma);
+  }
+  const double kd = sum_wx / sum_w;
+  const double statistical = 1 / std::sqrt(sum_w);
+  // The calibration's error is common to the samples: its mean over them, not reduced by their
+  // number.
+  const SessionContents stored = read_session(session);
+  ASSERT_TRUE(stored.calibration);
+  double systematic = 0;
+  for (const auto& r : stored.journal.records) {
+    const double cos_o = std::cos(forward_kinematics(r.encoder).theta_o);
+    systematic +=
+        kPi * calibrate(*stored.calibration, 0, r.reading_w[0], r.range_w[0], cos_o).systematic;
+  }
+  systematic /= static_cast<double>(stored.journal.records.size());
+  const double sigma = std::hypot(statistical, systematic);
+  EXPECT_NEAR(kd, 0.5, 4 * sigma) << "statistical " << statistical << ", systematic " << systematic;
+  EXPECT_LT(sigma, 1e-3);  // the check is sharp: 0.2% of the albedo
+  // The 1 mW beam is read on the 1 mW range, not on the next one with ten times its read noise.
+  EXPECT_NEAR(stored.calibration->channels[0].reference_range_w, 1e-3, 1e-12);
   fs::remove_all(dir);
 }
 
