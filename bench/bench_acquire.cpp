@@ -1,7 +1,9 @@
 // Samples per second of a simulated acquisition through the full protocol stack (session,
 // journal, APT over FTDI and SCPI over USBTMC on the in-process bus, on the virtual clock), the
 // rig time the session reports for it, and the ratio against the goal of 100,000 samples per
-// minute of wall time.
+// minute of wall time. Baseline measured in the same run: the same moves and readings driven
+// straight through the device interfaces (no session, journal, fault policy or calibration), so
+// the ratio shows what the session costs on top of the protocol stack, whatever the machine's load.
 //
 //   bench_acquire [SAMPLES] [PLAN_SPEC]     (defaults: 20000, random:SAMPLES)
 #include <unistd.h>
@@ -11,6 +13,7 @@
 #include <filesystem>
 #include <string>
 
+#include "gonio/acquisition/kinematics.hpp"
 #include "gonio/acquisition/session.hpp"
 #include "gonio/acquisition/simulated_rig.hpp"
 #include "gonio/core/error.hpp"
@@ -54,6 +57,47 @@ int main(int argc, char** argv) {
     const double pack_wall =
         std::chrono::duration<double>(std::chrono::steady_clock::now() - t1).count();
 
+    // Baseline: the devices alone, over the same targets (at most 20,000 of them).
+    const auto b0 = std::chrono::steady_clock::now();
+    std::size_t baseline_samples = 0;
+    {
+      RigDevices raw = make_simulated_rig(rig, sim);
+      for (int i = 0; i < kAxisCount; ++i) {
+        auto& st = *raw.stages[static_cast<std::size_t>(i)];
+        st.enable(true);
+        const AxisConfig& cfg = rig.axes[static_cast<std::size_t>(i)];
+        st.set_velocity(cfg.max_velocity_deg_s, cfg.acceleration_deg_s2);
+        st.home(std::chrono::milliseconds(300000));
+      }
+      raw.meter->set_wavelength(0, 532);
+      raw.meter->set_auto_range(0, false);
+      raw.meter->set_range(0, 1e-7);
+      AxisAngles from{};
+      double sink = 0;
+      for (const auto& p : plan.points) {
+        if (baseline_samples >= 20000) break;
+        const Solution sol = solve_near(rig, p, from);
+        if (!sol.angles) continue;
+        from = *sol.angles;
+        for (int i = 0; i < kAxisCount; ++i) {
+          const Axis a = static_cast<Axis>(i);
+          raw.stages[static_cast<std::size_t>(i)]->move_absolute(
+              (*sol.angles)[a] + rig.axes[static_cast<std::size_t>(i)].home_offset_deg,
+              std::chrono::milliseconds(120000));
+        }
+        try {
+          sink += raw.meter->read_power(0);
+        } catch (const DeviceError&) {
+          // over range on the fixed range: still a full exchange with the meter
+        }
+        ++baseline_samples;
+      }
+      if (sink == 12345.0) std::printf(" ");
+    }
+    const double baseline_wall =
+        std::chrono::duration<double>(std::chrono::steady_clock::now() - b0).count();
+    const double baseline_rate = static_cast<double>(baseline_samples) / baseline_wall;
+
     const double n = static_cast<double>(r.summary.measured);
     const double rate = n / wall;
     const double goal = 100000.0 / 60.0;
@@ -70,6 +114,10 @@ int main(int argc, char** argv) {
     std::printf("  rig time reported       %.0f s = %.2f h (%.3f s per sample)\n",
                 r.summary.rig_seconds, r.summary.rig_seconds / 3600.0, r.summary.rig_seconds / n);
     std::printf("  rig time / wall time    %.0fx\n", r.summary.rig_seconds / wall);
+    std::printf("  baseline (devices only) %zu samples, %.0f samples/s\n", baseline_samples,
+                baseline_rate);
+    std::printf("  session / baseline      %.2fx the baseline's rate (session overhead %.0f%%)\n",
+                rate / baseline_rate, 100.0 * (baseline_rate / rate - 1.0));
     std::printf("  pack                    %zu samples in %.2f s\n", packed.size(), pack_wall);
     fs::remove_all(dir);
     return 0;
