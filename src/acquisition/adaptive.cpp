@@ -203,7 +203,7 @@ AdaptivePlanner::AdaptivePlanner(Rig rig, AdaptiveOptions options)
   if (options_.coarse == 0)
     options_.coarse = std::min(options_.budget, std::max<std::size_t>(12, options_.budget * 2 / 5));
   options_.coarse = std::min(options_.coarse, options_.budget);
-  if (options_.batch == 0) options_.batch = std::max<std::size_t>(4, options_.budget / 10);
+  if (options_.batch == 0) options_.batch = std::max<std::size_t>(4, options_.budget / 20);
 }
 
 std::vector<DirectionPair> AdaptivePlanner::coarse_pass() const {

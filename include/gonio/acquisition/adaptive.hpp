@@ -22,7 +22,7 @@ namespace gonio {
 struct AdaptiveOptions {
   std::size_t budget = 200;       // N: measurements in total
   std::size_t coarse = 0;         // size of the coarse pass; 0: 40% of N (at least 12)
-  std::size_t batch = 0;          // refinement batch size; 0: 10% of N (at least 4)
+  std::size_t batch = 0;          // refinement batch size; 0: 5% of N (at least 4)
   double max_theta_deg = 80;      // candidates keep both directions within this
   std::size_t candidates = 3000;  // random candidate geometries scored per batch
   double specular_share = 0.3;    // share of each batch drawn from near the specular peak
