@@ -53,7 +53,10 @@ CmdResult run_gonio(const std::string& args) {
 }
 
 std::string q(const fs::path& p) {
-  return "'" + p.string() + "'";
+  std::string s(1, '\'');
+  s += p.string();
+  s += '\'';
+  return s;
 }
 
 fs::path fit_file() {

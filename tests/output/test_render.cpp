@@ -249,7 +249,7 @@ TEST(Render, MeasuredTableByLookupBesideItsFit) {
   o.shadows = false;
   const Image pair = render_side_by_side(make_uv_sphere(), {measured, fit}, o);
   ASSERT_EQ(pair.width(), 160);
-  const Image other = render_image(make_uv_sphere(), phong(0.5, 0.3, 200), o);
+  const Image other = render_image(make_uv_sphere(), phong(0.35, 0.3, 20), o);
   double diff = 0, diff_other = 0, sum = 0;
   int covered = 0;
   for (int y = 0; y < 80; ++y)
