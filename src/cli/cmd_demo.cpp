@@ -125,7 +125,7 @@ void run_demo(const DemoArgs& a) {
   fs::create_directories(export_dir);
   for (const output::ExportFormat f : output::kAllExportFormats) {
     output::ExportOptions eo;
-    const fs::path target = export_dir / ("material" + output::default_extension(f));
+    const fs::path target = export_dir / output::default_file_name(f);
     if (f == output::ExportFormat::Mtl) eo.obj = export_dir / "sphere.obj";
     const output::ExportReport rep = output::export_material(fit_doc, f, target, eo);
     std::cerr << "  " << std::left << std::setw(14) << output::to_string(f) << std::right;
