@@ -2,6 +2,7 @@
 #include "prepared.hpp"
 
 #include <algorithm>
+#include <atomic>
 #include <cmath>
 #include <cstdint>
 #include <cstring>
@@ -39,6 +40,42 @@ ChannelParams ChannelParams::from(const PhongModel& m) {
 
 namespace {
 
+// sin and cos of x within about 1 ulp, inline and free of library calls for |x| <= 1e5 (the
+// angles of sample files): reduction by pi/2 in three parts (Cody-Waite; the first part has 33
+// bits so n * part is exact) and the fdlibm kernels on |r| <= pi/4. Larger |x| use libm.
+inline void sincos_of(double x, double& s, double& c) {
+  if (!(std::abs(x) <= 1e5)) {
+    s = std::sin(x);
+    c = std::cos(x);
+    return;
+  }
+  constexpr double k2OverPi = 6.36619772367581382433e-01;
+  constexpr double kP1 = 1.57079632673412561417e+00, kP2 = 6.07710050630396597660e-11,
+                   kP3 = 2.02226624871116645580e-21;
+  const double n = std::nearbyint(x * k2OverPi);
+  const double r = ((x - n * kP1) - n * kP2) - n * kP3;
+  const double z = r * r;
+  const double sp =
+      -1.66666666666666324348e-01 +
+      z * (8.33333333332248946124e-03 +
+           z * (-1.98412698298579493134e-04 +
+                z * (2.75573137070700676789e-06 +
+                     z * (-2.50507602534068634195e-08 + z * 1.58969099521155010221e-10))));
+  const double cp =
+      4.16666666666666019037e-02 +
+      z * (-1.38888888888741095749e-03 +
+           z * (2.48015872894767294178e-05 +
+                z * (-2.75573143513906633035e-07 +
+                     z * (2.08757232129817482790e-09 + z * -1.13596475577881948265e-11))));
+  const double sr = r + r * z * sp;
+  const double hz = 0.5 * z, w = 1.0 - hz;
+  const double cr = w + (((1.0 - w) - hz) + z * z * cp);
+  const auto q = static_cast<unsigned>(static_cast<long long>(n)) & 3u;
+  const double s0 = (q & 1u) ? cr : sr, c0 = (q & 1u) ? sr : cr;
+  s = (q & 2u) ? -s0 : s0;
+  c = ((q + 1u) & 2u) ? -c0 : c0;
+}
+
 void check_options(const FitOptions& o) {
   if (!(o.max_theta_deg > 0 && o.max_theta_deg <= 90))
     throw UsageError("--max-theta must be in (0, 90] degrees, got " +
@@ -69,21 +106,38 @@ PreparedData prepare(const SampleSet& data, const FitOptions& opts, int threads,
   SampleBuffer cos_i(N), log_cr(N);
   std::vector<unsigned char> used(N);
   auto ti = data.theta_i(), pi_ = data.phi_i(), to = data.theta_o(), po = data.phi_o();
-  std::vector<std::string> errors(1);
+  // Values and sigmas are checked in the same pass; the first bad one (in sample order per
+  // channel) is then found and named by the serial loop below.
+  std::vector<const double*> vals(C), sigs;
+  for (std::size_t c = 0; c < C; ++c) vals[c] = data.value(c).data();
+  if (data.has_sigma())
+    for (std::size_t c = 0; c < C; ++c) sigs.push_back(data.sigma(c).data());
+  std::atomic<bool> any_bad{false};
   parallel_for((N + kBlockSize - 1) / kBlockSize, threads, [&](std::size_t b) {
     const std::size_t end = std::min(N, (b + 1) * kBlockSize);
     for (std::size_t k = b * kBlockSize; k < end; ++k) {
       const double a = ti[k], o = to[k], dphi = po[k] - pi_[k];
       if (!std::isfinite(a) || !std::isfinite(o) || !std::isfinite(dphi))
         throw Error("cannot fit: sample " + std::to_string(k) + " has a non-finite angle");
-      const double ci = std::cos(a), si = std::sin(a), co = std::cos(o), so = std::sin(o);
-      const double cr = ci * co - si * so * std::cos(dphi);
+      double ci, si, co, so, sd, cd;
+      sincos_of(a, si, ci);
+      sincos_of(o, so, co);
+      sincos_of(dphi, sd, cd);
+      const double cr = ci * co - si * so * cd;
       cos_i[k] = ci > 0 ? ci : 0.0;
       log_cr[k] = cr > 0 ? std::log(cr) : kNoLobe;
       used[k] = a <= max_theta && o <= max_theta && a >= 0 && o >= 0;
     }
+    bool bad = false;
+    for (std::size_t c = 0; c < C; ++c) {
+      const double* v = vals[c];
+      for (std::size_t k = b * kBlockSize; k < end; ++k) bad |= !std::isfinite(v[k]);
+    }
+    for (const double* s : sigs)
+      for (std::size_t k = b * kBlockSize; k < end; ++k) bad |= !(std::isfinite(s[k]) && s[k] >= 0);
+    if (bad) any_bad = true;
   });
-  for (std::size_t c = 0; c < C; ++c) {
+  for (std::size_t c = 0; c < C && any_bad; ++c) {
     auto v = data.value(c);
     for (std::size_t k = 0; k < N; ++k)
       if (!std::isfinite(v[k]))
