@@ -78,6 +78,65 @@ double quantile(std::vector<float>& v, double q) {
 // subsample of about this size (RMSEs always use every sample).
 constexpr std::size_t kQuantileSamples = 1 << 17;
 
+// Per channel sums of the goodness pass: [sq_y, sq_fr, n_fr, abs_y, nonzero, peak].
+constexpr std::size_t kGoodnessWidth = 6;
+
+// The goodness sums of samples [b, e) into acc, and the relative errors of the kept samples
+// (y != 0) into rel[c]. NC > 0: the channel count, known at compile time; the parameters and
+// the sums then live in local arrays the compiler keeps in registers.
+template <std::size_t NC>
+void goodness_block(const PreparedData& d, const ChannelParams& p, bool classic, double keep,
+                    const CounterRng& rng, std::size_t b, std::size_t e, double* acc,
+                    std::vector<float>* rel) {
+  constexpr std::size_t W = kGoodnessWidth;
+  const std::size_t C = NC > 0 ? NC : d.channels;
+  constexpr std::size_t kL = NC > 0 ? NC : 1;
+  [[maybe_unused]] double lka[kL], lkd[kL], lks[kL], lns[kL], sums[kL * W] = {};
+  const double *ka = p.ka.data(), *kd = p.kd.data(), *ks = p.ks.data(), *nsv = p.ns.data();
+  double* a0 = acc;
+  if constexpr (NC > 0) {
+    for (std::size_t c = 0; c < NC; ++c) {
+      lka[c] = p.ka[c];
+      lkd[c] = p.kd[c];
+      lks[c] = p.ks[c];
+      lns[c] = p.ns[c];
+    }
+    ka = lka;
+    kd = lkd;
+    ks = lks;
+    nsv = lns;
+    a0 = sums;
+  }
+  const bool shared = p.shared_ns;
+  for (std::size_t k = b; k < e; ++k) {
+    const double ci = d.cos_i[k], lc = d.log_cr[k];
+    const bool kept = keep >= 1.0 || rng.uniform(k) < keep;
+    // One division per sample: f_r = y / (pi cos_i) for every channel.
+    const bool lit = ci > 0;
+    const double inv_pi_ci = lit ? 1.0 / (kPi * ci) : 0.0;
+    double lobe = shared ? lobe_of(nsv[0], lc) : 0.0;
+    for (std::size_t c = 0; c < C; ++c) {
+      if (!shared) lobe = lobe_of(nsv[c], lc);
+      const double basis = classic ? lobe : 0.5 * (nsv[c] + 2.0) * ci * lobe;
+      const double ym = ka[c] + kd[c] * ci + ks[c] * basis;
+      const double y = data_y(d, c, k), r = ym - y;
+      double* a = a0 + c * W;
+      a[0] += r * r;
+      const double rf = r * inv_pi_ci;
+      a[1] += rf * rf;
+      a[2] += lit ? 1.0 : 0.0;
+      a[3] += std::abs(y);
+      a[5] += lc * nsv[c] >= -0.6931471805599453 ? 1.0 : 0.0;
+      if (y != 0) {
+        a[4] += 1;
+        if (kept) rel[c].push_back(static_cast<float>(std::min(std::abs(r / y), 1e30)));
+      }
+    }
+  }
+  if constexpr (NC > 0)
+    for (std::size_t i = 0; i < NC * W; ++i) acc[i] += sums[i];
+}
+
 GoodnessPass goodness(const PreparedData& d, const PhongModel& m, int threads) {
   const std::size_t C = d.channels, n = d.n;
   const ChannelParams p = ChannelParams::from(m);
@@ -87,36 +146,17 @@ GoodnessPass goodness(const PreparedData& d, const PhongModel& m, int threads) {
   // Per block and channel: relative errors of the kept samples (y != 0), in block order.
   const std::size_t blocks = (n + kBlockSize - 1) / kBlockSize;
   std::vector<std::vector<float>> rel(blocks * C);
-  // Per channel sums: [sq_y, sq_fr, n_fr, abs_y, nonzero, peak]
-  constexpr std::size_t W = 6;
+  constexpr std::size_t W = kGoodnessWidth;
   const std::vector<double> s =
       reduce_blocks(n, C * W, threads, [&](std::size_t b, std::size_t e, double* acc) {
-        const std::size_t block = b / kBlockSize;
-        for (std::size_t k = b; k < e; ++k) {
-          const double ci = d.cos_i[k], lc = d.log_cr[k];
-          const bool kept = keep >= 1.0 || rng.uniform(k) < keep;
-          double lobe = p.shared_ns ? lobe_of(p.ns[0], lc) : 0.0;
-          for (std::size_t c = 0; c < C; ++c) {
-            if (!p.shared_ns) lobe = lobe_of(p.ns[c], lc);
-            const double basis = classic ? lobe : 0.5 * (p.ns[c] + 2.0) * ci * lobe;
-            const double ym = p.ka[c] + p.kd[c] * ci + p.ks[c] * basis;
-            const double y = data_y(d, c, k), r = ym - y;
-            double* a = acc + c * W;
-            a[0] += r * r;
-            if (ci > 0) {
-              const double rf = r / (kPi * ci);
-              a[1] += rf * rf;
-              a[2] += 1;
-            }
-            a[3] += std::abs(y);
-            a[5] += lc * p.ns[c] >= -0.6931471805599453 ? 1 : 0;
-            if (y != 0) {
-              a[4] += 1;
-              if (kept)
-                rel[block * C + c].push_back(static_cast<float>(std::min(std::abs(r / y), 1e30)));
-            }
-          }
-        }
+        std::vector<float>* r = rel.data() + (b / kBlockSize) * C;
+        if (keep < 1.0)
+          for (std::size_t c = 0; c < C; ++c)
+            r[c].reserve(static_cast<std::size_t>(keep * static_cast<double>(e - b) * 1.25) + 16);
+        if (C == 3)
+          goodness_block<3>(d, p, classic, keep, rng, b, e, acc, r);
+        else
+          goodness_block<0>(d, p, classic, keep, rng, b, e, acc, r);
       });
   GoodnessPass out;
   out.channel.resize(C);
