@@ -329,7 +329,11 @@ StageStatus AptStage::wait_for_motion(std::uint16_t done_id, std::chrono::millis
   }
   const apt::Status st = raw_status();
   const StageStatus now = to_stage_status(st);
-  if (st.position == start_position && (now.moving || done_id == apt::kMotMoveHomed))
+  // No progress: still moving without moving, or a homing that never set the homed flag. A stage
+  // that homed in place (it was already at home) and whose completion message was lost is not
+  // stalled: that is a timeout, which callers may retry.
+  if (st.position == start_position &&
+      (now.moving || (done_id == apt::kMotMoveHomed && !now.homed)))
     fail(DeviceError::Kind::Stalled,
          std::string(what) + " made no progress in " + std::to_string(timeout.count()) +
              " ms: the motor is stalled at " + format_deg(now.position_deg));
