@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <optional>
 
 #include "parallel.hpp"
 
@@ -140,14 +141,15 @@ ProfilePoint evaluate_profile(const PreparedData& d, PhongVariant variant, doubl
 
 namespace {
 
-// Golden-section search of f over [lo, hi] (in log ns).
+// Golden-section search of f over [lo, hi] (in log ns), until the bracket is narrower than
+// `tolerance` or after `iterations` steps.
 template <class F>
-double golden(double lo, double hi, const F& f, int iterations) {
+double golden(double lo, double hi, const F& f, double tolerance, int iterations) {
   const double g = 0.5 * (std::sqrt(5.0) - 1.0);
   double a = lo, b = hi;
   double x1 = b - g * (b - a), x2 = a + g * (b - a);
   double f1 = f(x1), f2 = f(x2);
-  for (int i = 0; i < iterations; ++i) {
+  for (int i = 0; i < iterations && b - a > tolerance; ++i) {
     if (f1 <= f2) {
       b = x2;
       x2 = x1;
@@ -164,6 +166,10 @@ double golden(double lo, double hi, const F& f, int iterations) {
   }
   return f1 <= f2 ? x1 : x2;
 }
+
+// The bracket width in log ns at which the golden-section search stops: ns to a relative 1e-5,
+// far finer than the refinement that follows needs as its start.
+constexpr double kGoldenTolerance = 1e-5;
 
 // Candidate minima of a profile sampled on the grid: local minima within 2 % of the best, at
 // most three, best first.
@@ -207,7 +213,11 @@ PhongModel initial_model(const PreparedData& sub, const PreparedData* full, cons
   const bool compare_on_full = full && full != &sub && full->loss == LossKind::Linear;
 
   // Refines the candidates of one profile (a channel, or the sum) and returns the best ns.
+  // The full-data profile at the chosen ns, when the comparison of candidates computed it.
+  std::optional<ProfilePoint> chosen_full;
+  double chosen_full_ns = 0;
   auto best_ns = [&](const std::vector<double>& cost, auto&& channel_cost_of) {
+    chosen_full.reset();
     if (K == 1) return std::exp(grid[0]);
     double best_u = grid[0], best_cost = std::numeric_limits<double>::infinity();
     std::vector<double> refined;
@@ -218,27 +228,38 @@ PhongModel initial_model(const PreparedData& sub, const PreparedData* full, cons
           [&](double v) {
             return channel_cost_of(evaluate_profile(sub, opts.variant, std::exp(v), threads));
           },
-          30);
+          kGoldenTolerance, 30);
       refined.push_back(u);
     }
     for (double u : refined) {
-      double c = refined.size() > 1 && compare_on_full
-                     ? channel_cost_of(evaluate_profile(*full, opts.variant, std::exp(u), threads))
-                     : channel_cost_of(evaluate_profile(sub, opts.variant, std::exp(u), 1));
+      const bool on_full = refined.size() > 1 && compare_on_full;
+      ProfilePoint pp = on_full ? evaluate_profile(*full, opts.variant, std::exp(u), threads)
+                                : evaluate_profile(sub, opts.variant, std::exp(u), 1);
+      const double c = channel_cost_of(pp);
       if (c < best_cost) {
         best_cost = c;
         best_u = u;
+        if (on_full) {
+          chosen_full = std::move(pp);
+          chosen_full_ns = std::exp(u);
+        } else {
+          chosen_full.reset();
+        }
       }
     }
-    return std::clamp(std::exp(best_u), opts.ns_min, opts.ns_max);
+    const double ns = std::clamp(std::exp(best_u), opts.ns_min, opts.ns_max);
+    if (ns != chosen_full_ns) chosen_full.reset();
+    return ns;
   };
 
   PhongModel m(opts.variant, C, opts.shared_ns);
   std::vector<double> ns_per_channel(C);
+  std::vector<std::optional<ProfilePoint>> full_at_ns(C);
   if (opts.shared_ns) {
     std::vector<double> cost(K);
     for (std::size_t i = 0; i < K; ++i) cost[i] = scan[i].cost;
     m.ns[0] = best_ns(cost, [](const ProfilePoint& p) { return p.cost; });
+    full_at_ns[0] = std::move(chosen_full);
     std::fill(ns_per_channel.begin(), ns_per_channel.end(), m.ns[0]);
   } else {
     for (std::size_t c = 0; c < C; ++c) {
@@ -246,6 +267,7 @@ PhongModel initial_model(const PreparedData& sub, const PreparedData* full, cons
       for (std::size_t i = 0; i < K; ++i) cost[i] = scan[i].channel_cost[c];
       m.ns[c] = best_ns(cost, [c](const ProfilePoint& p) { return p.channel_cost[c]; });
       ns_per_channel[c] = m.ns[c];
+      full_at_ns[c] = std::move(chosen_full);
     }
   }
   // Coefficients at the chosen ns, from the most complete data available.
@@ -254,7 +276,11 @@ PhongModel initial_model(const PreparedData& sub, const PreparedData* full, cons
     if (c > 0 && opts.shared_ns) {
       continue;
     }
-    const ProfilePoint p = evaluate_profile(coef_data, opts.variant, ns_per_channel[c], threads);
+    // The full-data profile at this ns may already be at hand from the candidate comparison.
+    const bool cached = &coef_data == full && full_at_ns[c].has_value();
+    const ProfilePoint p =
+        cached ? std::move(*full_at_ns[c])
+               : evaluate_profile(coef_data, opts.variant, ns_per_channel[c], threads);
     for (std::size_t cc = 0; cc < C; ++cc) {
       if (!opts.shared_ns && cc != c) continue;
       m.ka[cc] = p.coef[cc][0];
