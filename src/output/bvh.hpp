@@ -2,6 +2,7 @@
 #pragma once
 
 #include <array>
+#include <cstdint>
 #include <vector>
 
 #include "gonio/core/geometry.hpp"
@@ -14,17 +15,22 @@ class TriangleBvh {
   explicit TriangleBvh(std::vector<Triangle> triangles);
   // True when the segment origin + t dir, t in (t_min, t_max), hits any triangle.
   bool occluded(const Vec3& origin, const Vec3& dir, double t_min, double t_max) const;
-  std::size_t size() const { return tris_.size(); }
+  std::size_t size() const { return v0_.size(); }
 
  private:
+  // 32 bytes: float bounds; a leaf holds triangles [first, first + count), an inner node's
+  // children are id + 1 (below the split) and `first` (above it), split along `axis`.
   struct Node {
-    Eigen::Vector3f lo = Eigen::Vector3f::Zero(), hi = Eigen::Vector3f::Zero();
-    int first = 0, count = 0;  // leaf: triangles [first, first + count); inner: count == 0
-    int left = -1, right = -1;
+    float bounds[2][3] = {{0, 0, 0}, {0, 0, 0}};  // low and high corners
+    std::int32_t first = 0;
+    std::uint16_t count = 0;  // 0: inner node
+    std::uint16_t axis = 0;
   };
   int build(int first, int count, int depth);
-  std::vector<Triangle> tris_;
+  std::vector<Triangle> tris_;  // during the build only
   std::vector<Vec3> centroids_;
+  // Moller-Trumbore with the edges cached: vertex 0 and the edges to vertices 1 and 2.
+  std::vector<Vec3> v0_, e1_, e2_;
   std::vector<Node> nodes_;
 };
 
