@@ -73,7 +73,10 @@ void ProgressReporter::update(const ProgressState& s) {
   if (style_ == Style::Quiet || !out_) return;
   const auto now = std::chrono::steady_clock::now();
   const auto interval = style_ == Style::Bar ? std::chrono::milliseconds(100) : line_interval_;
-  if (drawn_ && now - last_ < interval) return;
+  // A bar appears at once; plain lines wait one interval, so that the first line's rate and ETA
+  // are not those of the set-up (homing, calibration) alone.
+  const bool at_once = style_ == Style::Bar && !drawn_;
+  if (!at_once && now - last_ < interval) return;
   last_ = now;
   drawn_ = true;
   const double wall = std::chrono::duration<double>(now - start_).count();

@@ -146,6 +146,13 @@ bool is_saturation(const DeviceError& e) {
          std::string(e.what()).find("saturat") != std::string::npos;
 }
 
+// A power in watts, to three significant digits ("1e-07", "0.001").
+std::string watts(double w) {
+  char buf[32];
+  std::snprintf(buf, sizeof buf, "%.3g", w);
+  return buf;
+}
+
 std::string kind_name(DeviceError::Kind k) {
   switch (k) {
     case DeviceError::Kind::Timeout:
@@ -683,13 +690,13 @@ void Acquisition::measure(std::size_t index, const AxisAngles& target) {
           log_->write("fault", e.what(), {{"kind", "saturation"}, {"sample", index}});
           throw SessionStop{"radiometer " + meter_->serial() + " channel " +
                             std::to_string(mc + 1) + " saturates on its largest range (" +
-                            std::to_string(want) + " W)"};
+                            watts(want) + " W)"};
         }
         ++range_index_[c];
-        log_->write("fault",
-                    std::string(e.what()) + "; range up to " +
-                        std::to_string(ranges[range_index_[c]]) + " W",
-                    {{"kind", "saturation"}, {"sample", index}});
+        log_->write(
+            "fault",
+            std::string(e.what()) + "; range up to " + watts(ranges[range_index_[c]]) + " W",
+            {{"kind", "saturation"}, {"sample", index}});
       }
     }
   }
