@@ -5,7 +5,6 @@
 #include <libusb.h>
 
 #include <fstream>
-#include <regex>
 #include <set>
 #include <sstream>
 #include <string>
@@ -64,20 +63,29 @@ TEST(LibusbErrors, AccessDeniedTellsHowToInstallTheUdevRules) {
   EXPECT_EQ(what.find(udev_hint()), what.size() - udev_hint().size());
 }
 
+// The 4-digit hex value of ATTR{<name>}=="...." in a rule line, or -1.
+int hex_attribute(const std::string& line, const std::string& name) {
+  const std::string key = "ATTR{" + name + "}==\"";
+  const auto at = line.find(key);
+  if (at == std::string::npos || at + key.size() + 5 > line.size()) return -1;
+  const std::string digits = line.substr(at + key.size(), 4);
+  if (line[at + key.size() + 4] != '"' ||
+      digits.find_first_not_of("0123456789abcdef") != std::string::npos)
+    return -1;
+  return std::stoi(digits, nullptr, 16);
+}
+
 // The rule lines of the shipped rules file, as (VID, PID) -> the whole line.
 std::vector<std::pair<std::pair<int, int>, std::string>> rules() {
   std::ifstream in(std::string(GONIO_SOURCE_DIR) + "/udev/70-gonio.rules");
   EXPECT_TRUE(in.good()) << "udev/70-gonio.rules is missing";
-  const std::regex rule(
-      R"re(ATTR\{idVendor\}=="([0-9a-f]{4})", ATTR\{idProduct\}=="([0-9a-f]{4})")re");
   std::vector<std::pair<std::pair<int, int>, std::string>> out;
   std::string line;
   while (std::getline(in, line)) {
     if (line.empty() || line[0] == '#') continue;
-    std::smatch m;
-    EXPECT_TRUE(std::regex_search(line, m, rule)) << "not a device rule: " << line;
-    if (m.size() == 3)
-      out.push_back({{std::stoi(m[1], nullptr, 16), std::stoi(m[2], nullptr, 16)}, line});
+    const int vid = hex_attribute(line, "idVendor"), pid = hex_attribute(line, "idProduct");
+    EXPECT_TRUE(vid >= 0 && pid >= 0) << "not a device rule: " << line;
+    if (vid >= 0 && pid >= 0) out.push_back({{vid, pid}, line});
   }
   return out;
 }
