@@ -10,3 +10,9 @@ target_compile_definitions(gonio_output_tests PRIVATE
 # test_cli_output.cpp runs the gonio executable.
 target_compile_definitions(gonio_output_tests PRIVATE GONIO_EXE="$<TARGET_FILE:gonio>")
 add_dependencies(gonio_output_tests gonio)
+# The grammar checks use std::regex; GCC 12 with -fsanitize=address reports false
+# -Wmaybe-uninitialized inside libstdc++'s regex (GCC documents that warning as prone to false
+# positives under the sanitizers). Keep it a warning there.
+if(GONIO_SANITIZE AND CMAKE_CXX_COMPILER_ID STREQUAL "GNU")
+  target_compile_options(gonio_output_tests PRIVATE -Wno-error=maybe-uninitialized)
+endif()
