@@ -91,22 +91,11 @@ void goodness_block(const PreparedData& d, const ChannelParams& p, bool classic,
   constexpr std::size_t W = kGoodnessWidth;
   const std::size_t C = NC > 0 ? NC : d.channels;
   constexpr std::size_t kL = NC > 0 ? NC : 1;
-  [[maybe_unused]] double lka[kL], lkd[kL], lks[kL], lns[kL], sums[kL * W] = {};
-  const double *ka = p.ka.data(), *kd = p.kd.data(), *ks = p.ks.data(), *nsv = p.ns.data();
+  [[maybe_unused]] double sums[kL * W] = {};
+  const ParamView<NC> view(p);
+  const double *ka = view.ka, *kd = view.kd, *ks = view.ks, *nsv = view.ns;
   double* a0 = acc;
-  if constexpr (NC > 0) {
-    for (std::size_t c = 0; c < NC; ++c) {
-      lka[c] = p.ka[c];
-      lkd[c] = p.kd[c];
-      lks[c] = p.ks[c];
-      lns[c] = p.ns[c];
-    }
-    ka = lka;
-    kd = lkd;
-    ks = lks;
-    nsv = lns;
-    a0 = sums;
-  }
+  if constexpr (NC > 0) a0 = sums;
   const bool shared = p.shared_ns;
   for (std::size_t k = b; k < e; ++k) {
     const double ci = d.cos_i[k], lc = d.log_cr[k];

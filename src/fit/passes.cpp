@@ -56,22 +56,11 @@ void accumulate(const PreparedData& d, const ChannelParams& p, const Robust& rob
   const bool has_omega = !d.omega.empty();
   constexpr bool Jac = Mode != Pass::Cost;
   constexpr std::size_t kL = NC > 0 ? NC : 1;
-  [[maybe_unused]] double lka[kL], lkd[kL], lks[kL], lns[kL], sums[Jac ? kL * kLocal : 1] = {};
-  const double *ka = p.ka.data(), *kd = p.kd.data(), *ks = p.ks.data(), *nsv = p.ns.data();
+  [[maybe_unused]] double sums[Jac ? kL * kLocal : 1] = {};
+  const ParamView<NC> view(p);
+  const double *ka = view.ka, *kd = view.kd, *ks = view.ks, *nsv = view.ns;
   double* H = acc;
-  if constexpr (NC > 0) {
-    for (std::size_t c = 0; c < NC; ++c) {
-      lka[c] = p.ka[c];
-      lkd[c] = p.kd[c];
-      lks[c] = p.ks[c];
-      lns[c] = p.ns[c];
-    }
-    ka = lka;
-    kd = lkd;
-    ks = lks;
-    nsv = lns;
-    H = sums;
-  }
+  if constexpr (NC > 0) H = sums;
   const bool shared = p.shared_ns;
   double cost = 0;
   for (std::size_t k = begin; k < end; ++k) {

@@ -132,6 +132,35 @@ struct ChannelParams {
   static ChannelParams from(const PhongModel& m);
 };
 
+// Read-only views of a ChannelParams for the hot loops. With the channel count NC fixed at compile
+// time the values are copied into this object (so the compiler can keep them in registers); with
+// NC = 0 the views point at p's vectors. Not copyable: the views may point into the object.
+template <std::size_t NC>
+struct ParamView {
+  explicit ParamView(const ChannelParams& p)
+      : ka(p.ka.data()), kd(p.kd.data()), ks(p.ks.data()), ns(p.ns.data()) {
+    if constexpr (NC > 0) {
+      for (std::size_t c = 0; c < NC; ++c) {
+        local_[0][c] = p.ka[c];
+        local_[1][c] = p.kd[c];
+        local_[2][c] = p.ks[c];
+        local_[3][c] = p.ns[c];
+      }
+      ka = local_[0];
+      kd = local_[1];
+      ks = local_[2];
+      ns = local_[3];
+    }
+  }
+  ParamView(const ParamView&) = delete;
+  ParamView& operator=(const ParamView&) = delete;
+
+  const double *ka, *kd, *ks, *ns;
+
+ private:
+  double local_[4][NC > 0 ? NC : 1] = {};
+};
+
 // Parameter vector layout: [ka_0..ka_C-1, kd..., ks..., ns (1 or C)].
 inline std::size_t parameter_count(std::size_t channels, bool shared_ns) {
   return 3 * channels + (shared_ns ? 1 : channels);
