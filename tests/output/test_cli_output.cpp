@@ -15,23 +15,17 @@
 #include "gonio/core/material.hpp"
 #include "gonio/store/material_file.hpp"
 
+#include "output_test_util.hpp"
+
 using namespace gonio;
 namespace fs = std::filesystem;
 
 namespace {
 
 fs::path temp_dir() {
-  auto d = fs::temp_directory_path() / ("gonio_cli_output_tests_" + std::to_string(::getpid()));
-  fs::create_directories(d);
-  return d;
+  return test::output_temp_dir("gonio_cli_output_tests");
 }
-
-std::string slurp(const fs::path& p) {
-  std::ifstream in(p, std::ios::binary);
-  std::ostringstream os;
-  os << in.rdbuf();
-  return os.str();
-}
+using test::slurp;
 
 struct CmdResult {
   int status = -1;

@@ -27,6 +27,8 @@
 #include "gonio/output/merl_export.hpp"
 #include "gonio/store/merl.hpp"
 
+#include "output_test_util.hpp"
+
 using namespace gonio;
 using namespace gonio::output;
 namespace fs = std::filesystem;
@@ -34,17 +36,9 @@ namespace fs = std::filesystem;
 namespace {
 
 fs::path temp_dir() {
-  auto d = fs::temp_directory_path() / ("gonio_export_tests_" + std::to_string(::getpid()));
-  fs::create_directories(d);
-  return d;
+  return test::output_temp_dir("gonio_export_tests");
 }
-
-std::string slurp(const fs::path& p) {
-  std::ifstream in(p, std::ios::binary);
-  std::ostringstream os;
-  os << in.rdbuf();
-  return os.str();
-}
+using test::slurp;
 
 MaterialDoc phong_doc(PhongVariant v, double ns = 40) {
   PhongModel m(v, 3, true);

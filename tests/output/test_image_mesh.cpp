@@ -44,7 +44,8 @@ TEST(Png, DecodesWithZlibToTheSamePixels) {
   bool end = false;
   while (o + 12 <= png.size()) {
     const std::uint32_t len = be32(png, o);
-    const std::string type(png.begin() + static_cast<long>(o) + 4, png.begin() + static_cast<long>(o) + 8);
+    const std::string type(png.begin() + static_cast<long>(o) + 4,
+                           png.begin() + static_cast<long>(o) + 8);
     const uLong crc = crc32(0, png.data() + o + 4, len + 4);
     EXPECT_EQ(crc, be32(png, o + 8 + len)) << type;
     if (type == "IHDR") {
@@ -53,7 +54,8 @@ TEST(Png, DecodesWithZlibToTheSamePixels) {
       EXPECT_EQ(png[o + 16], 8);  // bit depth
       EXPECT_EQ(png[o + 17], 2);  // RGB
     } else if (type == "IDAT") {
-      idat.insert(idat.end(), png.begin() + static_cast<long>(o) + 8, png.begin() + static_cast<long>(o + 8 + len));
+      idat.insert(idat.end(), png.begin() + static_cast<long>(o) + 8,
+                  png.begin() + static_cast<long>(o + 8 + len));
     } else if (type == "IEND") {
       end = true;
     }
@@ -109,9 +111,11 @@ TEST(Mesh, BoxHasPerFaceNormalsAndOutwardWinding) {
   ASSERT_EQ(b.vertex_count(), 24u);
   ASSERT_EQ(b.triangles.size(), 12u);
   for (const auto& t : b.triangles) {
-    const Vec3 n = (b.positions[static_cast<std::size_t>(t[1])] - b.positions[static_cast<std::size_t>(t[0])])
-                       .cross(b.positions[static_cast<std::size_t>(t[2])] - b.positions[static_cast<std::size_t>(t[0])])
-                       .normalized();
+    const Vec3 n =
+        (b.positions[static_cast<std::size_t>(t[1])] - b.positions[static_cast<std::size_t>(t[0])])
+            .cross(b.positions[static_cast<std::size_t>(t[2])] -
+                   b.positions[static_cast<std::size_t>(t[0])])
+            .normalized();
     for (int i : t) EXPECT_NEAR((n - b.normals[static_cast<std::size_t>(i)]).norm(), 0.0, 1e-12);
     // Outward: the normal points away from the centre.
     EXPECT_GT(n.dot(b.positions[static_cast<std::size_t>(t[0])]), 0);
@@ -132,8 +136,11 @@ TEST(Mesh, SphereNormalsAreRadialAndWindingOutward) {
   }
   for (const auto& t : s.triangles) {
     const Vec3& a = s.positions[static_cast<std::size_t>(t[0])];
-    const Vec3 n = (s.positions[static_cast<std::size_t>(t[1])] - a).cross(s.positions[static_cast<std::size_t>(t[2])] - a);
-    EXPECT_GT(n.dot(a + s.positions[static_cast<std::size_t>(t[1])] + s.positions[static_cast<std::size_t>(t[2])]), 0);
+    const Vec3 n = (s.positions[static_cast<std::size_t>(t[1])] - a)
+                       .cross(s.positions[static_cast<std::size_t>(t[2])] - a);
+    EXPECT_GT(n.dot(a + s.positions[static_cast<std::size_t>(t[1])] +
+                    s.positions[static_cast<std::size_t>(t[2])]),
+              0);
   }
 }
 

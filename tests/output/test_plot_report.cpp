@@ -15,6 +15,8 @@
 #include "gonio/output/plot.hpp"
 #include "gonio/output/report.hpp"
 
+#include "output_test_util.hpp"
+
 using namespace gonio;
 using namespace gonio::output;
 namespace fs = std::filesystem;
@@ -22,17 +24,9 @@ namespace fs = std::filesystem;
 namespace {
 
 fs::path temp_dir() {
-  auto d = fs::temp_directory_path() / ("gonio_plot_tests_" + std::to_string(::getpid()));
-  fs::create_directories(d);
-  return d;
+  return test::output_temp_dir("gonio_plot_tests");
 }
-
-std::string slurp(const fs::path& p) {
-  std::ifstream in(p, std::ios::binary);
-  std::ostringstream os;
-  os << in.rdbuf();
-  return os.str();
-}
+using test::slurp;
 
 MaterialDoc truth() {
   PhongModel m(PhongVariant::Classic, 3, true);
