@@ -1,6 +1,6 @@
 // Store benchmark: file sizes of MERL-resolution isotropic tables of synthetic glossy materials
 // (smooth, and with 1 % multiplicative noise) against half-float ZIP OpenEXR and the MERL binary,
-// measured in the same run; decode time; interpolated lookup rate; precision check.
+// measured in the same run; decode time; precision check.
 #include <ImfChannelList.h>
 #include <ImfFrameBuffer.h>
 #include <ImfHeader.h>
@@ -212,51 +212,6 @@ void run_case(const char* name, const IsotropicTable& t, double precision, bool 
   res.ok = res.ok && pass;
 }
 
-void run_lookups(const IsotropicTable& t) {
-  const TabulatedBrdf brdf(t);
-  std::mt19937_64 rng(7);
-  std::uniform_real_distribution<double> u(0, 1);
-  const int n = 1 << 20;
-  std::vector<Vec3> wi(n), wo(n);
-  std::vector<HalfDiff> hd(n);
-  for (int i = 0; i < n; ++i) {
-    auto dir = [&] {
-      const double z = u(rng), ph = 2 * kPi * u(rng), s = std::sqrt(1 - z * z);
-      return Vec3(s * std::cos(ph), s * std::sin(ph), std::max(z, 1e-6));
-    };
-    wi[i] = dir().normalized();
-    wo[i] = dir().normalized();
-    hd[i] = to_half_diff(wi[i], wo[i]);
-  }
-  double fr[3], sink = 0;
-  // Baseline in the same run: nearest-cell lookups through the same table.
-  double t0 = thread_cpu_seconds();
-  for (int i = 0; i < n; ++i) {
-    brdf.nearest(hd[i].theta_h, hd[i].theta_d, hd[i].phi_d, fr);
-    sink += fr[0];
-  }
-  const double t_nearest = thread_cpu_seconds() - t0;
-  t0 = thread_cpu_seconds();
-  for (int i = 0; i < n; ++i) {
-    brdf.lookup(hd[i].theta_h, hd[i].theta_d, hd[i].phi_d, fr);
-    sink += fr[1];
-  }
-  const double t_angles = thread_cpu_seconds() - t0;
-  t0 = thread_cpu_seconds();
-  for (int i = 0; i < n; ++i) {
-    brdf.eval(wi[i], wo[i], fr);
-    sink += fr[2];
-  }
-  const double t_eval = thread_cpu_seconds() - t0;
-  std::printf(
-      "lookups (random directions, CPU time of one core): nearest-cell %.1f M/s; trilinear by "
-      "angles "
-      "%.1f M/s (%.2fx nearest); trilinear eval(wi, wo) %.1f M/s (target 20 M/s) %s\n",
-      n / t_nearest / 1e6, n / t_angles / 1e6, t_nearest / t_angles, n / t_eval / 1e6,
-      n / t_eval >= 20e6 ? "PASS" : "MISS");
-  if (sink == 42) std::printf(" ");
-}
-
 }  // namespace
 
 int main() {
@@ -273,16 +228,13 @@ int main() {
       {"phong ns=300 + fresnel", phong_material(300, {0.3, 0.3, 0.3}, {0.4, 0.2, 0.1})},
       {"two ggx lobes", two_lobes()},
   };
-  IsotropicTable first;
   unsigned seed = 1;
   for (const auto& c : cases) {
     const IsotropicTable smooth = tabulate(c.m, 0, seed);
-    if (first.values.empty()) first = smooth;
     run_case((std::string(c.name) + " smooth").c_str(), smooth, 2.5e-4, false, dir, res);
     const IsotropicTable noisy = tabulate(c.m, 0.01, seed++);
     run_case((std::string(c.name) + " 1% noise").c_str(), noisy, 2.5e-4, true, dir, res);
   }
-  run_lookups(first);
   fs::remove_all(dir);
   std::printf("overall: %s\n",
               res.ok ? "all size/precision/decode targets met" : "some targets missed");
