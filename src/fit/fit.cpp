@@ -6,6 +6,7 @@
 #include <cmath>
 #include <cstdlib>
 #include <ctime>
+#include <initializer_list>
 #include <iostream>
 #include <limits>
 #include <numeric>
@@ -67,24 +68,35 @@ struct GoodnessPass {
   bool all_zero = true;
 };
 
-double quantile(std::vector<float>& v, double q) {
-  if (v.empty()) return 0;
-  const auto k = static_cast<std::size_t>(std::floor(q * static_cast<double>(v.size() - 1)));
-  std::nth_element(v.begin(), v.begin() + static_cast<std::ptrdiff_t>(k), v.end());
-  return v[k];
-}
-
 // Relative-error quantiles use every sample up to this many, else a deterministic uniform
 // subsample of about this size (RMSEs always use every sample).
 constexpr std::size_t kQuantileSamples = 1 << 17;
 
-// Per channel sums of the goodness pass: [sq_y, sq_fr, n_fr, abs_y, nonzero, peak].
-constexpr std::size_t kGoodnessWidth = 6;
+// The k-th smallest of v for k = floor(q (size - 1)), for each q of qs (ascending); reorders v.
+std::vector<double> quantiles(std::vector<float>& v, std::initializer_list<double> qs) {
+  std::vector<double> out;
+  std::size_t from = 0;
+  for (double q : qs) {
+    if (v.empty()) {
+      out.push_back(0);
+      continue;
+    }
+    const auto k = static_cast<std::size_t>(std::floor(q * static_cast<double>(v.size() - 1)));
+    // Elements before `from` are no larger than v[from - 1] <= the k-th: select among the rest.
+    const std::size_t lo = std::min(from, k);
+    std::nth_element(v.begin() + static_cast<std::ptrdiff_t>(lo),
+                     v.begin() + static_cast<std::ptrdiff_t>(k), v.end());
+    out.push_back(v[k]);
+    from = k + 1;
+  }
+  return out;
+}
 
-// The goodness sums of samples [b, e) into acc, and the relative errors of the kept samples
-// (y != 0) into rel[c]. NC > 0: the channel count, known at compile time; the parameters and
-// the sums then live in local arrays the compiler keeps in registers.
-template <std::size_t NC>
+// The goodness sums of samples [b, e) into acc (when Sums), and the relative errors of the kept
+// samples (y != 0) into rel[c]. NC > 0: the channel count, known at compile time; the parameters
+// and the sums then live in local arrays the compiler keeps in registers. The sums are those
+// evaluate_normal_equations gives with its goodness (NormalEquations::goodness).
+template <std::size_t NC, bool Sums>
 void goodness_block(const PreparedData& d, const ChannelParams& p, bool classic, double keep,
                     const CounterRng& rng, std::size_t b, std::size_t e, double* acc,
                     std::vector<float>* rel) {
@@ -98,35 +110,39 @@ void goodness_block(const PreparedData& d, const ChannelParams& p, bool classic,
   if constexpr (NC > 0) a0 = sums;
   const bool shared = p.shared_ns;
   for (std::size_t k = b; k < e; ++k) {
-    const double ci = d.cos_i[k], lc = d.log_cr[k];
     const bool kept = keep >= 1.0 || rng.uniform(k) < keep;
+    if (!Sums && !kept) continue;
+    const double ci = d.cos_i[k], lc = d.log_cr[k];
     // One division per sample: f_r = y / (pi cos_i) for every channel.
     const bool lit = ci > 0;
-    const double inv_pi_ci = lit ? 1.0 / (kPi * ci) : 0.0;
+    const double inv_pi_ci = Sums && lit ? 1.0 / (kPi * ci) : 0.0;
     double lobe = shared ? lobe_of(nsv[0], lc) : 0.0;
     for (std::size_t c = 0; c < C; ++c) {
       if (!shared) lobe = lobe_of(nsv[c], lc);
       const double basis = classic ? lobe : 0.5 * (nsv[c] + 2.0) * ci * lobe;
       const double ym = ka[c] + kd[c] * ci + ks[c] * basis;
       const double y = data_y(d, c, k), r = ym - y;
-      double* a = a0 + c * W;
-      a[0] += r * r;
-      const double rf = r * inv_pi_ci;
-      a[1] += rf * rf;
-      a[2] += lit ? 1.0 : 0.0;
-      a[3] += std::abs(y);
-      a[5] += lc * nsv[c] >= -0.6931471805599453 ? 1.0 : 0.0;
-      if (y != 0) {
-        a[4] += 1;
-        if (kept) rel[c].push_back(static_cast<float>(std::min(std::abs(r / y), 1e30)));
+      if constexpr (Sums) {
+        double* a = a0 + c * W;
+        a[0] += r * r;
+        const double rf = r * inv_pi_ci;
+        a[1] += rf * rf;
+        a[2] += lit ? 1.0 : 0.0;
+        a[3] += std::abs(y);
+        a[4] += y != 0 ? 1.0 : 0.0;
+        a[5] += lc * nsv[c] >= -0.6931471805599453 ? 1.0 : 0.0;
       }
+      if (y != 0 && kept) rel[c].push_back(static_cast<float>(std::min(std::abs(r / y), 1e30)));
     }
   }
-  if constexpr (NC > 0)
+  if constexpr (NC > 0 && Sums)
     for (std::size_t i = 0; i < NC * W; ++i) acc[i] += sums[i];
 }
 
-GoodnessPass goodness(const PreparedData& d, const PhongModel& m, int threads) {
+// Goodness of fit of m on d. `sums`, when given, are the goodness sums at m from the last
+// normal-equations pass; only the relative errors of the kept samples are then computed here.
+GoodnessPass goodness(const PreparedData& d, const PhongModel& m, int threads,
+                      const std::vector<double>* sums) {
   const std::size_t C = d.channels, n = d.n;
   const ChannelParams p = ChannelParams::from(m);
   const bool classic = m.variant == PhongVariant::Classic;
@@ -136,24 +152,40 @@ GoodnessPass goodness(const PreparedData& d, const PhongModel& m, int threads) {
   const std::size_t blocks = (n + kBlockSize - 1) / kBlockSize;
   std::vector<std::vector<float>> rel(blocks * C);
   constexpr std::size_t W = kGoodnessWidth;
-  const std::vector<double> s =
-      reduce_blocks(n, C * W, threads, [&](std::size_t b, std::size_t e, double* acc) {
+  const bool have_sums = sums && sums->size() == C * W;
+  const std::vector<double> s = reduce_blocks(
+      n, have_sums ? 1 : C * W, threads, [&](std::size_t b, std::size_t e, double* acc) {
         std::vector<float>* r = rel.data() + (b / kBlockSize) * C;
         if (keep < 1.0)
           for (std::size_t c = 0; c < C; ++c)
             r[c].reserve(static_cast<std::size_t>(keep * static_cast<double>(e - b) * 1.25) + 16);
-        if (C == 3)
-          goodness_block<3>(d, p, classic, keep, rng, b, e, acc, r);
-        else
-          goodness_block<0>(d, p, classic, keep, rng, b, e, acc, r);
+        if (have_sums) {
+          if (C == 3)
+            goodness_block<3, false>(d, p, classic, keep, rng, b, e, acc, r);
+          else
+            goodness_block<0, false>(d, p, classic, keep, rng, b, e, acc, r);
+        } else if (C == 3) {
+          goodness_block<3, true>(d, p, classic, keep, rng, b, e, acc, r);
+        } else {
+          goodness_block<0, true>(d, p, classic, keep, rng, b, e, acc, r);
+        }
       });
+  const double* sum_data = have_sums ? sums->data() : s.data();
   GoodnessPass out;
   out.channel.resize(C);
   out.peak_samples.resize(C);
   double sq = 0, sqf = 0, nf = 0, abs_y = 0;
-  std::vector<float> all;
+  // Relative errors per channel (concatenated in block order) and of all channels together.
+  std::vector<std::vector<float>> per(C + 1);
   for (std::size_t c = 0; c < C; ++c) {
-    const double* a = s.data() + c * W;
+    for (std::size_t b = 0; b < blocks; ++b)
+      per[c].insert(per[c].end(), rel[b * C + c].begin(), rel[b * C + c].end());
+    per[C].insert(per[C].end(), per[c].begin(), per[c].end());
+  }
+  std::vector<std::vector<double>> q(C + 1);
+  parallel_for(C + 1, threads, [&](std::size_t i) { q[i] = quantiles(per[i], {0.5, 0.95}); });
+  for (std::size_t c = 0; c < C; ++c) {
+    const double* a = sum_data + c * W;
     auto& gc = out.channel[c];
     gc.samples = n;
     gc.rmse_y = std::sqrt(a[0] / static_cast<double>(n));
@@ -164,18 +196,14 @@ GoodnessPass goodness(const PreparedData& d, const PhongModel& m, int threads) {
     sqf += a[1];
     nf += a[2];
     abs_y += a[3];
-    std::vector<float> r;
-    for (std::size_t b = 0; b < blocks; ++b)
-      r.insert(r.end(), rel[b * C + c].begin(), rel[b * C + c].end());
-    all.insert(all.end(), r.begin(), r.end());
-    gc.median_rel = quantile(r, 0.5);
-    gc.p95_rel = quantile(r, 0.95);
+    gc.median_rel = q[c][0];
+    gc.p95_rel = q[c][1];
   }
   out.overall.samples = n;
   out.overall.rmse_y = std::sqrt(sq / static_cast<double>(n * C));
   out.overall.rmse_fr = nf > 0 ? std::sqrt(sqf / nf) : 0.0;
-  out.overall.median_rel = quantile(all, 0.5);
-  out.overall.p95_rel = quantile(all, 0.95);
+  out.overall.median_rel = q[C][0];
+  out.overall.p95_rel = q[C][1];
   out.mean_abs_y = abs_y / static_cast<double>(n * C);
   return out;
 }
@@ -278,7 +306,7 @@ FitResult fit_phong(const SampleSet& data, const FitOptions& opts) {
   if (opts.initial) {
     start = starting_model(*opts.initial, opts, C);
   } else {
-    const PreparedData sub = subsample(full, kSubsampleSize);
+    const PreparedData sub = subsample(full, kSubsampleSize, threads);
     phase("subsample");
     start = initial_model(sub, &full, opts, threads);
     phase("initialise");
@@ -294,7 +322,8 @@ FitResult fit_phong(const SampleSet& data, const FitOptions& opts) {
     r.parameter_names.push_back(p.name);
   const ChannelParams cp = ChannelParams::from(r.model);
   const NormalEquations ne =
-      rr.at_solution ? *rr.at_solution : evaluate_normal_equations(full, cp, opts, threads);
+      rr.at_solution ? *rr.at_solution
+                     : evaluate_normal_equations(full, cp, opts, threads, /*with_goodness=*/true);
   if (!std::isfinite(ne.cost)) throw Error("fit failed: the cost at the optimum is not finite");
   for (double v : r.model.to_vector())
     if (!std::isfinite(v)) throw Error("fit failed: a parameter is not finite");
@@ -318,7 +347,8 @@ FitResult fit_phong(const SampleSet& data, const FitOptions& opts) {
               warnings);
 
   phase("covariance");
-  const GoodnessPass gp = goodness(full, r.model, threads);
+  const GoodnessPass gp =
+      goodness(full, r.model, threads, ne.goodness.empty() ? nullptr : &ne.goodness);
   phase("goodness");
   r.goodness = gp.channel;
   r.overall = gp.overall;
@@ -415,7 +445,7 @@ PhongModel initial_phong(const SampleSet& data, const FitOptions& opts) {
   PrepareReport report;
   const int threads = resolve_threads(opts.threads);
   const PreparedData full = prepare(data, opts, threads, report);
-  const PreparedData sub = subsample(full, kSubsampleSize);
+  const PreparedData sub = subsample(full, kSubsampleSize, threads);
   return initial_model(sub, &full, opts, threads);
 }
 

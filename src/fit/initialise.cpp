@@ -100,12 +100,67 @@ double cbrt_floor_of(const PreparedData& d) {
 
 }  // namespace
 
+// The profile sums of samples [b, e) under the linear loss without sigma weights, where the
+// weight of a sample (omega, or 1) is the same in every channel: the six sums of the basis
+// functions alone are accumulated once and copied to each channel. The same values, in the same
+// order, as the general loop. NC > 0: the channel count, known at compile time.
+template <std::size_t NC, bool Classic>
+void unweighted_profile_block(const PreparedData& d, double ns, std::size_t b, std::size_t e,
+                              double* acc) {
+  const std::size_t C = NC > 0 ? NC : d.channels;
+  constexpr std::size_t kL = NC > 0 ? NC : 1;
+  const bool has_omega = !d.omega.empty();
+  double basis[6] = {};
+  [[maybe_unused]] double local[kL * 4] = {};
+  double* hy = local;
+  std::vector<double> dyn;
+  if constexpr (NC == 0) {
+    dyn.assign(C * 4, 0.0);
+    hy = dyn.data();
+  }
+  // y from the raw columns (pi cos_i f) or stored.
+  const bool raw = !d.raw_f.empty();
+  for (std::size_t k = b; k < e; ++k) {
+    const double ci = d.cos_i[k];
+    double B = lobe_of(ns, d.log_cr[k]);
+    if constexpr (!Classic) B *= 0.5 * (ns + 2.0) * ci;
+    const double w2 = has_omega ? d.omega[k] : 1.0;
+    basis[0] += w2;
+    basis[1] += w2 * ci;
+    basis[2] += w2 * B;
+    basis[3] += w2 * ci * ci;
+    basis[4] += w2 * ci * B;
+    basis[5] += w2 * B * B;
+    for (std::size_t c = 0; c < C; ++c) {
+      const double y = raw ? kPi * ci * d.raw_f[c][k] : d.y[c][k];
+      double* a = hy + c * 4;
+      a[0] += w2 * y;
+      a[1] += w2 * ci * y;
+      a[2] += w2 * B * y;
+      a[3] += w2 * y * y;
+    }
+  }
+  for (std::size_t c = 0; c < C; ++c) {
+    double* a = acc + c * kSums;
+    for (std::size_t j = 0; j < 6; ++j) a[j] += basis[j];
+    for (std::size_t j = 0; j < 4; ++j) a[6 + j] += hy[c * 4 + j];
+  }
+}
+
 ProfilePoint evaluate_profile(const PreparedData& d, PhongVariant variant, double ns, int threads) {
   const std::size_t C = d.channels;
   const double floor = cbrt_floor_of(d);
   const bool classic = variant == PhongVariant::Classic;
+  const bool unweighted = d.loss == LossKind::Linear && d.weight.empty();
   const std::vector<double> s =
       reduce_blocks(d.n, C * kSums, threads, [&](std::size_t b, std::size_t e, double* acc) {
+        if (unweighted) {
+          if (C == 3)
+            return classic ? unweighted_profile_block<3, true>(d, ns, b, e, acc)
+                           : unweighted_profile_block<3, false>(d, ns, b, e, acc);
+          return classic ? unweighted_profile_block<0, true>(d, ns, b, e, acc)
+                         : unweighted_profile_block<0, false>(d, ns, b, e, acc);
+        }
         for (std::size_t k = b; k < e; ++k) {
           const double ci = d.cos_i[k];
           double B = lobe_of(ns, d.log_cr[k]);

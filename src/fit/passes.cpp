@@ -48,7 +48,9 @@ enum class Pass { Cost, Jacobian, Noise };
 
 // NC > 0: the channel count, known at compile time; the parameters and the sums then live in
 // local arrays the compiler can keep in registers (the output `acc` could alias the data).
-template <PhongVariant V, LossKind L, Pass Mode, std::size_t NC = 0>
+// Good: also the goodness-of-fit sums (linear loss only), kGoodnessWidth per channel after the
+// cost.
+template <PhongVariant V, LossKind L, Pass Mode, std::size_t NC = 0, bool Good = false>
 void accumulate(const PreparedData& d, const ChannelParams& p, const Robust& robust,
                 std::size_t begin, std::size_t end, double* acc) {
   const std::size_t C = NC > 0 ? NC : d.channels;
@@ -56,7 +58,11 @@ void accumulate(const PreparedData& d, const ChannelParams& p, const Robust& rob
   const bool has_omega = !d.omega.empty();
   constexpr bool Jac = Mode != Pass::Cost;
   constexpr std::size_t kL = NC > 0 ? NC : 1;
+  static_assert(!Good || (L == LossKind::Linear && Mode == Pass::Jacobian));
   [[maybe_unused]] double sums[Jac ? kL * kLocal : 1] = {};
+  [[maybe_unused]] double good[Good ? kL * kGoodnessWidth : 1] = {};
+  double* Gs = acc + (Jac ? C * kLocal : 0) + 1;
+  if constexpr (NC > 0 && Good) Gs = good;
   const ParamView<NC> view(p);
   const double *ka = view.ka, *kd = view.kd, *ks = view.ks, *nsv = view.ns;
   double* H = acc;
@@ -67,6 +73,10 @@ void accumulate(const PreparedData& d, const ChannelParams& p, const Robust& rob
     const double ci = d.cos_i[k], lc = d.log_cr[k];
     const double omega = has_omega ? d.omega[k] : 1.0;
     double lobe = shared ? lobe_of(nsv[0], lc) : 0.0;
+    // One division per sample: f_r = y / (pi cos_i) for every channel.
+    [[maybe_unused]] const bool lit = ci > 0;
+    [[maybe_unused]] double inv_pi_ci = 0;
+    if constexpr (Good) inv_pi_ci = lit ? 1.0 / (kPi * ci) : 0.0;
     for (std::size_t c = 0; c < C; ++c) {
       const double ns = nsv[c];
       if (!shared) lobe = lobe_of(ns, lc);
@@ -82,8 +92,19 @@ void accumulate(const PreparedData& d, const ChannelParams& p, const Robust& rob
       double r, s;
       if constexpr (L == LossKind::Linear) {
         const double w = weighted ? d.weight[c][k] : 1.0;
-        r = w * (ym - d.y_of(c, k));
+        const double y = d.y_of(c, k), dy = ym - y;
+        r = w * dy;
         s = w;
+        if constexpr (Good) {
+          double* g = Gs + c * kGoodnessWidth;
+          g[0] += dy * dy;
+          const double rf = dy * inv_pi_ci;
+          g[1] += rf * rf;
+          g[2] += lit ? 1.0 : 0.0;
+          g[3] += std::abs(y);
+          g[4] += y != 0 ? 1.0 : 0.0;
+          g[5] += lc * ns >= -0.6931471805599453 ? 1.0 : 0.0;
+        }
       } else if constexpr (L == LossKind::Log) {
         r = std::log1p(ym) - d.target[c][k];
         s = 1.0 / (1.0 + ym);
@@ -125,15 +146,30 @@ void accumulate(const PreparedData& d, const ChannelParams& p, const Robust& rob
   if constexpr (NC > 0 && Jac)
     for (std::size_t i = 0; i < NC * kLocal; ++i) acc[i] += sums[i];
   acc[Jac ? C * kLocal : 0] += 0.5 * cost;
+  if constexpr (NC > 0 && Good)
+    for (std::size_t i = 0; i < NC * kGoodnessWidth; ++i) acc[C * kLocal + 1 + i] += good[i];
 }
 
 template <Pass Mode>
 std::vector<double> run(const PreparedData& d, const ChannelParams& p, const FitOptions& opts,
-                        int threads) {
+                        int threads, bool with_goodness = false) {
   const Robust robust(opts.robust);
-  const std::size_t width = Mode != Pass::Cost ? d.channels * kLocal + 1 : 1;
+  const bool good = Mode == Pass::Jacobian && with_goodness && d.loss == LossKind::Linear;
+  const std::size_t width =
+      (Mode != Pass::Cost ? d.channels * kLocal + 1 : 1) + (good ? d.channels * kGoodnessWidth : 0);
   auto body = [&](std::size_t b, std::size_t e, double* acc) {
     const bool classic = p.variant == PhongVariant::Classic;
+    if constexpr (Mode == Pass::Jacobian) {
+      if (good) {
+        using enum PhongVariant;
+        constexpr auto Lin = LossKind::Linear;
+        if (d.channels == 3)
+          return classic ? accumulate<Classic, Lin, Mode, 3, true>(d, p, robust, b, e, acc)
+                         : accumulate<Normalized, Lin, Mode, 3, true>(d, p, robust, b, e, acc);
+        return classic ? accumulate<Classic, Lin, Mode, 0, true>(d, p, robust, b, e, acc)
+                       : accumulate<Normalized, Lin, Mode, 0, true>(d, p, robust, b, e, acc);
+      }
+    }
     // The common case, three channels under the linear loss, with the channel loop unrolled.
     if (d.loss == LossKind::Linear && d.channels == 3)
       return classic ? accumulate<PhongVariant::Classic, LossKind::Linear, Mode, 3>(d, p, robust, b,
@@ -195,8 +231,12 @@ NormalEquations assemble(const std::vector<double>& acc, const PreparedData& d,
 }  // namespace
 
 NormalEquations evaluate_normal_equations(const PreparedData& d, const ChannelParams& p,
-                                          const FitOptions& opts, int threads) {
-  return assemble(run<Pass::Jacobian>(d, p, opts, threads), d, p);
+                                          const FitOptions& opts, int threads, bool with_goodness) {
+  const std::vector<double> acc = run<Pass::Jacobian>(d, p, opts, threads, with_goodness);
+  NormalEquations ne = assemble(acc, d, p);
+  const std::size_t g0 = d.channels * kLocal + 1;
+  if (acc.size() > g0) ne.goodness.assign(acc.begin() + static_cast<std::ptrdiff_t>(g0), acc.end());
+  return ne;
 }
 
 NormalEquations evaluate_gradient_covariance(const PreparedData& d, const ChannelParams& p,

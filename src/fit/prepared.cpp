@@ -52,7 +52,10 @@ inline void sincos_of(double x, double& s, double& c) {
   constexpr double k2OverPi = 6.36619772367581382433e-01;
   constexpr double kP1 = 1.57079632673412561417e+00, kP2 = 6.07710050630396597660e-11,
                    kP3 = 2.02226624871116645580e-21;
-  const double n = std::nearbyint(x * k2OverPi);
+  // Round to nearest (even) by adding and removing 1.5 * 2^52: what nearbyint gives in the
+  // default rounding mode for |x * 2/pi| < 2^51, without its library call.
+  constexpr double kShift = 6755399441055744.0;
+  const double n = (x * k2OverPi + kShift) - kShift;
   const double r = ((x - n * kP1) - n * kP2) - n * kP3;
   const double z = r * r;
   const double sp =
@@ -74,6 +77,36 @@ inline void sincos_of(double x, double& s, double& c) {
   const double s0 = (q & 1u) ? cr : sr, c0 = (q & 1u) ? sr : cr;
   s = (q & 2u) ? -s0 : s0;
   c = ((q + 1u) & 2u) ? -c0 : c0;
+}
+
+// log x for finite x > 0 within 1 ulp, inline and free of library calls (fdlibm's __ieee754_log:
+// x = 2^k (1 + f) with 1 + f in [sqrt(2)/2, sqrt(2)), log(1 + f) = 2 atanh(s), s = f / (2 + f),
+// by a degree-14 polynomial in s). Subnormal x use libm.
+inline double log_of(double x) {
+  std::uint64_t bits;
+  std::memcpy(&bits, &x, sizeof bits);
+  if (bits < (std::uint64_t{1} << 52)) return std::log(x);
+  // Bias the mantissa so that 1 + f lands in [sqrt(2)/2, sqrt(2)): add the distance from
+  // sqrt(2) to 2 in the high mantissa bits before taking the exponent.
+  constexpr std::uint64_t kSqrt2Offset = 0x00095f6400000000ull;  // fdlibm: 0x95f64 in the high word
+  const std::uint64_t shifted = bits + kSqrt2Offset;
+  const auto k = static_cast<int>(shifted >> 52) - 1023;
+  const std::uint64_t mbits = bits - (static_cast<std::uint64_t>(k) << 52);
+  double m;
+  std::memcpy(&m, &mbits, sizeof m);
+  const double f = m - 1.0;
+  const double hfsq = 0.5 * f * f;
+  const double s = f / (2.0 + f);
+  const double z = s * s, w = z * z;
+  const double t1 = w * (3.999999999940941908e-01 +
+                         w * (2.222219843214978396e-01 + w * 1.531383769920937332e-01));
+  const double t2 = z * (6.666666666666735130e-01 +
+                         w * (2.857142874366239149e-01 +
+                              w * (1.818357216161805012e-01 + w * 1.479819860511658591e-01)));
+  const double R = t2 + t1;
+  const double dk = k;
+  constexpr double kLn2Hi = 6.93147180369123816490e-01, kLn2Lo = 1.90821492927058770002e-10;
+  return dk * kLn2Hi - ((hfsq - (s * (hfsq + R) + dk * kLn2Lo)) - f);
 }
 
 void check_options(const FitOptions& o) {
@@ -125,7 +158,7 @@ PreparedData prepare(const SampleSet& data, const FitOptions& opts, int threads,
       sincos_of(dphi, sd, cd);
       const double cr = ci * co - si * so * cd;
       cos_i[k] = ci > 0 ? ci : 0.0;
-      log_cr[k] = cr > 0 ? std::log(cr) : kNoLobe;
+      log_cr[k] = cr > 0 ? log_of(cr) : kNoLobe;
       used[k] = a <= max_theta && o <= max_theta && a >= 0 && o >= 0;
     }
     bool bad = false;
@@ -244,22 +277,38 @@ PreparedData prepare(const SampleSet& data, const FitOptions& opts, int threads,
   return d;
 }
 
-PreparedData subsample(const PreparedData& full, std::size_t size) {
+PreparedData subsample(const PreparedData& full, std::size_t size, int threads) {
   const std::size_t N = full.n, C = full.channels;
   // Peak stratum: the samples with the largest cos_r, about a quarter of the budget, found by a
   // histogram of -log cos_r over keys that grow with it (the top bits of its IEEE pattern: 16
   // bins per octave).
   const std::size_t peak_budget = size / 4;
   constexpr std::size_t kKeys = std::size_t{1} << 15;
-  auto key_of = [](double lc) -> std::size_t {
+  auto key_of = [](double lc) -> std::uint16_t {
     if (lc <= kNoLobe) return kKeys - 1;
     const double x = std::max(-lc, 0x1p-1000);
     std::uint64_t bits;
     std::memcpy(&bits, &x, sizeof bits);
-    return std::min<std::size_t>(static_cast<std::size_t>(bits >> 48), kKeys - 2);
+    return static_cast<std::uint16_t>(
+        std::min<std::size_t>(static_cast<std::size_t>(bits >> 48), kKeys - 2));
   };
-  std::vector<std::size_t> hist(kKeys, 0);
-  for (std::size_t k = 0; k < N; ++k) ++hist[key_of(full.log_cr[k])];
+  // The keys, and their histogram (per worker, then summed: counts are exact in any order).
+  const std::size_t blocks = (N + kBlockSize - 1) / kBlockSize;
+  const std::size_t workers = std::max<std::size_t>(
+      1, std::min<std::size_t>(static_cast<std::size_t>(std::max(threads, 1)), blocks));
+  std::vector<std::uint16_t, UninitAllocator<std::uint16_t>> key(N);
+  std::vector<std::vector<std::size_t>> hists(workers);
+  parallel_for(workers, static_cast<int>(workers), [&](std::size_t w) {
+    std::vector<std::size_t>& h = hists[w];
+    h.assign(kKeys, 0);
+    for (std::size_t b = w * blocks / workers; b < (w + 1) * blocks / workers; ++b) {
+      const std::size_t end = std::min(N, (b + 1) * kBlockSize);
+      for (std::size_t k = b * kBlockSize; k < end; ++k) ++h[key[k] = key_of(full.log_cr[k])];
+    }
+  });
+  std::vector<std::size_t>& hist = hists[0];
+  for (std::size_t w = 1; w < workers; ++w)
+    for (std::size_t i = 0; i < kKeys; ++i) hist[i] += hists[w][i];
   std::size_t last_peak_key = 0, peak_count = 0;
   bool any_peak = false;
   for (std::size_t b = 0; b + 1 < kKeys; ++b) {
@@ -273,23 +322,32 @@ PreparedData subsample(const PreparedData& full, std::size_t size) {
       rest == 0 ? 1.0
                 : std::min(1.0, static_cast<double>(size - peak_count) / static_cast<double>(rest));
   const CounterRng rng(0x5eed, stream_id("fit.subsample"));
-  std::vector<std::size_t> pick;
-  std::vector<double> omega;
-  pick.reserve(size + size / 8);
-  for (std::size_t k = 0; k < N; ++k) {
-    if (any_peak && key_of(full.log_cr[k]) <= last_peak_key) {
-      pick.push_back(k);
-      omega.push_back(1.0);
-    } else if (rng.uniform(k) < p) {
-      pick.push_back(k);
-      omega.push_back(1.0 / p);
+  // The picks of each block (in sample order), then concatenated in block order.
+  std::vector<std::vector<std::uint32_t>> picks(blocks);
+  std::vector<std::vector<double>> omegas(blocks);
+  parallel_for(blocks, threads, [&](std::size_t b) {
+    const std::size_t end = std::min(N, (b + 1) * kBlockSize);
+    for (std::size_t k = b * kBlockSize; k < end; ++k) {
+      if (any_peak && key[k] <= last_peak_key) {
+        picks[b].push_back(static_cast<std::uint32_t>(k - b * kBlockSize));
+        omegas[b].push_back(1.0);
+      } else if (rng.uniform(k) < p) {
+        picks[b].push_back(static_cast<std::uint32_t>(k - b * kBlockSize));
+        omegas[b].push_back(1.0 / p);
+      }
     }
-  }
+  });
+  std::vector<std::size_t> pick;
   PreparedData s;
+  pick.reserve(size + size / 8);
+  s.omega.reserve(size + size / 8);
+  for (std::size_t b = 0; b < blocks; ++b) {
+    for (std::uint32_t i : picks[b]) pick.push_back(b * kBlockSize + i);
+    s.omega.insert(s.omega.end(), omegas[b].begin(), omegas[b].end());
+  }
   s.n = pick.size();
   s.channels = C;
   s.loss = full.loss;
-  s.omega = std::move(omega);
   s.cos_i.resize(s.n);
   s.log_cr.resize(s.n);
   s.y.assign(C, std::vector<double>(s.n));

@@ -122,7 +122,7 @@ PreparedData prepare(const SampleSet& data, const FitOptions& opts, int threads,
 // A deterministic stratified subsample of about `size` samples: every sample with cos_r close
 // to 1 (the specular peak) is kept with weight 1, the rest are drawn uniformly with weight
 // 1 / probability, so weighted sums estimate the full-data sums without bias.
-PreparedData subsample(const PreparedData& full, std::size_t size);
+PreparedData subsample(const PreparedData& full, std::size_t size, int threads = 1);
 
 // Model parameters expanded per channel.
 struct ChannelParams {
@@ -177,14 +177,21 @@ struct NormalEquations {
   std::vector<double> jtr;  // P (the gradient of the cost)
   double cost = 0;
   std::size_t size = 0;  // P
+  // The goodness-of-fit sums at the same point when the pass computed them (linear loss), per
+  // channel kGoodnessWidth entries: [sum (y_m - y)^2, sum (f_m - f)^2, samples with cos_i > 0,
+  // sum |y|, samples with y != 0, samples with cos_r^ns >= 1/2]; empty otherwise.
+  std::vector<double> goodness;
 };
+inline constexpr std::size_t kGoodnessWidth = 6;
 
 // The cost 1/2 sum rho(r^2), one multi-threaded pass.
 double evaluate_cost(const PreparedData& d, const ChannelParams& p, const FitOptions& opts,
                      int threads);
-// Cost, gradient and Gauss-Newton matrix (robust weights rho' applied), one pass.
+// Cost, gradient and Gauss-Newton matrix (robust weights rho' applied), one pass; with
+// `with_goodness` under the linear loss also the goodness-of-fit sums (NormalEquations::goodness).
 NormalEquations evaluate_normal_equations(const PreparedData& d, const ChannelParams& p,
-                                          const FitOptions& opts, int threads);
+                                          const FitOptions& opts, int threads,
+                                          bool with_goodness = false);
 // The covariance of the gradient from the propagated data noise (d.noise must be set):
 // sum over residuals of rho'^2 noise^2 J_k J_k^T, in jtj (the "meat" of the sandwich
 // covariance H^-1 M H^-1 of an estimator whose loss does not weight by sigma).

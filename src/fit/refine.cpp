@@ -37,7 +37,8 @@ class CompressedCost final : public ceres::CostFunction {
       return true;
     }
     last_x_.assign(parameters[0], parameters[0] + P);
-    last_ = evaluate_normal_equations(d_, p, opts_, threads_);
+    // The goodness-of-fit sums come along at little cost: at the solution they spare a pass.
+    last_ = evaluate_normal_equations(d_, p, opts_, threads_, /*with_goodness=*/true);
     const NormalEquations& ne = last_;
     if (!std::isfinite(ne.cost)) return false;
     Eigen::Map<const Eigen::MatrixXd> H(ne.jtj.data(), static_cast<Eigen::Index>(P),

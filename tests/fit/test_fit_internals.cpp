@@ -194,5 +194,117 @@ TEST(FitInternals, SubsampleEstimatesFullSums) {
   EXPECT_NEAR(c_sub, c_full, 0.1 * c_full);
 }
 
+TEST(FitInternals, SubsampleDoesNotDependOnThreads) {
+  const PhongModel truth = test::phong(PhongVariant::Classic, {0.02}, {0.5}, {0.4}, {80});
+  const SampleSet data = test::phong_samples(test::random_plan(50000, 11), truth, 0.01, 12, false);
+  FitOptions o;
+  PrepareReport rep;
+  const PreparedData full = prepare(data, o, 2, rep);
+  const PreparedData one = subsample(full, 4000, 1), two = subsample(full, 4000, 2),
+                     three = subsample(full, 4000, 3);
+  ASSERT_GT(one.n, 3000u);
+  for (const PreparedData* s : {&two, &three}) {
+    ASSERT_EQ(s->n, one.n);
+    EXPECT_EQ(s->cos_i, one.cos_i);
+    EXPECT_EQ(s->log_cr, one.log_cr);
+    EXPECT_EQ(s->omega, one.omega);
+    EXPECT_EQ(s->y, one.y);
+  }
+  // The peak stratum (weight 1) holds the samples closest to the mirror direction.
+  double max_lc_rest = -1e300, min_lc_peak = 1e300;
+  std::size_t peak = 0;
+  for (std::size_t j = 0; j < one.n; ++j) {
+    if (one.omega[j] == 1.0) {
+      ++peak;
+      min_lc_peak = std::min(min_lc_peak, one.log_cr[j]);
+    } else {
+      max_lc_rest = std::max(max_lc_rest, one.log_cr[j]);
+    }
+  }
+  EXPECT_GT(peak, 500u);
+  EXPECT_LE(peak, 1000u);
+  EXPECT_GE(min_lc_peak, max_lc_rest);
+}
+
+TEST(FitInternals, PreparedGeometryMatchesLibm) {
+  const PhongModel truth = test::phong(PhongVariant::Classic, {0.02}, {0.5}, {0.4}, {80});
+  const SampleSet data = test::phong_samples(test::random_plan(20000, 13), truth, 0.01, 14, false);
+  FitOptions o;
+  PrepareReport rep;
+  const PreparedData d = prepare(data, o, 2, rep);
+  ASSERT_EQ(d.n, data.size());
+  std::size_t lobes = 0;
+  for (std::size_t k = 0; k < d.n; ++k) {
+    const double ti = data.theta_i()[k], to = data.theta_o()[k];
+    const double dphi = data.phi_o()[k] - data.phi_i()[k];
+    const double ci = std::cos(ti),
+                 cr = ci * std::cos(to) - std::sin(ti) * std::sin(to) * std::cos(dphi);
+    ASSERT_NEAR(d.cos_i[k], std::max(ci, 0.0), 4e-16) << k;
+    if (cr > 1e-300) {
+      ++lobes;
+      // log cos_r within a few ulp of libm (the cosines themselves within 1 ulp).
+      ASSERT_NEAR(d.log_cr[k], std::log(cr),
+                  1e-15 * std::max(1.0, std::abs(std::log(cr))) + 2e-16 / cr)
+          << k;
+    } else {
+      ASSERT_LE(d.log_cr[k], -600) << k;
+    }
+  }
+  EXPECT_GT(lobes, d.n / 3);
+}
+
+TEST(FitInternals, GoodnessSumsOfTheNormalEquationsPass) {
+  const PhongModel truth =
+      test::phong(PhongVariant::Normalized, {0.02, 0.0}, {0.5, 0.3}, {0.4, 0.35}, {30, 50});
+  const SampleSet data = test::phong_samples(test::random_plan(3000, 15), truth, 0.05, 16, false);
+  for (const bool shared : {true, false}) {
+    for (const PhongVariant v : {PhongVariant::Classic, PhongVariant::Normalized}) {
+      FitOptions o;
+      o.variant = v;
+      o.shared_ns = shared;
+      PrepareReport rep;
+      const PreparedData d = prepare(data, o, 2, rep);
+      PhongModel m(v, 2, shared);
+      m.ka = {0.03, 0.01};
+      m.kd = {0.45, 0.32};
+      m.ks = {0.3, 0.4};
+      for (std::size_t k = 0; k < m.ns.size(); ++k) m.ns[k] = 25 + 10.0 * k;
+      const ChannelParams p = ChannelParams::from(m);
+      const NormalEquations plain = evaluate_normal_equations(d, p, o, 2);
+      const NormalEquations ne = evaluate_normal_equations(d, p, o, 2, true);
+      EXPECT_TRUE(plain.goodness.empty());
+      EXPECT_EQ(ne.jtj, plain.jtj);
+      EXPECT_EQ(ne.jtr, plain.jtr);
+      EXPECT_EQ(ne.cost, plain.cost);
+      ASSERT_EQ(ne.goodness.size(), 2 * kGoodnessWidth);
+      for (std::size_t c = 0; c < 2; ++c) {
+        double sq = 0, sqf = 0, lit = 0, abs_y = 0, nonzero = 0, peak = 0;
+        for (std::size_t k = 0; k < data.size(); ++k) {
+          const DirectionPair dp = data.direction(k);
+          const PhongGeometry g = PhongGeometry::from(dp.wi(), dp.wo());
+          const double y = kPi * std::max(g.cos_i, 0.0) * data.value(c)[k];
+          const double r = m.eval_y(c, g) - y;
+          sq += r * r;
+          if (g.cos_i > 0) {
+            sqf += (r / (kPi * g.cos_i)) * (r / (kPi * g.cos_i));
+            ++lit;
+          }
+          abs_y += std::abs(y);
+          nonzero += y != 0;
+          peak += g.cos_r > 0 && std::pow(g.cos_r, m.ns_of(c)) >= 0.5 ? 1 : 0;
+        }
+        const double* a = ne.goodness.data() + c * kGoodnessWidth;
+        EXPECT_NEAR(a[0], sq, 1e-9 * sq) << c;
+        EXPECT_NEAR(a[1], sqf, 1e-9 * sqf) << c;
+        EXPECT_EQ(a[2], lit) << c;
+        EXPECT_NEAR(a[3], abs_y, 1e-12 * abs_y) << c;
+        EXPECT_EQ(a[4], nonzero) << c;
+        EXPECT_NEAR(a[5], peak, 2) << c;
+        EXPECT_GT(peak, 5) << c;
+      }
+    }
+  }
+}
+
 }  // namespace
 }  // namespace gonio
