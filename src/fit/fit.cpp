@@ -303,17 +303,23 @@ FitResult fit_phong(const SampleSet& data, const FitOptions& opts) {
                        "not used by the sigma-weighted loss");
 
   PhongModel start;
+  std::optional<NormalEquations> seed;
   if (opts.initial) {
     start = starting_model(*opts.initial, opts, C);
   } else {
     const PreparedData sub = subsample(full, kSubsampleSize, threads);
     phase("subsample");
-    start = initial_model(sub, &full, opts, threads);
+    start = initial_model(sub, &full, opts, threads, &seed);
     phase("initialise");
     const bool nonlinear = full.loss != LossKind::Linear || opts.robust.has_value();
-    if (nonlinear && sub.n < full.n) start = refine(sub, start, opts, threads).model;
+    if (nonlinear && sub.n < full.n) {
+      start = refine(sub, start, opts, threads).model;
+      seed.reset();
+    }
   }
-  const RefineResult rr = refine(full, start, opts, threads);
+  // The initialisation's last profile on the full data may already give the Gauss-Newton
+  // quantities at the start: the refinement then begins without a pass.
+  const RefineResult rr = refine(full, start, opts, threads, seed ? &*seed : nullptr);
   phase("refine");
   FitResult r;
   r.model = rr.model;
@@ -446,7 +452,7 @@ PhongModel initial_phong(const SampleSet& data, const FitOptions& opts) {
   const int threads = resolve_threads(opts.threads);
   const PreparedData full = prepare(data, opts, threads, report);
   const PreparedData sub = subsample(full, kSubsampleSize, threads);
-  return initial_model(sub, &full, opts, threads);
+  return initial_model(sub, &full, opts, threads, nullptr);
 }
 
 void fit_phong_batch(std::size_t count, const std::function<SampleSet(std::size_t)>& load,

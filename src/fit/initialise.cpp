@@ -7,6 +7,7 @@
 #include <limits>
 #include <optional>
 
+#include "gonio/core/error.hpp"
 #include "parallel.hpp"
 
 namespace gonio::fit_detail {
@@ -104,26 +105,37 @@ double cbrt_floor_of(const PreparedData& d) {
 // weight of a sample (omega, or 1) is the same in every channel: the six sums of the basis
 // functions alone are accumulated once and copied to each channel. The same values, in the same
 // order, as the general loop. NC > 0: the channel count, known at compile time.
-template <std::size_t NC, bool Classic>
+// NS: also the sums of L = dB / dns (ns_sums), kNsSums per channel after the profile sums.
+template <std::size_t NC, bool Classic, bool NS>
 void unweighted_profile_block(const PreparedData& d, double ns, std::size_t b, std::size_t e,
                               double* acc) {
   const std::size_t C = NC > 0 ? NC : d.channels;
   constexpr std::size_t kL = NC > 0 ? NC : 1;
   const bool has_omega = !d.omega.empty();
   double basis[6] = {};
-  [[maybe_unused]] double local[kL * 4] = {};
+  [[maybe_unused]] double lsum[4] = {};  // L, cos_i L, B L, L^2
+  [[maybe_unused]] double local[kL * 5] = {};
   double* hy = local;
   std::vector<double> dyn;
   if constexpr (NC == 0) {
-    dyn.assign(C * 4, 0.0);
+    dyn.assign(C * 5, 0.0);
     hy = dyn.data();
   }
   // y from the raw columns (pi cos_i f) or stored.
   const bool raw = !d.raw_f.empty();
   for (std::size_t k = b; k < e; ++k) {
     const double ci = d.cos_i[k];
-    double B = lobe_of(ns, d.log_cr[k]);
+    const double lc = d.log_cr[k], lobe = lobe_of(ns, lc);
+    double B = lobe;
     if constexpr (!Classic) B *= 0.5 * (ns + 2.0) * ci;
+    [[maybe_unused]] double L = 0;
+    if constexpr (NS) {
+      L = Classic ? lobe * lc : ci * 0.5 * lobe * (1.0 + (ns + 2.0) * lc);
+      lsum[0] += L;
+      lsum[1] += ci * L;
+      lsum[2] += B * L;
+      lsum[3] += L * L;
+    }
     const double w2 = has_omega ? d.omega[k] : 1.0;
     basis[0] += w2;
     basis[1] += w2 * ci;
@@ -133,33 +145,49 @@ void unweighted_profile_block(const PreparedData& d, double ns, std::size_t b, s
     basis[5] += w2 * B * B;
     for (std::size_t c = 0; c < C; ++c) {
       const double y = raw ? kPi * ci * d.raw_f[c][k] : d.y[c][k];
-      double* a = hy + c * 4;
+      double* a = hy + c * 5;
       a[0] += w2 * y;
       a[1] += w2 * ci * y;
       a[2] += w2 * B * y;
       a[3] += w2 * y * y;
+      if constexpr (NS) a[4] += L * y;
     }
   }
   for (std::size_t c = 0; c < C; ++c) {
     double* a = acc + c * kSums;
     for (std::size_t j = 0; j < 6; ++j) a[j] += basis[j];
-    for (std::size_t j = 0; j < 4; ++j) a[6 + j] += hy[c * 4 + j];
+    for (std::size_t j = 0; j < 4; ++j) a[6 + j] += hy[c * 5 + j];
+    if constexpr (NS) {
+      double* l = acc + C * kSums + c * kNsSums;
+      for (std::size_t j = 0; j < 4; ++j) l[j] += lsum[j];
+      l[4] += hy[c * 5 + 4];
+    }
   }
 }
 
-ProfilePoint evaluate_profile(const PreparedData& d, PhongVariant variant, double ns, int threads) {
+ProfilePoint evaluate_profile(const PreparedData& d, PhongVariant variant, double ns, int threads,
+                              bool ns_sums) {
   const std::size_t C = d.channels;
   const double floor = cbrt_floor_of(d);
   const bool classic = variant == PhongVariant::Classic;
   const bool unweighted = d.loss == LossKind::Linear && d.weight.empty();
-  const std::vector<double> s =
-      reduce_blocks(d.n, C * kSums, threads, [&](std::size_t b, std::size_t e, double* acc) {
+  const bool with_ns = unweighted && ns_sums && d.omega.empty();
+  const std::vector<double> s = reduce_blocks(
+      d.n, C * kSums + (with_ns ? C * kNsSums : 0), threads,
+      [&](std::size_t b, std::size_t e, double* acc) {
+        if (with_ns) {
+          if (C == 3)
+            return classic ? unweighted_profile_block<3, true, true>(d, ns, b, e, acc)
+                           : unweighted_profile_block<3, false, true>(d, ns, b, e, acc);
+          return classic ? unweighted_profile_block<0, true, true>(d, ns, b, e, acc)
+                         : unweighted_profile_block<0, false, true>(d, ns, b, e, acc);
+        }
         if (unweighted) {
           if (C == 3)
-            return classic ? unweighted_profile_block<3, true>(d, ns, b, e, acc)
-                           : unweighted_profile_block<3, false>(d, ns, b, e, acc);
-          return classic ? unweighted_profile_block<0, true>(d, ns, b, e, acc)
-                         : unweighted_profile_block<0, false>(d, ns, b, e, acc);
+            return classic ? unweighted_profile_block<3, true, false>(d, ns, b, e, acc)
+                           : unweighted_profile_block<3, false, false>(d, ns, b, e, acc);
+          return classic ? unweighted_profile_block<0, true, false>(d, ns, b, e, acc)
+                         : unweighted_profile_block<0, false, false>(d, ns, b, e, acc);
         }
         for (std::size_t k = b; k < e; ++k) {
           const double ci = d.cos_i[k];
@@ -191,7 +219,51 @@ ProfilePoint evaluate_profile(const PreparedData& d, PhongVariant variant, doubl
     p.channel_cost[c] = nnls3(G, h, a[9], p.coef[c]);
     p.cost += p.channel_cost[c];
   }
+  if (with_ns) {
+    p.sums.assign(s.begin(), s.begin() + static_cast<std::ptrdiff_t>(C * kSums));
+    p.ns_sums.assign(s.begin() + static_cast<std::ptrdiff_t>(C * kSums), s.end());
+  }
   return p;
+}
+
+NormalEquations seed_normal_equations(const ProfilePoint& p, const PhongModel& m) {
+  const std::size_t C = m.channels();
+  const std::size_t P = parameter_count(C, m.shared_ns());
+  if (!m.shared_ns() || p.ns_sums.size() != C * kNsSums || p.sums.size() != C * kSums)
+    throw Error("internal: seed normal equations need the ns sums of a shared-ns profile");
+  NormalEquations ne;
+  ne.size = P;
+  ne.jtj.assign(P * P, 0.0);
+  ne.jtr.assign(P, 0.0);
+  for (std::size_t c = 0; c < C; ++c) {
+    const double* a = p.sums.data() + c * kSums;  // [1, ci, B, ci^2, ci B, B^2, y, ci y, B y, y^2]
+    const double* l = p.ns_sums.data() + c * kNsSums;  // [L, ci L, B L, L^2, L y]
+    const double ka = m.ka[c], kd = m.kd[c], ks = m.ks[c];
+    // Jacobian row (1, ci, B, ks L) of the residual ka + kd ci + ks B - y.
+    const double H[4][4] = {{a[0], a[1], a[2], ks * l[0]},
+                            {a[1], a[3], a[4], ks * l[1]},
+                            {a[2], a[4], a[5], ks * l[2]},
+                            {ks * l[0], ks * l[1], ks * l[2], ks * ks * l[3]}};
+    const double g[4] = {
+        ka * a[0] + kd * a[1] + ks * a[2] - a[6], ka * a[1] + kd * a[3] + ks * a[4] - a[7],
+        ka * a[2] + kd * a[4] + ks * a[5] - a[8], ks * (ka * l[0] + kd * l[1] + ks * l[2] - l[4])};
+    std::size_t gi[4];
+    for (std::size_t j = 0; j < 4; ++j) gi[j] = global_index(C, true, c, j);
+    for (std::size_t i = 0; i < 4; ++i) {
+      ne.jtr[gi[i]] += g[i];
+      for (std::size_t j = 0; j < 4; ++j) ne.jtj[gi[i] * P + gi[j]] += H[i][j];
+    }
+    const double x[3] = {ka, kd, ks};
+    const double G[3][3] = {{a[0], a[1], a[2]}, {a[1], a[3], a[4]}, {a[2], a[4], a[5]}};
+    double quad = 0, lin = 0;
+    for (int i = 0; i < 3; ++i) {
+      lin += x[i] * a[6 + i];
+      for (int j = 0; j < 3; ++j) quad += x[i] * G[i][j] * x[j];
+    }
+    ne.cost += std::max(0.0, 0.5 * (a[9] - 2 * lin + quad));
+  }
+  ne.seed = true;
+  return ne;
 }
 
 namespace {
@@ -254,7 +326,10 @@ std::vector<std::size_t> candidates(const std::vector<double>& cost) {
 }  // namespace
 
 PhongModel initial_model(const PreparedData& sub, const PreparedData* full, const FitOptions& opts,
-                         int threads) {
+                         int threads, std::optional<NormalEquations>* seed) {
+  // The full-data profiles also sum what the Gauss-Newton quantities at their point need.
+  const bool seedable = seed && full && full->loss == LossKind::Linear && full->weight.empty() &&
+                        full->omega.empty() && !opts.robust && opts.shared_ns;
   const std::size_t C = sub.channels;
   const double u_lo = std::log(opts.ns_min), u_hi = std::log(opts.ns_max);
   const std::size_t K = u_hi > u_lo ? 48 : 1;
@@ -288,8 +363,9 @@ PhongModel initial_model(const PreparedData& sub, const PreparedData* full, cons
     }
     for (double u : refined) {
       const bool on_full = refined.size() > 1 && compare_on_full;
-      ProfilePoint pp = on_full ? evaluate_profile(*full, opts.variant, std::exp(u), threads)
-                                : evaluate_profile(sub, opts.variant, std::exp(u), 1);
+      ProfilePoint pp = on_full
+                            ? evaluate_profile(*full, opts.variant, std::exp(u), threads, seedable)
+                            : evaluate_profile(sub, opts.variant, std::exp(u), 1);
       const double c = channel_cost_of(pp);
       if (c < best_cost) {
         best_cost = c;
@@ -333,15 +409,16 @@ PhongModel initial_model(const PreparedData& sub, const PreparedData* full, cons
     }
     // The full-data profile at this ns may already be at hand from the candidate comparison.
     const bool cached = &coef_data == full && full_at_ns[c].has_value();
-    const ProfilePoint p =
-        cached ? std::move(*full_at_ns[c])
-               : evaluate_profile(coef_data, opts.variant, ns_per_channel[c], threads);
+    const ProfilePoint p = cached ? std::move(*full_at_ns[c])
+                                  : evaluate_profile(coef_data, opts.variant, ns_per_channel[c],
+                                                     threads, seedable && &coef_data == full);
     for (std::size_t cc = 0; cc < C; ++cc) {
       if (!opts.shared_ns && cc != c) continue;
       m.ka[cc] = p.coef[cc][0];
       m.kd[cc] = p.coef[cc][1];
       m.ks[cc] = p.coef[cc][2];
     }
+    if (seedable && &coef_data == full && !p.ns_sums.empty()) *seed = seed_normal_equations(p, m);
   }
   return m;
 }

@@ -150,16 +150,124 @@ void accumulate(const PreparedData& d, const ChannelParams& p, const Robust& rob
     for (std::size_t i = 0; i < NC * kGoodnessWidth; ++i) acc[C * kLocal + 1 + i] += good[i];
 }
 
+// The Jacobian pass of the common case: the linear loss without weights (no sigma, no subsample
+// weights), no robust loss and one ns shared by the NC channels. The Jacobian rows of a sample
+// are then (1, cos_i, b2, ks_c b3) in every channel c, with b2 and b3 shared: the products of
+// the basis are summed once per sample, and only the residual sums per channel. The same
+// quantities as accumulate() up to rounding.
+template <PhongVariant V, std::size_t NC, bool Good>
+void accumulate_shared_unweighted(const PreparedData& d, const ChannelParams& p, std::size_t begin,
+                                  std::size_t end, double* acc) {
+  const ParamView<NC> view(p);
+  const double *ka = view.ka, *kd = view.kd, *ks = view.ks;
+  const double ns = view.ns[0];
+  const bool raw = !d.raw_f.empty();
+  const double* src[NC];
+  for (std::size_t c = 0; c < NC; ++c) src[c] = raw ? d.raw_f[c] : d.y[c].data();
+  double S[10] = {};      // sums of the products of the basis (1, cos_i, b2, b3)
+  double g[NC][5] = {};   // per channel: sums of r, cos_i r, b2 r, b3 r, r^2
+  double gf[NC][3] = {};  // per channel: sums of (r / (pi cos_i))^2, |y|, [y != 0]
+  double lit_count = 0, peak_count = 0;
+  for (std::size_t k = begin; k < end; ++k) {
+    const double ci = d.cos_i[k], lc = d.log_cr[k];
+    const double lobe = lobe_of(ns, lc);
+    double b2, b3;
+    if constexpr (V == PhongVariant::Classic) {
+      b2 = lobe;
+      b3 = lobe * lc;
+    } else {
+      b2 = 0.5 * (ns + 2.0) * ci * lobe;
+      b3 = ci * 0.5 * lobe * (1.0 + (ns + 2.0) * lc);
+    }
+    S[0] += 1.0;
+    S[1] += ci;
+    S[2] += b2;
+    S[3] += b3;
+    S[4] += ci * ci;
+    S[5] += ci * b2;
+    S[6] += ci * b3;
+    S[7] += b2 * b2;
+    S[8] += b2 * b3;
+    S[9] += b3 * b3;
+    [[maybe_unused]] double inv_pi_ci = 0;
+    if constexpr (Good) {
+      const bool lit = ci > 0;
+      inv_pi_ci = lit ? 1.0 / (kPi * ci) : 0.0;
+      lit_count += lit ? 1.0 : 0.0;
+      peak_count += lc * ns >= -0.6931471805599453 ? 1.0 : 0.0;
+    }
+    for (std::size_t c = 0; c < NC; ++c) {
+      const double y = raw ? kPi * ci * src[c][k] : src[c][k];
+      const double r = ka[c] + kd[c] * ci + ks[c] * b2 - y;
+      g[c][0] += r;
+      g[c][1] += ci * r;
+      g[c][2] += b2 * r;
+      g[c][3] += b3 * r;
+      g[c][4] += r * r;
+      if constexpr (Good) {
+        const double rf = r * inv_pi_ci;
+        gf[c][0] += rf * rf;
+        gf[c][1] += std::abs(y);
+        gf[c][2] += y != 0 ? 1.0 : 0.0;
+      }
+    }
+  }
+  double cost = 0;
+  for (std::size_t c = 0; c < NC; ++c) {
+    double* h = acc + c * kLocal;
+    const double k1 = ks[c];
+    h[0] += S[0];
+    h[1] += S[1];
+    h[2] += S[2];
+    h[3] += k1 * S[3];
+    h[4] += S[4];
+    h[5] += S[5];
+    h[6] += k1 * S[6];
+    h[7] += S[7];
+    h[8] += k1 * S[8];
+    h[9] += k1 * k1 * S[9];
+    h[10] += g[c][0];
+    h[11] += g[c][1];
+    h[12] += g[c][2];
+    h[13] += k1 * g[c][3];
+    cost += g[c][4];
+    if constexpr (Good) {
+      double* G = acc + NC * kLocal + 1 + c * kGoodnessWidth;
+      G[0] += g[c][4];
+      G[1] += gf[c][0];
+      G[2] += lit_count;
+      G[3] += gf[c][1];
+      G[4] += gf[c][2];
+      G[5] += peak_count;
+    }
+  }
+  acc[NC * kLocal] += 0.5 * cost;
+}
+
 template <Pass Mode>
 std::vector<double> run(const PreparedData& d, const ChannelParams& p, const FitOptions& opts,
                         int threads, bool with_goodness = false) {
   const Robust robust(opts.robust);
   const bool good = Mode == Pass::Jacobian && with_goodness && d.loss == LossKind::Linear;
+  const bool shared_unweighted = d.loss == LossKind::Linear && d.weight.empty() &&
+                                 d.omega.empty() && robust.kind == 0 && p.shared_ns &&
+                                 d.channels == 3;
   const std::size_t width =
       (Mode != Pass::Cost ? d.channels * kLocal + 1 : 1) + (good ? d.channels * kGoodnessWidth : 0);
   auto body = [&](std::size_t b, std::size_t e, double* acc) {
     const bool classic = p.variant == PhongVariant::Classic;
     if constexpr (Mode == Pass::Jacobian) {
+      if (shared_unweighted) {
+        if (good)
+          return classic
+                     ? accumulate_shared_unweighted<PhongVariant::Classic, 3, true>(d, p, b, e, acc)
+                     : accumulate_shared_unweighted<PhongVariant::Normalized, 3, true>(d, p, b, e,
+                                                                                       acc);
+        return classic
+                   ? accumulate_shared_unweighted<PhongVariant::Classic, 3, false>(d, p, b, e, acc)
+                   : accumulate_shared_unweighted<PhongVariant::Normalized, 3, false>(d, p, b, e,
+                                                                                      acc);
+      }
       if (good) {
         using enum PhongVariant;
         constexpr auto Lin = LossKind::Linear;

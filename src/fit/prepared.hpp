@@ -181,6 +181,9 @@ struct NormalEquations {
   // channel kGoodnessWidth entries: [sum (y_m - y)^2, sum (f_m - f)^2, samples with cos_i > 0,
   // sum |y|, samples with y != 0, samples with cos_r^ns >= 1/2]; empty otherwise.
   std::vector<double> goodness;
+  // Computed from sums at hand instead of a pass over the residuals (the cost then carries more
+  // rounding): good as a starting point, not as the reported optimum.
+  bool seed = false;
 };
 inline constexpr std::size_t kGoodnessWidth = 6;
 

@@ -37,8 +37,13 @@ class CompressedCost final : public ceres::CostFunction {
       return true;
     }
     last_x_.assign(parameters[0], parameters[0] + P);
-    // The goodness-of-fit sums come along at little cost: at the solution they spare a pass.
-    last_ = evaluate_normal_equations(d_, p, opts_, threads_, /*with_goodness=*/true);
+    if (seed_ && seed_x_ == last_x_) {
+      last_ = *seed_;
+      seed_ = nullptr;  // once: Ceres evaluates the start first
+    } else {
+      // The goodness-of-fit sums come along at little cost: at the solution they spare a pass.
+      last_ = evaluate_normal_equations(d_, p, opts_, threads_, /*with_goodness=*/true);
+    }
     const NormalEquations& ne = last_;
     if (!std::isfinite(ne.cost)) return false;
     Eigen::Map<const Eigen::MatrixXd> H(ne.jtj.data(), static_cast<Eigen::Index>(P),
@@ -66,10 +71,15 @@ class CompressedCost final : public ceres::CostFunction {
     return true;
   }
 
-  // The last Jacobian evaluation, if it was at x.
+  // The last Jacobian evaluation, if it was at x and from a pass over the residuals.
   std::optional<NormalEquations> evaluated_at(const std::vector<double>& x) const {
-    if (x == last_x_) return last_;
+    if (x == last_x_ && !last_.seed) return last_;
     return std::nullopt;
+  }
+
+  void set_seed(const NormalEquations* seed, const std::vector<double>& x) {
+    seed_ = seed;
+    seed_x_ = x;
   }
 
  private:
@@ -94,19 +104,23 @@ class CompressedCost final : public ceres::CostFunction {
   std::size_t P_ = 0;
   mutable std::vector<double> last_x_;
   mutable NormalEquations last_;
+  mutable const NormalEquations* seed_ = nullptr;
+  std::vector<double> seed_x_;
 };
 
 }  // namespace
 
 RefineResult refine(const PreparedData& d, const PhongModel& start, const FitOptions& opts,
-                    int threads) {
+                    int threads, const NormalEquations* seed) {
   const std::size_t C = d.channels;
   std::vector<double> x = start.to_vector();
+  const std::vector<double> x_start = x;
   const std::size_t P = x.size();
   for (std::size_t i = 0; i < 3 * C; ++i) x[i] = std::max(x[i], 0.0);
   for (std::size_t i = 3 * C; i < P; ++i) x[i] = std::clamp(x[i], opts.ns_min, opts.ns_max);
 
   CompressedCost cost(d, start.variant, start.shared_ns(), opts, threads);
+  if (seed && seed->size == P && x == x_start) cost.set_seed(seed, x);
   ceres::Problem::Options popts;
   popts.cost_function_ownership = ceres::DO_NOT_TAKE_OWNERSHIP;
   popts.enable_fast_removal = false;

@@ -21,7 +21,9 @@ struct RefineResult {
   std::optional<NormalEquations> at_solution;
 };
 
+// `seed`, when given, holds the Gauss-Newton quantities at `start` (used instead of the first
+// pass over the data if the start needs no projection onto the bounds).
 RefineResult refine(const PreparedData& d, const PhongModel& start, const FitOptions& opts,
-                    int threads);
+                    int threads, const NormalEquations* seed = nullptr);
 
 }  // namespace gonio::fit_detail

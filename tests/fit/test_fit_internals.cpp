@@ -306,5 +306,65 @@ TEST(FitInternals, GoodnessSumsOfTheNormalEquationsPass) {
   }
 }
 
+// Three channels, linear loss without sigma, shared ns: the pass with the shared basis products
+// and the normal equations built from an initialisation profile, against explicit sums of the
+// per-residual gradients.
+TEST(FitInternals, SharedNsNormalEquationsMatchExplicitSums) {
+  const PhongModel truth = test::phong(PhongVariant::Classic, {0.02, 0.01, 0.0}, {0.5, 0.3, 0.2},
+                                       {0.4, 0.35, 0.3}, {40});
+  const SampleSet data = test::phong_samples(test::random_plan(4000, 17), truth, 0.03, 18, false);
+  for (const PhongVariant v : {PhongVariant::Classic, PhongVariant::Normalized}) {
+    SCOPED_TRACE(to_string(v));
+    FitOptions o;
+    o.variant = v;
+    PrepareReport rep;
+    const PreparedData d = prepare(data, o, 2, rep);
+    ASSERT_FALSE(d.raw_f.empty());
+    // The coefficients of the profile at ns = 35, as the initialisation hands them over.
+    const ProfilePoint pp = evaluate_profile(d, v, 35.0, 2, true);
+    ASSERT_EQ(pp.ns_sums.size(), 3 * kNsSums);
+    PhongModel m(v, 3, true);
+    for (std::size_t c = 0; c < 3; ++c) {
+      m.ka[c] = pp.coef[c][0];
+      m.kd[c] = pp.coef[c][1];
+      m.ks[c] = pp.coef[c][2];
+    }
+    m.ns[0] = 35.0;
+    const std::size_t P = 10;
+    std::vector<double> jtj(P * P, 0.0), jtr(P, 0.0);
+    double cost = 0;
+    for (std::size_t k = 0; k < data.size(); ++k) {
+      const DirectionPair dp = data.direction(k);
+      const PhongGeometry g = PhongGeometry::from(dp.wi(), dp.wo());
+      for (std::size_t c = 0; c < 3; ++c) {
+        PhongGradient gr;
+        const double r = m.eval_y(c, g, &gr) - kPi * std::max(g.cos_i, 0.0) * data.value(c)[k];
+        const double j[4] = {gr.dka, gr.dkd, gr.dks, gr.dns};
+        const std::size_t idx[4] = {c, 3 + c, 6 + c, 9};
+        for (std::size_t a = 0; a < 4; ++a) {
+          jtr[idx[a]] += j[a] * r;
+          for (std::size_t b = 0; b < 4; ++b) jtj[idx[a] * P + idx[b]] += j[a] * j[b];
+        }
+        cost += 0.5 * r * r;
+      }
+    }
+    const NormalEquations pass = evaluate_normal_equations(d, ChannelParams::from(m), o, 2, true);
+    const NormalEquations seed = seed_normal_equations(pp, m);
+    EXPECT_FALSE(pass.seed);
+    EXPECT_TRUE(seed.seed);
+    double scale = 0;
+    for (double x : jtj) scale = std::max(scale, std::abs(x));
+    double gscale = 0;
+    for (std::size_t i = 0; i < P; ++i) gscale = std::max(gscale, std::sqrt(jtj[i * P + i] * cost));
+    for (const NormalEquations* ne : {&pass, &seed}) {
+      ASSERT_EQ(ne->size, P);
+      for (std::size_t i = 0; i < P * P; ++i) EXPECT_NEAR(ne->jtj[i], jtj[i], 1e-11 * scale) << i;
+      for (std::size_t i = 0; i < P; ++i) EXPECT_NEAR(ne->jtr[i], jtr[i], 1e-9 * gscale) << i;
+    }
+    EXPECT_NEAR(pass.cost, cost, 1e-12 * cost);
+    EXPECT_NEAR(seed.cost, cost, 1e-8 * cost);
+  }
+}
+
 }  // namespace
 }  // namespace gonio
