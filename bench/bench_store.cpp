@@ -214,7 +214,9 @@ void run_case(const char* name, const IsotropicTable& t, double precision, bool 
 
 }  // namespace
 
-int main() {
+int main(int argc, char** argv) {
+  // Optional argument: run only the cases whose name contains it.
+  const std::string only = argc > 1 ? argv[1] : "";
   const fs::path dir =
       fs::temp_directory_path() / ("gonio_bench_store_" + std::to_string(::getpid()));
   fs::create_directories(dir);
@@ -230,10 +232,17 @@ int main() {
   };
   unsigned seed = 1;
   for (const auto& c : cases) {
-    const IsotropicTable smooth = tabulate(c.m, 0, seed);
-    run_case((std::string(c.name) + " smooth").c_str(), smooth, 2.5e-4, false, dir, res);
-    const IsotropicTable noisy = tabulate(c.m, 0.01, seed++);
-    run_case((std::string(c.name) + " 1% noise").c_str(), noisy, 2.5e-4, true, dir, res);
+    const std::string smooth_name = std::string(c.name) + " smooth";
+    const std::string noisy_name = std::string(c.name) + " 1% noise";
+    if (smooth_name.find(only) != std::string::npos) {
+      const IsotropicTable smooth = tabulate(c.m, 0, seed);
+      run_case(smooth_name.c_str(), smooth, 2.5e-4, false, dir, res);
+    }
+    if (noisy_name.find(only) != std::string::npos) {
+      const IsotropicTable noisy = tabulate(c.m, 0.01, seed);
+      run_case(noisy_name.c_str(), noisy, 2.5e-4, true, dir, res);
+    }
+    ++seed;
   }
   fs::remove_all(dir);
   std::printf("overall: %s\n",

@@ -5,7 +5,8 @@
 // linear predictor over ten causal neighbours, with residuals entropy-coded by rANS in contexts
 // chosen from the neighbouring residual magnitudes. Validity (valid / invalid / zero) is coded
 // first by an adaptive binary range coder; invalid cells are filled deterministically so the
-// predictor always sees values.
+// predictor always sees values. Values with sigma are coded in quarter steps of their own kept
+// sigma; there a slice may predict from neighbours rescaled to the cell's own step.
 #include "gonio/store/codec.hpp"
 
 #include <Eigen/Dense>
@@ -29,7 +30,7 @@ namespace {
 constexpr uint32_t kMagicIso = 0x4F534947;      // "GISO"
 constexpr uint32_t kMagicAniso = 0x494E4147;    // "GANI"
 constexpr uint32_t kMagicSamples = 0x504D5347;  // "GSMP"
-constexpr uint8_t kCodecVersion = 1;
+constexpr uint8_t kCodecVersion = 2;
 
 constexpr int kTaps = 10;
 constexpr int kWeightShift = 12;
@@ -78,29 +79,67 @@ inline bool interior(uint32_t i1, uint32_t i2) {
   return i1 >= 2 && i2 >= 3;
 }
 
-inline void interior_features(const Rows& w, uint32_t i2, uint32_t n2, int64_t f[kTaps]) {
-  const uint32_t e1 = i2 + 1 >= n2 ? i2 + 1 - n2 : i2 + 1;
-  const uint32_t e2 = i2 + 2 >= n2 ? (i2 + 2 - n2) % n2 : i2 + 2;
-  const int64_t w1 = w.r[i2 - 1];
-  const int32_t* u = w.u ? w.u : w.n;
-  f[0] = w.r[i2 - 2] - w1;
-  f[1] = w.n[i2] - w1;
-  f[2] = w.n[i2 - 1] - w1;
-  f[3] = w.n[e1] - w1;
-  f[4] = w.n[e2] - w1;
-  f[5] = w.n[i2 - 2] - w1;
-  f[6] = w.nn[i2] - w1;
-  f[7] = w.r[i2 - 3] - w1;
-  f[8] = u[i2] - w1;
-  f[9] = u[i2 - 1] - w1;
+// Neighbours of a cell in different value units (sigma-units grids, where each cell's step is a
+// quarter of its own kept sigma) are brought to the cell's own units before predicting:
+// a neighbour whose sigma exponent differs by d is scaled by ratio^d, ratio = (1 + 2^-s)^2, in
+// 16-bit fixed point. Exponent differences beyond +-kMaxShift are clamped.
+constexpr int kMaxShift = 8;
+constexpr int kRatioBits = 16;
+using RatioTable = std::array<int64_t, 2 * kMaxShift + 1>;
+
+// Exact in IEEE double arithmetic (no library functions), hence identical on every platform.
+RatioTable ratio_table(int shift) {
+  const double den = std::ldexp(1.0, shift);
+  const double rho = ((den + 1) / den) * ((den + 1) / den);
+  RatioTable t{};
+  for (int d = -kMaxShift; d <= kMaxShift; ++d) {
+    double r = 1.0;
+    for (int k = 0; k < std::abs(d); ++k) r *= rho;
+    t[d + kMaxShift] = std::llround(std::ldexp(d >= 0 ? r : 1.0 / r, kRatioBits));
+  }
+  return t;
 }
 
-inline int64_t interior_prediction(const Rows& w, uint32_t i2, uint32_t n2, const int16_t* wt) {
+struct Scale {
+  const int32_t* e = nullptr;  // the channel's sigma exponents, same layout as the values
+  const RatioTable* ratio = nullptr;
+};
+
+inline int64_t rescale(int64_t v, int32_t ev, int32_t e0, const RatioTable& r) {
+  const int d = std::clamp(ev - e0, -kMaxShift, kMaxShift);
+  return (v * r[d + kMaxShift] + (int64_t{1} << (kRatioBits - 1))) >> kRatioBits;
+}
+
+template <bool kScaled>
+inline int64_t interior_features(const Rows& w, uint32_t i2, uint32_t n2, int64_t f[kTaps],
+                                 const Rows* ew = nullptr, int32_t e0 = 0,
+                                 const RatioTable* ratio = nullptr) {
+  const uint32_t e1 = i2 + 1 >= n2 ? i2 + 1 - n2 : i2 + 1;
+  const uint32_t e2 = i2 + 2 >= n2 ? (i2 + 2 - n2) % n2 : i2 + 2;
+  const int32_t* u = w.u ? w.u : w.n;
+  int64_t v[kTaps + 1] = {w.r[i2 - 1], w.r[i2 - 2], w.n[i2],     w.n[i2 - 1], w.n[e1],  w.n[e2],
+                          w.n[i2 - 2], w.nn[i2],    w.r[i2 - 3], u[i2],       u[i2 - 1]};
+  if constexpr (kScaled) {
+    const int32_t* eu = ew->u ? ew->u : ew->n;
+    const int32_t ex[kTaps + 1] = {ew->r[i2 - 1], ew->r[i2 - 2], ew->n[i2],     ew->n[i2 - 1],
+                                   ew->n[e1],     ew->n[e2],     ew->n[i2 - 2], ew->nn[i2],
+                                   ew->r[i2 - 3], eu[i2],        eu[i2 - 1]};
+    for (int k = 0; k <= kTaps; ++k)
+      if (ex[k] != e0) v[k] = rescale(v[k], ex[k], e0, *ratio);
+  }
+  for (int k = 0; k < kTaps; ++k) f[k] = v[k + 1] - v[0];
+  return v[0];
+}
+
+template <bool kScaled>
+inline int64_t interior_prediction(const Rows& w, uint32_t i2, uint32_t n2, const int16_t* wt,
+                                   const Rows* ew = nullptr, int32_t e0 = 0,
+                                   const RatioTable* ratio = nullptr) {
   int64_t f[kTaps];
-  interior_features(w, i2, n2, f);
+  const int64_t w1 = interior_features<kScaled>(w, i2, n2, f, ew, e0, ratio);
   int64_t acc = 0;
   for (int k = 0; k < kTaps; ++k) acc += f[k] * wt[k];
-  return w.r[i2 - 1] + ((acc + (1 << (kWeightShift - 1))) >> kWeightShift);
+  return w1 + ((acc + (1 << (kWeightShift - 1))) >> kWeightShift);
 }
 
 inline int64_t edge_prediction(const Rows& w, uint32_t i1, uint32_t i2) {
@@ -156,10 +195,9 @@ inline int mask_context(const uint8_t* st, const GridDims& g, uint32_t i0, uint3
 // ---- grid encoder ---------------------------------------------------------------------------
 
 std::array<int16_t, kTaps> fit_weights(const int32_t* q, const uint8_t* st, const GridDims& g,
-                                       uint32_t i0) {
-  Eigen::Matrix<double, kTaps, kTaps> ata = Eigen::Matrix<double, kTaps, kTaps>::Zero();
-  Eigen::Matrix<double, kTaps, 1> atb = Eigen::Matrix<double, kTaps, 1>::Zero();
-  std::size_t used = 0;
+                                       uint32_t i0, const Scale& sc) {
+  std::vector<Eigen::Matrix<double, kTaps, 1>> xs;
+  std::vector<double> ts;
   const std::size_t base = i0 * g.slice();
   for (uint32_t i1 = 2; i1 < g.n1; ++i1) {
     const Rows w = rows_at(q, g, i0, i1);
@@ -173,25 +211,52 @@ std::array<int16_t, kTaps> fit_weights(const int32_t* q, const uint8_t* st, cons
           sn[e2] | (sn - g.n2)[i2])
         continue;
       int64_t f[kTaps];
-      interior_features(w, i2, g.n2, f);
-      const double t = static_cast<double>(int64_t{w.r[i2]} - w.r[i2 - 1]);
+      int64_t w1;
+      if (sc.e) {
+        const Rows ew = rows_at(sc.e, g, i0, i1);
+        w1 = interior_features<true>(w, i2, g.n2, f, &ew, ew.r[i2], sc.ratio);
+      } else {
+        w1 = interior_features<false>(w, i2, g.n2, f);
+      }
+      const double t = static_cast<double>(int64_t{w.r[i2]} - w1);
       Eigen::Matrix<double, kTaps, 1> x;
       for (int k = 0; k < kTaps; ++k) x[k] = static_cast<double>(f[k]);
-      ata.selfadjointView<Eigen::Upper>().rankUpdate(x);
-      atb += x * t;
-      ++used;
+      xs.push_back(x);
+      ts.push_back(t);
     }
   }
+  const std::size_t used = xs.size();
   std::array<int16_t, kTaps> wq{};
   if (used < 4 * kTaps) {
     wq[1] = 1 << kWeightShift;  // plane predictor W + N - NW
     wq[2] = -(1 << kWeightShift);
     return wq;
   }
-  Eigen::Matrix<double, kTaps, kTaps> full = ata.selfadjointView<Eigen::Upper>();
-  const double ridge = 1e-6 * full.trace() / kTaps + 1e-9;
-  full.diagonal().array() += ridge;
-  const Eigen::Matrix<double, kTaps, 1> sol = full.ldlt().solve(atb);
+  // Weighted least squares, twice: the second pass down-weights the training cells the first
+  // fit predicts badly (Cauchy weights), so a few sharp features do not make the predictor
+  // amplify the noise everywhere else.
+  std::vector<double> wgt(used, 1.0);
+  Eigen::Matrix<double, kTaps, 1> sol = Eigen::Matrix<double, kTaps, 1>::Zero();
+  for (int pass = 0; pass < 3; ++pass) {
+    Eigen::Matrix<double, kTaps, kTaps> ata = Eigen::Matrix<double, kTaps, kTaps>::Zero();
+    Eigen::Matrix<double, kTaps, 1> atb = Eigen::Matrix<double, kTaps, 1>::Zero();
+    for (std::size_t k = 0; k < used; ++k) {
+      ata.selfadjointView<Eigen::Upper>().rankUpdate(xs[k], wgt[k]);
+      atb += xs[k] * (ts[k] * wgt[k]);
+    }
+    Eigen::Matrix<double, kTaps, kTaps> full = ata.selfadjointView<Eigen::Upper>();
+    const double ridge = 1e-6 * full.trace() / kTaps + 1e-9;
+    full.diagonal().array() += ridge;
+    sol = full.ldlt().solve(atb);
+    if (pass == 2 || !sol.allFinite()) break;
+    std::vector<double> err(used);
+    for (std::size_t k = 0; k < used; ++k) err[k] = std::abs(ts[k] - xs[k].dot(sol));
+    std::vector<double> tmp = err;
+    std::nth_element(tmp.begin(), tmp.begin() + used / 2, tmp.end());
+    const double scale = 2.0 * (1.4826 * tmp[used / 2] + 0.5);
+    for (std::size_t k = 0; k < used; ++k)
+      wgt[k] = 1.0 / (1.0 + (err[k] / scale) * (err[k] / scale));
+  }
   for (int k = 0; k < kTaps; ++k) {
     const double v = std::isfinite(sol[k]) ? sol[k] * (1 << kWeightShift) : 0.0;
     wq[k] = static_cast<int16_t>(std::clamp<double>(std::llround(v), -32767, 32767));
@@ -199,8 +264,45 @@ std::array<int16_t, kTaps> fit_weights(const int32_t* q, const uint8_t* st, cons
   return wq;
 }
 
+// A proxy of the bits a slice's interior residuals cost with weights `wt`.
+double slice_cost(const int32_t* q, const uint8_t* st, const GridDims& g, uint32_t i0,
+                  const int16_t* wt, const Scale& sc) {
+  double cost = 0;
+  for (uint32_t i1 = 2; i1 < g.n1; ++i1) {
+    const Rows rw = rows_at(q, g, i0, i1);
+    const uint8_t* sr = st + i0 * g.slice() + static_cast<std::size_t>(i1) * g.n2;
+    for (uint32_t i2 = 3; i2 < g.n2; ++i2) {
+      if (sr[i2] != kValid) continue;
+      int64_t pred;
+      if (sc.e) {
+        const Rows ew = rows_at(sc.e, g, i0, i1);
+        pred = interior_prediction<true>(rw, i2, g.n2, wt, &ew, ew.r[i2], sc.ratio);
+      } else {
+        pred = interior_prediction<false>(rw, i2, g.n2, wt);
+      }
+      cost += std::log2(1.0 + static_cast<double>(std::abs(rw.r[i2] - pred)));
+    }
+  }
+  return cost;
+}
+
+// Fills the cells that are not valid so that the predictor always sees values (the decoder
+// fills identically, in the same scan order).
+void fill_cells(int32_t* qc, const uint8_t* st, const GridDims& g) {
+  std::size_t idx = 0;
+  for (uint32_t i0 = 0; i0 < g.n0; ++i0)
+    for (uint32_t i1 = 0; i1 < g.n1; ++i1) {
+      const Rows rw = rows_at(qc, g, i0, i1);
+      for (uint32_t i2 = 0; i2 < g.n2; ++i2, ++idx)
+        if (st[idx] != kValid) qc[idx] = fill_value(rw, i1, i2);
+    }
+}
+
+// `exps` (optional): per channel, the filled sigma exponent grid of a sigma-units value grid.
 std::vector<uint8_t> encode_grid(const GridDims& g, std::vector<std::vector<int32_t>> q,
-                                 const std::vector<std::vector<uint8_t>>& state) {
+                                 const std::vector<std::vector<uint8_t>>& state,
+                                 std::vector<std::vector<int32_t>> exps = {},
+                                 const RatioTable* ratio = nullptr) {
   const std::size_t nc = q.size();
   ByteWriter w;
   w.u32(g.n0);
@@ -236,15 +338,25 @@ std::vector<uint8_t> encode_grid(const GridDims& g, std::vector<std::vector<int3
   for (std::size_t c = 0; c < nc; ++c) {
     int32_t* qc = q[c].data();
     const uint8_t* st = state[c].data();
-    std::size_t idx = 0;
-    for (uint32_t i0 = 0; i0 < g.n0; ++i0)
-      for (uint32_t i1 = 0; i1 < g.n1; ++i1) {
-        const Rows rw = rows_at(qc, g, i0, i1);
-        for (uint32_t i2 = 0; i2 < g.n2; ++i2, ++idx)
-          if (st[idx] != kValid) qc[idx] = fill_value(rw, i1, i2);
-      }
+    fill_cells(qc, st, g);
+    Scale sc;
+    if (!exps.empty()) {
+      fill_cells(exps[c].data(), st, g);
+      sc = {exps[c].data(), ratio};
+    }
     for (uint32_t i0 = 0; i0 < g.n0; ++i0) {
-      const auto wt = fit_weights(qc, st, g, i0);
+      // Sigma-units grids: each slice predicts either from the neighbours' integers as they are
+      // (best where the value / sigma ratio is smooth) or from the neighbours brought to the
+      // cell's own units (best where the values are smooth); the encoder keeps the cheaper.
+      auto wt = fit_weights(qc, st, g, i0, Scale{});
+      bool scaled = false;
+      if (sc.e) {
+        const auto ws = fit_weights(qc, st, g, i0, sc);
+        scaled =
+            slice_cost(qc, st, g, i0, ws.data(), sc) < slice_cost(qc, st, g, i0, wt.data(), {});
+        if (scaled) wt = ws;
+      }
+      weights.i16(scaled ? 1 : 0);
       for (auto v : wt) weights.i16(v);
       for (uint32_t i1 = 0; i1 < g.n1; ++i1) {
         const Rows rw = rows_at(qc, g, i0, i1);
@@ -255,8 +367,15 @@ std::vector<uint8_t> encode_grid(const GridDims& g, std::vector<std::vector<int3
             rmr[i2] = 0;
             continue;
           }
-          const int64_t pred = interior(i1, i2) ? interior_prediction(rw, i2, g.n2, wt.data())
-                                                : edge_prediction(rw, i1, i2);
+          int64_t pred;
+          if (!interior(i1, i2)) {
+            pred = edge_prediction(rw, i1, i2);
+          } else if (scaled) {
+            const Rows ew = rows_at(sc.e, g, i0, i1);
+            pred = interior_prediction<true>(rw, i2, g.n2, wt.data(), &ew, ew.r[i2], sc.ratio);
+          } else {
+            pred = interior_prediction<false>(rw, i2, g.n2, wt.data());
+          }
           const int64_t r = int64_t{rw.r[i2]} - pred;
           res.put_signed(residual_context(rmr, i1, i2, g.n2), r);
           rmr[i2] = magnitude(r);
@@ -272,8 +391,11 @@ std::vector<uint8_t> encode_grid(const GridDims& g, std::vector<std::vector<int3
 // ---- grid decoder ---------------------------------------------------------------------------
 
 // Decodes channel after channel into reused buffers and hands each to `sink(c, q, state)`.
+// `exps`: the sigma exponent grids of a sigma-units value grid (refilled here as the encoder did).
 template <class Sink>
-void decode_grid(std::span<const uint8_t> data, const GridDims& g, std::size_t nc, Sink&& sink) {
+void decode_grid(std::span<const uint8_t> data, const GridDims& g, std::size_t nc, Sink&& sink,
+                 std::vector<std::vector<int32_t>>* exps = nullptr,
+                 const RatioTable* ratio = nullptr) {
   ByteReader r(data);
   if (r.u32() != g.n0 || r.u32() != g.n1 || r.u32() != g.n2 || r.u32() != nc)
     throw CorruptData("grid dimensions disagree with the table header");
@@ -289,7 +411,8 @@ void decode_grid(std::span<const uint8_t> data, const GridDims& g, std::size_t n
   std::unique_ptr<uint8_t[]> sbuf(new uint8_t[g.cells()]);
   BinDecoder mask(r.block());
   const auto wbytes = r.block();
-  if (wbytes.size() != nc * g.n0 * kTaps * 2) throw CorruptData("predictor table has wrong size");
+  if (wbytes.size() != nc * g.n0 * (kTaps + 1) * 2)
+    throw CorruptData("predictor table has wrong size");
   ByteReader wr(wbytes);
   IntDecoder res(r.block(), kResidualContexts);
   std::vector<uint8_t> rm(g.slice());
@@ -311,11 +434,16 @@ void decode_grid(std::span<const uint8_t> data, const GridDims& g, std::size_t n
       if (mask.overrun()) throw CorruptData("validity mask truncated");
     }
     int32_t* qc = qbuf.get();
+    int32_t* ec = exps ? (*exps)[c].data() : nullptr;
     for (uint32_t i0 = 0; i0 < g.n0; ++i0) {
+      const int16_t mode = wr.i16();
+      if (mode < 0 || mode > 1 || (mode == 1 && !ec)) throw CorruptData("bad predictor mode");
+      const bool scaled = mode == 1;
       int16_t wt[kTaps];
       for (auto& v : wt) v = wr.i16();
       for (uint32_t i1 = 0; i1 < g.n1; ++i1) {
         const Rows rw = rows_at(qc, g, i0, i1);
+        const Rows ew = ec ? rows_at(ec, g, i0, i1) : Rows{nullptr, nullptr, nullptr, nullptr};
         int32_t* out = qc + i0 * g.slice() + static_cast<std::size_t>(i1) * g.n2;
         const uint8_t* sr = st + i0 * g.slice() + static_cast<std::size_t>(i1) * g.n2;
         uint8_t* rmr = rm.data() + static_cast<std::size_t>(i1) * g.n2;
@@ -339,10 +467,16 @@ void decode_grid(std::span<const uint8_t> data, const GridDims& g, std::size_t n
         for (uint32_t i2 = 0; i2 < g.n2; ++i2) {
           if (sr[i2] != kValid) {
             out[i2] = fill_value(rw, i1, i2);
+            if (ec) const_cast<int32_t*>(ew.r)[i2] = fill_value(ew, i1, i2);
             continue;
           }
-          const int64_t pred = interior(i1, i2) ? interior_prediction(rw, i2, g.n2, wt)
-                                                : edge_prediction(rw, i1, i2);
+          int64_t pred;
+          if (!interior(i1, i2))
+            pred = edge_prediction(rw, i1, i2);
+          else if (scaled)
+            pred = interior_prediction<true>(rw, i2, g.n2, wt, &ew, ew.r[i2], ratio);
+          else
+            pred = interior_prediction<false>(rw, i2, g.n2, wt);
           const int64_t v = pred + rrow[i2];
           if (v < std::numeric_limits<int32_t>::min() || v > std::numeric_limits<int32_t>::max())
             throw CorruptData("decoded value out of range");
@@ -404,7 +538,21 @@ int32_t log_quantise(double v, double step) {
 // small enough for every cell); or sigma first, then each value in steps of a quarter of its own
 // kept sigma (used when every positive value has a positive sigma).
 constexpr uint8_t kSigmaNone = 0, kSigmaLogStep = 1, kSigmaUnits = 2;
-constexpr double kUnitStep = kSigmaStepFraction / (1.0 + kSigmaRelativePrecision);
+// Relative precision of sigma in sigma mode 1 and in scattered samples.
+constexpr double kSigmaLogPrecision = 1.0 / 64;
+// Sigma units keep sigma to a relative precision of 2^-shift, shift from kSigmaPrecisionShift
+// (the coarsest, kSigmaRelativePrecision) to kSigmaPrecisionShift + 2.
+constexpr int kSigmaPrecisionShift = 4;
+static_assert(kSigmaRelativePrecision == 1.0 / (1 << kSigmaPrecisionShift));
+struct UnitSteps {
+  double sigma_log_step;  // ln of the kept sigma's grid step
+  double unit;            // value step / kept sigma
+  RatioTable ratio;       // fixed-point ratios between neighbouring sigma exponents
+};
+UnitSteps unit_steps(int shift) {
+  const double p = std::ldexp(1.0, -shift);
+  return {2.0 * std::log1p(p), kSigmaStepFraction / (1.0 + p), ratio_table(shift)};
+}
 
 void dequantise(const int32_t* q, const uint8_t* st, std::size_t n, double step,
                 std::vector<double>& out);
@@ -416,7 +564,7 @@ void encode_planar(ByteWriter& w, const GridDims& g, const std::vector<std::vect
   const std::size_t nc = values.size();
   const bool has_sigma = !sigma.empty();
   const double declared = precision_step(opts.precision);
-  const double ls = 2.0 * std::log1p(kSigmaRelativePrecision);
+  const double ls = 2.0 * std::log1p(kSigmaLogPrecision);
   std::vector<std::vector<int32_t>> q(nc, std::vector<int32_t>(g.cells()));
   std::vector<std::vector<uint8_t>> st(nc, std::vector<uint8_t>(g.cells()));
   for (std::size_t c = 0; c < nc; ++c)
@@ -439,46 +587,49 @@ void encode_planar(ByteWriter& w, const GridDims& g, const std::vector<std::vect
         units = false;
 
   if (units) {
-    w.u8(kSigmaUnits);
     // Sigma on its log grid; the value step is a quarter of the kept sigma shrunk by the sigma's
-    // own rounding allowance, so it never exceeds a quarter of the true sigma.
+    // own rounding allowance, so it never exceeds a quarter of the true sigma. A finer sigma grid
+    // costs more bits but wastes fewer on the values: the encoder tries a few and keeps the
+    // smallest payload.
     std::vector<std::vector<uint8_t>> sst(nc, std::vector<uint8_t>(g.cells()));
     for (std::size_t c = 0; c < nc; ++c)
-      for (std::size_t i = 0; i < g.cells(); ++i) {
-        if (st[c][i] == kInvalid) {
-          sst[c][i] = kInvalid;
-          continue;
+      for (std::size_t i = 0; i < g.cells(); ++i)
+        sst[c][i] = st[c][i] == kInvalid ? kInvalid : (sigma[c][i] > 1e-300 ? kValid : kZero);
+    std::vector<uint8_t> best;
+    for (int shift = kSigmaPrecisionShift; shift <= kSigmaPrecisionShift + 2; ++shift) {
+      ByteWriter out;
+      out.u8(kSigmaUnits);
+      out.u8(static_cast<uint8_t>(shift));
+      const UnitSteps us = unit_steps(shift);
+      for (std::size_t c = 0; c < nc; ++c)
+        for (std::size_t i = 0; i < g.cells(); ++i)
+          q[c][i] = sst[c][i] == kValid ? log_quantise(sigma[c][i], us.sigma_log_step) : 0;
+      out.block(encode_grid(g, q, sst));
+      std::vector<std::vector<int32_t>> exps = q;
+      for (std::size_t c = 0; c < nc; ++c) fill_cells(exps[c].data(), sst[c].data(), g);
+      std::vector<double> kept, worst(nc, 0.0);
+      for (std::size_t c = 0; c < nc; ++c) {
+        // The decoder's own dequantisation, so both sides use identical steps.
+        dequantise(q[c].data(), sst[c].data(), g.cells(), us.sigma_log_step, kept);
+        for (std::size_t i = 0; i < g.cells(); ++i) {
+          if (st[c][i] != kValid) continue;
+          const double step = kept[i] * us.unit;
+          q[c][i] = static_cast<int32_t>(std::round(values[c][i] / step));
+          worst[c] = std::max(worst[c], 0.5 * step / values[c][i]);
         }
-        const double sg = sigma[c][i];
-        if (!(sg > 1e-300)) {
-          sst[c][i] = kZero;
-          continue;
-        }
-        sst[c][i] = kValid;
-        q[c][i] = log_quantise(sg, ls);
       }
-    w.f64(ls);
-    w.block(encode_grid(g, q, sst));
-    std::vector<double> kept, worst(nc, 0.0);
-    for (std::size_t c = 0; c < nc; ++c) {
-      // The decoder's own dequantisation, so both sides use identical steps.
-      dequantise(q[c].data(), sst[c].data(), g.cells(), ls, kept);
-      for (std::size_t i = 0; i < g.cells(); ++i) {
-        if (st[c][i] != kValid) continue;
-        const double step = kept[i] * kUnitStep;
-        const double k = std::round(values[c][i] / step);
-        q[c][i] = static_cast<int32_t>(k);
-        worst[c] = std::max(worst[c], 0.5 * step / values[c][i]);
+      out.block(encode_grid(g, q, st, std::move(exps), &us.ratio));
+      if (!best.empty() && out.data().size() >= best.size()) continue;
+      best = std::move(out.data());
+      if (info) {
+        (*info)["value_max_relative_error"] = worst;
+        (*info)["value_step"] = "a quarter of each cell's kept sigma";
+        (*info)["declared_precision"] = opts.precision;
+        (*info)["sigma_step_fraction"] = kSigmaStepFraction;
+        (*info)["sigma_relative_precision"] = std::ldexp(1.0, -shift);
       }
     }
-    w.block(encode_grid(g, q, st));
-    if (info) {
-      (*info)["value_max_relative_error"] = worst;
-      (*info)["value_step"] = "a quarter of each cell's kept sigma";
-      (*info)["declared_precision"] = opts.precision;
-      (*info)["sigma_step_fraction"] = kSigmaStepFraction;
-      (*info)["sigma_relative_precision"] = kSigmaRelativePrecision;
-    }
+    w.bytes(best);
     return;
   }
 
@@ -527,7 +678,7 @@ void encode_planar(ByteWriter& w, const GridDims& g, const std::vector<std::vect
     (*info)["declared_precision"] = opts.precision;
     if (has_sigma) {
       (*info)["sigma_step_fraction"] = kSigmaStepFraction;
-      (*info)["sigma_relative_precision"] = kSigmaRelativePrecision;
+      (*info)["sigma_relative_precision"] = kSigmaLogPrecision;
     }
   }
 }
@@ -590,27 +741,34 @@ void decode_planar(ByteReader& r, const GridDims& g, std::size_t nc, uint8_t sig
   values.assign(nc, {});
   sigma.clear();
   if (sigma_mode == kSigmaUnits) {
-    const double ls = r.f64();
-    if (!(ls >= 1e-10 && ls <= 2.0)) throw CorruptData("sigma step out of range");
+    const int shift = r.u8();
+    if (shift < 1 || shift > 12) throw CorruptData("sigma precision out of range");
+    const UnitSteps us = unit_steps(shift);
+    const double unit = us.unit;
     sigma.assign(nc, {});
+    std::vector<std::vector<int32_t>> exps(nc);
     decode_grid(r.block(), g, nc, [&](std::size_t c, const int32_t* q, const uint8_t* st) {
-      dequantise(q, st, g.cells(), ls, sigma[c]);
+      dequantise(q, st, g.cells(), us.sigma_log_step, sigma[c]);
+      exps[c].assign(q, q + g.cells());
     });
-    decode_grid(r.block(), g, nc, [&](std::size_t c, const int32_t* q, const uint8_t* st) {
-      prepare_output(values[c], g.cells());
-      values[c].resize(g.cells());
-      double* o = values[c].data();
-      double* sg = sigma[c].data();
-      for (std::size_t i = 0; i < g.cells(); ++i) {
-        if (st[i] == kValid) {
-          const double v = static_cast<double>(q[i]) * (kUnitStep * sg[i]);
-          o[i] = v >= 0.0 ? v : -1.0;
-        } else {
-          o[i] = st[i] == kZero ? 0.0 : -1.0;
-        }
-        if (!(o[i] >= 0.0) || !(sg[i] >= 0.0)) sg[i] = 0.0;
-      }
-    });
+    decode_grid(
+        r.block(), g, nc,
+        [&](std::size_t c, const int32_t* q, const uint8_t* st) {
+          prepare_output(values[c], g.cells());
+          values[c].resize(g.cells());
+          double* o = values[c].data();
+          double* sg = sigma[c].data();
+          for (std::size_t i = 0; i < g.cells(); ++i) {
+            if (st[i] == kValid) {
+              const double v = static_cast<double>(q[i]) * (unit * sg[i]);
+              o[i] = v >= 0.0 ? v : -1.0;
+            } else {
+              o[i] = st[i] == kZero ? 0.0 : -1.0;
+            }
+            if (!(o[i] >= 0.0) || !(sg[i] >= 0.0)) sg[i] = 0.0;
+          }
+        },
+        &exps, &us.ratio);
     return;
   }
   std::vector<double> steps(nc);
@@ -631,6 +789,14 @@ void decode_planar(ByteReader& r, const GridDims& g, std::size_t nc, uint8_t sig
         if (!cell_valid(values[c][i])) sigma[c][i] = 0.0;
     });
   }
+}
+
+// Version 1 payloads (store format 1.0) used another predictor framing and are not read.
+void check_codec_version(uint8_t v) {
+  if (v != kCodecVersion)
+    throw CorruptData("payload codec version " + std::to_string(v) +
+                      " is not supported (this gonio reads codec version " +
+                      std::to_string(kCodecVersion) + ", store format 1.1)");
 }
 
 uint32_t checked_dim(ByteReader& r) {
@@ -675,7 +841,7 @@ IsotropicTable decode_isotropic_table(std::span<const uint8_t> data, const std::
   return guarded(source, "isotropic table", [&] {
     ByteReader r(data);
     if (r.u32() != kMagicIso) throw CorruptData("not an isotropic table payload");
-    if (r.u8() != kCodecVersion) throw CorruptData("unsupported table codec version");
+    check_codec_version(r.u8());
     IsotropicTable t;
     t.n_theta_h = static_cast<int>(checked_dim(r));
     t.n_theta_d = static_cast<int>(checked_dim(r));
@@ -714,7 +880,7 @@ AnisotropicTable decode_anisotropic_table(std::span<const uint8_t> data,
   return guarded(source, "anisotropic table", [&] {
     ByteReader r(data);
     if (r.u32() != kMagicAniso) throw CorruptData("not an anisotropic table payload");
-    if (r.u8() != kCodecVersion) throw CorruptData("unsupported table codec version");
+    check_codec_version(r.u8());
     AnisotropicTable t;
     t.n_theta_i = static_cast<int>(checked_dim(r));
     t.n_phi_i = static_cast<int>(checked_dim(r));
@@ -748,7 +914,7 @@ std::vector<uint8_t> encode_samples(const SampleSet& s, const EncodeOptions& opt
   const double vstep = precision_step(opts.precision);
   if (!(opts.angle_step > 0.0) || opts.angle_step > 0.1)
     throw Error("angle step must be in (0, 0.1] radians");
-  const double ls = 2.0 * std::log1p(kSigmaRelativePrecision);
+  const double ls = 2.0 * std::log1p(kSigmaLogPrecision);
   const std::size_t nc = s.channel_count();
   ByteWriter w;
   w.u32(kMagicSamples);
@@ -814,7 +980,7 @@ std::vector<uint8_t> encode_samples(const SampleSet& s, const EncodeOptions& opt
     (*info)["angle_step_rad"] = opts.angle_step;
     if (s.has_sigma()) {
       (*info)["sigma_step_fraction"] = kSigmaStepFraction;
-      (*info)["sigma_relative_precision"] = kSigmaRelativePrecision;
+      (*info)["sigma_relative_precision"] = kSigmaLogPrecision;
     } else {
       (*info)["value_max_relative_error"] = std::expm1(vstep / 2);
       (*info)["declared_precision"] = opts.precision;
@@ -827,7 +993,8 @@ SampleSet decode_samples(std::span<const uint8_t> data, const std::string& sourc
   return guarded(source, "sample payload", [&] {
     ByteReader r(data);
     if (r.u32() != kMagicSamples) throw CorruptData("not a sample payload");
-    if (r.u8() != kCodecVersion) throw CorruptData("unsupported sample codec version");
+    // The sample layout is unchanged since codec version 1.
+    if (const uint8_t v = r.u8(); v != 1) check_codec_version(v);
     const uint64_t n = r.u64();
     auto channels = read_channels(r);
     const std::size_t nc = channels.size();

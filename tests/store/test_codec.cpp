@@ -249,3 +249,75 @@ TEST(Codec, SigmaUnitsAndLogStepModesBothKeepTheirBounds) {
       }
   }
 }
+
+namespace {
+
+// Every value within sigma/8 of the input and every kept sigma within the precision the encoder
+// reports; returns that precision.
+double check_sigma_units(const IsotropicTable& t) {
+  PrecisionInfo info;
+  const auto bytes = encode_table(t, {}, &info);
+  const IsotropicTable back = decode_isotropic_table(bytes, "mem");
+  EXPECT_EQ(info["value_step"], "a quarter of each cell's kept sigma");
+  const double sp = info["sigma_relative_precision"].get<double>();
+  EXPECT_LE(sp, kSigmaRelativePrecision);
+  EXPECT_GE(sp, kSigmaRelativePrecision / 4);
+  for (std::size_t c = 0; c < t.values.size(); ++c)
+    for (std::size_t i = 0; i < t.cells(); ++i) {
+      const double a = t.values[c][i];
+      if (!cell_valid(a)) {
+        EXPECT_FALSE(cell_valid(back.values[c][i]));
+        continue;
+      }
+      if (!(a > 0)) continue;
+      EXPECT_LE(std::abs(back.values[c][i] - a), t.sigma[c][i] / 8 * (1 + 1e-9)) << c << " " << i;
+      EXPECT_NEAR(back.sigma[c][i] / t.sigma[c][i], 1.0, sp * (1 + 1e-6)) << c << " " << i;
+    }
+  return sp;
+}
+
+}  // namespace
+
+TEST(Codec, NoisyTableInSigmaUnitsKeepsItsBounds) {
+  // Multiplicative noise on a glossy table: large enough for fitted predictors in every slice.
+  check_sigma_units(test::glossy_table(16, 24, 48, 0.01, 3));
+}
+
+TEST(Codec, SigmaJumpsBetweenNeighboursKeepTheBounds) {
+  // Sigma changes by factors up to 100 from cell to cell: neighbour rescaling saturates.
+  IsotropicTable t = test::glossy_table(8, 24, 48, 0.01, 4);
+  std::mt19937 rng(9);
+  for (auto& s : t.sigma)
+    for (double& v : s) v *= std::pow(10.0, static_cast<double>(rng() % 5) / 2.0 - 1.0);
+  check_sigma_units(t);
+}
+
+TEST(Codec, EarlierTableCodecVersionIsRefusedClearly) {
+  auto bytes = encode_table(test::glossy_table(4, 6, 8), {});
+  ASSERT_GT(bytes.size(), 5u);
+  bytes[4] = 1;  // the version byte follows the 4-byte magic
+  try {
+    decode_isotropic_table(bytes, "old.exr");
+    ADD_FAILURE() << "an earlier codec version was accepted";
+  } catch (const Error& e) {
+    const std::string m = e.what();
+    EXPECT_NE(m.find("old.exr"), std::string::npos) << m;
+    EXPECT_NE(m.find("codec version 1 is not supported"), std::string::npos) << m;
+  }
+  bytes[4] = 3;
+  EXPECT_THROW(decode_isotropic_table(bytes, "new.exr"), Error);
+}
+
+TEST(Codec, SamplePayloadsOfCodecVersionOneStillDecode) {
+  SampleSet s(rgb_channels(), false);
+  const double v[3] = {0.1, 0.2, 0.3};
+  s.push_back({0.1, 0.2, 0.3, 0.4}, v, {});
+  auto bytes = encode_samples(s, {});
+  ASSERT_GT(bytes.size(), 5u);
+  bytes[4] = 1;  // same layout as version 2
+  const SampleSet b = decode_samples(bytes, "old.exr");
+  ASSERT_EQ(b.size(), 1u);
+  EXPECT_NEAR(b.value(2)[0], 0.3, 0.3 * kDefaultPrecision);
+  bytes[4] = 3;
+  EXPECT_THROW(decode_samples(bytes, "new.exr"), Error);
+}

@@ -15,10 +15,12 @@
 
 namespace gonio {
 
-inline constexpr double kDefaultPrecision = 1e-4;            // max relative error without sigma
-inline constexpr double kDefaultAngleStep = 1e-6;            // radians
-inline constexpr double kSigmaStepFraction = 0.25;           // value step <= sigma / 4
-inline constexpr double kSigmaRelativePrecision = 1.0 / 64;  // sigma itself kept to ~1.6 %
+inline constexpr double kDefaultPrecision = 1e-4;   // max relative error without sigma
+inline constexpr double kDefaultAngleStep = 1e-6;   // radians
+inline constexpr double kSigmaStepFraction = 0.25;  // value step <= sigma / 4
+// Sigma itself is kept to this relative precision or better (1/16 to 1/64, whichever codes the
+// table smaller; 1/64 for scattered samples).
+inline constexpr double kSigmaRelativePrecision = 1.0 / 16;
 
 struct EncodeOptions {
   double precision = kDefaultPrecision;   // declared max relative error where there is no sigma

@@ -17,7 +17,7 @@
 namespace gonio {
 
 inline constexpr int kStoreVersionMajor = 1;
-inline constexpr int kStoreVersionMinor = 0;
+inline constexpr int kStoreVersionMinor = 1;
 
 struct StoreContents {
   std::optional<SampleSet> samples;
