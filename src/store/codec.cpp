@@ -417,6 +417,7 @@ void decode_grid(std::span<const uint8_t> data, const GridDims& g, std::size_t n
   IntDecoder res(r.block(), kResidualContexts);
   std::vector<uint8_t> rm(g.slice());
   std::vector<int64_t> rrow(g.n2);
+  std::vector<uint8_t> cbuf(g.n2);
   for (std::size_t c = 0; c < nc; ++c) {
     uint8_t* st = sbuf.get();
     if (!same[c]) {
@@ -448,22 +449,22 @@ void decode_grid(std::span<const uint8_t> data, const GridDims& g, std::size_t n
         const uint8_t* sr = st + i0 * g.slice() + static_cast<std::size_t>(i1) * g.n2;
         uint8_t* rmr = rm.data() + static_cast<std::size_t>(i1) * g.n2;
         const uint8_t* up = rmr - g.n2;
-        // Phase 1: the row's residuals (contexts come from the row above).
+        // Phase 1: the row's residuals (contexts come from the row above), decoded in one run.
+        std::size_t nv = 0;
         for (uint32_t i2 = 0; i2 < g.n2; ++i2) {
-          if (sr[i2] != kValid) {
-            rmr[i2] = 0;
-            continue;
-          }
+          if (sr[i2] != kValid) continue;
           int ctx = kEdgeContext;
           if (interior(i1, i2)) {
             const uint32_t e1 = i2 + 1 >= g.n2 ? i2 + 1 - g.n2 : i2 + 1;
             ctx = kActivity.ctx[activity(up, i2, e1)];
           }
-          const int64_t rv = res.get_signed(ctx);
-          rrow[i2] = rv;
-          rmr[i2] = magnitude(rv);
+          cbuf[nv++] = static_cast<uint8_t>(ctx);
         }
+        res.get_signed_run(cbuf.data(), nv, rrow.data());
+        for (uint32_t i2 = 0, j = 0; i2 < g.n2; ++i2)
+          rmr[i2] = sr[i2] == kValid ? magnitude(rrow[j++]) : 0;
         // Phase 2: reconstruction.
+        const int64_t* rv = rrow.data();
         for (uint32_t i2 = 0; i2 < g.n2; ++i2) {
           if (sr[i2] != kValid) {
             out[i2] = fill_value(rw, i1, i2);
@@ -477,7 +478,7 @@ void decode_grid(std::span<const uint8_t> data, const GridDims& g, std::size_t n
             pred = interior_prediction<true>(rw, i2, g.n2, wt, &ew, ew.r[i2], ratio);
           else
             pred = interior_prediction<false>(rw, i2, g.n2, wt);
-          const int64_t v = pred + rrow[i2];
+          const int64_t v = pred + *rv++;
           if (v < std::numeric_limits<int32_t>::min() || v > std::numeric_limits<int32_t>::max())
             throw CorruptData("decoded value out of range");
           out[i2] = static_cast<int32_t>(v);
