@@ -81,6 +81,7 @@ void AptStage::open() {
   port_->configure_for_apt();
   splitter_.clear();
   pending_done_.reset();
+  started_from_.reset();
   const bool want_updates = updates_on_ || config_.status_updates;
   updates_on_ = false;
   if (want_updates) set_status_updates(true);
@@ -351,14 +352,26 @@ void AptStage::home(std::chrono::milliseconds timeout) {
 }
 
 StageStatus AptStage::move_absolute(double deg, std::chrono::milliseconds timeout) {
+  start_move_absolute(deg);
+  return wait_move(timeout);
+}
+
+void AptStage::start_move_absolute(double deg) {
   const std::int32_t target = to_counts(deg);
+  started_from_.reset();
   const auto start = raw_status().position;
   pending_done_.reset();
   send(apt::data_frame(apt::kMotMoveAbsolute, apt::encode_channel_value({config_.channel, target}),
                        config_.destination));
   // A null move cannot stall: compare against a position it could not have kept.
-  return wait_for_motion(apt::kMotMoveCompleted, timeout, target == start ? start + 1 : start,
-                         "move");
+  started_from_ = target == start ? start + 1 : start;
+}
+
+StageStatus AptStage::wait_move(std::chrono::milliseconds timeout) {
+  if (!started_from_) fail(DeviceError::Kind::Other, "no move to wait for");
+  const std::int32_t from = *started_from_;
+  started_from_.reset();
+  return wait_for_motion(apt::kMotMoveCompleted, timeout, from, "move");
 }
 
 StageStatus AptStage::move_relative(double deg, std::chrono::milliseconds timeout) {
@@ -374,6 +387,7 @@ StageStatus AptStage::move_relative(double deg, std::chrono::milliseconds timeou
 
 void AptStage::stop(bool immediate) {
   pending_done_.reset();
+  started_from_.reset();
   send(apt::header_frame(apt::kMotMoveStop, static_cast<std::uint8_t>(config_.channel),
                          immediate ? 1 : 2, config_.destination));
   // A profiled stop answers once the motor has decelerated to rest: allow for that.

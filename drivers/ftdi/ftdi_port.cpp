@@ -108,10 +108,20 @@ std::size_t FtdiPort::read_some(std::vector<std::uint8_t>& out, std::chrono::mil
       throw DeviceError(DeviceError::Kind::Protocol, name_ + ": " + e.what());
     }
     if (out.size() > before) return out.size() - before;
-    if (clock_->now() >= deadline)
+    const auto now = clock_->now();
+    if (now >= deadline)
       throw DeviceError(DeviceError::Kind::Timeout,
                         name_ + ": no data within " + std::to_string(timeout.count()) + " ms");
-    clock_->sleep_for(options_.latency);
+    // The chip answers a status-only packet every latency period while it has nothing. When the
+    // transport knows that nothing can come before some time (a simulated device), the polls
+    // before it are skipped: the clock lands on the same poll, at the data or past the deadline.
+    Clock::Duration wait = options_.latency;
+    if (const auto next = transport_->next_data_time(); next && *next > now + wait) {
+      const Clock::Duration until = std::min(*next, deadline) - now;
+      const Clock::Duration period = options_.latency;
+      wait = ((until + period - Clock::Duration(1)) / period) * period;
+    }
+    clock_->sleep_for(wait);
   }
 }
 

@@ -176,6 +176,33 @@ std::optional<std::vector<std::uint8_t>> SimAptController::bulk_in(std::uint8_t 
   return out;
 }
 
+std::optional<Clock::Duration> SimAptController::next_data_time() {
+  std::lock_guard lock(mutex_);
+  const auto now = clock_->now();
+  advance(now);
+  if (!tx_.empty()) return now;
+  if (config_.faults.silent) return std::nullopt;
+  Clock::Duration next = Clock::Duration::max();
+  // A microsecond early, so that rounding never skips the poll that would see the data.
+  auto at = [](double s) {
+    return std::chrono::floor<Clock::Duration>(std::chrono::duration<double>(s)) -
+           std::chrono::microseconds(1);
+  };
+  if (motion_ != Motion::Idle && !config_.faults.stalled) {
+    // A limit switch could end a move part-way: the host has to keep polling.
+    if (motion_ != Motion::Homing &&
+        (config_.cw_limit_deg || config_.ccw_limit_deg || config_.faults.limit_at_deg))
+      return std::nullopt;
+    next = std::min(next, at(move_start_s_ + move_duration()));
+  }
+  if (updates_) {
+    // The next status update, or the moment the controller gives up on the host's keep-alives.
+    next = std::min(next, at(last_update_s_ + seconds(config_.update_period)));
+    next = std::min(next, at(last_ack_s_ + 1.0 + seconds(config_.update_period)));
+  }
+  return std::max(next, now);
+}
+
 // ---- APT side -------------------------------------------------------------------------------
 
 void SimAptController::send(const apt::Frame& f) {

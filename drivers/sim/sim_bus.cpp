@@ -83,6 +83,12 @@ class SimulatedTransport final : public UsbTransport {
     check_connected();
   }
 
+  std::optional<Clock::Duration> next_data_time() override {
+    std::lock_guard lock(slot_->mutex);
+    if (!slot_->plugged || slot_->generation != generation_) return std::nullopt;
+    return slot_->model->next_data_time();
+  }
+
  private:
   void check_connected() const {
     if (!slot_->plugged || slot_->generation != generation_)

@@ -61,6 +61,10 @@ class SimAptController final : public UsbDeviceModel {
   void bulk_out(std::uint8_t endpoint, std::span<const std::uint8_t> data) override;
   std::optional<std::vector<std::uint8_t>> bulk_in(std::uint8_t endpoint,
                                                    std::size_t max_length) override;
+  // Now when a reply is waiting, else when the move under way completes or the next status
+  // update is due; max() when nothing will come; std::nullopt while a limit switch could stop a
+  // move earlier than its profile ends.
+  std::optional<Clock::Duration> next_data_time() override;
 
   // For tests (thread-safe).
   std::vector<FtdiRequestRecord> ftdi_requests() const;

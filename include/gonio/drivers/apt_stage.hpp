@@ -69,6 +69,8 @@ class AptStage final : public MotionStage {
   void enable(bool on) override;
   void home(std::chrono::milliseconds timeout) override;
   StageStatus move_absolute(double deg, std::chrono::milliseconds timeout) override;
+  void start_move_absolute(double deg) override;
+  StageStatus wait_move(std::chrono::milliseconds timeout) override;
   StageStatus move_relative(double deg, std::chrono::milliseconds timeout) override;
   StageStatus status() override;
   void stop(bool immediate) override;
@@ -121,6 +123,8 @@ class AptStage final : public MotionStage {
   std::uint64_t keepalives_sent_ = 0, responses_seen_ = 0;
   std::optional<apt::Status> last_update_;
   std::optional<apt::Frame> pending_done_;  // a MOVE_COMPLETED / HOMED / STOPPED seen early
+  // The position a started move left from (for the stall check of wait_move), if one was started.
+  std::optional<std::int32_t> started_from_;
 };
 
 }  // namespace gonio

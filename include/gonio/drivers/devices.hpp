@@ -17,7 +17,17 @@ namespace gonio {
 // whether to retry (Timeout), reopen (Disconnected) or stop (everything else).
 class DeviceError : public Error {
  public:
-  enum class Kind { Timeout, Disconnected, Busy, AccessDenied, NotFound, Protocol, Limit, Stalled, Other };
+  enum class Kind {
+    Timeout,
+    Disconnected,
+    Busy,
+    AccessDenied,
+    NotFound,
+    Protocol,
+    Limit,
+    Stalled,
+    Other
+  };
   DeviceError(Kind kind, const std::string& message) : Error(message), kind_(kind) {}
   Kind kind() const { return kind_; }
 
@@ -68,6 +78,11 @@ class MotionStage {
   virtual void home(std::chrono::milliseconds timeout) = 0;
   // Moves and waits for MOVE_COMPLETED; returns the status read at completion.
   virtual StageStatus move_absolute(double deg, std::chrono::milliseconds timeout) = 0;
+  // The two halves of move_absolute, so that several stages move at the same time: start the
+  // move on each, then wait for each. wait_move() throws DeviceError Other when no move was
+  // started; a failed wait leaves no move started.
+  virtual void start_move_absolute(double deg) = 0;
+  virtual StageStatus wait_move(std::chrono::milliseconds timeout) = 0;
   virtual StageStatus move_relative(double deg, std::chrono::milliseconds timeout) = 0;
   virtual StageStatus status() = 0;
   virtual void stop(bool immediate) = 0;

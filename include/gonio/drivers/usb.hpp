@@ -52,6 +52,11 @@ class UsbTransport {
   virtual std::size_t bulk_read(std::uint8_t endpoint, std::span<std::uint8_t> buffer,
                                 std::chrono::milliseconds timeout) = 0;
   virtual void clear_halt(std::uint8_t endpoint) = 0;
+  // When the device has nothing to send on bulk IN now: the earliest clock time at which it may
+  // have data without being sent anything first (Clock::Duration::max(): never). A host that
+  // polls can skip the polls before it, which would all come back empty. std::nullopt when
+  // unknown (real hardware): poll.
+  virtual std::optional<Clock::Duration> next_data_time() { return std::nullopt; }
 };
 
 // Finds and opens devices; `reopen by serial after a disconnect` goes through here.
@@ -82,6 +87,8 @@ class UsbDeviceModel {
   // to send (the host then waits until its timeout).
   virtual std::optional<std::vector<std::uint8_t>> bulk_in(std::uint8_t endpoint,
                                                            std::size_t max_length) = 0;
+  // As UsbTransport::next_data_time(), for the transport of the simulated bus to pass on.
+  virtual std::optional<Clock::Duration> next_data_time() { return std::nullopt; }
 };
 
 }  // namespace gonio
