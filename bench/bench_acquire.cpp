@@ -10,6 +10,7 @@
 #include <chrono>
 #include <cstdio>
 #include <cstdlib>
+#include <ctime>
 #include <filesystem>
 #include <string>
 
@@ -39,6 +40,7 @@ int main(int argc, char** argv) {
     fs::remove_all(dir);
 
     const auto t0 = std::chrono::steady_clock::now();
+    const std::clock_t c0 = std::clock();
     RigDevices dev = make_simulated_rig(rig, sim);
     SessionOptions opts;
     opts.dir = dir;
@@ -48,6 +50,7 @@ int main(int argc, char** argv) {
     const SessionResult r = run_session(plan, rig, dev, opts);
     const double wall =
         std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    const double cpu = static_cast<double>(std::clock() - c0) / CLOCKS_PER_SEC;
     if (r.outcome != SessionOutcome::Complete) {
       std::fprintf(stderr, "bench_acquire: session did not complete: %s\n", r.message.c_str());
       return 1;
@@ -79,12 +82,14 @@ int main(int argc, char** argv) {
         const Solution sol = solve_near(rig, p, from);
         if (!sol.angles) continue;
         from = *sol.angles;
+        // All axes at once, as the session moves them.
         for (int i = 0; i < kAxisCount; ++i) {
           const Axis a = static_cast<Axis>(i);
-          raw.stages[static_cast<std::size_t>(i)]->move_absolute(
-              (*sol.angles)[a] + rig.axes[static_cast<std::size_t>(i)].home_offset_deg,
-              std::chrono::milliseconds(120000));
+          raw.stages[static_cast<std::size_t>(i)]->start_move_absolute(
+              (*sol.angles)[a] + rig.axes[static_cast<std::size_t>(i)].home_offset_deg);
         }
+        for (int i = 0; i < kAxisCount; ++i)
+          raw.stages[static_cast<std::size_t>(i)]->wait_move(std::chrono::milliseconds(120000));
         try {
           sink += raw.meter->read_power(0);
         } catch (const DeviceError&) {
@@ -105,7 +110,8 @@ int main(int argc, char** argv) {
                 spec.c_str());
     std::printf("  samples measured        %zu (%zu unreachable)\n", r.summary.measured,
                 r.summary.unreachable);
-    std::printf("  wall time               %.2f s (%.1f us per sample)\n", wall, 1e6 * wall / n);
+    std::printf("  wall time               %.2f s (%.1f us per sample), CPU %.2f s\n", wall,
+                1e6 * wall / n, cpu);
     std::printf("  samples per second      %.0f\n", rate);
     std::printf("  goal                    %.0f samples/s (100,000 per minute)\n", goal);
     std::printf("  ratio to goal           %.2fx %s\n", rate / goal,
@@ -119,6 +125,10 @@ int main(int argc, char** argv) {
     std::printf("  session / baseline      %.2fx the baseline's rate (session overhead %.0f%%)\n",
                 rate / baseline_rate, 100.0 * (baseline_rate / rate - 1.0));
     std::printf("  pack                    %zu samples in %.2f s\n", packed.size(), pack_wall);
+    double load[3] = {0, 0, 0};
+    if (::getloadavg(load, 3) == 3)
+      std::printf("  load average            %.2f %.2f %.2f (wall figures are disturbed above 1)\n",
+                  load[0], load[1], load[2]);
     fs::remove_all(dir);
     return 0;
   } catch (const gonio::Error& e) {

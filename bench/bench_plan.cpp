@@ -250,9 +250,9 @@ bool sim_adaptive_benchmark(const Rig& rig, const std::string& material, double 
   const std::string dense_spec = "isogrid:" + std::to_string(static_cast<int>(step));
   double dense_rig_s = 0;
   const auto t0 = std::chrono::steady_clock::now();
+  const RigPlan dense_rp = plan_on_rig(make_plan(dense_spec), rig);
   const SampleSet dense =
-      acquire_on_sim(rig, material, plan_on_rig(make_plan(dense_spec), rig).plan, root / "dense",
-                     101, dense_rig_s);
+      acquire_on_sim(rig, material, dense_rp.plan, root / "dense", 101, dense_rig_s);
   const double dense_wall = seconds_since(t0);
   const FitResult fd = fit(dense);
 
@@ -311,7 +311,19 @@ bool sim_adaptive_benchmark(const Rig& rig, const std::string& material, double 
       "%-28s %10zu %16s %11.1fs\n",
       ("adaptive:" + std::to_string(n) + " (" + std::to_string(ad.sessions) + " sessions)").c_str(),
       ad.samples.size(), format_duration(ad.rig_s).c_str(), ad_wall);
-  std::printf("rig time ratio adaptive / dense: %.4f\n\n", ad.rig_s / dense_rig_s);
+  std::printf("rig time ratio adaptive / dense: %.4f\n", ad.rig_s / dense_rig_s);
+  // The session's rig time against the plan's estimate plus the calibration's set-up.
+  const CalibrationOptions cal;
+  const double predicted =
+      dense_rp.estimate.total_s() +
+      setup_time(rig, cal.ranges_w.size(), cal.dark_readings, cal.reference_readings);
+  std::printf(
+      "%s session rig time %s against the estimate %s (%s + %s set-up): ratio %.4f; %zu "
+      "unreachable in the plan, %zu samples packed of %zu planned\n\n",
+      dense_spec.c_str(), format_duration(dense_rig_s).c_str(), format_duration(predicted).c_str(),
+      format_duration(dense_rp.estimate.total_s()).c_str(),
+      format_duration(predicted - dense_rp.estimate.total_s()).c_str(), dense_rig_s / predicted,
+      dense_rp.unreachable.size(), dense.size(), dense_rp.plan.points.size());
   return worst <= 0.02 && worst_ka <= 0.02;
 }
 

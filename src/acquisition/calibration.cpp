@@ -4,11 +4,11 @@
 
 #include <algorithm>
 #include <cmath>
-#include <fstream>
 #include <sstream>
 
 #include "gonio/core/error.hpp"
 #include "gonio/core/geometry.hpp"
+#include "gonio/core/json_file.hpp"
 
 namespace gonio {
 
@@ -285,15 +285,7 @@ Calibration calibration_from_json(const nlohmann::json& j, const std::string& so
 }
 
 Calibration read_calibration(const std::filesystem::path& path) {
-  std::ifstream in(path);
-  if (!in) throw Error(path.string() + ": cannot open calibration");
-  nlohmann::json j;
-  try {
-    in >> j;
-  } catch (const nlohmann::json::exception& e) {
-    throw Error(path.string() + ": not valid JSON (" + e.what() + ")");
-  }
-  return calibration_from_json(j, path.string());
+  return calibration_from_json(read_json_file(path, "calibration"), path.string());
 }
 
 }  // namespace gonio

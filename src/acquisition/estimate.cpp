@@ -23,7 +23,9 @@ MoveTime move_time(const Rig& rig, const AxisAngles& from, const AxisAngles& to)
     const Axis ax = static_cast<Axis>(i);
     const AxisConfig& cfg = rig.axes[i];
     const double d = to[ax] - from[ax];
-    if (d == 0) continue;
+    // A step below half an encoder count is no move: the controller's target does not change.
+    if (d == 0 || (cfg.counts_per_degree > 0 && std::abs(d) < 0.5 / cfg.counts_per_degree))
+      continue;
     const double t = axis_move_time(cfg, d);
     stop = std::max(stop, t);
     settled = std::max(settled, t + cfg.settle_s);
@@ -35,6 +37,13 @@ double reading_time(const Rig& rig) {
   const double channels =
       static_cast<double>(std::max<std::size_t>(1, rig.radiometer.channels.size()));
   return rig.radiometer.integration_s * rig.radiometer.averaging * channels;
+}
+
+double setup_time(const Rig& rig, std::size_t ranges, int dark_readings, int reference_readings) {
+  const double per_channel = static_cast<double>(ranges) * std::max(0, dark_readings) +
+                             std::max(0, reference_readings) + 2.0;
+  // reading_time() is one reading on every channel in turn.
+  return per_channel * reading_time(rig);
 }
 
 AxisAngles home_position() {

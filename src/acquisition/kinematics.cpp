@@ -155,7 +155,11 @@ DirectionPair forward_kinematics(const AxisAngles& a) {
 }
 
 Reachability check_reachable(const Rig& rig, const AxisAngles& a) {
-  const double eps = 1e-9;
+  // Targets on a boundary (a detector exactly min_detector_separation_deg from the source, as a
+  // grid in steps of that size has many of) are reachable: within a millionth of a degree, far
+  // below one encoder count, so that the same target solved again from a plan file's rounded
+  // degrees, or from angles recomputed in another order, does not change sides.
+  const double eps = kReachTolerance;
   for (int i = 0; i < kAxisCount; ++i) {
     const Axis ax = static_cast<Axis>(i);
     const AxisConfig& cfg = rig.axis(ax);
@@ -166,11 +170,11 @@ Reachability check_reachable(const Rig& rig, const AxisAngles& a) {
                          fmt_deg(cfg.min_deg) + ", " + fmt_deg(cfg.max_deg) + "]"};
   }
   const double sep = rig.source.min_detector_separation_deg;
-  if (std::abs(wrap180(a.delta)) < sep)
+  if (std::abs(wrap180(a.delta)) < sep - eps)
     return {false, "detector within " + fmt_deg(sep) +
                        " deg of the source (retro-reflection blocked by the source)"};
   const double margin = rig.tau_singularity_margin_deg;
-  if (std::abs(std::cos(deg_to_rad(a.tau))) < std::sin(deg_to_rad(std::max(margin, 1e-6))))
+  if (std::abs(std::cos(deg_to_rad(a.tau))) < std::sin(deg_to_rad(std::max(margin - eps, 1e-6))))
     return {false, "tau within " + fmt_deg(margin) + " deg of the +/-90 deg singularity"};
   return {};
 }

@@ -8,6 +8,7 @@
 #include <sstream>
 
 #include "gonio/core/error.hpp"
+#include "gonio/core/json_file.hpp"
 
 namespace gonio {
 
@@ -318,15 +319,7 @@ Rig rig_from_json(const json& j, const std::string& source) {
 }
 
 Rig read_rig(const std::filesystem::path& path) {
-  std::ifstream in(path);
-  if (!in) throw Error("rig file " + path.string() + ": cannot open for reading");
-  json j;
-  try {
-    j = json::parse(in);
-  } catch (const json::parse_error& e) {
-    throw Error("rig file " + path.string() + ": not valid JSON (" + e.what() + ")");
-  }
-  return rig_from_json(j, path.string());
+  return rig_from_json(read_json_file(path, "rig file"), path.string());
 }
 
 json to_json(const Rig& rig) {

@@ -11,10 +11,15 @@
 #include <ctime>
 #include <fstream>
 #include <set>
+#include <span>
 #include <sstream>
+#include <type_traits>
+#include <utility>
 
 #include "gonio/acquisition/kinematics.hpp"
+#include "gonio/acquisition/planning.hpp"
 #include "gonio/core/error.hpp"
+#include "gonio/core/json_file.hpp"
 #include "gonio/store/io.hpp"
 
 namespace gonio {
@@ -48,18 +53,6 @@ void write_file_atomic(const fs::path& path, const std::string& text) {
   fs::rename(tmp, path, ec);
   if (ec) throw Error(path.string() + ": cannot rename into place: " + ec.message());
   fsync_path(path.parent_path(), true);
-}
-
-json read_json_file(const fs::path& path) {
-  std::ifstream in(path);
-  if (!in) throw Error(path.string() + ": cannot open");
-  try {
-    json j;
-    in >> j;
-    return j;
-  } catch (const json::exception& e) {
-    throw Error(path.string() + ": not valid JSON (" + e.what() + ")");
-  }
 }
 
 std::string utc_now() {
@@ -190,15 +183,21 @@ class FaultPolicy {
 
   std::uint64_t sample = kCalibrationSample;
 
-  template <class F, class Reopen>
-  auto run(const std::string& device, const std::string& what, F&& f, Reopen&& reopen)
-      -> decltype(f()) {
+  // `what_` names the operation: a string, or a function that makes one (only called when
+  // something went wrong, so the common path formats nothing).
+  template <class What, class F, class Reopen>
+  auto run(const std::string& device, const What& what_, F&& f, Reopen&& reopen) -> decltype(f()) {
     int timeouts = 0;
     for (;;) {
       try {
         return f();
       } catch (const DeviceError& e) {
         if (is_saturation(e)) throw;
+        std::string what;
+        if constexpr (std::is_invocable_v<const What&>)
+          what = what_();
+        else
+          what = what_;
         ++counters_.faults;
         const json where = {{"device", device},
                             {"operation", what},
@@ -374,7 +373,14 @@ class Acquisition {
   void open_devices();
   void calibrate_or_load();
   void measure(std::size_t index, const AxisAngles& target);
-  void move_axis(Axis axis, double rig_deg);
+  // One axis's part of a move: the stage angle it goes to.
+  struct Leg {
+    Axis axis = Axis::Omega;
+    double stage_deg = 0;
+  };
+  bool move_axes(const AxisAngles& rig_target);
+  Clock::Duration run_legs(std::span<const Leg> legs);
+  std::string move_description(const char* what, const Leg& leg) const;
   void stop_all_axes();
   void reopen_stage(Axis axis, MotionStage& st);
   void configure_meter(Radiometer& m);
@@ -411,6 +417,7 @@ class Acquisition {
   std::vector<char> recorded_;
   std::vector<std::size_t> previous_reachable_;
   std::size_t records_this_run_ = 0;
+  std::array<std::string, kAxisCount> axis_labels_;  // "axis omega (stage 55000001)"
 };
 
 }  // namespace
@@ -420,7 +427,7 @@ SessionContents read_session(const fs::path& dir) {
   if (!fs::exists(p.session()))
     throw Error(dir.string() + ": not a gonio session folder (no session.json)");
   SessionContents s;
-  const json meta = read_json_file(p.session());
+  const json meta = read_json_file(p.session(), "session description");
   if (!meta.is_object() || meta.value("format", "") != "gonio-session")
     throw Error(p.session().string() + ": not a gonio session description");
   s.channels = channels_from_json(meta.value("channels", json()), p.session().string());
@@ -471,6 +478,8 @@ void Acquisition::prepare_folder() {
 }
 
 void Acquisition::open_devices() {
+  for (int i = 0; i < kAxisCount; ++i)
+    axis_labels_[static_cast<std::size_t>(i)] = axis_label(static_cast<Axis>(i));
   for (int i = 0; i < kAxisCount; ++i) {
     const Axis axis = static_cast<Axis>(i);
     MotionStage* st = dev_.stages[static_cast<std::size_t>(i)].get();
@@ -593,68 +602,112 @@ void Acquisition::stop_all_axes() {
   }
 }
 
-void Acquisition::move_axis(Axis axis, double rig_deg) {
-  const std::size_t i = static_cast<std::size_t>(axis);
-  MotionStage* st = dev_.stages[i].get();
-  if (!st) {
-    stage_status_[i].encoder_deg = rig_deg + rig_.axis(axis).home_offset_deg;
-    stage_status_[i].position_deg = stage_status_[i].encoder_deg;
-    return;
+// Moves every axis that has to move, all at once: each leg is started on its stage, then each is
+// waited for, so a move takes as long as its slowest axis (as on hardware, where every axis has
+// its own controller). With backlash, the axes that approach from above first go past their
+// targets together, so every move ends in the positive direction and the position reached does
+// not depend on where the axis came from (which differs after a resume). Then waits until every
+// moved axis has settled. Returns false when a stop was requested during the move.
+bool Acquisition::move_axes(const AxisAngles& rig_target) {
+  std::array<Leg, kAxisCount> pre{}, legs{};
+  std::size_t n_pre = 0, n_legs = 0;
+  // Delta first: it is usually the longest move.
+  for (Axis axis : {Axis::Delta, Axis::Omega, Axis::Tau, Axis::Phi}) {
+    const std::size_t i = static_cast<std::size_t>(axis);
+    const AxisConfig& cfg = rig_.axis(axis);
+    const double target = rig_target[axis] + cfg.home_offset_deg;
+    MotionStage* st = dev_.stages[i].get();
+    if (!st) {
+      stage_status_[i].encoder_deg = target;
+      stage_status_[i].position_deg = target;
+      continue;
+    }
+    const double count = 1.0 / st->counts_per_degree();
+    if (stage_known_[i] && std::abs(target - stage_target_[i]) < 0.5 * count) continue;
+    if (cfg.backlash_deg > 0 && (!stage_known_[i] || target < stage_status_[i].encoder_deg)) {
+      const double lo = cfg.min_deg + cfg.home_offset_deg;
+      pre[n_pre++] = {axis, std::max(lo, target - 2.0 * cfg.backlash_deg)};
+    }
+    legs[n_legs++] = {axis, target};
   }
-  const AxisConfig& cfg = rig_.axis(axis);
-  const double target = rig_deg + cfg.home_offset_deg;
-  const double count = 1.0 / st->counts_per_degree();
-  if (stage_known_[i] && std::abs(target - stage_target_[i]) < 0.5 * count) return;
-  const std::string label = axis_label(axis);
-  auto reopen = [this, st, axis] { reopen_stage(axis, *st); };
-  auto go = [&](double deg) {
+  if (n_legs == 0) return true;
+  if (n_pre) run_legs(std::span<const Leg>(pre.data(), n_pre));
+  const Clock::Duration ready = run_legs(std::span<const Leg>(legs.data(), n_legs));
+  for (std::size_t k = 0; k < n_legs; ++k) {
+    const Axis axis = legs[k].axis;
+    const std::size_t i = static_cast<std::size_t>(axis);
+    const AxisConfig& cfg = rig_.axis(axis);
+    const double target = legs[k].stage_deg;
+    stage_target_[i] = target;
+    stage_known_[i] = true;
+    const double tolerance = std::max(0.01, 2.0 * cfg.backlash_deg);
+    if (std::abs(stage_status_[i].encoder_deg - target) > tolerance) {
+      ++counters_.faults;
+      const std::string& label = axis_labels_[i];
+      const std::string msg = label + ": stalled at " +
+                              std::to_string(stage_status_[i].encoder_deg - cfg.home_offset_deg) +
+                              " deg short of " + std::to_string(rig_target[axis]) + " deg";
+      log_->write("fault", msg,
+                  {{"device", label}, {"kind", "stall"}, {"sample", policy_->sample}});
+      throw SessionStop{msg};
+    }
+  }
+  if (stop_requested(2)) return false;
+  const Clock::Duration now = dev_.clock->now();
+  if (ready > now) dev_.clock->sleep_for(ready - now);
+  return true;
+}
+
+// Starts every leg, then waits for each; returns the clock time at which the last of them has
+// settled (each settles settle_s after its completion was seen).
+Clock::Duration Acquisition::run_legs(std::span<const Leg> legs) {
+  for (const Leg& leg : legs) {
+    const std::size_t i = static_cast<std::size_t>(leg.axis);
+    MotionStage* st = dev_.stages[i].get();
+    policy_->run(
+        axis_labels_[i], [&] { return move_description("start a move to ", leg); },
+        [&] { st->start_move_absolute(leg.stage_deg); },
+        [this, st, axis = leg.axis] { reopen_stage(axis, *st); });
+  }
+  Clock::Duration ready{0};
+  for (const Leg& leg : legs) {
+    const std::size_t i = static_cast<std::size_t>(leg.axis);
+    MotionStage* st = dev_.stages[i].get();
+    const std::string& label = axis_labels_[i];
+    // The first attempt waits for the move already started; a retry makes the whole move again
+    // (absolute moves are idempotent).
+    bool started = true;
     const StageStatus s = policy_->run(
-        label, "move to " + std::to_string(deg - cfg.home_offset_deg) + " deg",
-        [&] { return st->move_absolute(deg, opts_.move_timeout); }, reopen);
+        label, [&] { return move_description("move to ", leg); },
+        [&] {
+          if (std::exchange(started, false)) return st->wait_move(opts_.move_timeout);
+          return st->move_absolute(leg.stage_deg, opts_.move_timeout);
+        },
+        [this, st, axis = leg.axis] { reopen_stage(axis, *st); });
     if (s.cw_limit || s.ccw_limit) {
       log_->write("fault", label + ": limit switch reported after a move",
                   {{"device", label}, {"kind", "limit"}, {"sample", policy_->sample}});
       ++counters_.faults;
-      throw SessionStop{label + ": limit switch hit moving to " +
-                        std::to_string(deg - cfg.home_offset_deg) + " deg"};
+      throw SessionStop{label + ": limit switch hit " + move_description("moving to ", leg)};
     }
     stage_status_[i] = s;
-  };
-  // With backlash, every move ends in the positive direction, so the position reached does not
-  // depend on where the axis came from (which differs after a resume).
-  if (cfg.backlash_deg > 0 && (!stage_known_[i] || target < stage_status_[i].encoder_deg)) {
-    const double lo = cfg.min_deg + cfg.home_offset_deg;
-    go(std::max(lo, target - 2.0 * cfg.backlash_deg));
+    const double settle = rig_.axis(leg.axis).settle_s;
+    ready = std::max(ready, dev_.clock->now() + std::chrono::duration_cast<Clock::Duration>(
+                                                    std::chrono::duration<double>(settle)));
   }
-  go(target);
-  stage_target_[i] = target;
-  stage_known_[i] = true;
-  const double tolerance = std::max(0.01, 2.0 * cfg.backlash_deg);
-  if (std::abs(stage_status_[i].encoder_deg - target) > tolerance) {
-    ++counters_.faults;
-    const std::string msg = label + ": stalled at " +
-                            std::to_string(stage_status_[i].encoder_deg - cfg.home_offset_deg) +
-                            " deg short of " + std::to_string(rig_deg) + " deg";
-    log_->write("fault", msg, {{"device", label}, {"kind", "stall"}, {"sample", policy_->sample}});
-    throw SessionStop{msg};
-  }
+  return ready;
+}
+
+std::string Acquisition::move_description(const char* what, const Leg& leg) const {
+  std::string out = what;
+  out += std::to_string(leg.stage_deg - rig_.axis(leg.axis).home_offset_deg);
+  out += " deg";
+  return out;
 }
 
 void Acquisition::measure(std::size_t index, const AxisAngles& target) {
   policy_->sample = index;
-  // Delta first: it is usually the longest move, and the sample axes follow.
-  double settle = 0;
-  for (Axis a : {Axis::Delta, Axis::Omega, Axis::Tau, Axis::Phi}) {
-    const std::size_t i = static_cast<std::size_t>(a);
-    const double before = stage_target_[i];
-    const bool known = stage_known_[i];
-    move_axis(a, target[a]);
-    if (!known || stage_target_[i] != before) settle = std::max(settle, rig_.axis(a).settle_s);
-    if (stop_requested(2)) return;
-  }
-  if (settle > 0)
-    dev_.clock->sleep_for(
-        std::chrono::duration_cast<Clock::Duration>(std::chrono::duration<double>(settle)));
+  if (!move_axes(target)) return;
 
   SampleRecord rec;
   rec.index = index;
@@ -746,19 +799,30 @@ SessionResult Acquisition::run() {
     }
   }
 
-  // Axis targets for the whole plan, chained from the rest position so they do not depend on
-  // where a previous run stopped.
+  // Axis targets for the whole plan: the solutions the planner chose for its order (the plan's
+  // "axes"), or for a plan without them, solutions chained from the rest position. Either way
+  // they do not depend on where a previous run stopped.
   std::vector<std::optional<AxisAngles>> targets(plan_.points.size());
   std::size_t unreachable = 0;
   std::vector<std::string> unreachable_examples;
+  const auto axes = plan_.extra.find("axes");
+  const bool planned_axes =
+      axes != plan_.extra.end() && axes->is_array() && axes->size() == plan_.points.size();
+  if (planned_axes) targets = plan_axis_angles(plan_, rig_);
   AxisAngles from{};
   for (std::size_t i = 0; i < plan_.points.size(); ++i) {
-    const Solution s = solve_near(rig_, plan_.points[i], from);
+    Solution s;
+    if (planned_axes)
+      s.angles = targets[i];
+    else
+      s = solve_near(rig_, plan_.points[i], from);
     if (s.angles) {
       targets[i] = s.angles;
       from = *s.angles;
     } else {
+      targets[i].reset();
       ++unreachable;
+      if (planned_axes) s.reason = solve(rig_, plan_.points[i]).reason;
       if (unreachable_examples.size() < 5)
         unreachable_examples.push_back("point " + std::to_string(i) + ": " + s.reason);
     }
@@ -779,6 +843,7 @@ SessionResult Acquisition::run() {
     if (measured < reachable) {
       writer_ = std::make_unique<JournalWriter>(paths_.journal(), channels_.size(), opts_.sync,
                                                 scan.valid_end);
+      const std::int64_t setup_start = log_->rig_ns();
       open_devices();
       calibrate_or_load();
       // Range state: set before each sample from the previous plan point's record.
@@ -789,6 +854,7 @@ SessionResult Acquisition::run() {
           throw Error(paths_.calibration().string() + ": no dark levels");
         meter_->set_auto_range(static_cast<int>(c), false);
       }
+      sum.setup_rig_seconds = static_cast<double>(log_->rig_ns() - setup_start) * 1e-9;
       recorded_range_.assign(plan_.points.size() * channels_.size(), 0.0);
       recorded_reading_.assign(plan_.points.size() * channels_.size(), 0.0);
       recorded_.assign(plan_.points.size(), 0);

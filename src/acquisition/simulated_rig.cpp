@@ -290,8 +290,10 @@ RigDevices make_simulated_rig(const Rig& rig, const SimulationConfig& config) {
   meter_cfg.identity.serial = rig.radiometer.serial;
   meter_cfg.channels = static_cast<int>(rig.radiometer.channels.size());
   const int averaging = std::max(1, rig.radiometer.averaging);
+  // integration_s is one sample of the meter's average: a reading takes integration_s x averaging
+  // (the time model of docs/kinematics.md).
   meter_cfg.sample_time = std::chrono::duration_cast<std::chrono::nanoseconds>(
-      std::chrono::duration<double>(rig.radiometer.integration_s / averaging));
+      std::chrono::duration<double>(rig.radiometer.integration_s));
   apply_noise(meter_cfg, config.noise);
   meter_cfg.dark_drift_w_per_s = config.dark_drift_w_per_s;
   meter_cfg.seed = config.seed;

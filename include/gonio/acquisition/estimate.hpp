@@ -43,6 +43,12 @@ AxisAngles home_position();
 TimeEstimate estimate_time(const Rig& rig, const std::vector<AxisAngles>& sequence,
                            const AxisAngles& start = home_position());
 
+// Rig time a session spends once, before its first sample: the calibration readings (on each
+// channel, `dark_readings` darks on each of `ranges` ranges, `reference_readings` of the
+// reference and two to find the reference's range), at the reading time of one channel each.
+// Homing costs nothing in this model: the rig starts at its home position.
+double setup_time(const Rig& rig, std::size_t ranges, int dark_readings, int reference_readings);
+
 nlohmann::json to_json(const TimeEstimate& e);
 // "2 h 05 min 13 s", "41.3 s".
 std::string format_duration(double seconds);

@@ -32,7 +32,10 @@ struct Reachability {
 };
 
 // Whether the rig can reach these angles: axis limits, the detector arm blocking the source near
-// retro-reflection, the tau = +/-90 degree singularity.
+// retro-reflection, the tau = +/-90 degree singularity. A boundary itself is reachable, within
+// kReachTolerance degrees (a tenth of a K10CR1 encoder count), so that rounding never moves a
+// target on a boundary to the other side.
+constexpr double kReachTolerance = 1e-6;
 Reachability check_reachable(const Rig& rig, const AxisAngles& a);
 
 // The best reachable solution for a geometry (trying both delta signs), or the reason it fails.

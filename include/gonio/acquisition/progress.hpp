@@ -22,6 +22,8 @@ struct SessionSummary {
   std::size_t faults = 0, retries = 0, reopens = 0, range_changes = 0;
   double wall_seconds = 0;  // this run
   double rig_seconds = 0;   // the whole session, as a real rig would have needed
+  // Of that, what this run spent before its first sample: homing, calibration, meter set-up.
+  double setup_rig_seconds = 0;
   double theta_i_max_deg = 0, theta_o_max_deg = 0;
   std::string outcome;  // "complete", "interrupted", "stopped: ..."
 };
