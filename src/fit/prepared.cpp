@@ -5,14 +5,35 @@
 #include <atomic>
 #include <cmath>
 #include <cstdint>
+#include <cstdlib>
 #include <cstring>
+#include <new>
 #include <numeric>
+
+#if defined(__linux__)
+#include <sys/mman.h>
+#endif
 
 #include "gonio/core/error.hpp"
 #include "gonio/core/random.hpp"
 #include "parallel.hpp"
 
 namespace gonio::fit_detail {
+
+void* allocate_large(std::size_t bytes) {
+  constexpr std::size_t kHuge = std::size_t{2} << 20;
+  const std::size_t size = (bytes + kHuge - 1) / kHuge * kHuge;
+  void* p = std::aligned_alloc(kHuge, size);
+  if (!p) throw std::bad_alloc();
+#ifdef MADV_HUGEPAGE
+  madvise(p, size, MADV_HUGEPAGE);  // advice only: without huge pages the memory is the same
+#endif
+  return p;
+}
+
+void free_large(void* p) noexcept {
+  std::free(p);
+}
 
 LossKind parse_loss(const std::string& name) {
   if (name == "linear") return LossKind::Linear;
@@ -137,7 +158,7 @@ PreparedData prepare(const SampleSet& data, const FitOptions& opts, int threads,
 
   // Pass 1 (parallel): geometry for every sample, and whether it is used.
   SampleBuffer cos_i(N), log_cr(N);
-  std::vector<unsigned char> used(N);
+  std::vector<unsigned char, UninitAllocator<unsigned char>> used(N);
   auto ti = data.theta_i(), pi_ = data.phi_i(), to = data.theta_o(), po = data.phi_o();
   // Values and sigmas are checked in the same pass; the first bad one (in sample order per
   // channel) is then found and named by the serial loop below.

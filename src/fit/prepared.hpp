@@ -59,6 +59,13 @@ inline double lobe_of(double ns, double log_cr) {
   return log_cr > kNoLobe ? e : 0.0;
 }
 
+// Memory for large per-sample arrays: blocks of 1 MB and more are aligned to 2 MB and, where the
+// system has transparent huge pages on request, backed by them (each first touch of a page
+// faults into the kernel; on virtual machines that costs microseconds, per 4 KB page).
+void* allocate_large(std::size_t bytes);
+void free_large(void* p) noexcept;
+inline constexpr std::size_t kLargeBlock = std::size_t{1} << 20;
+
 // std::allocator that leaves value-initialised elements uninitialised: large per-sample arrays
 // are written once in parallel instead of being zeroed first on one thread.
 template <class T>
@@ -71,6 +78,16 @@ struct UninitAllocator : std::allocator<T> {
   UninitAllocator() = default;
   template <class U>
   UninitAllocator(const UninitAllocator<U>&) noexcept {}
+  T* allocate(std::size_t n) {
+    if (n * sizeof(T) < kLargeBlock) return std::allocator<T>::allocate(n);
+    return static_cast<T*>(allocate_large(n * sizeof(T)));
+  }
+  void deallocate(T* p, std::size_t n) noexcept {
+    if (n * sizeof(T) < kLargeBlock)
+      std::allocator<T>::deallocate(p, n);
+    else
+      free_large(p);
+  }
   template <class U>
   void construct(U* p) noexcept {
     ::new (static_cast<void*>(p)) U;
