@@ -2,11 +2,12 @@
 //
 // Tables: each channel is quantised in the log domain (uniform steps bound the relative error),
 // then a 3D integer grid (slices x rows x periodic columns) is coded by a per-slice least-squares
-// linear predictor over ten causal neighbours, with residuals entropy-coded by rANS in contexts
-// chosen from the neighbouring residual magnitudes. Validity (valid / invalid / zero) is coded
-// first by an adaptive binary range coder; invalid cells are filled deterministically so the
-// predictor always sees values. Values with sigma are coded in quarter steps of their own kept
-// sigma; there a slice may predict from neighbours rescaled to the cell's own step.
+// linear predictor over ten causal neighbours and the previous channel's local steps, with
+// residuals entropy-coded by rANS in contexts chosen from the neighbouring residual magnitudes.
+// Validity (valid / invalid / zero) is coded first by an adaptive binary range coder; invalid cells
+// are filled deterministically so the predictor always sees values. Values with sigma are coded in
+// quarter steps of their own kept sigma; there a slice may predict from neighbours rescaled to the
+// cell's own step.
 #include "gonio/store/codec.hpp"
 
 #include <Eigen/Dense>
@@ -32,7 +33,8 @@ constexpr uint32_t kMagicAniso = 0x494E4147;    // "GANI"
 constexpr uint32_t kMagicSamples = 0x504D5347;  // "GSMP"
 constexpr uint8_t kCodecVersion = 2;
 
-constexpr int kTaps = 10;
+constexpr int kSpatialTaps = 10;
+constexpr int kTaps = kSpatialTaps + 2;  // + two from the previous channel
 constexpr int kWeightShift = 12;
 constexpr int kResidualContexts = 17;
 constexpr int kEdgeContext = 16;
@@ -103,6 +105,7 @@ RatioTable ratio_table(int shift) {
 struct Scale {
   const int32_t* e = nullptr;  // the channel's sigma exponents, same layout as the values
   const RatioTable* ratio = nullptr;
+  const int32_t* prev = nullptr;  // the previous channel's filled grid, or nullptr
 };
 
 inline int64_t rescale(int64_t v, int32_t ev, int32_t e0, const RatioTable& r) {
@@ -113,30 +116,38 @@ inline int64_t rescale(int64_t v, int32_t ev, int32_t e0, const RatioTable& r) {
 template <bool kScaled>
 inline int64_t interior_features(const Rows& w, uint32_t i2, uint32_t n2, int64_t f[kTaps],
                                  const Rows* ew = nullptr, int32_t e0 = 0,
-                                 const RatioTable* ratio = nullptr) {
+                                 const RatioTable* ratio = nullptr, const Rows* pw = nullptr) {
   const uint32_t e1 = i2 + 1 >= n2 ? i2 + 1 - n2 : i2 + 1;
   const uint32_t e2 = i2 + 2 >= n2 ? (i2 + 2 - n2) % n2 : i2 + 2;
   const int32_t* u = w.u ? w.u : w.n;
-  int64_t v[kTaps + 1] = {w.r[i2 - 1], w.r[i2 - 2], w.n[i2],     w.n[i2 - 1], w.n[e1],  w.n[e2],
-                          w.n[i2 - 2], w.nn[i2],    w.r[i2 - 3], u[i2],       u[i2 - 1]};
+  int64_t v[kSpatialTaps + 1] = {w.r[i2 - 1], w.r[i2 - 2], w.n[i2],     w.n[i2 - 1],
+                                 w.n[e1],     w.n[e2],     w.n[i2 - 2], w.nn[i2],
+                                 w.r[i2 - 3], u[i2],       u[i2 - 1]};
   if constexpr (kScaled) {
     const int32_t* eu = ew->u ? ew->u : ew->n;
-    const int32_t ex[kTaps + 1] = {ew->r[i2 - 1], ew->r[i2 - 2], ew->n[i2],     ew->n[i2 - 1],
-                                   ew->n[e1],     ew->n[e2],     ew->n[i2 - 2], ew->nn[i2],
-                                   ew->r[i2 - 3], eu[i2],        eu[i2 - 1]};
-    for (int k = 0; k <= kTaps; ++k)
+    const int32_t ex[kSpatialTaps + 1] = {
+        ew->r[i2 - 1], ew->r[i2 - 2], ew->n[i2],     ew->n[i2 - 1], ew->n[e1], ew->n[e2],
+        ew->n[i2 - 2], ew->nn[i2],    ew->r[i2 - 3], eu[i2],        eu[i2 - 1]};
+    for (int k = 0; k <= kSpatialTaps; ++k)
       if (ex[k] != e0) v[k] = rescale(v[k], ex[k], e0, *ratio);
   }
-  for (int k = 0; k < kTaps; ++k) f[k] = v[k + 1] - v[0];
+  for (int k = 0; k < kSpatialTaps; ++k) f[k] = v[k + 1] - v[0];
+  // The previous channel's own steps west and north at this cell (channels share shapes).
+  if (pw) {
+    f[kSpatialTaps] = int64_t{pw->r[i2]} - pw->r[i2 - 1];
+    f[kSpatialTaps + 1] = int64_t{pw->r[i2]} - pw->n[i2];
+  } else {
+    f[kSpatialTaps] = f[kSpatialTaps + 1] = 0;
+  }
   return v[0];
 }
 
 template <bool kScaled>
 inline int64_t interior_prediction(const Rows& w, uint32_t i2, uint32_t n2, const int16_t* wt,
                                    const Rows* ew = nullptr, int32_t e0 = 0,
-                                   const RatioTable* ratio = nullptr) {
+                                   const RatioTable* ratio = nullptr, const Rows* pw = nullptr) {
   int64_t f[kTaps];
-  const int64_t w1 = interior_features<kScaled>(w, i2, n2, f, ew, e0, ratio);
+  const int64_t w1 = interior_features<kScaled>(w, i2, n2, f, ew, e0, ratio, pw);
   int64_t acc = 0;
   for (int k = 0; k < kTaps; ++k) acc += f[k] * wt[k];
   return w1 + ((acc + (1 << (kWeightShift - 1))) >> kWeightShift);
@@ -212,11 +223,13 @@ std::array<int16_t, kTaps> fit_weights(const int32_t* q, const uint8_t* st, cons
         continue;
       int64_t f[kTaps];
       int64_t w1;
+      const Rows pw = sc.prev ? rows_at(sc.prev, g, i0, i1) : Rows{};
+      const Rows* pp = sc.prev ? &pw : nullptr;
       if (sc.e) {
         const Rows ew = rows_at(sc.e, g, i0, i1);
-        w1 = interior_features<true>(w, i2, g.n2, f, &ew, ew.r[i2], sc.ratio);
+        w1 = interior_features<true>(w, i2, g.n2, f, &ew, ew.r[i2], sc.ratio, pp);
       } else {
-        w1 = interior_features<false>(w, i2, g.n2, f);
+        w1 = interior_features<false>(w, i2, g.n2, f, nullptr, 0, nullptr, pp);
       }
       const double t = static_cast<double>(int64_t{w.r[i2]} - w1);
       Eigen::Matrix<double, kTaps, 1> x;
@@ -274,11 +287,13 @@ double slice_cost(const int32_t* q, const uint8_t* st, const GridDims& g, uint32
     for (uint32_t i2 = 3; i2 < g.n2; ++i2) {
       if (sr[i2] != kValid) continue;
       int64_t pred;
+      const Rows pw = sc.prev ? rows_at(sc.prev, g, i0, i1) : Rows{};
+      const Rows* pp = sc.prev ? &pw : nullptr;
       if (sc.e) {
         const Rows ew = rows_at(sc.e, g, i0, i1);
-        pred = interior_prediction<true>(rw, i2, g.n2, wt, &ew, ew.r[i2], sc.ratio);
+        pred = interior_prediction<true>(rw, i2, g.n2, wt, &ew, ew.r[i2], sc.ratio, pp);
       } else {
-        pred = interior_prediction<false>(rw, i2, g.n2, wt);
+        pred = interior_prediction<false>(rw, i2, g.n2, wt, nullptr, 0, nullptr, pp);
       }
       cost += std::log2(1.0 + static_cast<double>(std::abs(rw.r[i2] - pred)));
     }
@@ -339,27 +354,31 @@ std::vector<uint8_t> encode_grid(const GridDims& g, std::vector<std::vector<int3
     int32_t* qc = q[c].data();
     const uint8_t* st = state[c].data();
     fill_cells(qc, st, g);
-    Scale sc;
+    const int32_t* prev = c > 0 ? q[c - 1].data() : nullptr;
+    Scale sc{nullptr, nullptr, prev};
+    const Scale plain{nullptr, nullptr, prev};
     if (!exps.empty()) {
       fill_cells(exps[c].data(), st, g);
-      sc = {exps[c].data(), ratio};
+      sc = {exps[c].data(), ratio, prev};
     }
     for (uint32_t i0 = 0; i0 < g.n0; ++i0) {
       // Sigma-units grids: each slice predicts either from the neighbours' integers as they are
       // (best where the value / sigma ratio is smooth) or from the neighbours brought to the
       // cell's own units (best where the values are smooth); the encoder keeps the cheaper.
-      auto wt = fit_weights(qc, st, g, i0, Scale{});
+      auto wt = fit_weights(qc, st, g, i0, plain);
       bool scaled = false;
       if (sc.e) {
         const auto ws = fit_weights(qc, st, g, i0, sc);
         scaled =
-            slice_cost(qc, st, g, i0, ws.data(), sc) < slice_cost(qc, st, g, i0, wt.data(), {});
+            slice_cost(qc, st, g, i0, ws.data(), sc) < slice_cost(qc, st, g, i0, wt.data(), plain);
         if (scaled) wt = ws;
       }
       weights.i16(scaled ? 1 : 0);
       for (auto v : wt) weights.i16(v);
       for (uint32_t i1 = 0; i1 < g.n1; ++i1) {
         const Rows rw = rows_at(qc, g, i0, i1);
+        const Rows pw = prev ? rows_at(prev, g, i0, i1) : Rows{};
+        const Rows* pp = prev ? &pw : nullptr;
         const std::size_t row = i0 * g.slice() + static_cast<std::size_t>(i1) * g.n2;
         uint8_t* rmr = rm.data() + static_cast<std::size_t>(i1) * g.n2;
         for (uint32_t i2 = 0; i2 < g.n2; ++i2) {
@@ -372,9 +391,9 @@ std::vector<uint8_t> encode_grid(const GridDims& g, std::vector<std::vector<int3
             pred = edge_prediction(rw, i1, i2);
           } else if (scaled) {
             const Rows ew = rows_at(sc.e, g, i0, i1);
-            pred = interior_prediction<true>(rw, i2, g.n2, wt.data(), &ew, ew.r[i2], sc.ratio);
+            pred = interior_prediction<true>(rw, i2, g.n2, wt.data(), &ew, ew.r[i2], sc.ratio, pp);
           } else {
-            pred = interior_prediction<false>(rw, i2, g.n2, wt.data());
+            pred = interior_prediction<false>(rw, i2, g.n2, wt.data(), nullptr, 0, nullptr, pp);
           }
           const int64_t r = int64_t{rw.r[i2]} - pred;
           res.put_signed(residual_context(rmr, i1, i2, g.n2), r);
@@ -407,7 +426,10 @@ void decode_grid(std::span<const uint8_t> data, const GridDims& g, std::size_t n
     if (same[c] > 1 || (c == 0 && same[c])) throw CorruptData("bad mask flag");
   }
   // Every cell is written before it is read, so the buffers need no initialisation.
-  std::unique_ptr<int32_t[]> qbuf(new int32_t[g.cells()]);
+  // Two value buffers: channel c predicts from channel c - 1.
+  std::unique_ptr<int32_t[]> qbuf[2] = {
+      std::unique_ptr<int32_t[]>(new int32_t[g.cells()]),
+      std::unique_ptr<int32_t[]>(nc > 1 ? new int32_t[g.cells()] : nullptr)};
   std::unique_ptr<uint8_t[]> sbuf(new uint8_t[g.cells()]);
   BinDecoder mask(r.block());
   const auto wbytes = r.block();
@@ -434,7 +456,8 @@ void decode_grid(std::span<const uint8_t> data, const GridDims& g, std::size_t n
           }
       if (mask.overrun()) throw CorruptData("validity mask truncated");
     }
-    int32_t* qc = qbuf.get();
+    int32_t* qc = qbuf[c & 1].get();
+    const int32_t* prev = c > 0 ? qbuf[(c - 1) & 1].get() : nullptr;
     int32_t* ec = exps ? (*exps)[c].data() : nullptr;
     for (uint32_t i0 = 0; i0 < g.n0; ++i0) {
       const int16_t mode = wr.i16();
@@ -444,7 +467,9 @@ void decode_grid(std::span<const uint8_t> data, const GridDims& g, std::size_t n
       for (auto& v : wt) v = wr.i16();
       for (uint32_t i1 = 0; i1 < g.n1; ++i1) {
         const Rows rw = rows_at(qc, g, i0, i1);
-        const Rows ew = ec ? rows_at(ec, g, i0, i1) : Rows{nullptr, nullptr, nullptr, nullptr};
+        const Rows ew = ec ? rows_at(ec, g, i0, i1) : Rows{};
+        const Rows pw = prev ? rows_at(prev, g, i0, i1) : Rows{};
+        const Rows* pp = prev ? &pw : nullptr;
         int32_t* out = qc + i0 * g.slice() + static_cast<std::size_t>(i1) * g.n2;
         const uint8_t* sr = st + i0 * g.slice() + static_cast<std::size_t>(i1) * g.n2;
         uint8_t* rmr = rm.data() + static_cast<std::size_t>(i1) * g.n2;
@@ -475,9 +500,9 @@ void decode_grid(std::span<const uint8_t> data, const GridDims& g, std::size_t n
           if (!interior(i1, i2))
             pred = edge_prediction(rw, i1, i2);
           else if (scaled)
-            pred = interior_prediction<true>(rw, i2, g.n2, wt, &ew, ew.r[i2], ratio);
+            pred = interior_prediction<true>(rw, i2, g.n2, wt, &ew, ew.r[i2], ratio, pp);
           else
-            pred = interior_prediction<false>(rw, i2, g.n2, wt);
+            pred = interior_prediction<false>(rw, i2, g.n2, wt, nullptr, 0, nullptr, pp);
           const int64_t v = pred + *rv++;
           if (v < std::numeric_limits<int32_t>::min() || v > std::numeric_limits<int32_t>::max())
             throw CorruptData("decoded value out of range");
