@@ -136,7 +136,10 @@ std::optional<apt::Frame> AptStage::receive(Clock::Duration deadline) {
       return std::nullopt;
     }
     keep_alive();
-    const auto slice = std::min<Clock::Duration>(deadline - now, 250ms);
+    // With status updates on, wake at least every 250 ms for the keep-alive; otherwise one read
+    // until the deadline (the port polls the same latency ticks either way).
+    const auto slice =
+        updates_on_ ? std::min<Clock::Duration>(deadline - now, 250ms) : deadline - now;
     bytes_.clear();
     try {
       port_->read_some(bytes_, std::chrono::duration_cast<std::chrono::milliseconds>(slice));
