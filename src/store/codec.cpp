@@ -40,6 +40,8 @@ constexpr int kResidualContexts = 17;
 constexpr int kEdgeContext = 16;
 constexpr int kMaskContexts = 27;
 constexpr uint8_t kValid = 0, kInvalid = 1, kZero = 2;
+// How a grid gets a channel's validity states.
+constexpr uint8_t kMaskCoded = 0, kMaskAsPrevious = 1, kMaskKnown = 2;
 
 // Largest cells x channels a payload of `bytes` may describe: every cell of the first channel's
 // validity mask costs at least ~0.02 bit, so anything beyond this is a forged size.
@@ -317,7 +319,8 @@ void fill_cells(int32_t* qc, const uint8_t* st, const GridDims& g) {
 std::vector<uint8_t> encode_grid(const GridDims& g, std::vector<std::vector<int32_t>> q,
                                  const std::vector<std::vector<uint8_t>>& state,
                                  std::vector<std::vector<int32_t>> exps = {},
-                                 const RatioTable* ratio = nullptr) {
+                                 const RatioTable* ratio = nullptr,
+                                 const std::vector<std::vector<uint8_t>>* known = nullptr) {
   const std::size_t nc = q.size();
   ByteWriter w;
   w.u32(g.n0);
@@ -327,12 +330,15 @@ std::vector<uint8_t> encode_grid(const GridDims& g, std::vector<std::vector<int3
 
   // Validity masks.
   BinEncoder mask;
+  std::vector<uint8_t> flags(nc);
   for (std::size_t c = 0; c < nc; ++c) {
-    const bool same = c > 0 && state[c] == state[c - 1];
-    w.u8(same ? 1 : 0);
+    flags[c] = known && state[c] == (*known)[c]    ? kMaskKnown
+               : c > 0 && state[c] == state[c - 1] ? kMaskAsPrevious
+                                                   : kMaskCoded;
+    w.u8(flags[c]);
   }
   for (std::size_t c = 0; c < nc; ++c) {
-    if (c > 0 && state[c] == state[c - 1]) continue;
+    if (flags[c] != kMaskCoded) continue;
     std::vector<std::array<uint16_t, 2>> probs(kMaskContexts, {1024, 1024});
     const uint8_t* st = state[c].data();
     std::size_t idx = 0;
@@ -411,10 +417,12 @@ std::vector<uint8_t> encode_grid(const GridDims& g, std::vector<std::vector<int3
 
 // Decodes channel after channel into reused buffers and hands each to `sink(c, q, state)`.
 // `exps`: the sigma exponent grids of a sigma-units value grid (refilled here as the encoder did).
+// `known`: per channel, states the reader already has (the sigma grid's, for the value grid).
 template <class Sink>
 void decode_grid(std::span<const uint8_t> data, const GridDims& g, std::size_t nc, Sink&& sink,
                  std::vector<std::vector<int32_t>>* exps = nullptr,
-                 const RatioTable* ratio = nullptr) {
+                 const RatioTable* ratio = nullptr,
+                 const std::vector<std::vector<uint8_t>>* known = nullptr) {
   ByteReader r(data);
   if (r.u32() != g.n0 || r.u32() != g.n1 || r.u32() != g.n2 || r.u32() != nc)
     throw CorruptData("grid dimensions disagree with the table header");
@@ -423,7 +431,9 @@ void decode_grid(std::span<const uint8_t> data, const GridDims& g, std::size_t n
   std::vector<uint8_t> same(nc);
   for (std::size_t c = 0; c < nc; ++c) {
     same[c] = r.u8();
-    if (same[c] > 1 || (c == 0 && same[c])) throw CorruptData("bad mask flag");
+    if (same[c] > kMaskKnown || (c == 0 && same[c] == kMaskAsPrevious) ||
+        (same[c] == kMaskKnown && (!known || (*known)[c].size() != g.cells())))
+      throw CorruptData("bad mask flag");
   }
   // Every cell is written before it is read, so the buffers need no initialisation.
   // Two value buffers: channel c predicts from channel c - 1.
@@ -442,7 +452,8 @@ void decode_grid(std::span<const uint8_t> data, const GridDims& g, std::size_t n
   std::vector<uint8_t> cbuf(g.n2);
   for (std::size_t c = 0; c < nc; ++c) {
     uint8_t* st = sbuf.get();
-    if (!same[c]) {
+    if (same[c] == kMaskKnown) std::copy((*known)[c].begin(), (*known)[c].end(), st);
+    if (same[c] == kMaskCoded) {
       std::array<std::array<uint16_t, 2>, kMaskContexts> probs;
       for (auto& p : probs) p = {1024, 1024};
       std::size_t idx = 0;
@@ -644,7 +655,7 @@ void encode_planar(ByteWriter& w, const GridDims& g, const std::vector<std::vect
           worst[c] = std::max(worst[c], 0.5 * step / values[c][i]);
         }
       }
-      out.block(encode_grid(g, q, st, std::move(exps), &us.ratio));
+      out.block(encode_grid(g, q, st, std::move(exps), &us.ratio, &sst));
       if (!best.empty() && out.data().size() >= best.size()) continue;
       best = std::move(out.data());
       if (info) {
@@ -773,9 +784,11 @@ void decode_planar(ByteReader& r, const GridDims& g, std::size_t nc, uint8_t sig
     const double unit = us.unit;
     sigma.assign(nc, {});
     std::vector<std::vector<int32_t>> exps(nc);
+    std::vector<std::vector<uint8_t>> sstates(nc);
     decode_grid(r.block(), g, nc, [&](std::size_t c, const int32_t* q, const uint8_t* st) {
       dequantise(q, st, g.cells(), us.sigma_log_step, sigma[c]);
       exps[c].assign(q, q + g.cells());
+      sstates[c].assign(st, st + g.cells());
     });
     decode_grid(
         r.block(), g, nc,
@@ -794,7 +807,7 @@ void decode_planar(ByteReader& r, const GridDims& g, std::size_t nc, uint8_t sig
             if (!(o[i] >= 0.0) || !(sg[i] >= 0.0)) sg[i] = 0.0;
           }
         },
-        &exps, &us.ratio);
+        &exps, &us.ratio, &sstates);
     return;
   }
   std::vector<double> steps(nc);
