@@ -167,6 +167,7 @@ PreparedData prepare(const SampleSet& data, const FitOptions& opts, int threads,
   if (data.has_sigma())
     for (std::size_t c = 0; c < C; ++c) sigs.push_back(data.sigma(c).data());
   std::atomic<bool> any_bad{false};
+  std::atomic<std::size_t> excluded{0};  // above max_theta
   parallel_for((N + kBlockSize - 1) / kBlockSize, threads, [&](std::size_t b) {
     const std::size_t end = std::min(N, (b + 1) * kBlockSize);
     for (std::size_t k = b * kBlockSize; k < end; ++k) {
@@ -182,6 +183,9 @@ PreparedData prepare(const SampleSet& data, const FitOptions& opts, int threads,
       log_cr[k] = cr > 0 ? log_of(cr) : kNoLobe;
       used[k] = a <= max_theta && o <= max_theta && a >= 0 && o >= 0;
     }
+    std::size_t unused = 0;
+    for (std::size_t k = b * kBlockSize; k < end; ++k) unused += used[k] ? 0 : 1;
+    if (unused > 0) excluded += unused;
     bool bad = false;
     for (std::size_t c = 0; c < C; ++c) {
       const double* v = vals[c];
@@ -205,21 +209,21 @@ PreparedData prepare(const SampleSet& data, const FitOptions& opts, int threads,
                       data.channels()[c].name + "' has an invalid sigma");
     }
   }
-  for (std::size_t k = 0; k < N; ++k) {
-    if (!used[k]) {
-      ++report.excluded_theta;
-      continue;
-    }
-    if (weighted) {
+  std::size_t excluded_sigma = 0;
+  if (weighted) {
+    for (std::size_t k = 0; k < N; ++k) {
+      if (!used[k]) continue;
       for (std::size_t c = 0; c < C; ++c)
         if (!(data.sigma(c)[k] * cos_i[k] > 0)) {
           used[k] = 0;
-          ++report.excluded_sigma;
+          ++excluded_sigma;
           break;
         }
     }
   }
-  const std::size_t n = static_cast<std::size_t>(std::count(used.begin(), used.end(), 1));
+  report.excluded_theta += excluded;
+  report.excluded_sigma += excluded_sigma;
+  const std::size_t n = N - excluded - excluded_sigma;
   if (n == 0)
     throw Error("cannot fit: no sample is usable (" + std::to_string(report.excluded_theta) +
                 " above max_theta " + std::to_string(opts.max_theta_deg) + " deg, " +
