@@ -35,7 +35,10 @@ std::string format_summary(const SessionSummary& s) {
   o << "  faults " << s.faults << " (retries " << s.retries << ", reopens " << s.reopens
     << ", range changes " << s.range_changes << ")\n";
   o << "  time: wall " << duration(s.wall_seconds) << " this run, rig " << duration(s.rig_seconds)
-    << " in total\n";
+    << " in total";
+  if (s.setup_rig_seconds > 0)
+    o << " (of which set-up: homing and calibration " << duration(s.setup_rig_seconds) << ")";
+  o << "\n";
   return o.str();
 }
 

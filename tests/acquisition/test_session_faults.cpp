@@ -17,6 +17,7 @@
 #include "gonio/acquisition/simulated_rig.hpp"
 #include "gonio/core/csv.hpp"
 #include "gonio/core/plan.hpp"
+#include "session_test_rig.hpp"
 
 namespace gonio {
 namespace {
@@ -25,23 +26,10 @@ namespace fs = std::filesystem;
 using json = nlohmann::json;
 
 fs::path fresh_dir(const std::string& name) {
-  const fs::path p =
-      fs::temp_directory_path() / ("gonio_faults_" + name + "_" + std::to_string(::getpid()));
-  fs::remove_all(p);
-  return p;
+  return test::scratch_dir("faults", name);
 }
-
-std::string slurp(const fs::path& p) {
-  std::ifstream in(p, std::ios::binary);
-  std::ostringstream s;
-  s << in.rdbuf();
-  return s.str();
-}
-
-void spill(const fs::path& p, const std::string& bytes) {
-  std::ofstream out(p, std::ios::binary | std::ios::trunc);
-  out << bytes;
-}
+using test::slurp;
+using test::spill;
 
 Plan plan() {
   return make_plan("random:40", 11);
@@ -56,12 +44,7 @@ struct Rigging {
 
 SessionResult run(const fs::path& dir, bool resume, const Rigging& setup = {}) {
   const Rig rig = default_sim_rig();
-  SimulationConfig sim;
-  sim.material = load_sim_material("plastic");
-  sim.seed = 7;
-  sim.noise = setup.noise;
-  sim.faults = setup.faults;
-  RigDevices dev = make_simulated_rig(rig, sim);
+  RigDevices dev = test::sim_devices(rig, 7, setup.faults, setup.noise);
   if (setup.on_reading) {
     auto inner = dev.before_reading;
     dev.before_reading = [inner, f = setup.on_reading](std::uint64_t s, std::uint64_t r) {
@@ -69,12 +52,8 @@ SessionResult run(const fs::path& dir, bool resume, const Rigging& setup = {}) {
       if (inner) inner(s, r);
     };
   }
-  SessionOptions o;
-  o.dir = dir;
+  SessionOptions o = test::short_session_options(dir, "sim:seed=7");
   o.resume = resume;
-  o.device_uri = "sim:seed=7";
-  o.calibration.dark_readings = 4;
-  o.calibration.reference_readings = 4;
   if (setup.tweak) setup.tweak(o);
   return run_session(plan(), rig, dev, o);
 }

@@ -17,6 +17,7 @@
 #include "gonio/acquisition/session.hpp"
 #include "gonio/acquisition/simulated_rig.hpp"
 #include "gonio/core/plan.hpp"
+#include "session_test_rig.hpp"
 
 namespace gonio {
 namespace {
@@ -24,23 +25,10 @@ namespace {
 namespace fs = std::filesystem;
 
 fs::path fresh_dir(const std::string& name) {
-  const fs::path p =
-      fs::temp_directory_path() / ("gonio_kill_" + name + "_" + std::to_string(::getpid()));
-  fs::remove_all(p);
-  return p;
+  return test::scratch_dir("kill", name);
 }
-
-std::string slurp(const fs::path& p) {
-  std::ifstream in(p, std::ios::binary);
-  std::ostringstream s;
-  s << in.rdbuf();
-  return s.str();
-}
-
-void spill(const fs::path& p, const std::string& bytes) {
-  std::ofstream out(p, std::ios::binary | std::ios::trunc);
-  out << bytes;
-}
+using test::slurp;
+using test::spill;
 
 // Where the child kills itself in this run.
 struct KillPoint {
@@ -49,22 +37,15 @@ struct KillPoint {
 };
 
 SessionOptions options(const fs::path& dir) {
-  SessionOptions o;
-  o.dir = dir;
-  o.device_uri = "sim:seed=5";
+  SessionOptions o = test::short_session_options(dir, "sim:seed=5");
   o.resume = true;  // a folder without session.json is started afresh
-  o.calibration.dark_readings = 4;
-  o.calibration.reference_readings = 4;
   // Group syncs as a simulated run does: a kill must still lose nothing.
   o.sync.every_records = 50;
   return o;
 }
 
 RigDevices devices(const Rig& rig) {
-  SimulationConfig sim;
-  sim.material = load_sim_material("plastic");
-  sim.seed = 5;
-  return make_simulated_rig(rig, sim);
+  return test::sim_devices(rig, 5);
 }
 
 // Runs the session in a child process that SIGKILLs itself at `kill`; returns the wait status.

@@ -130,6 +130,10 @@ TEST(SessionProgress, SessionEndsWithASummary) {
   EXPECT_GT(r.summary.faults, 0u);
   EXPECT_NE(out.find("time: wall"), std::string::npos) << out;
   EXPECT_NE(out.find("rig"), std::string::npos) << out;
+  // The calibration's share of the rig time, which the plan's estimate does not hold.
+  EXPECT_GT(r.summary.setup_rig_seconds, 0.0);
+  EXPECT_LT(r.summary.setup_rig_seconds, r.summary.rig_seconds);
+  EXPECT_NE(out.find("set-up: homing and calibration"), std::string::npos) << out;
   EXPECT_NE(out.find("acquire: "), std::string::npos) << out;  // the periodic lines
   fs::remove_all(dir);
 }

@@ -1,0 +1,67 @@
+// Shared set-up of the session tests on the simulated rig: scratch folders, whole-file bytes,
+// the simulated devices and session options with a short calibration.
+#pragma once
+
+#include <unistd.h>
+
+#include <cstdint>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+#include <string>
+
+#include "gonio/acquisition/session.hpp"
+#include "gonio/acquisition/simulated_rig.hpp"
+
+namespace gonio::test {
+
+// An empty folder name under the temporary directory, unique to this process:
+// <tmp>/gonio_<prefix>_<name>_<pid> (removed if it exists).
+inline std::filesystem::path scratch_dir(const std::string& prefix, const std::string& name) {
+  std::string leaf = "gonio_";
+  leaf += prefix;
+  leaf += '_';
+  leaf += name;
+  leaf += '_';
+  leaf += std::to_string(::getpid());
+  const std::filesystem::path p = std::filesystem::temp_directory_path() / leaf;
+  std::filesystem::remove_all(p);
+  return p;
+}
+
+inline std::string slurp(const std::filesystem::path& p) {
+  std::ifstream in(p, std::ios::binary);
+  std::ostringstream s;
+  s << in.rdbuf();
+  return s.str();
+}
+
+inline void spill(const std::filesystem::path& p, const std::string& bytes) {
+  std::ofstream out(p, std::ios::binary | std::ios::trunc);
+  out << bytes;
+}
+
+// The simulated rig with the built-in plastic, noise seed `seed`, and the faults given.
+inline RigDevices sim_devices(const Rig& rig, std::uint64_t seed, const SimFaults& faults = {},
+                              double noise = 1.0) {
+  SimulationConfig sim;
+  sim.material = load_sim_material("plastic");
+  sim.seed = seed;
+  sim.noise = noise;
+  sim.faults = faults;
+  return make_simulated_rig(rig, sim);
+}
+
+// Options for a session in `dir` on `device_uri`, calibrated with 4 darks and 4 reference
+// readings (instead of 64) to keep the tests short.
+inline SessionOptions short_session_options(const std::filesystem::path& dir,
+                                            const std::string& device_uri) {
+  SessionOptions o;
+  o.dir = dir;
+  o.device_uri = device_uri;
+  o.calibration.dark_readings = 4;
+  o.calibration.reference_readings = 4;
+  return o;
+}
+
+}  // namespace gonio::test
