@@ -186,7 +186,7 @@ struct IsoGeometry {
   double h_hi, d_hi;       // n - 1 (the clamp of the centre coordinate)
   int h_lo_max, d_lo_max;  // max(n - 2, 0): the largest lower corner
   int nh_i, nd_i, np_i;
-  std::size_t row, slab;     // floats per phi_d row and per theta_h slab
+  std::size_t row, slab;     // floats per theta_d row (of pairs) and per theta_h slab
   std::size_t stride, pair;  // floats per cell, per theta_d pair
   bool merl;
 

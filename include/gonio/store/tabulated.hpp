@@ -6,16 +6,22 @@
 //
 // Lookup table kept in memory (differs from the stored table): single-precision floats, the
 // channels of one cell interleaved and padded to a multiple of 4 floats (one 16-byte vector per
-// cell for up to 4 channels, so an RGB cell never straddles a cache line), cells in the stored
-// order (phi_d fastest, then theta_d, then theta_h; for anisotropic tables phi_o fastest), the
-// block aligned to 64 bytes and, when large, backed by transparent huge pages where the system
-// offers them (random lookups over a 23 MB MERL table otherwise miss the TLB on nearly every
-// cell). A MERL-resolution RGB table takes 23.3 MB.
+// cell for up to 4 channels). For isotropic tables each cell is stored together with its theta_d
+// successor (the last theta_d row with itself): 32 bytes per RGB pair, aligned so a pair never
+// straddles a cache line, so the eight cells of a trilinear lookup lie in 2 to 4 cache lines (3 on
+// average) instead of 4 to 8; pairs in the stored order (phi_d fastest, then theta_d, then
+// theta_h). Anisotropic tables keep one cell per entry, phi_o fastest. The block is 64-byte
+// aligned and, when large, 2 MB aligned and advised for transparent huge pages (random lookups
+// over a MERL table otherwise miss the TLB on nearly every cell). A MERL-resolution RGB table
+// takes 46.7 MB (the double-precision IsotropicTable it is built from takes 140 MB).
 //
 // Accuracy of the lookups from directions (eval, eval_many): the Rusinkiewicz angles come from
 // polynomial acos / atan (fast_acos, fast_atan2 below, within 3e-8 rad of std::acos /
-// std::atan2), which is below 2e-6 of a cell on every axis of a MERL table; the interpolation
-// weights and the blend are single precision (relative error of the result below 1e-6).
+// std::atan2) applied to dot products, without trigonometric calls; in cell units that is below
+// 2e-6 of a cell on the theta_d and phi_d axes of a MERL table and below 1e-6 on the square-root
+// theta_h axis (outside the first half cell, where the lookup is clamped to that cell anyway).
+// The interpolation weights and the blend are single precision (relative error of the result
+// below 1e-6); eval and eval_many give the same values.
 #pragma once
 
 #include <cstddef>
