@@ -25,31 +25,32 @@ LossKind parse_loss(const std::string& name);
 // log cos_r for samples whose mirror cosine is <= 0 (no lobe).
 inline constexpr double kNoLobe = -1e30;
 
-// e^x for |x| <= 700, within about 2 ulp of the exact value: Cody-Waite reduction by ln 2 and a
-// degree-12 Taylor polynomial on |r| <= ln2 / 2 (truncation < 2e-16 relative). Inline and free
-// of branches and library calls so the hot loops pipeline it.
+// 2^(j/128), j = 0..127, for exp_bounded.
+struct Exp2Table {
+  double v[128];
+};
+inline const Exp2Table kExp2Table = [] {
+  Exp2Table t{};
+  for (int j = 0; j < 128; ++j) t.v[j] = std::exp2(j / 128.0);
+  return t;
+}();
+
+// e^x for |x| <= 700, within about 2 ulp of the exact value: x = (128 e + j) ln2 / 128 + r with
+// |r| <= ln2 / 256 (Cody-Waite reduction), e^x = 2^e 2^(j/128) e^r, e^r by its degree-5 Taylor
+// polynomial (truncation < 1e-18 relative). Inline and free of library calls so the hot loops
+// pipeline it.
 inline double exp_bounded(double x) {
-  constexpr double kLog2e = 1.4426950408889634, kShift = 6755399441055744.0;  // 1.5 * 2^52
-  constexpr double kLn2Hi = 6.93147180369123816490e-01, kLn2Lo = 1.90821492927058770002e-10;
-  const double n = (x * kLog2e + kShift) - kShift;  // round to nearest
-  const double r = (x - n * kLn2Hi) - n * kLn2Lo;
-  double p = 1.0 / 479001600.0;
-  p = p * r + 1.0 / 39916800.0;
-  p = p * r + 1.0 / 3628800.0;
-  p = p * r + 1.0 / 362880.0;
-  p = p * r + 1.0 / 40320.0;
-  p = p * r + 1.0 / 5040.0;
-  p = p * r + 1.0 / 720.0;
-  p = p * r + 1.0 / 120.0;
-  p = p * r + 1.0 / 24.0;
-  p = p * r + 1.0 / 6.0;
-  p = p * r + 0.5;
-  p = p * r + 1.0;
-  p = p * r + 1.0;
-  const auto bits = static_cast<std::uint64_t>(static_cast<std::int64_t>(n) + 1023) << 52;
+  constexpr double k128OverLn2 = 184.6649652337873, kShift = 6755399441055744.0;  // 1.5 * 2^52
+  constexpr double kHi = 0.0054152123482253955, kLo = -1.0082281460997769e-13;    // ln2 / 128
+  const double n = (x * k128OverLn2 + kShift) - kShift;  // round to nearest
+  const double r = (x - n * kHi) - n * kLo;
+  const double p = r + r * r * (0.5 + r * (1.0 / 6.0 + r * (1.0 / 24.0 + r * (1.0 / 120.0))));
+  const auto ni = static_cast<std::int64_t>(n);
+  const double t = kExp2Table.v[ni & 127];
+  const auto bits = static_cast<std::uint64_t>((ni >> 7) + 1023) << 52;
   double scale;
   std::memcpy(&scale, &bits, sizeof scale);
-  return p * scale;
+  return (t + t * p) * scale;
 }
 
 // cos_r^ns from log cos_r: exactly 0 without a lobe; exponents below -700 are clamped (the lobe

@@ -7,6 +7,7 @@
 #include <cmath>
 
 #include "fit_test_data.hpp"
+#include "gonio/core/random.hpp"
 #include "gonio/fit/fit.hpp"
 #include "initialise.hpp"
 #include "prepared.hpp"
@@ -364,6 +365,23 @@ TEST(FitInternals, SharedNsNormalEquationsMatchExplicitSums) {
     EXPECT_NEAR(pass.cost, cost, 1e-12 * cost);
     EXPECT_NEAR(seed.cost, cost, 1e-8 * cost);
   }
+}
+
+TEST(FitInternals, InlineExpWithinTwoUlpOfLibm) {
+  const CounterRng rng(21, 22);
+  for (std::size_t i = 0; i < 200000; ++i) {
+    const double x = (i % 2 ? 1400.0 : 2.0) * (rng.uniform(i) - 0.5);
+    const double a = exp_bounded(x), b = std::exp(x);
+    ASSERT_NEAR(a, b, 2.3e-16 * b) << x;
+  }
+  EXPECT_EQ(exp_bounded(0.0), 1.0);
+  EXPECT_NEAR(exp_bounded(-700.0), std::exp(-700.0), 3e-16 * std::exp(-700.0));
+  EXPECT_NEAR(exp_bounded(700.0), std::exp(700.0), 3e-16 * std::exp(700.0));
+  // The lobe: zero without one, cos_r^ns otherwise (also for exponents past -700).
+  EXPECT_EQ(lobe_of(50.0, kNoLobe), 0.0);
+  EXPECT_NEAR(lobe_of(50.0, std::log(0.9)), std::pow(0.9, 50.0), 1e-14 * std::pow(0.9, 50.0));
+  EXPECT_GE(lobe_of(1e5, std::log(0.5)), 0.0);
+  EXPECT_LT(lobe_of(1e5, std::log(0.5)), 1e-300);
 }
 
 }  // namespace
