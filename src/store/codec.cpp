@@ -485,20 +485,22 @@ void decode_grid(std::span<const uint8_t> data, const GridDims& g, std::size_t n
         const uint8_t* sr = st + i0 * g.slice() + static_cast<std::size_t>(i1) * g.n2;
         uint8_t* rmr = rm.data() + static_cast<std::size_t>(i1) * g.n2;
         const uint8_t* up = rmr - g.n2;
-        // Phase 1: the row's residuals (contexts come from the row above), decoded in one run.
+        // Phase 1: the row's residuals (contexts come from the row above).
         std::size_t nv = 0;
         for (uint32_t i2 = 0; i2 < g.n2; ++i2) {
-          if (sr[i2] != kValid) continue;
+          if (sr[i2] != kValid) {
+            rmr[i2] = 0;
+            continue;
+          }
           int ctx = kEdgeContext;
           if (interior(i1, i2)) {
             const uint32_t e1 = i2 + 1 >= g.n2 ? i2 + 1 - g.n2 : i2 + 1;
             ctx = kActivity.ctx[activity(up, i2, e1)];
           }
-          cbuf[nv++] = static_cast<uint8_t>(ctx);
+          const int64_t rv = res.get_signed(ctx);
+          rrow[nv++] = rv;
+          rmr[i2] = magnitude(rv);
         }
-        res.get_signed_run(cbuf.data(), nv, rrow.data());
-        for (uint32_t i2 = 0, j = 0; i2 < g.n2; ++i2)
-          rmr[i2] = sr[i2] == kValid ? magnitude(rrow[j++]) : 0;
         // Phase 2: reconstruction.
         const int64_t* rv = rrow.data();
         for (uint32_t i2 = 0; i2 < g.n2; ++i2) {

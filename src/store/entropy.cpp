@@ -107,13 +107,14 @@ IntDecoder::IntDecoder(std::span<const uint8_t> data, int contexts) : bits_({}) 
   ByteReader r(data);
   const uint64_t n = r.varint();
   if (n != static_cast<uint64_t>(contexts)) throw CorruptData("unexpected number of contexts");
-  dec_.resize(static_cast<std::size_t>(contexts) << kProbBits);
+  tables_.reserve(contexts);
+  for (int c = 0; c < contexts; ++c) tables_.push_back(read_table(r));
+  slot_sym_.resize(static_cast<std::size_t>(contexts) << kProbBits);
   for (int c = 0; c < contexts; ++c) {
-    const FrequencyTable t = read_table(r);
-    uint32_t* out = dec_.data() + (static_cast<std::size_t>(c) << kProbBits);
-    for (uint32_t s = 0; s < kAlphabet; ++s)
-      for (uint32_t k = 0; k < t.freq[s]; ++k)
-        out[t.start[s] + k] = s | (t.freq[s] - 1) << 8 | k << 20;
+    uint8_t* out = slot_sym_.data() + (static_cast<std::size_t>(c) << kProbBits);
+    for (int s = 0; s < kAlphabet; ++s)
+      std::fill(out + tables_[c].start[s], out + tables_[c].start[s] + tables_[c].freq[s],
+                static_cast<uint8_t>(s));
   }
   rans_ = r.block();
   bits_ = BitReader(r.block());

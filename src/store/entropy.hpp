@@ -248,64 +248,36 @@ class IntDecoder {
  public:
   // Parses the tables; throws CorruptData on malformed input.
   IntDecoder(std::span<const uint8_t> data, int contexts);
-  // Symbols alternate between two rANS states so consecutive decodes can overlap. One table
-  // lookup per symbol: slot -> symbol, frequency and offset.
+  // Symbols alternate between two rANS states so consecutive decodes can overlap.
   [[gnu::always_inline]] uint64_t get(int ctx) {
     uint32_t& x = x_[which_];
     which_ ^= 1;
-    uint64_t z;
-    x = step(x, static_cast<unsigned>(ctx), rans_.data(), pos_, rans_.size(), overrun_, z);
-    return z;
+    const uint32_t slot = x & (kProbScale - 1);
+    const uint32_t s = slot_sym_[(static_cast<std::size_t>(ctx) << kProbBits) | slot];
+    const FrequencyTable& t = tables_[ctx];
+    x = t.freq[s] * (x >> kProbBits) + slot - t.start[s];
+    while (x < kRansL) {
+      if (pos_ < rans_.size()) {
+        x = (x << 8) | rans_[pos_++];
+      } else {
+        overrun_ = true;
+        x = (x << 8) | 0xff;
+      }
+    }
+    if (s < kDirect) return s;
+    const uint32_t b = s - kDirect;
+    const uint64_t v = (uint64_t{1} << b) + bits_.get(b);
+    return v + kDirect - 1;
   }
   [[gnu::always_inline]] int64_t get_signed(int ctx) { return unzigzag(get(ctx)); }
-  // Decodes n signed values whose contexts are ctx[0..n) into out, the coder state in locals.
-  void get_signed_run(const uint8_t* ctx, std::size_t n, int64_t* out) {
-    uint32_t xa = x_[which_], xb = x_[which_ ^ 1];
-    const uint8_t* src = rans_.data();
-    std::size_t pos = pos_;
-    const std::size_t end = rans_.size();
-    bool over = false;
-    for (std::size_t i = 0; i < n; ++i) {
-      uint64_t z;
-      xa = step(xa, ctx[i], src, pos, end, over, z);
-      std::swap(xa, xb);
-      out[i] = unzigzag(z);
-    }
-    if (n & 1) which_ ^= 1;
-    x_[which_] = xa;
-    x_[which_ ^ 1] = xb;
-    pos_ = pos;
-    overrun_ = overrun_ || over;
-  }
   // Throws CorruptData when the stream was overrun or did not end where the encoder ended.
   void check_end() const;
 
   static constexpr uint32_t kRansL = 1u << 23;
 
  private:
-  // Entry of dec_: symbol | (frequency - 1) << 8 | (slot - start) << 20.
-  [[gnu::always_inline]] uint32_t step(uint32_t x, unsigned ctx, const uint8_t* src,
-                                       std::size_t& pos, std::size_t end, bool& over, uint64_t& z) {
-    const uint32_t e = dec_[(static_cast<std::size_t>(ctx) << kProbBits) | (x & (kProbScale - 1))];
-    const uint32_t s = e & 0xff;
-    x = (((e >> 8) & 0xfff) + 1) * (x >> kProbBits) + (e >> 20);
-    while (x < kRansL) {
-      if (pos < end) {
-        x = (x << 8) | src[pos++];
-      } else {
-        over = true;
-        x = (x << 8) | 0xff;
-      }
-    }
-    z = s;
-    if (s >= kDirect) [[unlikely]] {
-      const uint32_t b = s - kDirect;
-      z = (uint64_t{1} << b) + bits_.get(b) + kDirect - 1;
-    }
-    return x;
-  }
-
-  std::vector<uint32_t> dec_;
+  std::vector<FrequencyTable> tables_;
+  std::vector<uint8_t> slot_sym_;
   std::span<const uint8_t> rans_;
   std::size_t pos_ = 0;
   uint32_t x_[2] = {0, 0};
