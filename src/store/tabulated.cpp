@@ -186,8 +186,8 @@ struct IsoGeometry {
   double h_hi, d_hi;       // n - 1 (the clamp of the centre coordinate)
   int h_lo_max, d_lo_max;  // max(n - 2, 0): the largest lower corner
   int nh_i, nd_i, np_i;
-  std::size_t row, slab;     // floats per theta_d row (of pairs) and per theta_h slab
-  std::size_t stride, pair;  // floats per cell, per theta_d pair
+  std::size_t row, slab;  // floats per phi_d row and per theta_h slab
+  std::size_t stride;     // floats per cell
   bool merl;
 
   IsoGeometry(const int n[3], std::size_t cell_stride, ThetaHMapping m)
@@ -201,10 +201,9 @@ struct IsoGeometry {
         nh_i(n[0]),
         nd_i(n[1]),
         np_i(n[2]),
-        row(static_cast<std::size_t>(n[2]) * 2 * cell_stride),
-        slab(static_cast<std::size_t>(n[1]) * n[2] * 2 * cell_stride),
+        row(static_cast<std::size_t>(n[2]) * cell_stride),
+        slab(static_cast<std::size_t>(n[1]) * n[2] * cell_stride),
         stride(cell_stride),
-        pair(2 * cell_stride),
         merl(m == ThetaHMapping::Merl) {}
 
   // Cell coordinates from theta_h, theta_d (radians, >= 0) and phi_d in [0, pi].
@@ -215,11 +214,11 @@ struct IsoGeometry {
 };
 
 // The eight cells around a lookup and the weights: for each theta_h corner the float offset of the
-// theta_d pair at the lower phi_d corner, the offset from the lower to the upper phi_d corner, and
+// lower theta_d, lower phi_d cell, the offsets to the upper theta_d and upper phi_d corners, and
 // the fractions.
 struct Corners {
   std::size_t r0, r1;  // theta_h corners
-  std::ptrdiff_t dp;
+  std::ptrdiff_t dd, dp;
   float th, td, tp;
 };
 
@@ -241,16 +240,16 @@ inline void periodic_axis(double u, double n, int ni, int& i0, int& i1, float& t
 }
 
 inline Corners corners(const IsoGeometry& g, const Coord& c) {
-  int h0, h1, d0, d1, p0, p1;  // d1 is the upper half of the pair at d0
+  int h0, h1, d0, d1, p0, p1;
   Corners k;
   clamped_axis(c.h, g.h_hi, g.h_lo_max, g.nh_i, h0, h1, k.th);
   clamped_axis(c.d, g.d_hi, g.d_lo_max, g.nd_i, d0, d1, k.td);
   periodic_axis(c.p, g.np, g.np_i, p0, p1, k.tp);
-  (void)d1;
-  const std::size_t p = static_cast<std::size_t>(p0) * g.pair + d0 * g.row;
+  const std::size_t p = static_cast<std::size_t>(p0) * g.stride + d0 * g.row;
   k.r0 = h0 * g.slab + p;
   k.r1 = h1 * g.slab + p;
-  k.dp = static_cast<std::ptrdiff_t>(p1 - p0) * static_cast<std::ptrdiff_t>(g.pair);
+  k.dd = static_cast<std::ptrdiff_t>(d1 - d0) * static_cast<std::ptrdiff_t>(g.row);
+  k.dp = static_cast<std::ptrdiff_t>(p1 - p0) * static_cast<std::ptrdiff_t>(g.stride);
   return k;
 }
 
@@ -267,16 +266,16 @@ inline V4 lerp4(V4 a, V4 b, float t) {
   return a + (b - a) * t;
 }
 
-// Trilinear blend of the eight cells (four theta_d pairs) into `nc` doubles.
+// Trilinear blend of the eight cells into `nc` doubles.
 inline void blend(const float* cells, std::size_t stride, const Corners& k, std::size_t nc,
                   double* out) {
   for (std::size_t j = 0; j < stride; j += 4) {
     const float* a = cells + k.r0 + j;
     const float* c = cells + k.r1 + j;
     const V4 v00 = lerp4(load4(a), load4(a + k.dp), k.tp);
-    const V4 v01 = lerp4(load4(a + stride), load4(a + k.dp + stride), k.tp);
+    const V4 v01 = lerp4(load4(a + k.dd), load4(a + k.dd + k.dp), k.tp);
     const V4 v10 = lerp4(load4(c), load4(c + k.dp), k.tp);
-    const V4 v11 = lerp4(load4(c + stride), load4(c + k.dp + stride), k.tp);
+    const V4 v11 = lerp4(load4(c + k.dd), load4(c + k.dd + k.dp), k.tp);
     const V4 v = lerp4(lerp4(v00, v01, k.td), lerp4(v10, v11, k.td), k.th);
     const std::size_t m = std::min<std::size_t>(4, nc - std::min(nc, j));
     for (std::size_t c2 = 0; c2 < m; ++c2) out[j + c2] = v[c2];
@@ -288,6 +287,10 @@ inline void prefetch(const float* cells, const Corners& k) {
   __builtin_prefetch(cells + k.r0 + k.dp);
   __builtin_prefetch(cells + k.r1);
   __builtin_prefetch(cells + k.r1 + k.dp);
+  __builtin_prefetch(cells + k.r0 + k.dd);
+  __builtin_prefetch(cells + k.r0 + k.dd + k.dp);
+  __builtin_prefetch(cells + k.r1 + k.dd);
+  __builtin_prefetch(cells + k.r1 + k.dd + k.dp);
 }
 
 // phi_d (any real) folded into [0, pi).
@@ -484,21 +487,7 @@ TabulatedBrdf::TabulatedBrdf(const IsotropicTable& t) {
   n_[1] = t.n_theta_d;
   n_[2] = t.n_phi_d;
   stride_ = (channels_.size() + 3) / 4 * 4;
-  // Filled cells, then each paired with its theta_d successor (the last theta_d with itself).
-  LookupCells plain;
-  build_cells(t.values, t.cells(), t.n_phi_d, stride_, plain);
-  cells_.assign(plain.size() * 2, 0.f);
-  const std::size_t row = static_cast<std::size_t>(t.n_phi_d) * stride_;
-  for (int h = 0; h < t.n_theta_h; ++h)
-    for (int d = 0; d < t.n_theta_d; ++d) {
-      const float* lo = plain.data() + t.index(h, d, 0) * stride_;
-      const float* hi = d + 1 < t.n_theta_d ? lo + row : lo;
-      float* dst = cells_.data() + t.index(h, d, 0) * 2 * stride_;
-      for (int p = 0; p < t.n_phi_d; ++p, dst += 2 * stride_) {
-        std::copy(lo + p * stride_, lo + (p + 1) * stride_, dst);
-        std::copy(hi + p * stride_, hi + (p + 1) * stride_, dst + stride_);
-      }
-    }
+  build_cells(t.values, t.cells(), t.n_phi_d, stride_, cells_);
 }
 
 TabulatedBrdf::TabulatedBrdf(const AnisotropicTable& t) {
@@ -532,7 +521,7 @@ void TabulatedBrdf::nearest(double theta_h, double theta_d, double phi_d,
   const int p = std::clamp(
       static_cast<int>(fold_phi_d_old(std::fmod(phi_d, 2 * kPi)) / kPi * n_[2]), 0, n_[2] - 1);
   const float* cell =
-      cells_.data() + ((static_cast<std::size_t>(h) * n_[1] + d) * n_[2] + p) * 2 * stride_;
+      cells_.data() + ((static_cast<std::size_t>(h) * n_[1] + d) * n_[2] + p) * stride_;
   for (std::size_t c = 0; c < std::min(fr.size(), channels_.size()); ++c) fr[c] = cell[c];
 }
 

@@ -5,15 +5,17 @@
 // horizon stay continuous.
 //
 // Lookup table kept in memory (differs from the stored table): single-precision floats, the
-// channels of one cell interleaved and padded to a multiple of 4 floats (one 16-byte vector per
-// cell for up to 4 channels). For isotropic tables each cell is stored together with its theta_d
-// successor (the last theta_d row with itself): 32 bytes per RGB pair, aligned so a pair never
-// straddles a cache line, so the eight cells of a trilinear lookup lie in 2 to 4 cache lines (3 on
-// average) instead of 4 to 8; pairs in the stored order (phi_d fastest, then theta_d, then
-// theta_h). Anisotropic tables keep one cell per entry, phi_o fastest. The block is 64-byte
-// aligned and, when large, 2 MB aligned and advised for transparent huge pages (random lookups
-// over a MERL table otherwise miss the TLB on nearly every cell). A MERL-resolution RGB table
-// takes 46.7 MB (the double-precision IsotropicTable it is built from takes 140 MB).
+// channels of one cell interleaved and padded to a multiple of 4 floats (one aligned 16-byte
+// vector per cell for up to 4 channels, so an RGB cell never straddles a cache line and the eight
+// cells of a trilinear lookup lie in 4 to 8 cache lines, 5 on average), cells in the stored order
+// (phi_d fastest, then theta_d, then theta_h; for anisotropic tables phi_o fastest). The block is
+// 64-byte aligned and, when large, 2 MB aligned and advised for transparent huge pages (random
+// lookups over a MERL table otherwise miss the TLB on nearly every cell). A MERL-resolution RGB
+// table takes 23.3 MB (the double-precision IsotropicTable it is built from takes 140 MB). Storing
+// each cell together with its theta_d neighbour would cut the cache lines per lookup from 5 to 3 on
+// average but double the table; measured on random directions it made the batch lookups about 20%
+// faster and the per-pair ones (eval, lookup, nearest) about 40% slower, the 23 MB table staying
+// largely cache-resident and the 47 MB one not, so the plain layout is kept.
 //
 // Accuracy of the lookups from directions (eval, eval_many): the Rusinkiewicz angles come from
 // polynomial acos / atan (fast_acos, fast_atan2 below, within 3e-8 rad of std::acos /
