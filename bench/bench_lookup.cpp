@@ -16,20 +16,16 @@
 #include <string>
 #include <vector>
 
+#include "bench_tables.hpp"
 #include "gonio/store/table.hpp"
 #include "gonio/store/tabulated.hpp"
 
 using namespace gonio;
+using namespace gonio::bench;
 
 namespace {
 
 constexpr double kTarget = 20e6;  // lookups per second per core (issue 5)
-
-double thread_cpu_seconds() {
-  timespec ts{};
-  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
-  return static_cast<double>(ts.tv_sec) + 1e-9 * static_cast<double>(ts.tv_nsec);
-}
 
 double wall_seconds() {
   return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();
@@ -55,49 +51,6 @@ double huge_page_mb() {
     if (std::sscanf(line, "AnonHugePages: %lf kB", &kb) == 1) break;
   std::fclose(f);
   return kb < 0 ? -1 : kb / 1024;
-}
-
-double ggx_d(double cos_h, double a) {
-  const double a2 = a * a, c2 = cos_h * cos_h;
-  const double t = c2 * (a2 - 1) + 1;
-  return a2 / (kPi * t * t);
-}
-double smith_g1(double cos_v, double a) {
-  const double c2 = cos_v * cos_v;
-  return 2.0 / (1.0 + std::sqrt(1.0 + a * a * (1 - c2) / std::max(c2, 1e-12)));
-}
-
-// Two GGX lobes (a sharp metallic one and a broad one) over a coloured diffuse term.
-void material(const Vec3& wi, const Vec3& wo, double out[3]) {
-  const Vec3 h = (wi + wo).normalized();
-  const double cd = std::clamp(wi.dot(h), 0.0, 1.0);
-  const std::array<double, 3> f0 = {0.95, 0.64, 0.54}, kd = {0.25, 0.12, 0.05};
-  const double lobes[2][2] = {{0.06, 0.6}, {0.35, 1.0}};
-  for (int c = 0; c < 3; ++c) out[c] = kd[c] / kPi;
-  for (const auto& l : lobes) {
-    const double a = l[0];
-    const double spec =
-        ggx_d(h.z(), a) * smith_g1(wi.z(), a) * smith_g1(wo.z(), a) / (4 * wi.z() * wo.z());
-    for (int c = 0; c < 3; ++c) {
-      const double f = f0[c] + (1 - f0[c]) * std::pow(1 - cd, 5);
-      out[c] += l[1] * f * spec * (a > 0.1 ? 0.05 : 1.0);
-    }
-  }
-}
-
-IsotropicTable tabulate() {
-  IsotropicTable t = IsotropicTable::make(rgb_channels());
-  for (int h = 0; h < t.n_theta_h; ++h)
-    for (int d = 0; d < t.n_theta_d; ++d)
-      for (int p = 0; p < t.n_phi_d; ++p) {
-        Vec3 wi, wo;
-        from_half_diff({t.theta_h_centre(h), 0, t.theta_d_centre(d), t.phi_d_centre(p)}, wi, wo);
-        if (wi.z() <= 0 || wo.z() <= 0) continue;
-        double v[3];
-        material(wi, wo, v);
-        for (int c = 0; c < 3; ++c) t.values[c][t.index(h, d, p)] = v[c];
-      }
-  return t;
 }
 
 struct Pairs {
@@ -283,7 +236,7 @@ int main(int argc, char** argv) {
   const std::size_t n = argc > 1 ? std::stoul(argv[1]) : std::size_t{1} << 20;
   const int rounds = argc > 2 ? std::stoi(argv[2]) : 7;
   const double load0 = load_average();
-  const IsotropicTable table = tabulate();
+  const IsotropicTable table = tabulate(two_lobes(), 0, 0);
   const TabulatedBrdf brdf(table);
   const Pairs rnd = random_pairs(n), rows = pixel_rows(n);
   std::printf(
