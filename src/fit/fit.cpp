@@ -123,14 +123,7 @@ void goodness_block(const PreparedData& d, const ChannelParams& p, bool classic,
       const double ym = ka[c] + kd[c] * ci + ks[c] * basis;
       const double y = data_y(d, c, k), r = ym - y;
       if constexpr (Sums) {
-        double* a = a0 + c * W;
-        a[0] += r * r;
-        const double rf = r * inv_pi_ci;
-        a[1] += rf * rf;
-        a[2] += lit ? 1.0 : 0.0;
-        a[3] += std::abs(y);
-        a[4] += y != 0 ? 1.0 : 0.0;
-        a[5] += lc * nsv[c] >= -0.6931471805599453 ? 1.0 : 0.0;
+        add_goodness(a0 + c * W, r, inv_pi_ci, lit, y, lc * nsv[c]);
       }
       if (y != 0 && kept) rel[c].push_back(static_cast<float>(std::min(std::abs(r / y), 1e30)));
     }

@@ -96,14 +96,7 @@ void accumulate(const PreparedData& d, const ChannelParams& p, const Robust& rob
         r = w * dy;
         s = w;
         if constexpr (Good) {
-          double* g = Gs + c * kGoodnessWidth;
-          g[0] += dy * dy;
-          const double rf = dy * inv_pi_ci;
-          g[1] += rf * rf;
-          g[2] += lit ? 1.0 : 0.0;
-          g[3] += std::abs(y);
-          g[4] += y != 0 ? 1.0 : 0.0;
-          g[5] += lc * ns >= -0.6931471805599453 ? 1.0 : 0.0;
+          add_goodness(Gs + c * kGoodnessWidth, dy, inv_pi_ci, lit, y, lc * ns);
         }
       } else if constexpr (L == LossKind::Log) {
         r = std::log1p(ym) - d.target[c][k];

@@ -205,6 +205,18 @@ struct NormalEquations {
 };
 inline constexpr std::size_t kGoodnessWidth = 6;
 
+// Adds one sample of one channel to its kGoodnessWidth goodness sums (layout above): residual dy
+// of y, 1 / (pi cos_i) (0 when unlit), the measured y, and log cos_r times ns.
+inline void add_goodness(double* g, double dy, double inv_pi_ci, bool lit, double y, double lc_ns) {
+  g[0] += dy * dy;
+  const double rf = dy * inv_pi_ci;
+  g[1] += rf * rf;
+  g[2] += lit ? 1.0 : 0.0;
+  g[3] += std::abs(y);
+  g[4] += y != 0 ? 1.0 : 0.0;
+  g[5] += lc_ns >= -0.6931471805599453 ? 1.0 : 0.0;  // cos_r^ns >= 1/2
+}
+
 // The cost 1/2 sum rho(r^2), one multi-threaded pass.
 double evaluate_cost(const PreparedData& d, const ChannelParams& p, const FitOptions& opts,
                      int threads);
