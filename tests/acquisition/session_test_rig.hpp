@@ -10,36 +10,11 @@
 #include <sstream>
 #include <string>
 
+#include "../test_files.hpp"
 #include "gonio/acquisition/session.hpp"
 #include "gonio/acquisition/simulated_rig.hpp"
 
 namespace gonio::test {
-
-// An empty folder name under the temporary directory, unique to this process:
-// <tmp>/gonio_<prefix>_<name>_<pid> (removed if it exists).
-inline std::filesystem::path scratch_dir(const std::string& prefix, const std::string& name) {
-  std::string leaf = "gonio_";
-  leaf += prefix;
-  leaf += '_';
-  leaf += name;
-  leaf += '_';
-  leaf += std::to_string(::getpid());
-  const std::filesystem::path p = std::filesystem::temp_directory_path() / leaf;
-  std::filesystem::remove_all(p);
-  return p;
-}
-
-inline std::string slurp(const std::filesystem::path& p) {
-  std::ifstream in(p, std::ios::binary);
-  std::ostringstream s;
-  s << in.rdbuf();
-  return s.str();
-}
-
-inline void spill(const std::filesystem::path& p, const std::string& bytes) {
-  std::ofstream out(p, std::ios::binary | std::ios::trunc);
-  out << bytes;
-}
 
 // The simulated rig with the built-in plastic, noise seed `seed`, and the faults given.
 inline RigDevices sim_devices(const Rig& rig, std::uint64_t seed, const SimFaults& faults = {},

@@ -11,6 +11,7 @@
 #include <set>
 #include <sstream>
 
+#include "../test_files.hpp"
 #include "gonio/acquisition/session.hpp"
 #include "gonio/acquisition/simulated_rig.hpp"
 #include "gonio/core/csv.hpp"
@@ -20,25 +21,15 @@
 namespace gonio {
 namespace {
 
+using gonio::test::slurp;
+
 namespace fs = std::filesystem;
 
-fs::path fresh_dir(const std::string &name) {
-  const fs::path p =
-      fs::temp_directory_path() /
-      ("gonio_session_" + name + "_" + std::to_string(::getpid()));
-  fs::remove_all(p);
-  return p;
+fs::path fresh_dir(const std::string& name) {
+  return test::scratch_dir("session", name);
 }
 
-std::string slurp(const fs::path &p) {
-  std::ifstream in(p, std::ios::binary);
-  std::ostringstream s;
-  s << in.rdbuf();
-  return s.str();
-}
-
-SimulationConfig sim_config(const std::string &material = "plastic",
-                            std::uint64_t seed = 7) {
+SimulationConfig sim_config(const std::string& material = "plastic", std::uint64_t seed = 7) {
   SimulationConfig c;
   c.material = load_sim_material(material);
   c.material_name = material;
@@ -46,7 +37,7 @@ SimulationConfig sim_config(const std::string &material = "plastic",
   return c;
 }
 
-SessionOptions options(const fs::path &dir) {
+SessionOptions options(const fs::path& dir) {
   SessionOptions o;
   o.dir = dir;
   o.device_uri = "sim:seed=7";
@@ -55,26 +46,26 @@ SessionOptions options(const fs::path &dir) {
   return o;
 }
 
-SessionResult run(const Plan &plan, const fs::path &dir, bool resume,
-                  std::function<void(SessionOptions &)> tweak = {}) {
+SessionResult run(const Plan& plan, const fs::path& dir, bool resume,
+                  std::function<void(SessionOptions&)> tweak = {}) {
   const Rig rig = default_sim_rig();
   RigDevices dev = make_simulated_rig(rig, sim_config());
   SessionOptions o = options(dir);
   o.resume = resume;
-  if (tweak)
-    tweak(o);
+  if (tweak) tweak(o);
   return run_session(plan, rig, dev, o);
 }
 
-Plan small_plan() { return make_plan("random:40", 11); }
+Plan small_plan() {
+  return make_plan("random:40", 11);
+}
 
-std::size_t count_events(const fs::path &dir, const std::string &event) {
+std::size_t count_events(const fs::path& dir, const std::string& event) {
   std::ifstream in(SessionPaths{dir}.events());
   std::size_t n = 0;
   for (std::string line; std::getline(in, line);) {
     const auto j = nlohmann::json::parse(line);
-    if (j.value("event", "") == event)
-      ++n;
+    if (j.value("event", "") == event) ++n;
   }
   return n;
 }
@@ -85,14 +76,13 @@ TEST(Session, CompletesAndPacksEveryReachablePoint) {
   const SessionResult r = run(plan, dir, false);
   ASSERT_EQ(r.outcome, SessionOutcome::Complete) << r.message;
   const SessionPaths p{dir};
-  for (const auto &f : {p.session(), p.plan(), p.rig(), p.calibration(),
-                        p.journal(), p.events()})
+  for (const auto& f : {p.session(), p.plan(), p.rig(), p.calibration(), p.journal(), p.events()})
     EXPECT_TRUE(fs::exists(f)) << f;
   EXPECT_EQ(r.summary.planned, plan.points.size());
   EXPECT_EQ(r.summary.measured + r.summary.unreachable, plan.points.size());
   EXPECT_EQ(r.summary.measured_this_run, r.summary.measured);
   EXPECT_GT(r.summary.rig_seconds,
-            1.0); // homing, moves and readings on the virtual clock
+            1.0);  // homing, moves and readings on the virtual clock
   EXPECT_EQ(count_events(dir, "start"), 1u);
   EXPECT_EQ(count_events(dir, "complete"), 1u);
 
@@ -142,11 +132,10 @@ TEST(Session, StopRequestFinishesTheSampleAndResumeMatchesAnUninterruptedRun) {
 
   const fs::path dir = fresh_dir("stopped");
   std::atomic<int> stop{0};
-  const SessionResult r = run(plan, dir, false, [&](SessionOptions &o) {
+  const SessionResult r = run(plan, dir, false, [&](SessionOptions& o) {
     o.stop = &stop;
     o.after_record = [&](std::size_t n) {
-      if (n == 9)
-        stop = 1; // as the first SIGINT does
+      if (n == 9) stop = 1;  // as the first SIGINT does
     };
   });
   EXPECT_EQ(r.outcome, SessionOutcome::Interrupted);
@@ -156,8 +145,7 @@ TEST(Session, StopRequestFinishesTheSampleAndResumeMatchesAnUninterruptedRun) {
 
   const SessionResult r2 = run(plan, dir, true);
   ASSERT_EQ(r2.outcome, SessionOutcome::Complete) << r2.message;
-  EXPECT_EQ(r2.summary.measured_this_run,
-            r.summary.planned - r.summary.unreachable - 9);
+  EXPECT_EQ(r2.summary.measured_this_run, r.summary.planned - r.summary.unreachable - 9);
   EXPECT_EQ(format_csv(pack_session(dir)), format_csv(want));
   fs::remove_all(ref);
   fs::remove_all(dir);
@@ -172,16 +160,14 @@ TEST(Session, SecondStopRequestAbandonsTheCurrentSample) {
   SessionOptions o = options(dir);
   o.stop = &stop;
   o.after_record = [&](std::size_t n) {
-    if (n == 4)
-      stop = 2;
+    if (n == 4) stop = 2;
   };
   const SessionResult r = run_session(plan, rig, dev, o);
   EXPECT_EQ(r.outcome, SessionOutcome::Interrupted);
   const JournalScan scan = scan_journal(SessionPaths{dir}.journal(), 1);
   EXPECT_EQ(scan.records.size(), 4u);
   std::set<std::uint64_t> seen;
-  for (const auto &rec : scan.records)
-    EXPECT_TRUE(seen.insert(rec.index).second);
+  for (const auto& rec : scan.records) EXPECT_TRUE(seen.insert(rec.index).second);
   fs::remove_all(dir);
 }
 
@@ -191,11 +177,11 @@ TEST(Session, PackRefusesAFolderThatIsNoSession) {
   try {
     pack_session(dir);
     FAIL();
-  } catch (const Error &e) {
+  } catch (const Error& e) {
     EXPECT_NE(std::string(e.what()).find(dir.string()), std::string::npos);
   }
   fs::remove_all(dir);
 }
 
-} // namespace
-} // namespace gonio
+}  // namespace
+}  // namespace gonio

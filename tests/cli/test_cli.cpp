@@ -14,7 +14,11 @@
 #include <string>
 #include <vector>
 
+#include "../test_files.hpp"
+
 namespace {
+
+using gonio::test::slurp;
 
 namespace fs = std::filesystem;
 
@@ -23,13 +27,6 @@ struct Result {
   std::string out;
   std::string err;
 };
-
-std::string slurp(const fs::path& p) {
-  std::ifstream in(p, std::ios::binary);
-  std::ostringstream s;
-  s << in.rdbuf();
-  return s.str();
-}
 
 std::string quote(const std::string& s) {
   std::string q = "'";

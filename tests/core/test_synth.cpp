@@ -13,8 +13,12 @@
 #include "gonio/core/random.hpp"
 #include "gonio/core/synth.hpp"
 
+#include "../test_files.hpp"
+
 namespace gonio {
 namespace {
+
+using gonio::test::slurp;
 
 PhongBrdf test_brdf() {
   PhongModel m(PhongVariant::Classic, 2, true);
@@ -102,13 +106,6 @@ TEST(Synth, NoiseDependsOnlyOnSeedAndIndex) {
   for (std::size_t k = 0; k < all.size(); ++k) ASSERT_EQ(again.value(0)[k], all.value(0)[k]);
   opts.seed = 78;
   EXPECT_NE(synthesize(b, plan.points, opts).value(0)[0], all.value(0)[0]);
-}
-
-std::string slurp(const std::filesystem::path& p) {
-  std::ifstream in(p, std::ios::binary);
-  std::ostringstream os;
-  os << in.rdbuf();
-  return os.str();
 }
 
 TEST(Synth, ShippedDatasetsRegenerateByteForByte) {

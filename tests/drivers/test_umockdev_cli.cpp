@@ -23,23 +23,20 @@
 #include "test_pm100_rig.hpp"
 #include "umockdev_harness.hpp"
 
+#include "../test_files.hpp"
+
 extern char** environ;
 
 #ifdef GONIO_EXE
 namespace gonio {
 namespace {
 
+using gonio::test::slurp;
+
 struct Outcome {
   int status = -1;  // exit code, or -1 when the process did not exit normally
   std::string out, err;
 };
-
-std::string slurp(const std::filesystem::path& p) {
-  std::ifstream in(p, std::ios::binary);
-  std::ostringstream s;
-  s << in.rdbuf();
-  return s.str();
-}
 
 // Runs gonio with these arguments, its libusb seeing this process's umockdev testbed.
 Outcome gonio(const std::vector<std::string>& args) {

@@ -8,6 +8,8 @@
 #include <sstream>
 #include <string>
 
+#include "../test_files.hpp"
+
 namespace gonio::test {
 
 // A scratch folder named for the test file and this process, created if missing.
@@ -15,13 +17,6 @@ inline std::filesystem::path output_temp_dir(const std::string& name) {
   auto d = std::filesystem::temp_directory_path() / (name + "_" + std::to_string(::getpid()));
   std::filesystem::create_directories(d);
   return d;
-}
-
-inline std::string slurp(const std::filesystem::path& p) {
-  std::ifstream in(p, std::ios::binary);
-  std::ostringstream os;
-  os << in.rdbuf();
-  return os.str();
 }
 
 }  // namespace gonio::test
