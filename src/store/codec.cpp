@@ -31,13 +31,23 @@ namespace {
 constexpr uint32_t kMagicIso = 0x4F534947;      // "GISO"
 constexpr uint32_t kMagicAniso = 0x494E4147;    // "GANI"
 constexpr uint32_t kMagicSamples = 0x504D5347;  // "GSMP"
-constexpr uint8_t kCodecVersion = 2;
+constexpr uint8_t kCodecVersion = 3;
 
-constexpr int kSpatialTaps = 10;
-constexpr int kTaps = kSpatialTaps + 2;  // + two from the previous channel
+constexpr int kNeighbourTaps = 10;                // W2 .. UW as differences from W1
+constexpr int kSpatialTaps = kNeighbourTaps + 3;  // + W4 + W5, and the two previous slices' boxes
+constexpr int kTaps = kSpatialTaps + 2;           // + two from the previous channel
 constexpr int kWeightShift = 12;
-constexpr int kResidualContexts = 17;
+// Residual contexts: 0..15 activity ("centred" residual model), 16 edge cells, then 64 for the
+// "fraction" model: activity (16) x the prediction's fractional part (4).
 constexpr int kEdgeContext = 16;
+constexpr int kFractionContexts = 17;
+constexpr int kResidualContexts = kFractionContexts + 16 * 4;
+// How a channel's interior residuals are formed: against the rounded prediction with activity
+// contexts, or against the prediction's floor with its fractional part in the context (much
+// better for smooth data, whose residuals are mostly below one step).
+constexpr uint8_t kCentred = 0, kFraction = 1;
+// Box features: 5 x 5 sums of a previous slice, brought to about one cell's scale.
+constexpr int64_t kBoxCells = 25, kBoxScale = 2621, kBoxShift = 16;  // 2621 / 2^16 ~ 1 / 25
 constexpr int kMaskContexts = 27;
 constexpr uint8_t kValid = 0, kInvalid = 1, kZero = 2;
 // How a grid gets a channel's validity states.
@@ -70,13 +80,55 @@ struct Rows {
   const int32_t* n;   // previous row (valid when i1 >= 1)
   const int32_t* nn;  // two rows up (valid when i1 >= 2)
   const int32_t* u;   // same row of the previous slice, or nullptr
+  const int64_t* b1;  // 5 x 5 box sums of the previous slice at this row, or nullptr
+  const int64_t* b2;  // the same for the slice before it, or nullptr
 };
 
-inline Rows rows_at(const int32_t* q, const GridDims& g, uint32_t i0, uint32_t i1) {
+// Box sums of the two slices before the current one (slice-relative, n1 x n2), or nullptr.
+struct SliceBoxes {
+  const int64_t* b1 = nullptr;
+  const int64_t* b2 = nullptr;
+};
+
+inline Rows rows_at(const int32_t* q, const GridDims& g, uint32_t i0, uint32_t i1,
+                    const SliceBoxes& bx = {}) {
   const int32_t* r = q + i0 * g.slice() + static_cast<std::size_t>(i1) * g.n2;
-  Rows w{r, i1 >= 1 ? r - g.n2 : nullptr, i1 >= 2 ? r - 2 * g.n2 : nullptr,
-         i0 >= 1 ? r - g.slice() : nullptr};
+  const std::size_t off = static_cast<std::size_t>(i1) * g.n2;
+  Rows w{r,
+         i1 >= 1 ? r - g.n2 : nullptr,
+         i1 >= 2 ? r - 2 * g.n2 : nullptr,
+         i0 >= 1 ? r - g.slice() : nullptr,
+         bx.b1 ? bx.b1 + off : nullptr,
+         bx.b2 ? bx.b2 + off : nullptr};
   return w;
+}
+
+// 5 x 5 sums of one filled slice (rows clamped at the edges, columns periodic).
+void box_sums(const int32_t* s, uint32_t n1, uint32_t n2, int64_t* out, int64_t* tmp) {
+  for (uint32_t i1 = 0; i1 < n1; ++i1) {
+    const int32_t* row = s + static_cast<std::size_t>(i1) * n2;
+    int64_t* h = tmp + static_cast<std::size_t>(i1) * n2;
+    for (uint32_t i2 = 0; i2 < n2; ++i2) {
+      int64_t acc = 0;
+      if (i2 >= 2 && i2 + 2 < n2) {
+        acc = int64_t{row[i2 - 2]} + row[i2 - 1] + row[i2] + row[i2 + 1] + row[i2 + 2];
+      } else {
+        for (int b = -2; b <= 2; ++b)
+          acc += row[(static_cast<int64_t>(i2) + b + 2 * static_cast<int64_t>(n2)) % n2];
+      }
+      h[i2] = acc;
+    }
+  }
+  for (uint32_t i1 = 0; i1 < n1; ++i1) {
+    const int64_t* rows[5];
+    for (int a = -2; a <= 2; ++a) {
+      const int64_t k = std::clamp<int64_t>(static_cast<int64_t>(i1) + a, 0, n1 - 1);
+      rows[a + 2] = tmp + static_cast<std::size_t>(k) * n2;
+    }
+    int64_t* o = out + static_cast<std::size_t>(i1) * n2;
+    for (uint32_t i2 = 0; i2 < n2; ++i2)
+      o[i2] = rows[0][i2] + rows[1][i2] + rows[2][i2] + rows[3][i2] + rows[4][i2];
+  }
 }
 
 inline bool interior(uint32_t i1, uint32_t i2) {
@@ -115,6 +167,10 @@ inline int64_t rescale(int64_t v, int32_t ev, int32_t e0, const RatioTable& r) {
   return (v * r[d + kMaxShift] + (int64_t{1} << (kRatioBits - 1))) >> kRatioBits;
 }
 
+inline int64_t box_feature(const int64_t* b, uint32_t i2, int64_t w1) {
+  return b ? ((b[i2] - kBoxCells * w1) * kBoxScale) >> kBoxShift : 0;
+}
+
 template <bool kScaled>
 inline int64_t interior_features(const Rows& w, uint32_t i2, uint32_t n2, int64_t f[kTaps],
                                  const Rows* ew = nullptr, int32_t e0 = 0,
@@ -122,18 +178,29 @@ inline int64_t interior_features(const Rows& w, uint32_t i2, uint32_t n2, int64_
   const uint32_t e1 = i2 + 1 >= n2 ? i2 + 1 - n2 : i2 + 1;
   const uint32_t e2 = i2 + 2 >= n2 ? (i2 + 2 - n2) % n2 : i2 + 2;
   const int32_t* u = w.u ? w.u : w.n;
-  int64_t v[kSpatialTaps + 1] = {w.r[i2 - 1], w.r[i2 - 2], w.n[i2],     w.n[i2 - 1],
-                                 w.n[e1],     w.n[e2],     w.n[i2 - 2], w.nn[i2],
-                                 w.r[i2 - 3], u[i2],       u[i2 - 1]};
+  int64_t v[kNeighbourTaps + 1] = {w.r[i2 - 1], w.r[i2 - 2], w.n[i2],     w.n[i2 - 1],
+                                   w.n[e1],     w.n[e2],     w.n[i2 - 2], w.nn[i2],
+                                   w.r[i2 - 3], u[i2],       u[i2 - 1]};
   if constexpr (kScaled) {
     const int32_t* eu = ew->u ? ew->u : ew->n;
-    const int32_t ex[kSpatialTaps + 1] = {
+    const int32_t ex[kNeighbourTaps + 1] = {
         ew->r[i2 - 1], ew->r[i2 - 2], ew->n[i2],     ew->n[i2 - 1], ew->n[e1], ew->n[e2],
         ew->n[i2 - 2], ew->nn[i2],    ew->r[i2 - 3], eu[i2],        eu[i2 - 1]};
-    for (int k = 0; k <= kSpatialTaps; ++k)
+    for (int k = 0; k <= kNeighbourTaps; ++k)
       if (ex[k] != e0) v[k] = rescale(v[k], ex[k], e0, *ratio);
   }
-  for (int k = 0; k < kSpatialTaps; ++k) f[k] = v[k + 1] - v[0];
+  for (int k = 0; k < kNeighbourTaps; ++k) f[k] = v[k + 1] - v[0];
+  if constexpr (kScaled) {
+    // Neighbours in other units: only the rescaled ten.
+    f[kNeighbourTaps] = f[kNeighbourTaps + 1] = f[kNeighbourTaps + 2] = 0;
+  } else {
+    // Further west (W4, W5; W3 stands in near the first columns), and the smoothed previous two
+    // slices: averages of noisy neighbours predict with less noise than single cells.
+    const int64_t w4 = w.r[i2 >= 4 ? i2 - 4 : i2 - 3], w5 = w.r[i2 >= 5 ? i2 - 5 : i2 - 3];
+    f[kNeighbourTaps] = w4 + w5 - 2 * v[0];
+    f[kNeighbourTaps + 1] = box_feature(w.b1, i2, v[0]);
+    f[kNeighbourTaps + 2] = box_feature(w.b2, i2, v[0]);
+  }
   // The previous channel's own steps west and north at this cell (channels share shapes).
   if (pw) {
     f[kSpatialTaps] = int64_t{pw->r[i2]} - pw->r[i2 - 1];
@@ -144,15 +211,33 @@ inline int64_t interior_features(const Rows& w, uint32_t i2, uint32_t n2, int64_
   return v[0];
 }
 
+// The prediction's accumulator: the prediction is W1 + acc / 2^kWeightShift.
+template <bool kScaled>
+inline int64_t interior_acc(const Rows& w, uint32_t i2, uint32_t n2, const int16_t* wt, int64_t& w1,
+                            const Rows* ew = nullptr, int32_t e0 = 0,
+                            const RatioTable* ratio = nullptr, const Rows* pw = nullptr) {
+  int64_t f[kTaps];
+  w1 = interior_features<kScaled>(w, i2, n2, f, ew, e0, ratio, pw);
+  int64_t acc = 0;
+  for (int k = 0; k < kTaps; ++k) acc += f[k] * wt[k];
+  return acc;
+}
+
 template <bool kScaled>
 inline int64_t interior_prediction(const Rows& w, uint32_t i2, uint32_t n2, const int16_t* wt,
                                    const Rows* ew = nullptr, int32_t e0 = 0,
                                    const RatioTable* ratio = nullptr, const Rows* pw = nullptr) {
-  int64_t f[kTaps];
-  const int64_t w1 = interior_features<kScaled>(w, i2, n2, f, ew, e0, ratio, pw);
-  int64_t acc = 0;
-  for (int k = 0; k < kTaps; ++k) acc += f[k] * wt[k];
+  int64_t w1;
+  const int64_t acc = interior_acc<kScaled>(w, i2, n2, wt, w1, ew, e0, ratio, pw);
   return w1 + ((acc + (1 << (kWeightShift - 1))) >> kWeightShift);
+}
+
+// The fraction model: the floor of the prediction and the context from its fractional part.
+inline int64_t fraction_base(int64_t w1, int64_t acc) {
+  return w1 + (acc >> kWeightShift);
+}
+inline int fraction_context(int activity_ctx, int64_t acc) {
+  return kFractionContexts + activity_ctx * 4 + static_cast<int>((acc >> (kWeightShift - 2)) & 3);
 }
 
 inline int64_t edge_prediction(const Rows& w, uint32_t i1, uint32_t i2) {
@@ -208,12 +293,12 @@ inline int mask_context(const uint8_t* st, const GridDims& g, uint32_t i0, uint3
 // ---- grid encoder ---------------------------------------------------------------------------
 
 std::array<int16_t, kTaps> fit_weights(const int32_t* q, const uint8_t* st, const GridDims& g,
-                                       uint32_t i0, const Scale& sc) {
+                                       uint32_t i0, const Scale& sc, const SliceBoxes& bx) {
   std::vector<Eigen::Matrix<double, kTaps, 1>> xs;
   std::vector<double> ts;
   const std::size_t base = i0 * g.slice();
   for (uint32_t i1 = 2; i1 < g.n1; ++i1) {
-    const Rows w = rows_at(q, g, i0, i1);
+    const Rows w = rows_at(q, g, i0, i1, bx);
     const uint8_t* sr = st + base + static_cast<std::size_t>(i1) * g.n2;
     for (uint32_t i2 = 3; i2 < g.n2; ++i2) {
       if (sr[i2] != kValid) continue;
@@ -281,10 +366,10 @@ std::array<int16_t, kTaps> fit_weights(const int32_t* q, const uint8_t* st, cons
 
 // A proxy of the bits a slice's interior residuals cost with weights `wt`.
 double slice_cost(const int32_t* q, const uint8_t* st, const GridDims& g, uint32_t i0,
-                  const int16_t* wt, const Scale& sc) {
+                  const int16_t* wt, const Scale& sc, const SliceBoxes& bx) {
   double cost = 0;
   for (uint32_t i1 = 2; i1 < g.n1; ++i1) {
-    const Rows rw = rows_at(q, g, i0, i1);
+    const Rows rw = rows_at(q, g, i0, i1, bx);
     const uint8_t* sr = st + i0 * g.slice() + static_cast<std::size_t>(i1) * g.n2;
     for (uint32_t i2 = 3; i2 < g.n2; ++i2) {
       if (sr[i2] != kValid) continue;
@@ -355,11 +440,19 @@ std::vector<uint8_t> encode_grid(const GridDims& g, std::vector<std::vector<int3
   // Fill invalid cells, fit the per-slice predictors, code residuals.
   ByteWriter weights;
   IntEncoder res(kResidualContexts);
-  std::vector<uint8_t> rm(g.slice());
+  std::vector<int64_t> boxes(g.cells()), box_tmp(g.slice());
   for (std::size_t c = 0; c < nc; ++c) {
     int32_t* qc = q[c].data();
     const uint8_t* st = state[c].data();
     fill_cells(qc, st, g);
+    for (uint32_t i0 = 0; i0 < g.n0; ++i0)
+      box_sums(qc + i0 * g.slice(), g.n1, g.n2, boxes.data() + i0 * g.slice(), box_tmp.data());
+    const auto boxes_for = [&](uint32_t i0) {
+      SliceBoxes bx;
+      if (i0 >= 1) bx.b1 = boxes.data() + (i0 - 1) * g.slice();
+      if (i0 >= 2) bx.b2 = boxes.data() + (i0 - 2) * g.slice();
+      return bx;
+    };
     const int32_t* prev = c > 0 ? q[c - 1].data() : nullptr;
     Scale sc{nullptr, nullptr, prev};
     const Scale plain{nullptr, nullptr, prev};
@@ -367,46 +460,91 @@ std::vector<uint8_t> encode_grid(const GridDims& g, std::vector<std::vector<int3
       fill_cells(exps[c].data(), st, g);
       sc = {exps[c].data(), ratio, prev};
     }
+    // Both residual models for every valid cell; the cheaper one is coded.
+    std::vector<uint8_t> ctx_of[2];
+    std::vector<int64_t> res_of[2];
+    std::vector<std::array<uint64_t, kAlphabet>> hist[2];
+    double bits[2] = {0, 0};
+    std::vector<uint8_t> rm[2] = {std::vector<uint8_t>(g.slice()), std::vector<uint8_t>(g.slice())};
+    for (int m = 0; m < 2; ++m) {
+      hist[m].assign(kResidualContexts, {});
+      ctx_of[m].reserve(g.cells());
+      res_of[m].reserve(g.cells());
+    }
+    const auto record = [&](int m, int ctx, int64_t r) {
+      const SymbolCode sym = symbol_of(zigzag(r));
+      ctx_of[m].push_back(static_cast<uint8_t>(ctx));
+      res_of[m].push_back(r);
+      hist[m][ctx][sym.symbol]++;
+      bits[m] += sym.nbits;
+    };
+    ByteWriter slice_weights;
     for (uint32_t i0 = 0; i0 < g.n0; ++i0) {
+      const SliceBoxes bx = boxes_for(i0);
       // Sigma-units grids: each slice predicts either from the neighbours' integers as they are
       // (best where the value / sigma ratio is smooth) or from the neighbours brought to the
       // cell's own units (best where the values are smooth); the encoder keeps the cheaper.
-      auto wt = fit_weights(qc, st, g, i0, plain);
+      auto wt = fit_weights(qc, st, g, i0, plain, bx);
       bool scaled = false;
       if (sc.e) {
-        const auto ws = fit_weights(qc, st, g, i0, sc);
-        scaled =
-            slice_cost(qc, st, g, i0, ws.data(), sc) < slice_cost(qc, st, g, i0, wt.data(), plain);
+        const auto ws = fit_weights(qc, st, g, i0, sc, bx);
+        scaled = slice_cost(qc, st, g, i0, ws.data(), sc, bx) <
+                 slice_cost(qc, st, g, i0, wt.data(), plain, bx);
         if (scaled) wt = ws;
       }
-      weights.i16(scaled ? 1 : 0);
-      for (auto v : wt) weights.i16(v);
+      slice_weights.i16(scaled ? 1 : 0);
+      for (auto v : wt) slice_weights.i16(v);
       for (uint32_t i1 = 0; i1 < g.n1; ++i1) {
-        const Rows rw = rows_at(qc, g, i0, i1);
+        const Rows rw = rows_at(qc, g, i0, i1, bx);
         const Rows pw = prev ? rows_at(prev, g, i0, i1) : Rows{};
         const Rows* pp = prev ? &pw : nullptr;
         const std::size_t row = i0 * g.slice() + static_cast<std::size_t>(i1) * g.n2;
-        uint8_t* rmr = rm.data() + static_cast<std::size_t>(i1) * g.n2;
+        uint8_t* rmr[2] = {rm[0].data() + static_cast<std::size_t>(i1) * g.n2,
+                           rm[1].data() + static_cast<std::size_t>(i1) * g.n2};
         for (uint32_t i2 = 0; i2 < g.n2; ++i2) {
           if (st[row + i2] != kValid) {
-            rmr[i2] = 0;
+            rmr[0][i2] = rmr[1][i2] = 0;
             continue;
           }
-          int64_t pred;
           if (!interior(i1, i2)) {
-            pred = edge_prediction(rw, i1, i2);
-          } else if (scaled) {
-            const Rows ew = rows_at(sc.e, g, i0, i1);
-            pred = interior_prediction<true>(rw, i2, g.n2, wt.data(), &ew, ew.r[i2], sc.ratio, pp);
-          } else {
-            pred = interior_prediction<false>(rw, i2, g.n2, wt.data(), nullptr, 0, nullptr, pp);
+            const int64_t r = int64_t{rw.r[i2]} - edge_prediction(rw, i1, i2);
+            for (int m = 0; m < 2; ++m) {
+              record(m, kEdgeContext, r);
+              rmr[m][i2] = magnitude(r);
+            }
+            continue;
           }
-          const int64_t r = int64_t{rw.r[i2]} - pred;
-          res.put_signed(residual_context(rmr, i1, i2, g.n2), r);
-          rmr[i2] = magnitude(r);
+          int64_t w1, acc;
+          if (scaled) {
+            const Rows ew = rows_at(sc.e, g, i0, i1);
+            acc = interior_acc<true>(rw, i2, g.n2, wt.data(), w1, &ew, ew.r[i2], sc.ratio, pp);
+          } else {
+            acc = interior_acc<false>(rw, i2, g.n2, wt.data(), w1, nullptr, 0, nullptr, pp);
+          }
+          const int64_t v = rw.r[i2];
+          const int64_t rc = v - (w1 + ((acc + (1 << (kWeightShift - 1))) >> kWeightShift));
+          record(kCentred, residual_context(rmr[kCentred], i1, i2, g.n2), rc);
+          rmr[kCentred][i2] = magnitude(rc);
+          const int64_t rf = v - fraction_base(w1, acc);
+          record(kFraction, fraction_context(residual_context(rmr[kFraction], i1, i2, g.n2), acc),
+                 rf);
+          rmr[kFraction][i2] = magnitude(rf);
         }
       }
     }
+    for (int m = 0; m < 2; ++m)
+      for (const auto& h : hist[m]) {
+        uint64_t total = 0;
+        for (auto n : h) total += n;
+        for (auto n : h)
+          if (n) bits[m] += static_cast<double>(n) * std::log2(static_cast<double>(total) / n);
+      }
+    // The fraction model decodes cell after cell (slower): only where it saves noticeably.
+    const uint8_t model = bits[kFraction] < 0.98 * bits[kCentred] ? kFraction : kCentred;
+    weights.i16(model);
+    weights.bytes(slice_weights.data());
+    for (std::size_t k = 0; k < ctx_of[model].size(); ++k)
+      res.put_signed(ctx_of[model][k], res_of[model][k]);
   }
   w.block(weights.data());
   w.block(res.finish());
@@ -443,13 +581,14 @@ void decode_grid(std::span<const uint8_t> data, const GridDims& g, std::size_t n
   std::unique_ptr<uint8_t[]> sbuf(new uint8_t[g.cells()]);
   BinDecoder mask(r.block());
   const auto wbytes = r.block();
-  if (wbytes.size() != nc * g.n0 * (kTaps + 1) * 2)
+  if (wbytes.size() != nc * (1 + g.n0 * (kTaps + 1)) * 2)
     throw CorruptData("predictor table has wrong size");
   ByteReader wr(wbytes);
   IntDecoder res(r.block(), kResidualContexts);
   std::vector<uint8_t> rm(g.slice());
   std::vector<int64_t> rrow(g.n2);
-  std::vector<uint8_t> cbuf(g.n2);
+  // Box sums of the last two decoded slices (slice s at ring[s & 1]).
+  std::unique_ptr<int64_t[]> ring(new int64_t[2 * g.slice()]), box_tmp(new int64_t[g.slice()]);
   for (std::size_t c = 0; c < nc; ++c) {
     uint8_t* st = sbuf.get();
     if (same[c] == kMaskKnown) std::copy((*known)[c].begin(), (*known)[c].end(), st);
@@ -470,14 +609,19 @@ void decode_grid(std::span<const uint8_t> data, const GridDims& g, std::size_t n
     int32_t* qc = qbuf[c & 1].get();
     const int32_t* prev = c > 0 ? qbuf[(c - 1) & 1].get() : nullptr;
     int32_t* ec = exps ? (*exps)[c].data() : nullptr;
+    const int16_t model = wr.i16();
+    if (model != kCentred && model != kFraction) throw CorruptData("bad residual model");
     for (uint32_t i0 = 0; i0 < g.n0; ++i0) {
       const int16_t mode = wr.i16();
       if (mode < 0 || mode > 1 || (mode == 1 && !ec)) throw CorruptData("bad predictor mode");
       const bool scaled = mode == 1;
       int16_t wt[kTaps];
       for (auto& v : wt) v = wr.i16();
+      SliceBoxes bx;
+      if (i0 >= 1) bx.b1 = ring.get() + ((i0 - 1) & 1) * g.slice();
+      if (i0 >= 2) bx.b2 = ring.get() + (i0 & 1) * g.slice();
       for (uint32_t i1 = 0; i1 < g.n1; ++i1) {
-        const Rows rw = rows_at(qc, g, i0, i1);
+        const Rows rw = rows_at(qc, g, i0, i1, bx);
         const Rows ew = ec ? rows_at(ec, g, i0, i1) : Rows{};
         const Rows pw = prev ? rows_at(prev, g, i0, i1) : Rows{};
         const Rows* pp = prev ? &pw : nullptr;
@@ -485,7 +629,42 @@ void decode_grid(std::span<const uint8_t> data, const GridDims& g, std::size_t n
         const uint8_t* sr = st + i0 * g.slice() + static_cast<std::size_t>(i1) * g.n2;
         uint8_t* rmr = rm.data() + static_cast<std::size_t>(i1) * g.n2;
         const uint8_t* up = rmr - g.n2;
-        // Phase 1: the row's residuals (contexts come from the row above).
+        const auto store = [&](uint32_t i2, int64_t v) {
+          if (v < std::numeric_limits<int32_t>::min() || v > std::numeric_limits<int32_t>::max())
+            throw CorruptData("decoded value out of range");
+          out[i2] = static_cast<int32_t>(v);
+        };
+        if (model == kFraction) {
+          // Contexts need the prediction: one pass, cell after cell.
+          for (uint32_t i2 = 0; i2 < g.n2; ++i2) {
+            if (sr[i2] != kValid) {
+              rmr[i2] = 0;
+              out[i2] = fill_value(rw, i1, i2);
+              if (ec) const_cast<int32_t*>(ew.r)[i2] = fill_value(ew, i1, i2);
+              continue;
+            }
+            int64_t base;
+            int ctx;
+            if (!interior(i1, i2)) {
+              base = edge_prediction(rw, i1, i2);
+              ctx = kEdgeContext;
+            } else {
+              int64_t w1, acc;
+              if (scaled)
+                acc = interior_acc<true>(rw, i2, g.n2, wt, w1, &ew, ew.r[i2], ratio, pp);
+              else
+                acc = interior_acc<false>(rw, i2, g.n2, wt, w1, nullptr, 0, nullptr, pp);
+              base = fraction_base(w1, acc);
+              const uint32_t e1 = i2 + 1 >= g.n2 ? i2 + 1 - g.n2 : i2 + 1;
+              ctx = fraction_context(kActivity.ctx[activity(up, i2, e1)], acc);
+            }
+            const int64_t rv = res.get_signed(ctx);
+            rmr[i2] = magnitude(rv);
+            store(i2, base + rv);
+          }
+          continue;
+        }
+        // Centred model. Phase 1: the row's residuals (contexts come from the row above).
         std::size_t nv = 0;
         for (uint32_t i2 = 0; i2 < g.n2; ++i2) {
           if (sr[i2] != kValid) {
@@ -516,12 +695,10 @@ void decode_grid(std::span<const uint8_t> data, const GridDims& g, std::size_t n
             pred = interior_prediction<true>(rw, i2, g.n2, wt, &ew, ew.r[i2], ratio, pp);
           else
             pred = interior_prediction<false>(rw, i2, g.n2, wt, nullptr, 0, nullptr, pp);
-          const int64_t v = pred + *rv++;
-          if (v < std::numeric_limits<int32_t>::min() || v > std::numeric_limits<int32_t>::max())
-            throw CorruptData("decoded value out of range");
-          out[i2] = static_cast<int32_t>(v);
+          store(i2, pred + *rv++);
         }
       }
+      box_sums(qc + i0 * g.slice(), g.n1, g.n2, ring.get() + (i0 & 1) * g.slice(), box_tmp.get());
     }
     sink(c, qc, st);
   }
@@ -576,7 +753,7 @@ int32_t log_quantise(double v, double step) {
 // Sigma modes of a table payload: none; log-quantised values and sigma (one log step per channel
 // small enough for every cell); or sigma first, then each value in steps of a quarter of its own
 // kept sigma (used when every positive value has a positive sigma).
-constexpr uint8_t kSigmaNone = 0, kSigmaLogStep = 1, kSigmaUnits = 2;
+constexpr uint8_t kSigmaNone = 0, kSigmaLogStep = 1, kSigmaUnits = 2, kSigmaFollows = 3;
 // Relative precision of sigma in sigma mode 1 and in scattered samples.
 constexpr double kSigmaLogPrecision = 1.0 / 64;
 // Sigma units keep sigma to a relative precision of 2^-shift, shift from kSigmaPrecisionShift
@@ -595,6 +772,112 @@ UnitSteps unit_steps(int shift) {
 
 void dequantise(const int32_t* q, const uint8_t* st, std::size_t n, double step,
                 std::vector<double>& out);
+
+// ---- sigma mode 3: sigma follows the values -----------------------------------------------
+// Values are log-quantised with one step per channel (fine enough for every cell's sigma); sigma
+// is then predicted from the decoded values: ln sigma' = T + Q, T the value's log smoothed along
+// the row, Q a running log ratio that a sparse stream of corrections keeps within the declared
+// sigma precision of the true sigma. Where sigma is a smooth multiple of the value (multiplicative
+// noise) it costs next to nothing. Everything is in integer "fine" units of the sigma log scale.
+constexpr int kFineTolerance = 32;   // fine units in the sigma tolerance ln(1 + p)
+constexpr int kFineCorrection = 16;  // a correction moves Q by multiples of this
+constexpr int kSmoothRadius = 3;     // T averages 7 cells along the row
+constexpr int kFollowContexts = 4;   // 0 gap, 1 correction, 2 zero-value cell, 3 its sigma
+
+double fine_unit(int shift) {
+  return std::log1p(std::ldexp(1.0, -shift)) * (1.0 - 1e-7) / kFineTolerance;
+}
+
+// T of every valid cell: the mean of the valid log values within kSmoothRadius along the
+// (periodic) row, in fine units. Plain IEEE arithmetic, so every platform gets the same T.
+void smoothed_logs(const int32_t* q, const uint8_t* st, const GridDims& g, double ratio,
+                   int32_t* t) {
+  const int64_t n2 = g.n2, rad = std::min<int64_t>(kSmoothRadius, (n2 - 1) / 2);
+  // Prefix sums over the row repeated three times, so every window is one difference.
+  std::vector<int64_t> sum(3 * n2 + 1), cnt(3 * n2 + 1);
+  for (std::size_t row = 0; row < static_cast<std::size_t>(g.n0) * g.n1; ++row) {
+    const int32_t* qr = q + row * g.n2;
+    const uint8_t* sr = st + row * g.n2;
+    for (int64_t k = 0; k < 3 * n2; ++k) {
+      const int64_t j = k % n2;
+      const bool ok = sr[j] == kValid;
+      sum[k + 1] = sum[k] + (ok ? qr[j] : 0);
+      cnt[k + 1] = cnt[k] + (ok ? 1 : 0);
+    }
+    for (int64_t i2 = 0; i2 < n2; ++i2) {
+      if (sr[i2] != kValid) continue;
+      const int64_t lo = n2 + i2 - rad, hi = n2 + i2 + rad + 1;
+      const double mean =
+          static_cast<double>(sum[hi] - sum[lo]) / static_cast<double>(cnt[hi] - cnt[lo]);
+      t[row * g.n2 + i2] = static_cast<int32_t>(std::llround(mean * ratio));
+    }
+  }
+}
+
+// Codes one channel's sigma against its decoded values; fills `n` (fine units) and `sst`.
+void encode_follow(IntEncoder& enc, const std::vector<double>& sigma, const uint8_t* st,
+                   const int32_t* t, std::size_t cells, double fine) {
+  int64_t q = 0, gap = 0;
+  for (std::size_t i = 0; i < cells; ++i) {
+    if (st[i] != kValid) continue;
+    const double e = std::log(sigma[i]) / fine - static_cast<double>(int64_t{t[i]} + q);
+    if (std::abs(e) <= kFineTolerance - 1) {
+      ++gap;
+      continue;
+    }
+    const int64_t c = std::llround(e / kFineCorrection);
+    enc.put(0, static_cast<uint64_t>(gap));
+    enc.put_signed(1, c);
+    q += c * kFineCorrection;
+    gap = 0;
+  }
+  enc.put(0, static_cast<uint64_t>(gap));
+  // Zero values: sigma 0, or its log on the correction grid (delta from the previous one).
+  int64_t prev = 0;
+  for (std::size_t i = 0; i < cells; ++i) {
+    if (st[i] != kZero) continue;
+    if (!(sigma[i] > 1e-300)) {
+      enc.put(2, 0);
+      continue;
+    }
+    enc.put(2, 1);
+    const int64_t k = std::llround(std::log(sigma[i]) / fine / kFineCorrection);
+    enc.put_signed(3, k - prev);
+    prev = k;
+  }
+}
+
+// The decoder's side: fine-unit log sigma `n` and its states (valid / zero sigma / invalid).
+void decode_follow(IntDecoder& dec, const uint8_t* st, const int32_t* t, std::size_t cells,
+                   int32_t* n, uint8_t* sst) {
+  int64_t q = 0;
+  // Gaps count the cells without a correction; a cell reached with no gap left is corrected.
+  uint64_t gap = dec.get(0);
+  const auto checked = [](int64_t v) {
+    if (v < -(int64_t{1} << 30) || v > (int64_t{1} << 30)) throw CorruptData("sigma out of range");
+    return static_cast<int32_t>(v);
+  };
+  for (std::size_t i = 0; i < cells; ++i) {
+    sst[i] = st[i];
+    if (st[i] != kValid) continue;
+    if (gap == 0) {
+      q = checked(q + checked(dec.get_signed(1)) * int64_t{kFineCorrection});
+      gap = dec.get(0);
+    } else {
+      --gap;
+    }
+    n[i] = checked(int64_t{t[i]} + q);
+  }
+  if (gap != 0) throw CorruptData("sigma corrections overrun the table");
+  int64_t prev = 0;
+  for (std::size_t i = 0; i < cells; ++i) {
+    if (st[i] != kZero) continue;
+    if (dec.get(2) == 0) continue;  // sigma 0: state stays "zero"
+    prev = checked(prev + checked(dec.get_signed(3)));
+    n[i] = checked(prev * kFineCorrection);
+    sst[i] = kValid;
+  }
+}
 
 // Writes the sigma mode, value and sigma grids for a planar table with `g` grid dims.
 void encode_planar(ByteWriter& w, const GridDims& g, const std::vector<std::vector<double>>& values,
@@ -666,6 +949,59 @@ void encode_planar(ByteWriter& w, const GridDims& g, const std::vector<std::vect
         (*info)["declared_precision"] = opts.precision;
         (*info)["sigma_step_fraction"] = kSigmaStepFraction;
         (*info)["sigma_relative_precision"] = std::ldexp(1.0, -shift);
+      }
+    }
+    // Sigma mode 3: values on one log step per channel, sigma following the values.
+    std::vector<double> steps(nc);
+    for (std::size_t c = 0; c < nc; ++c) {
+      double s = std::numeric_limits<double>::infinity();
+      for (std::size_t i = 0; i < g.cells(); ++i)
+        if (st[c][i] == kValid)
+          s = std::min(s,
+                       std::log1p(kSigmaStepFraction * sigma[c][i] / values[c][i]) * (1.0 - 1e-7));
+      steps[c] = std::isfinite(s) ? std::max(s, 1e-9) : declared;
+      for (std::size_t i = 0; i < g.cells(); ++i)
+        q[c][i] = st[c][i] == kValid ? log_quantise(values[c][i], steps[c]) : 0;
+    }
+    const std::vector<uint8_t> value_grid = encode_grid(g, q, st);
+    std::vector<uint8_t> follow;
+    int follow_shift = 0;
+    std::vector<int32_t> t(g.cells());
+    std::vector<std::vector<uint8_t>> streams;
+    for (int shift = kSigmaPrecisionShift; shift <= kSigmaPrecisionShift + 2; ++shift) {
+      const double fine = fine_unit(shift);
+      IntEncoder enc(kFollowContexts);
+      for (std::size_t c = 0; c < nc; ++c) {
+        smoothed_logs(q[c].data(), st[c].data(), g, steps[c] / fine, t.data());
+        encode_follow(enc, sigma[c], st[c].data(), t.data(), g.cells(), fine);
+      }
+      streams.push_back(enc.finish());
+    }
+    // The finest sigma precision that costs next to nothing more than the cheapest.
+    std::size_t cheapest = streams[0].size();
+    for (const auto& b : streams) cheapest = std::min(cheapest, b.size());
+    for (std::size_t k = 0; k < streams.size(); ++k)
+      if (streams[k].size() <= cheapest + (value_grid.size() + cheapest) / 500) {
+        follow = streams[k];
+        follow_shift = kSigmaPrecisionShift + static_cast<int>(k);
+      }
+    if (value_grid.size() + follow.size() + 8 * nc + 32 < best.size()) {
+      ByteWriter out;
+      out.u8(kSigmaFollows);
+      out.u8(static_cast<uint8_t>(follow_shift));
+      for (double s : steps) out.f64(s);
+      out.block(value_grid);
+      out.block(follow);
+      best = std::move(out.data());
+      if (info) {
+        nlohmann::json errs = nlohmann::json::array();
+        for (double s : steps) errs.push_back(std::expm1(s / 2));
+        (*info)["value_max_relative_error"] = errs;
+        (*info)["value_log_step"] = steps;
+        (*info)["value_step"] = "one log step per channel, at most a quarter of every cell's sigma";
+        (*info)["declared_precision"] = opts.precision;
+        (*info)["sigma_step_fraction"] = kSigmaStepFraction;
+        (*info)["sigma_relative_precision"] = std::ldexp(1.0, -follow_shift);
       }
     }
     w.bytes(best);
@@ -812,10 +1148,32 @@ void decode_planar(ByteReader& r, const GridDims& g, std::size_t nc, uint8_t sig
         &exps, &us.ratio, &sstates);
     return;
   }
+  int follow_shift = 0;
+  if (sigma_mode == kSigmaFollows) {
+    follow_shift = r.u8();
+    if (follow_shift < 1 || follow_shift > 12) throw CorruptData("sigma precision out of range");
+  }
   std::vector<double> steps(nc);
   for (auto& s : steps) {
     s = r.f64();
     if (!(s >= 1e-10 && s <= 2.0)) throw CorruptData("quantisation step out of range");
+  }
+  if (sigma_mode == kSigmaFollows) {
+    const auto value_grid = r.block();
+    IntDecoder dec(r.block(), kFollowContexts);
+    const double fine = fine_unit(follow_shift);
+    std::unique_ptr<int32_t[]> t(new int32_t[g.cells()]), n(new int32_t[g.cells()]);
+    std::unique_ptr<uint8_t[]> sst(new uint8_t[g.cells()]);
+    sigma.assign(nc, {});
+    decode_grid(value_grid, g, nc, [&](std::size_t c, const int32_t* q, const uint8_t* st) {
+      dequantise(q, st, g.cells(), steps[c], values[c]);
+      smoothed_logs(q, st, g, steps[c] / fine, t.get());
+      decode_follow(dec, st, t.get(), g.cells(), n.get(), sst.get());
+      dequantise(n.get(), sst.get(), g.cells(), fine, sigma[c]);
+      for (double& v : sigma[c]) v = std::max(v, 0.0);  // invalid cells: no sigma
+    });
+    dec.check_end();
+    return;
   }
   decode_grid(r.block(), g, nc, [&](std::size_t c, const int32_t* q, const uint8_t* st) {
     dequantise(q, st, g.cells(), steps[c], values[c]);
@@ -832,12 +1190,13 @@ void decode_planar(ByteReader& r, const GridDims& g, std::size_t nc, uint8_t sig
   }
 }
 
-// Version 1 payloads (store format 1.0) used another predictor framing and are not read.
+// Table payloads of codec versions 1 and 2 (store formats 1.0 and 1.1) used other predictors
+// and are not read.
 void check_codec_version(uint8_t v) {
   if (v != kCodecVersion)
     throw CorruptData("payload codec version " + std::to_string(v) +
                       " is not supported (this gonio reads codec version " +
-                      std::to_string(kCodecVersion) + ", store format 1.1)");
+                      std::to_string(kCodecVersion) + ", store format 1.2)");
 }
 
 uint32_t checked_dim(ByteReader& r) {
@@ -892,7 +1251,7 @@ IsotropicTable decode_isotropic_table(std::span<const uint8_t> data, const std::
     t.theta_h_mapping = static_cast<ThetaHMapping>(mapping);
     t.channels = read_channels(r);
     const uint8_t has_sigma = r.u8();
-    if (has_sigma > kSigmaUnits) throw CorruptData("bad sigma mode");
+    if (has_sigma > kSigmaFollows) throw CorruptData("bad sigma mode");
     const GridDims g{static_cast<uint32_t>(t.n_theta_h), static_cast<uint32_t>(t.n_theta_d),
                      static_cast<uint32_t>(t.n_phi_d)};
     if (g.cells() * t.channels.size() > max_cells_for(data.size()))
@@ -931,7 +1290,7 @@ AnisotropicTable decode_anisotropic_table(std::span<const uint8_t> data,
       throw CorruptData("table dimension out of range");
     t.channels = read_channels(r);
     const uint8_t has_sigma = r.u8();
-    if (has_sigma > kSigmaUnits) throw CorruptData("bad sigma mode");
+    if (has_sigma > kSigmaFollows) throw CorruptData("bad sigma mode");
     const GridDims g{static_cast<uint32_t>(t.n_theta_i * t.n_phi_i),
                      static_cast<uint32_t>(t.n_theta_o), static_cast<uint32_t>(t.n_phi_o)};
     if (g.cells() * t.channels.size() > max_cells_for(data.size()))
@@ -1035,7 +1394,7 @@ SampleSet decode_samples(std::span<const uint8_t> data, const std::string& sourc
     ByteReader r(data);
     if (r.u32() != kMagicSamples) throw CorruptData("not a sample payload");
     // The sample layout is unchanged since codec version 1.
-    if (const uint8_t v = r.u8(); v != 1) check_codec_version(v);
+    if (const uint8_t v = r.u8(); v != 1 && v != 2) check_codec_version(v);
     const uint64_t n = r.u64();
     auto channels = read_channels(r);
     const std::size_t nc = channels.size();

@@ -219,46 +219,18 @@ TEST(Codec, ConstantMerlTableCodesTinyAndDecodes) {
     }
 }
 
-TEST(Codec, SigmaUnitsAndLogStepModesBothKeepTheirBounds) {
-  // All positive values with sigma: each value is coded in quarter steps of its own sigma.
-  IsotropicTable t = test::glossy_table(10, 12, 24, 0.01, 4);
-  PrecisionInfo units;
-  const IsotropicTable a = decode_isotropic_table(encode_table(t, {}, &units), "units");
-  EXPECT_FALSE(units.contains("value_log_step"));
-  // One positive value without sigma: one log step per channel, the declared precision there.
-  IsotropicTable u = t;
-  std::size_t zero_at = 0;
-  while (!(u.values[1][zero_at] > 0)) ++zero_at;
-  u.sigma[1][zero_at] = 0.0;
-  PrecisionInfo logstep;
-  const IsotropicTable b = decode_isotropic_table(encode_table(u, {}, &logstep), "logstep");
-  EXPECT_TRUE(logstep.contains("value_log_step"));
-  for (const auto* pair : {&a, &b}) {
-    const IsotropicTable& back = *pair;
-    const IsotropicTable& in = pair == &a ? t : u;
-    for (int c = 0; c < 3; ++c)
-      for (std::size_t i = 0; i < in.cells(); ++i) {
-        const double v = in.values[c][i];
-        ASSERT_EQ(cell_valid(v), cell_valid(back.values[c][i]));
-        if (!(v > 0)) continue;
-        const double bound = in.sigma[c][i] > 0 ? in.sigma[c][i] / 8 : v * kDefaultPrecision;
-        ASSERT_LE(std::abs(back.values[c][i] - v), bound * (1 + 1e-9)) << c << " " << i;
-        if (in.sigma[c][i] > 0) {
-          ASSERT_NEAR(back.sigma[c][i] / in.sigma[c][i], 1.0, kSigmaRelativePrecision * 1.000001);
-        }
-      }
-  }
-}
-
 namespace {
 
+constexpr const char* kFollowsStep =
+    "one log step per channel, at most a quarter of every cell's sigma";
+constexpr const char* kUnitsStep = "a quarter of each cell's kept sigma";
+
 // Every value within sigma/8 of the input and every kept sigma within the precision the encoder
-// reports; returns that precision.
-double check_sigma_units(const IsotropicTable& t) {
+// reports (zero where the input's is zero); returns the encoder's report.
+PrecisionInfo check_sigma_bounds(const IsotropicTable& t) {
   PrecisionInfo info;
   const auto bytes = encode_table(t, {}, &info);
   const IsotropicTable back = decode_isotropic_table(bytes, "mem");
-  EXPECT_EQ(info["value_step"], "a quarter of each cell's kept sigma");
   const double sp = info["sigma_relative_precision"].get<double>();
   EXPECT_LE(sp, kSigmaRelativePrecision);
   EXPECT_GE(sp, kSigmaRelativePrecision / 4);
@@ -269,18 +241,97 @@ double check_sigma_units(const IsotropicTable& t) {
         EXPECT_FALSE(cell_valid(back.values[c][i]));
         continue;
       }
-      if (!(a > 0)) continue;
-      EXPECT_LE(std::abs(back.values[c][i] - a), t.sigma[c][i] / 8 * (1 + 1e-9)) << c << " " << i;
-      EXPECT_NEAR(back.sigma[c][i] / t.sigma[c][i], 1.0, sp * (1 + 1e-6)) << c << " " << i;
+      if (!(a > 0)) {
+        EXPECT_EQ(back.values[c][i], 0.0) << c << " " << i;
+      } else {
+        EXPECT_LE(std::abs(back.values[c][i] - a), t.sigma[c][i] / 8 * (1 + 1e-9)) << c << " " << i;
+      }
+      if (t.sigma[c][i] > 0) {
+        EXPECT_NEAR(back.sigma[c][i] / t.sigma[c][i], 1.0, sp * (1 + 1e-6)) << c << " " << i;
+      } else {
+        EXPECT_EQ(back.sigma[c][i], 0.0) << c << " " << i;
+      }
     }
-  return sp;
+  return info;
 }
 
 }  // namespace
 
-TEST(Codec, NoisyTableInSigmaUnitsKeepsItsBounds) {
-  // Multiplicative noise on a glossy table: large enough for fitted predictors in every slice.
-  check_sigma_units(test::glossy_table(16, 24, 48, 0.01, 3));
+TEST(Codec, SigmaFollowsTheValuesUnderMultiplicativeNoise) {
+  // Sigma a fixed fraction of the value: sigma is predicted from the decoded values and costs
+  // almost nothing, so the payload is hardly larger than the values alone at the same step.
+  const IsotropicTable t = test::glossy_table(16, 24, 48, 0.01, 3);
+  const PrecisionInfo info = check_sigma_bounds(t);
+  EXPECT_EQ(info["value_step"], kFollowsStep);
+  IsotropicTable plain = t;
+  plain.sigma.clear();
+  EncodeOptions po;
+  po.precision = std::expm1(info["value_log_step"][0].get<double>() / 2) * (1 + 1e-9);
+  const std::size_t with_sigma = encode_table(t, {}).size(),
+                    without = encode_table(plain, po).size();
+  EXPECT_LT(with_sigma, without * 1.02 + 64) << with_sigma << " vs " << without;
+}
+
+TEST(Codec, SigmaDriftingFromTheValuesIsCorrectedWithinItsPrecision) {
+  // The sigma / value ratio wanders by a factor of 3 along phi_d and theta_h: the running ratio
+  // needs many corrections, and each cell still holds both bounds.
+  IsotropicTable t = test::glossy_table(12, 16, 64, 0.01, 5);
+  for (std::size_t c = 0; c < 3; ++c)
+    for (std::size_t i = 0; i < t.cells(); ++i)
+      t.sigma[c][i] *= 1.0 + 0.5 * std::sin(0.37 * static_cast<double>(i % 64) + 0.05 * i);
+  check_sigma_bounds(t);
+}
+
+TEST(Codec, ConstantSigmaOverAWideRangeUsesSigmaUnits) {
+  // An absolute sigma on values spanning decades: one log step per channel would be set by the
+  // largest values, so each value is coded in quarter steps of its own sigma instead.
+  IsotropicTable t = test::glossy_table(12, 16, 32);
+  t.sigma.assign(3, std::vector<double>(t.cells(), 0.0));
+  std::mt19937_64 rng(4);
+  std::normal_distribution<double> g(0, 1);
+  for (std::size_t c = 0; c < 3; ++c)
+    for (std::size_t i = 0; i < t.cells(); ++i)
+      if (t.values[c][i] > 0) {
+        t.sigma[c][i] = 0.01;
+        t.values[c][i] = std::max(1e-6, t.values[c][i] + 0.01 * g(rng));
+      }
+  EXPECT_EQ(check_sigma_bounds(t)["value_step"], kUnitsStep);
+}
+
+TEST(Codec, ZeroValuesKeepTheirSigmaWhenSigmaFollowsTheValues) {
+  IsotropicTable t = test::glossy_table(10, 16, 32, 0.01, 6);
+  std::size_t zeros = 0;
+  for (std::size_t i = 5; i < t.cells(); i += 37)
+    if (t.values[0][i] > 0) {
+      t.values[0][i] = 0.0;
+      t.sigma[0][i] = (zeros++ % 2) ? 0.0 : 0.003 * (1 + i % 7);
+    }
+  ASSERT_GT(zeros, 20u);
+  EXPECT_EQ(check_sigma_bounds(t)["value_step"], kFollowsStep);
+}
+
+TEST(Codec, LogStepModeKeepsItsBoundsWhenSomeSigmaIsMissing) {
+  // One positive value without sigma: one log step per channel, the declared precision there,
+  // and sigma as its own grid.
+  IsotropicTable u = test::glossy_table(10, 12, 24, 0.01, 4);
+  std::size_t zero_at = 0;
+  while (!(u.values[1][zero_at] > 0)) ++zero_at;
+  u.sigma[1][zero_at] = 0.0;
+  PrecisionInfo logstep;
+  const IsotropicTable back = decode_isotropic_table(encode_table(u, {}, &logstep), "logstep");
+  EXPECT_TRUE(logstep.contains("value_log_step"));
+  EXPECT_FALSE(logstep.contains("value_step"));
+  for (int c = 0; c < 3; ++c)
+    for (std::size_t i = 0; i < u.cells(); ++i) {
+      const double v = u.values[c][i];
+      ASSERT_EQ(cell_valid(v), cell_valid(back.values[c][i]));
+      if (!(v > 0)) continue;
+      const double bound = u.sigma[c][i] > 0 ? u.sigma[c][i] / 8 : v * kDefaultPrecision;
+      ASSERT_LE(std::abs(back.values[c][i] - v), bound * (1 + 1e-9)) << c << " " << i;
+      if (u.sigma[c][i] > 0) {
+        ASSERT_NEAR(back.sigma[c][i] / u.sigma[c][i], 1.0, kSigmaRelativePrecision * 1.000001);
+      }
+    }
 }
 
 TEST(Codec, SigmaJumpsBetweenNeighboursKeepTheBounds) {
@@ -289,22 +340,22 @@ TEST(Codec, SigmaJumpsBetweenNeighboursKeepTheBounds) {
   std::mt19937 rng(9);
   for (auto& s : t.sigma)
     for (double& v : s) v *= std::pow(10.0, static_cast<double>(rng() % 5) / 2.0 - 1.0);
-  check_sigma_units(t);
+  check_sigma_bounds(t);
 }
 
 TEST(Codec, EarlierTableCodecVersionIsRefusedClearly) {
   auto bytes = encode_table(test::glossy_table(4, 6, 8), {});
   ASSERT_GT(bytes.size(), 5u);
-  bytes[4] = 1;  // the version byte follows the 4-byte magic
+  bytes[4] = 2;  // the version byte follows the 4-byte magic
   try {
     decode_isotropic_table(bytes, "old.exr");
     ADD_FAILURE() << "an earlier codec version was accepted";
   } catch (const Error& e) {
     const std::string m = e.what();
     EXPECT_NE(m.find("old.exr"), std::string::npos) << m;
-    EXPECT_NE(m.find("codec version 1 is not supported"), std::string::npos) << m;
+    EXPECT_NE(m.find("codec version 2 is not supported"), std::string::npos) << m;
   }
-  bytes[4] = 3;
+  bytes[4] = 4;
   EXPECT_THROW(decode_isotropic_table(bytes, "new.exr"), Error);
 }
 
@@ -314,10 +365,12 @@ TEST(Codec, SamplePayloadsOfCodecVersionOneStillDecode) {
   s.push_back({0.1, 0.2, 0.3, 0.4}, v, {});
   auto bytes = encode_samples(s, {});
   ASSERT_GT(bytes.size(), 5u);
-  bytes[4] = 1;  // same layout as version 2
-  const SampleSet b = decode_samples(bytes, "old.exr");
-  ASSERT_EQ(b.size(), 1u);
-  EXPECT_NEAR(b.value(2)[0], 0.3, 0.3 * kDefaultPrecision);
-  bytes[4] = 3;
+  for (uint8_t old : {1, 2}) {  // same layout as version 3
+    bytes[4] = old;
+    const SampleSet b = decode_samples(bytes, "old.exr");
+    ASSERT_EQ(b.size(), 1u);
+    EXPECT_NEAR(b.value(2)[0], 0.3, 0.3 * kDefaultPrecision);
+  }
+  bytes[4] = 4;
   EXPECT_THROW(decode_samples(bytes, "new.exr"), Error);
 }
