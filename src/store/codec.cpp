@@ -46,8 +46,9 @@ constexpr int kResidualContexts = kFractionContexts + 16 * 4;
 // contexts, or against the prediction's floor with its fractional part in the context (much
 // better for smooth data, whose residuals are mostly below one step).
 constexpr uint8_t kCentred = 0, kFraction = 1;
-// Box features: 5 x 5 sums of a previous slice, brought to about one cell's scale.
-constexpr int64_t kBoxCells = 25, kBoxScale = 2621, kBoxShift = 16;  // 2621 / 2^16 ~ 1 / 25
+// Box features: 5 x 5 sums of a previous slice, brought to about one cell's scale (the "box
+// mean", which stays within the int32 range of the cells it sums).
+constexpr int64_t kBoxScale = 2621, kBoxShift = 16;  // 2621 / 2^16 ~ 1 / 25
 constexpr int kMaskContexts = 27;
 constexpr uint8_t kValid = 0, kInvalid = 1, kZero = 2;
 // How a grid gets a channel's validity states.
@@ -80,14 +81,14 @@ struct Rows {
   const int32_t* n;   // previous row (valid when i1 >= 1)
   const int32_t* nn;  // two rows up (valid when i1 >= 2)
   const int32_t* u;   // same row of the previous slice, or nullptr
-  const int64_t* b1;  // 5 x 5 box sums of the previous slice at this row, or nullptr
-  const int64_t* b2;  // the same for the slice before it, or nullptr
+  const int32_t* b1;  // 5 x 5 box means of the previous slice at this row, or nullptr
+  const int32_t* b2;  // the same for the slice before it, or nullptr
 };
 
-// Box sums of the two slices before the current one (slice-relative, n1 x n2), or nullptr.
+// Box means of the two slices before the current one (slice-relative, n1 x n2), or nullptr.
 struct SliceBoxes {
-  const int64_t* b1 = nullptr;
-  const int64_t* b2 = nullptr;
+  const int32_t* b1 = nullptr;
+  const int32_t* b2 = nullptr;
 };
 
 inline Rows rows_at(const int32_t* q, const GridDims& g, uint32_t i0, uint32_t i1,
@@ -103,31 +104,41 @@ inline Rows rows_at(const int32_t* q, const GridDims& g, uint32_t i0, uint32_t i
   return w;
 }
 
-// 5 x 5 sums of one filled slice (rows clamped at the edges, columns periodic).
-void box_sums(const int32_t* s, uint32_t n1, uint32_t n2, int64_t* out, int64_t* tmp) {
+// 5 x 5 box means of one filled slice (rows clamped at the edges, columns periodic):
+// floor(sum * 2621 / 2^16), computed in double, where every step is exact (|sum| < 2^36).
+#if defined(__x86_64__) && (defined(__GNUC__) || defined(__clang__))
+__attribute__((target_clones("avx2", "default")))
+#endif
+void box_means(const int32_t* s, uint32_t n1, uint32_t n2, int32_t* __restrict out,
+               double* __restrict tmp) {
+  constexpr double kFactor = static_cast<double>(kBoxScale) / (int64_t{1} << kBoxShift);
   for (uint32_t i1 = 0; i1 < n1; ++i1) {
-    const int32_t* row = s + static_cast<std::size_t>(i1) * n2;
-    int64_t* h = tmp + static_cast<std::size_t>(i1) * n2;
+    const int32_t* __restrict row = s + static_cast<std::size_t>(i1) * n2;
+    double* __restrict h = tmp + static_cast<std::size_t>(i1) * n2;
     for (uint32_t i2 = 0; i2 < n2; ++i2) {
-      int64_t acc = 0;
-      if (i2 >= 2 && i2 + 2 < n2) {
-        acc = int64_t{row[i2 - 2]} + row[i2 - 1] + row[i2] + row[i2 + 1] + row[i2 + 2];
-      } else {
-        for (int b = -2; b <= 2; ++b)
-          acc += row[(static_cast<int64_t>(i2) + b + 2 * static_cast<int64_t>(n2)) % n2];
+      if (i2 == 2 && n2 > 4) {
+        for (; i2 + 2 < n2; ++i2)
+          h[i2] =
+              static_cast<double>(row[i2 - 2]) + row[i2 - 1] + row[i2] + row[i2 + 1] + row[i2 + 2];
+        if (i2 >= n2) break;
       }
+      double acc = 0;
+      for (int b = -2; b <= 2; ++b)
+        acc += row[(static_cast<int64_t>(i2) + b + 2 * static_cast<int64_t>(n2)) % n2];
       h[i2] = acc;
     }
   }
   for (uint32_t i1 = 0; i1 < n1; ++i1) {
-    const int64_t* rows[5];
+    const double* r[5];
     for (int a = -2; a <= 2; ++a) {
       const int64_t k = std::clamp<int64_t>(static_cast<int64_t>(i1) + a, 0, n1 - 1);
-      rows[a + 2] = tmp + static_cast<std::size_t>(k) * n2;
+      r[a + 2] = tmp + static_cast<std::size_t>(k) * n2;
     }
-    int64_t* o = out + static_cast<std::size_t>(i1) * n2;
+    const double* __restrict r0 = r[0], * __restrict r1 = r[1], * __restrict r2 = r[2], * __restrict r3 = r[3], * __restrict r4 = r[4];
+    int32_t* __restrict o = out + static_cast<std::size_t>(i1) * n2;
     for (uint32_t i2 = 0; i2 < n2; ++i2)
-      o[i2] = rows[0][i2] + rows[1][i2] + rows[2][i2] + rows[3][i2] + rows[4][i2];
+      o[i2] =
+          static_cast<int32_t>(std::floor((r0[i2] + r1[i2] + r2[i2] + r3[i2] + r4[i2]) * kFactor));
   }
 }
 
@@ -167,8 +178,8 @@ inline int64_t rescale(int64_t v, int32_t ev, int32_t e0, const RatioTable& r) {
   return (v * r[d + kMaxShift] + (int64_t{1} << (kRatioBits - 1))) >> kRatioBits;
 }
 
-inline int64_t box_feature(const int64_t* b, uint32_t i2, int64_t w1) {
-  return b ? ((b[i2] - kBoxCells * w1) * kBoxScale) >> kBoxShift : 0;
+inline int64_t box_feature(const int32_t* b, uint32_t i2, int64_t w1) {
+  return b ? b[i2] - w1 : 0;
 }
 
 template <bool kScaled>
@@ -440,13 +451,14 @@ std::vector<uint8_t> encode_grid(const GridDims& g, std::vector<std::vector<int3
   // Fill invalid cells, fit the per-slice predictors, code residuals.
   ByteWriter weights;
   IntEncoder res(kResidualContexts);
-  std::vector<int64_t> boxes(g.cells()), box_tmp(g.slice());
+  std::vector<int32_t> boxes(g.cells());
+  std::vector<double> box_tmp(g.slice());
   for (std::size_t c = 0; c < nc; ++c) {
     int32_t* qc = q[c].data();
     const uint8_t* st = state[c].data();
     fill_cells(qc, st, g);
     for (uint32_t i0 = 0; i0 < g.n0; ++i0)
-      box_sums(qc + i0 * g.slice(), g.n1, g.n2, boxes.data() + i0 * g.slice(), box_tmp.data());
+      box_means(qc + i0 * g.slice(), g.n1, g.n2, boxes.data() + i0 * g.slice(), box_tmp.data());
     const auto boxes_for = [&](uint32_t i0) {
       SliceBoxes bx;
       if (i0 >= 1) bx.b1 = boxes.data() + (i0 - 1) * g.slice();
@@ -551,6 +563,91 @@ std::vector<uint8_t> encode_grid(const GridDims& g, std::vector<std::vector<int3
   return std::move(w.data());
 }
 
+// ---- fast interior prediction (decoder) -----------------------------------------------------
+// The plain predictor is linear, so its accumulator splits into the taps that do not depend on
+// the current row, summed for a whole row at once (vectorised), and the current row's own taps,
+// added cell after cell. Integer arithmetic is associative, so both give the same accumulator
+// as interior_acc; the row sums are exact in double (|terms| < 2^47, at most 12 of them).
+
+// Row-independent weights in the order of row_sums' inputs, and the current row's.
+struct SplitWeights {
+  double w[12];             // N, NW, NE, NE2, NW2, NN, U, UW, B1, B2, P - P_W, P - P_N
+  int64_t w2, w3, w45, s1;  // W2, W3, W4 + W5, and W1 (taken with a minus sign)
+};
+
+SplitWeights split_weights(const int16_t* wt, const SliceBoxes& bx) {
+  SplitWeights sw{};
+  const int rowk[8] = {1, 2, 3, 4, 5, 6, 8, 9};
+  for (int k = 0; k < 8; ++k) sw.w[k] = wt[rowk[k]];
+  sw.w[8] = bx.b1 ? wt[kNeighbourTaps + 1] : 0;
+  sw.w[9] = bx.b2 ? wt[kNeighbourTaps + 2] : 0;
+  sw.w[10] = wt[kSpatialTaps];
+  sw.w[11] = wt[kSpatialTaps + 1];
+  sw.w2 = wt[0];
+  sw.w3 = wt[7];
+  sw.w45 = wt[kNeighbourTaps];
+  int64_t s1 = 0;
+  for (int k = 0; k < kNeighbourTaps; ++k) s1 += wt[k];
+  s1 += 2 * int64_t{wt[kNeighbourTaps]};
+  if (bx.b1) s1 += wt[kNeighbourTaps + 1];
+  if (bx.b2) s1 += wt[kNeighbourTaps + 2];
+  sw.s1 = s1;
+  return sw;
+}
+
+// Rows the row sums read; absent ones point at a row of zeros.
+struct RowInputs {
+  const int32_t *n, *nn, *u, *b1, *b2, *p, *pn;
+};
+
+#if defined(__x86_64__) && (defined(__GNUC__) || defined(__clang__))
+__attribute__((target_clones("avx2", "default")))
+#endif
+void row_sums(const RowInputs& in, const double* wp, uint32_t begin, uint32_t end,
+              double* __restrict out) {
+  const int32_t* __restrict n = in.n, * __restrict nn = in.nn, * __restrict u = in.u, * __restrict b1 = in.b1, * __restrict b2 = in.b2, * __restrict p = in.p, * __restrict pn = in.pn;
+  const double w0 = wp[0], w1 = wp[1], w2 = wp[2], w3 = wp[3], w4 = wp[4], w5 = wp[5], w6 = wp[6],
+               w7 = wp[7], w8 = wp[8], w9 = wp[9], w10 = wp[10], w11 = wp[11];
+  for (uint32_t i = begin; i < end; ++i) {
+    const double pi = p[i];
+    out[i] = w0 * n[i] + w1 * n[i - 1] + w2 * n[i + 1] + w3 * n[i + 2] + w4 * n[i - 2] +
+             w5 * nn[i] + w6 * u[i] + w7 * u[i - 1] + w8 * b1[i] + w9 * b2[i] +
+             w10 * (pi - p[i - 1]) + w11 * (pi - pn[i]);
+  }
+}
+
+// The row-independent part of the accumulator for columns [first, n2) of an interior row.
+void row_part(const Rows& rw, const Rows* pw, const SplitWeights& sw, const int32_t* zeros,
+              uint32_t first, uint32_t n2, double* out) {
+  RowInputs in{rw.n,
+               rw.nn,
+               rw.u ? rw.u : rw.n,
+               rw.b1 ? rw.b1 : zeros,
+               rw.b2 ? rw.b2 : zeros,
+               pw ? pw->r : zeros,
+               pw ? pw->n : zeros};
+  // Columns whose north-east neighbours wrap around are summed one by one.
+  const uint32_t vec_end = n2 >= first + 2 ? n2 - 2 : first;
+  row_sums(in, sw.w, first, vec_end, out);
+  for (uint32_t i = vec_end; i < n2; ++i) {
+    const uint32_t e1 = i + 1 >= n2 ? i + 1 - n2 : i + 1;
+    const uint32_t e2 = i + 2 >= n2 ? (i + 2 - n2) % n2 : i + 2;
+    const double pi = in.p[i];
+    out[i] = sw.w[0] * in.n[i] + sw.w[1] * in.n[i - 1] + sw.w[2] * in.n[e1] + sw.w[3] * in.n[e2] +
+             sw.w[4] * in.n[i - 2] + sw.w[5] * in.nn[i] + sw.w[6] * in.u[i] +
+             sw.w[7] * in.u[i - 1] + sw.w[8] * in.b1[i] + sw.w[9] * in.b2[i] +
+             sw.w[10] * (pi - in.p[i - 1]) + sw.w[11] * (pi - in.pn[i]);
+  }
+}
+
+inline int64_t row_acc(double part, const int32_t* x, uint32_t i2, const SplitWeights& sw) {
+  return static_cast<int64_t>(part) + sw.w2 * x[i2 - 2] + sw.w3 * x[i2 - 3] +
+         sw.w45 * (int64_t{x[i2 - 4]} + x[i2 - 5]) - sw.s1 * x[i2 - 1];
+}
+
+// First column of the fast path: W5 exists from column 5 on.
+constexpr uint32_t kFastFirst = 5;
+
 // ---- grid decoder ---------------------------------------------------------------------------
 
 // Decodes channel after channel into reused buffers and hands each to `sink(c, q, state)`.
@@ -587,8 +684,11 @@ void decode_grid(std::span<const uint8_t> data, const GridDims& g, std::size_t n
   IntDecoder res(r.block(), kResidualContexts);
   std::vector<uint8_t> rm(g.slice());
   std::vector<int64_t> rrow(g.n2);
-  // Box sums of the last two decoded slices (slice s at ring[s & 1]).
-  std::unique_ptr<int64_t[]> ring(new int64_t[2 * g.slice()]), box_tmp(new int64_t[g.slice()]);
+  std::vector<double> part(g.n2);
+  const std::vector<int32_t> zeros(g.n2, 0);
+  // Box means of the last two decoded slices (slice s at ring[s & 1]).
+  std::unique_ptr<int32_t[]> ring(new int32_t[2 * g.slice()]);
+  std::unique_ptr<double[]> box_tmp(new double[g.slice()]);
   for (std::size_t c = 0; c < nc; ++c) {
     uint8_t* st = sbuf.get();
     if (same[c] == kMaskKnown) std::copy((*known)[c].begin(), (*known)[c].end(), st);
@@ -620,6 +720,7 @@ void decode_grid(std::span<const uint8_t> data, const GridDims& g, std::size_t n
       SliceBoxes bx;
       if (i0 >= 1) bx.b1 = ring.get() + ((i0 - 1) & 1) * g.slice();
       if (i0 >= 2) bx.b2 = ring.get() + (i0 & 1) * g.slice();
+      const SplitWeights sw = split_weights(wt, bx);
       for (uint32_t i1 = 0; i1 < g.n1; ++i1) {
         const Rows rw = rows_at(qc, g, i0, i1, bx);
         const Rows ew = ec ? rows_at(ec, g, i0, i1) : Rows{};
@@ -634,9 +735,13 @@ void decode_grid(std::span<const uint8_t> data, const GridDims& g, std::size_t n
             throw CorruptData("decoded value out of range");
           out[i2] = static_cast<int32_t>(v);
         };
+        // Interior rows of plain slices: the fast path from column kFastFirst on.
+        const bool fast = !scaled && i1 >= 2 && g.n2 > kFastFirst + 2;
+        const uint32_t generic_end = fast ? kFastFirst : g.n2;
+        if (fast) row_part(rw, pp, sw, zeros.data(), kFastFirst, g.n2, part.data());
         if (model == kFraction) {
           // Contexts need the prediction: one pass, cell after cell.
-          for (uint32_t i2 = 0; i2 < g.n2; ++i2) {
+          for (uint32_t i2 = 0; i2 < generic_end; ++i2) {
             if (sr[i2] != kValid) {
               rmr[i2] = 0;
               out[i2] = fill_value(rw, i1, i2);
@@ -662,6 +767,20 @@ void decode_grid(std::span<const uint8_t> data, const GridDims& g, std::size_t n
             rmr[i2] = magnitude(rv);
             store(i2, base + rv);
           }
+          for (uint32_t i2 = generic_end; i2 < g.n2; ++i2) {
+            if (sr[i2] != kValid) {
+              rmr[i2] = 0;
+              out[i2] = out[i2 - 1];
+              if (ec) const_cast<int32_t*>(ew.r)[i2] = ew.r[i2 - 1];
+              continue;
+            }
+            const int64_t acc = row_acc(part[i2], out, i2, sw);
+            const uint32_t e1 = i2 + 1 >= g.n2 ? i2 + 1 - g.n2 : i2 + 1;
+            const int64_t rv =
+                res.get_signed(fraction_context(kActivity.ctx[activity(up, i2, e1)], acc));
+            rmr[i2] = magnitude(rv);
+            store(i2, out[i2 - 1] + (acc >> kWeightShift) + rv);
+          }
           continue;
         }
         // Centred model. Phase 1: the row's residuals (contexts come from the row above).
@@ -682,7 +801,7 @@ void decode_grid(std::span<const uint8_t> data, const GridDims& g, std::size_t n
         }
         // Phase 2: reconstruction.
         const int64_t* rv = rrow.data();
-        for (uint32_t i2 = 0; i2 < g.n2; ++i2) {
+        for (uint32_t i2 = 0; i2 < generic_end; ++i2) {
           if (sr[i2] != kValid) {
             out[i2] = fill_value(rw, i1, i2);
             if (ec) const_cast<int32_t*>(ew.r)[i2] = fill_value(ew, i1, i2);
@@ -697,8 +816,17 @@ void decode_grid(std::span<const uint8_t> data, const GridDims& g, std::size_t n
             pred = interior_prediction<false>(rw, i2, g.n2, wt, nullptr, 0, nullptr, pp);
           store(i2, pred + *rv++);
         }
+        for (uint32_t i2 = generic_end; i2 < g.n2; ++i2) {
+          if (sr[i2] != kValid) {
+            out[i2] = out[i2 - 1];
+            if (ec) const_cast<int32_t*>(ew.r)[i2] = ew.r[i2 - 1];
+            continue;
+          }
+          const int64_t acc = row_acc(part[i2], out, i2, sw);
+          store(i2, out[i2 - 1] + ((acc + (1 << (kWeightShift - 1))) >> kWeightShift) + *rv++);
+        }
       }
-      box_sums(qc + i0 * g.slice(), g.n1, g.n2, ring.get() + (i0 & 1) * g.slice(), box_tmp.get());
+      box_means(qc + i0 * g.slice(), g.n1, g.n2, ring.get() + (i0 & 1) * g.slice(), box_tmp.get());
     }
     sink(c, qc, st);
   }
@@ -793,23 +921,28 @@ double fine_unit(int shift) {
 void smoothed_logs(const int32_t* q, const uint8_t* st, const GridDims& g, double ratio,
                    int32_t* t) {
   const int64_t n2 = g.n2, rad = std::min<int64_t>(kSmoothRadius, (n2 - 1) / 2);
-  // Prefix sums over the row repeated three times, so every window is one difference.
-  std::vector<int64_t> sum(3 * n2 + 1), cnt(3 * n2 + 1);
+  const int64_t width = n2 + 2 * rad;  // the row with rad wrapped columns on either side
+  std::vector<int64_t> sum(width + 1, 0);
+  std::vector<int32_t> cnt(width + 1, 0);
+  double scale[2 * kSmoothRadius + 2] = {};
+  for (int64_t c = 1; c <= 2 * rad + 1; ++c) scale[c] = ratio / static_cast<double>(c);
   for (std::size_t row = 0; row < static_cast<std::size_t>(g.n0) * g.n1; ++row) {
     const int32_t* qr = q + row * g.n2;
     const uint8_t* sr = st + row * g.n2;
-    for (int64_t k = 0; k < 3 * n2; ++k) {
-      const int64_t j = k % n2;
+    for (int64_t k = 0; k < width; ++k) {
+      int64_t j = k - rad;
+      j += j < 0 ? n2 : (j >= n2 ? -n2 : 0);
       const bool ok = sr[j] == kValid;
       sum[k + 1] = sum[k] + (ok ? qr[j] : 0);
       cnt[k + 1] = cnt[k] + (ok ? 1 : 0);
     }
+    int32_t* tr = t + row * g.n2;
     for (int64_t i2 = 0; i2 < n2; ++i2) {
       if (sr[i2] != kValid) continue;
-      const int64_t lo = n2 + i2 - rad, hi = n2 + i2 + rad + 1;
-      const double mean =
-          static_cast<double>(sum[hi] - sum[lo]) / static_cast<double>(cnt[hi] - cnt[lo]);
-      t[row * g.n2 + i2] = static_cast<int32_t>(std::llround(mean * ratio));
+      const int64_t hi = i2 + 2 * rad + 1;
+      const double y = static_cast<double>(sum[hi] - sum[i2]) * scale[cnt[hi] - cnt[i2]];
+      if (!(std::abs(y) < 1e9)) throw CorruptData("sigma scale out of range");
+      tr[i2] = static_cast<int32_t>(y >= 0 ? y + 0.5 : y - 0.5);
     }
   }
 }
