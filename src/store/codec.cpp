@@ -46,6 +46,8 @@ constexpr int kResidualContexts = kFractionContexts + 16 * 4;
 // contexts, or against the prediction's floor with its fractional part in the context (much
 // better for smooth data, whose residuals are mostly below one step).
 constexpr uint8_t kCentred = 0, kFraction = 1;
+// Predictor table contexts: 0 residual model, 1 slice mode, 2 + k tap k's change.
+constexpr int kWeightContexts = 2 + kTaps;
 // Box features: 5 x 5 sums of a previous slice, brought to about one cell's scale (the "box
 // mean", which stays within the int32 range of the cells it sums).
 constexpr int64_t kBoxScale = 2621, kBoxShift = 16;  // 2621 / 2^16 ~ 1 / 25
@@ -449,7 +451,9 @@ std::vector<uint8_t> encode_grid(const GridDims& g, std::vector<std::vector<int3
   w.block(mask.finish());
 
   // Fill invalid cells, fit the per-slice predictors, code residuals.
-  ByteWriter weights;
+  // The predictor table: each slice's mode and weights as changes from the previous slice's.
+  IntEncoder weights(kWeightContexts);
+  std::array<int16_t, kTaps> last_wt{};
   IntEncoder res(kResidualContexts);
   std::vector<int32_t> boxes(g.cells());
   std::vector<double> box_tmp(g.slice());
@@ -490,7 +494,7 @@ std::vector<uint8_t> encode_grid(const GridDims& g, std::vector<std::vector<int3
       hist[m][ctx][sym.symbol]++;
       bits[m] += sym.nbits;
     };
-    ByteWriter slice_weights;
+    std::vector<int16_t> slice_weights;
     for (uint32_t i0 = 0; i0 < g.n0; ++i0) {
       const SliceBoxes bx = boxes_for(i0);
       // Sigma-units grids: each slice predicts either from the neighbours' integers as they are
@@ -504,8 +508,8 @@ std::vector<uint8_t> encode_grid(const GridDims& g, std::vector<std::vector<int3
                  slice_cost(qc, st, g, i0, wt.data(), plain, bx);
         if (scaled) wt = ws;
       }
-      slice_weights.i16(scaled ? 1 : 0);
-      for (auto v : wt) slice_weights.i16(v);
+      slice_weights.push_back(scaled ? 1 : 0);
+      slice_weights.insert(slice_weights.end(), wt.begin(), wt.end());
       for (uint32_t i1 = 0; i1 < g.n1; ++i1) {
         const Rows rw = rows_at(qc, g, i0, i1, bx);
         const Rows pw = prev ? rows_at(prev, g, i0, i1) : Rows{};
@@ -553,12 +557,18 @@ std::vector<uint8_t> encode_grid(const GridDims& g, std::vector<std::vector<int3
       }
     // The fraction model decodes cell after cell (slower): only where it saves noticeably.
     const uint8_t model = bits[kFraction] < 0.98 * bits[kCentred] ? kFraction : kCentred;
-    weights.i16(model);
-    weights.bytes(slice_weights.data());
+    weights.put(0, model);
+    for (std::size_t k = 0; k < slice_weights.size(); k += kTaps + 1) {
+      weights.put(1, static_cast<uint64_t>(slice_weights[k]));
+      for (int t = 0; t < kTaps; ++t) {
+        weights.put_signed(2 + t, int64_t{slice_weights[k + 1 + t]} - last_wt[t]);
+        last_wt[t] = slice_weights[k + 1 + t];
+      }
+    }
     for (std::size_t k = 0; k < ctx_of[model].size(); ++k)
       res.put_signed(ctx_of[model][k], res_of[model][k]);
   }
-  w.block(weights.data());
+  w.block(weights.finish());
   w.block(res.finish());
   return std::move(w.data());
 }
@@ -677,10 +687,8 @@ void decode_grid(std::span<const uint8_t> data, const GridDims& g, std::size_t n
       std::unique_ptr<int32_t[]>(nc > 1 ? new int32_t[g.cells()] : nullptr)};
   std::unique_ptr<uint8_t[]> sbuf(new uint8_t[g.cells()]);
   BinDecoder mask(r.block());
-  const auto wbytes = r.block();
-  if (wbytes.size() != nc * (1 + g.n0 * (kTaps + 1)) * 2)
-    throw CorruptData("predictor table has wrong size");
-  ByteReader wr(wbytes);
+  IntDecoder wr(r.block(), kWeightContexts);
+  std::array<int64_t, kTaps> last_wt{};
   IntDecoder res(r.block(), kResidualContexts);
   std::vector<uint8_t> rm(g.slice());
   std::vector<int64_t> rrow(g.n2);
@@ -709,14 +717,18 @@ void decode_grid(std::span<const uint8_t> data, const GridDims& g, std::size_t n
     int32_t* qc = qbuf[c & 1].get();
     const int32_t* prev = c > 0 ? qbuf[(c - 1) & 1].get() : nullptr;
     int32_t* ec = exps ? (*exps)[c].data() : nullptr;
-    const int16_t model = wr.i16();
+    const uint64_t model = wr.get(0);
     if (model != kCentred && model != kFraction) throw CorruptData("bad residual model");
     for (uint32_t i0 = 0; i0 < g.n0; ++i0) {
-      const int16_t mode = wr.i16();
-      if (mode < 0 || mode > 1 || (mode == 1 && !ec)) throw CorruptData("bad predictor mode");
+      const uint64_t mode = wr.get(1);
+      if (mode > 1 || (mode == 1 && !ec)) throw CorruptData("bad predictor mode");
       const bool scaled = mode == 1;
       int16_t wt[kTaps];
-      for (auto& v : wt) v = wr.i16();
+      for (int t = 0; t < kTaps; ++t) {
+        last_wt[t] += wr.get_signed(2 + t);
+        if (last_wt[t] < -32767 || last_wt[t] > 32767) throw CorruptData("bad predictor weight");
+        wt[t] = static_cast<int16_t>(last_wt[t]);
+      }
       SliceBoxes bx;
       if (i0 >= 1) bx.b1 = ring.get() + ((i0 - 1) & 1) * g.slice();
       if (i0 >= 2) bx.b2 = ring.get() + (i0 & 1) * g.slice();
@@ -831,6 +843,7 @@ void decode_grid(std::span<const uint8_t> data, const GridDims& g, std::size_t n
     sink(c, qc, st);
   }
   res.check_end();
+  wr.check_end();
 }
 
 // ---- channels -------------------------------------------------------------------------------

@@ -29,7 +29,7 @@ namespace gonio {
 
 namespace {
 
-constexpr int kRowWords = 1024;
+constexpr int kRowWords = 16384;  // wide rows: few chunks, little per-row overhead
 const char* const kPayloadChannel = "payload";
 
 uint32_t crc32(const std::vector<uint8_t>& b) {
@@ -382,8 +382,11 @@ void write_store(const std::filesystem::path& path, const StoreContents& sc,
   for (const auto& p : payloads) {
     words.push_back(to_words(p.bytes));
     auto& w = words.back();
-    const int width = static_cast<int>(std::clamp<std::size_t>(w.size(), 1, kRowWords));
-    const int height = static_cast<int>((w.size() + width - 1) / width);
+    // As few rows as kRowWords allows, each as short as the rows can be: padding below one word
+    // per row.
+    const std::size_t n = std::max<std::size_t>(w.size(), 1);
+    const int height = static_cast<int>((n + kRowWords - 1) / kRowWords);
+    const int width = static_cast<int>((n + height - 1) / height);
     w.resize(static_cast<std::size_t>(width) * std::max(height, 1), 0);
     headers.push_back(payload_header(p, width, std::max(height, 1)));
   }

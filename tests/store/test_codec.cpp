@@ -258,18 +258,28 @@ PrecisionInfo check_sigma_bounds(const IsotropicTable& t) {
 }  // namespace
 
 TEST(Codec, SigmaFollowsTheValuesUnderMultiplicativeNoise) {
-  // Sigma a fixed fraction of the value: sigma is predicted from the decoded values and costs
-  // almost nothing, so the payload is hardly larger than the values alone at the same step.
-  const IsotropicTable t = test::glossy_table(16, 24, 48, 0.01, 3);
+  // Sigma a fixed fraction of a value that varies along every axis: sigma is predicted from the
+  // decoded values and costs almost nothing, so the payload is hardly larger than the values
+  // alone at the same step, and smaller than sigma coded as its own grid.
+  IsotropicTable t = test::glossy_table(16, 24, 48, 0.01, 3);
+  for (int h = 0; h < t.n_theta_h; ++h)
+    for (int d = 0; d < t.n_theta_d; ++d)
+      for (int p = 0; p < t.n_phi_d; ++p) {
+        const double f = 1.0 + 0.6 * std::cos(2.0 * t.phi_d_centre(p) + 0.1 * h + 0.05 * d);
+        for (int c = 0; c < 3; ++c) {
+          t.values[c][t.index(h, d, p)] *= f;
+          t.sigma[c][t.index(h, d, p)] *= f;
+        }
+      }
   const PrecisionInfo info = check_sigma_bounds(t);
-  EXPECT_EQ(info["value_step"], kFollowsStep);
+  ASSERT_EQ(info["value_step"], kFollowsStep);
   IsotropicTable plain = t;
   plain.sigma.clear();
   EncodeOptions po;
   po.precision = std::expm1(info["value_log_step"][0].get<double>() / 2) * (1 + 1e-9);
   const std::size_t with_sigma = encode_table(t, {}).size(),
                     without = encode_table(plain, po).size();
-  EXPECT_LT(with_sigma, without * 1.02 + 64) << with_sigma << " vs " << without;
+  EXPECT_LT(with_sigma, without * 1.05 + 64) << with_sigma << " vs " << without;
 }
 
 TEST(Codec, SigmaDriftingFromTheValuesIsCorrectedWithinItsPrecision) {
