@@ -13,6 +13,7 @@
 #include <Eigen/Dense>
 #include <algorithm>
 #include <cmath>
+#include <iterator>
 #include <limits>
 #include <memory>
 #ifdef __linux__
@@ -911,8 +912,51 @@ UnitSteps unit_steps(int shift) {
   return {2.0 * std::log1p(p), kSigmaStepFraction / (1.0 + p), ratio_table(shift)};
 }
 
+// A random-access iterator over f(0), f(1), ...: a vector assigned from it is built in one pass,
+// without zero-filling its storage first.
+template <class F>
+struct Generated {
+  using iterator_category = std::random_access_iterator_tag;
+  using value_type = double;
+  using difference_type = std::ptrdiff_t;
+  using pointer = const double*;
+  using reference = double;
+  const F* f;
+  std::size_t i;
+  double operator*() const { return (*f)(i); }
+  Generated& operator++() {
+    ++i;
+    return *this;
+  }
+  Generated operator++(int) {
+    Generated t = *this;
+    ++i;
+    return t;
+  }
+  Generated& operator--() {
+    --i;
+    return *this;
+  }
+  Generated& operator+=(difference_type d) {
+    i = static_cast<std::size_t>(static_cast<difference_type>(i) + d);
+    return *this;
+  }
+  Generated operator+(difference_type d) const { return Generated(*this) += d; }
+  difference_type operator-(const Generated& o) const {
+    return static_cast<difference_type>(i) - static_cast<difference_type>(o.i);
+  }
+  bool operator==(const Generated& o) const { return i == o.i; }
+  bool operator!=(const Generated& o) const { return i != o.i; }
+};
+
+template <class F>
+void assign_generated(std::vector<double>& out, std::size_t n, const F& f) {
+  out.assign(Generated<F>{&f, 0}, Generated<F>{&f, n});
+}
+
+// exp(q step) at valid cells, 0 at zero cells, `invalid` at invalid ones.
 void dequantise(const int32_t* q, const uint8_t* st, std::size_t n, double step,
-                std::vector<double>& out);
+                std::vector<double>& out, double invalid = -1.0);
 
 // ---- sigma mode 3: sigma follows the values -----------------------------------------------
 // Values are log-quantised with one step per channel (fine enough for every cell's sigma); sigma
@@ -1221,7 +1265,7 @@ void prepare_output(std::vector<double>& out, std::size_t n) {
 
 // Turns log-quantised integers back into values: exp(q * step) from two small tables.
 void dequantise(const int32_t* q, const uint8_t* st, std::size_t n, double step,
-                std::vector<double>& out) {
+                std::vector<double>& out, double invalid) {
   prepare_output(out, n);
   int64_t lo = std::numeric_limits<int64_t>::max(), hi = std::numeric_limits<int64_t>::min();
   for (std::size_t i = 0; i < n; ++i)
@@ -1230,30 +1274,27 @@ void dequantise(const int32_t* q, const uint8_t* st, std::size_t n, double step,
       hi = std::max<int64_t>(hi, q[i]);
     }
   const bool tabulate = lo <= hi && hi - lo < (int64_t{1} << 24);
-  std::vector<double> low_t, high_t;
-  double base = 0;
-  if (tabulate) {
-    low_t.resize(4096);
-    for (int k = 0; k < 4096; ++k) low_t[k] = std::exp(k * step);
-    high_t.resize(static_cast<std::size_t>((hi - lo) >> 12) + 1);
-    for (std::size_t k = 0; k < high_t.size(); ++k)
-      high_t[k] = std::exp(static_cast<double>(k) * 4096.0 * step);
-    base = std::exp(static_cast<double>(lo) * step);
-  }
-  out.resize(n);
-  double* o = out.data();
+  const double special[3] = {0.0, invalid, 0.0};  // by state: valid (unused), invalid, zero
   if (!tabulate) {
-    for (std::size_t i = 0; i < n; ++i)
-      o[i] = st[i] == kValid ? std::exp(q[i] * step) : (st[i] == kZero ? 0.0 : -1.0);
+    assign_generated(out, n, [&](std::size_t i) {
+      return st[i] == kValid ? std::exp(q[i] * step) : special[st[i] < 3 ? st[i] : 1];
+    });
     return;
   }
+  std::vector<double> low_t(4096), high_t(static_cast<std::size_t>((hi - lo) >> 12) + 1);
+  for (int k = 0; k < 4096; ++k) low_t[k] = std::exp(k * step);
+  for (std::size_t k = 0; k < high_t.size(); ++k)
+    high_t[k] = std::exp(static_cast<double>(k) * 4096.0 * step);
+  const double base = std::exp(static_cast<double>(lo) * step);
   const auto range = static_cast<uint32_t>(hi - lo);
-  const double special[3] = {0.0, -1.0, 0.0};  // indexed by state: valid (unused), invalid, zero
-  for (std::size_t i = 0; i < n; ++i) {
+  const double* lt = low_t.data();
+  const double* ht = high_t.data();
+  // Built in one pass: no zero-filling of the output first.
+  assign_generated(out, n, [&](std::size_t i) {
     const uint32_t k = std::min(static_cast<uint32_t>(static_cast<int64_t>(q[i]) - lo), range);
-    const double v = base * high_t[k >> 12] * low_t[k & 4095];
-    o[i] = st[i] == kValid ? v : special[st[i] < 3 ? st[i] : 1];
-  }
+    const double x = base * ht[k >> 12] * lt[k & 4095];
+    return st[i] == kValid ? x : special[st[i] < 3 ? st[i] : 1];
+  });
 }
 
 void decode_planar(ByteReader& r, const GridDims& g, std::size_t nc, uint8_t sigma_mode,
@@ -1315,8 +1356,7 @@ void decode_planar(ByteReader& r, const GridDims& g, std::size_t nc, uint8_t sig
       dequantise(q, st, g.cells(), steps[c], values[c]);
       smoothed_logs(q, st, g, steps[c] / fine, t.get());
       decode_follow(dec, st, t.get(), g.cells(), n.get(), sst.get());
-      dequantise(n.get(), sst.get(), g.cells(), fine, sigma[c]);
-      for (double& v : sigma[c]) v = std::max(v, 0.0);  // invalid cells: no sigma
+      dequantise(n.get(), sst.get(), g.cells(), fine, sigma[c], 0.0);  // invalid: no sigma
     });
     dec.check_end();
     return;
