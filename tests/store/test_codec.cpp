@@ -141,10 +141,15 @@ TEST(Codec, SamplesRoundTripWithinPrecision) {
   }
 }
 
-TEST(Codec, CorruptPayloadsGiveErrorsNotCrashes) {
-  const IsotropicTable t = test::glossy_table(6, 8, 12);
-  const auto good = encode_table(t, {});
-  // Every truncation is detected.
+namespace {
+
+constexpr const char* kFollowsStep =
+    "one log step per channel, at most a quarter of every cell's sigma";
+constexpr const char* kUnitsStep = "a quarter of each cell's kept sigma";
+
+// Truncations of a good table payload are all detected; flipped bits give a clean error or a
+// table of the declared shape (the store file's checksum catches the rest).
+void expect_corruption_handled(const std::vector<uint8_t>& good, const IsotropicTable& shape) {
   for (std::size_t n = 0; n < good.size(); n += std::max<std::size_t>(1, good.size() / 97)) {
     std::vector<uint8_t> cut(good.begin(), good.begin() + static_cast<std::ptrdiff_t>(n));
     EXPECT_THROW(decode_isotropic_table(cut, "cut.exr"), Error) << n;
@@ -154,7 +159,6 @@ TEST(Codec, CorruptPayloadsGiveErrorsNotCrashes) {
   } catch (const Error& e) {
     EXPECT_NE(std::string(e.what()).find("cut.exr"), std::string::npos);
   }
-  // Flipped bits: either a clean error or a decoded table of the declared shape.
   std::mt19937 rng(1);
   int errors = 0;
   for (int k = 0; k < 300; ++k) {
@@ -162,18 +166,57 @@ TEST(Codec, CorruptPayloadsGiveErrorsNotCrashes) {
     bad[rng() % bad.size()] ^= static_cast<uint8_t>(1u << (rng() % 8));
     try {
       const auto b = decode_isotropic_table(bad, "flip");
-      EXPECT_EQ(b.values.size(), 3u);
+      ASSERT_EQ(b.values.size(), 3u);
+      ASSERT_EQ(b.values[0].size(), shape.cells());
+      ASSERT_EQ(b.sigma.size(), shape.sigma.size());
+      for (const auto& sg : b.sigma)
+        for (double v : sg) ASSERT_GE(v, 0.0);
     } catch (const Error&) {
       ++errors;
     }
   }
-  EXPECT_GT(errors, 100);  // the store file's checksum catches the rest
+  EXPECT_GT(errors, 100);
+}
+
+}  // namespace
+
+TEST(Codec, CorruptPayloadsGiveErrorsNotCrashes) {
+  const IsotropicTable t = test::glossy_table(6, 8, 12);
+  const auto good = encode_table(t, {});
+  expect_corruption_handled(good, t);
   // Absurd dimensions are refused before allocating.
   auto huge = good;
   for (int k = 5; k < 17; ++k) huge[k] = 0xff;
   huge[7] = 0;
   huge[8] = 0;
   EXPECT_THROW(decode_isotropic_table(huge, "huge"), Error);
+}
+
+TEST(Codec, CorruptPayloadsWithSigmaGiveErrorsNotCrashes) {
+  // Sigma following the values (sigma mode 3) and in its own grid (mode 2).
+  IsotropicTable follows = test::glossy_table(6, 8, 16, 0.01, 3);
+  for (std::size_t i = 0; i < follows.cells(); ++i)
+    for (int c = 0; c < 3; ++c) {
+      const double k = 1.0 + 0.6 * std::cos(0.4 * static_cast<double>(i % 16) + 0.01 * i);
+      follows.values[c][i] *= k;
+      follows.sigma[c][i] *= k;
+    }
+  IsotropicTable units = test::glossy_table(6, 8, 16);
+  units.sigma.assign(3, std::vector<double>(units.cells(), 0.0));
+  std::mt19937_64 rng(4);
+  std::normal_distribution<double> g(0, 1);
+  for (int c = 0; c < 3; ++c)
+    for (std::size_t i = 0; i < units.cells(); ++i)
+      if (units.values[c][i] > 0) {
+        units.sigma[c][i] = 0.01;
+        units.values[c][i] = std::max(1e-6, units.values[c][i] + 0.01 * g(rng));
+      }
+  for (const IsotropicTable* t : {&follows, &units}) {
+    PrecisionInfo info;
+    const auto good = encode_table(*t, {}, &info);
+    EXPECT_EQ(info["value_step"], t == &follows ? kFollowsStep : kUnitsStep);
+    expect_corruption_handled(good, *t);
+  }
 }
 
 TEST(Codec, SampleCountMustBeJustified) {
@@ -220,10 +263,6 @@ TEST(Codec, ConstantMerlTableCodesTinyAndDecodes) {
 }
 
 namespace {
-
-constexpr const char* kFollowsStep =
-    "one log step per channel, at most a quarter of every cell's sigma";
-constexpr const char* kUnitsStep = "a quarter of each cell's kept sigma";
 
 // Every value within sigma/8 of the input and every kept sigma within the precision the encoder
 // reports (zero where the input's is zero); returns the encoder's report.
