@@ -651,10 +651,24 @@ void row_part(const Rows& rw, const Rows* pw, const SplitWeights& sw, const int3
   }
 }
 
-inline int64_t row_acc(double part, const int32_t* x, uint32_t i2, const SplitWeights& sw) {
-  return static_cast<int64_t>(part) + sw.w2 * x[i2 - 2] + sw.w3 * x[i2 - 3] +
-         sw.w45 * (int64_t{x[i2 - 4]} + x[i2 - 5]) - sw.s1 * x[i2 - 1];
-}
+// The current row's last five values (W1 .. W5) and the accumulator they complete.
+struct Recent {
+  int64_t w1, w2, w3, w4, w5;
+  Recent(const int32_t* out, uint32_t i2)
+      : w1(out[i2 - 1]), w2(out[i2 - 2]), w3(out[i2 - 3]), w4(out[i2 - 4]), w5(out[i2 - 5]) {}
+  // Takes a value already checked to be in the int32 range.
+  int32_t push(int64_t v) {
+    w5 = w4;
+    w4 = w3;
+    w3 = w2;
+    w2 = w1;
+    w1 = v;
+    return static_cast<int32_t>(v);
+  }
+  int64_t acc(double part, const SplitWeights& sw) const {
+    return static_cast<int64_t>(part) + sw.w2 * w2 + sw.w3 * w3 + sw.w45 * (w4 + w5) - sw.s1 * w1;
+  }
+};
 
 // First column of the fast path: W5 exists from column 5 on.
 constexpr uint32_t kFastFirst = 5;
@@ -780,19 +794,25 @@ void decode_grid(std::span<const uint8_t> data, const GridDims& g, std::size_t n
             rmr[i2] = magnitude(rv);
             store(i2, base + rv);
           }
-          for (uint32_t i2 = generic_end; i2 < g.n2; ++i2) {
-            if (sr[i2] != kValid) {
-              rmr[i2] = 0;
-              out[i2] = out[i2 - 1];
-              if (ec) const_cast<int32_t*>(ew.r)[i2] = ew.r[i2 - 1];
-              continue;
+          // The last five values ride in registers: the next prediction waits on the last one.
+          if (fast) {
+            Recent x(out, kFastFirst);
+            for (uint32_t i2 = generic_end; i2 < g.n2; ++i2) {
+              if (sr[i2] != kValid) {
+                rmr[i2] = 0;
+                out[i2] = x.push(x.w1);
+                if (ec) const_cast<int32_t*>(ew.r)[i2] = ew.r[i2 - 1];
+                continue;
+              }
+              const int64_t acc = x.acc(part[i2], sw);
+              const uint32_t e1 = i2 + 1 >= g.n2 ? i2 + 1 - g.n2 : i2 + 1;
+              const int64_t rv =
+                  res.get_signed(fraction_context(kActivity.ctx[activity(up, i2, e1)], acc));
+              rmr[i2] = magnitude(rv);
+              const int64_t v = x.w1 + (acc >> kWeightShift) + rv;
+              store(i2, v);
+              x.push(v);
             }
-            const int64_t acc = row_acc(part[i2], out, i2, sw);
-            const uint32_t e1 = i2 + 1 >= g.n2 ? i2 + 1 - g.n2 : i2 + 1;
-            const int64_t rv =
-                res.get_signed(fraction_context(kActivity.ctx[activity(up, i2, e1)], acc));
-            rmr[i2] = magnitude(rv);
-            store(i2, out[i2 - 1] + (acc >> kWeightShift) + rv);
           }
           continue;
         }
@@ -829,14 +849,19 @@ void decode_grid(std::span<const uint8_t> data, const GridDims& g, std::size_t n
             pred = interior_prediction<false>(rw, i2, g.n2, wt, nullptr, 0, nullptr, pp);
           store(i2, pred + *rv++);
         }
-        for (uint32_t i2 = generic_end; i2 < g.n2; ++i2) {
-          if (sr[i2] != kValid) {
-            out[i2] = out[i2 - 1];
-            if (ec) const_cast<int32_t*>(ew.r)[i2] = ew.r[i2 - 1];
-            continue;
+        if (fast) {
+          Recent x(out, kFastFirst);
+          for (uint32_t i2 = generic_end; i2 < g.n2; ++i2) {
+            if (sr[i2] != kValid) {
+              out[i2] = x.push(x.w1);
+              if (ec) const_cast<int32_t*>(ew.r)[i2] = ew.r[i2 - 1];
+              continue;
+            }
+            const int64_t acc = x.acc(part[i2], sw);
+            const int64_t v = x.w1 + ((acc + (1 << (kWeightShift - 1))) >> kWeightShift) + *rv++;
+            store(i2, v);
+            x.push(v);
           }
-          const int64_t acc = row_acc(part[i2], out, i2, sw);
-          store(i2, out[i2 - 1] + ((acc + (1 << (kWeightShift - 1))) >> kWeightShift) + *rv++);
         }
       }
       box_means(qc + i0 * g.slice(), g.n1, g.n2, ring.get() + (i0 & 1) * g.slice(), box_tmp.get());
