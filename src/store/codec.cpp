@@ -38,6 +38,9 @@ constexpr int kNeighbourTaps = 10;                // W2 .. UW as differences fro
 constexpr int kSpatialTaps = kNeighbourTaps + 3;  // + W4 + W5, and the two previous slices' boxes
 constexpr int kTaps = kSpatialTaps + 2;           // + two from the previous channel
 constexpr int kWeightShift = 12;
+// A slice's predictor is fitted on about this many cells (a regular subsample of larger slices):
+// they fix 15 weights as well as all the cells do, at a fraction of the encoding time.
+constexpr std::size_t kTrainingCells = 3000;
 // Residual contexts: 0..15 activity ("centred" residual model), 16 edge cells, then 64 for the
 // "fraction" model: activity (16) x the prediction's fractional part (4).
 constexpr int kEdgeContext = 16;
@@ -311,11 +314,13 @@ std::array<int16_t, kTaps> fit_weights(const int32_t* q, const uint8_t* st, cons
   std::vector<Eigen::Matrix<double, kTaps, 1>> xs;
   std::vector<double> ts;
   const std::size_t base = i0 * g.slice();
+  const uint32_t stride =
+      static_cast<uint32_t>(std::max<std::size_t>(1, g.slice() / kTrainingCells));
   for (uint32_t i1 = 2; i1 < g.n1; ++i1) {
     const Rows w = rows_at(q, g, i0, i1, bx);
     const uint8_t* sr = st + base + static_cast<std::size_t>(i1) * g.n2;
     for (uint32_t i2 = 3; i2 < g.n2; ++i2) {
-      if (sr[i2] != kValid) continue;
+      if (sr[i2] != kValid || (i1 * 3 + i2) % stride != 0) continue;
       // Train only where the neighbourhood holds real values.
       const uint8_t* sn = sr - g.n2;
       const uint32_t e1 = (i2 + 1) % g.n2, e2 = (i2 + 2) % g.n2;
