@@ -1,13 +1,13 @@
 // Compact encodings of tables and scattered samples (see codec.hpp and docs/store-format.md).
 //
-// Tables: each channel is quantised in the log domain (uniform steps bound the relative error),
-// then a 3D integer grid (slices x rows x periodic columns) is coded by a per-slice least-squares
-// linear predictor over ten causal neighbours and the previous channel's local steps, with
-// residuals entropy-coded by rANS in contexts chosen from the neighbouring residual magnitudes.
-// Validity (valid / invalid / zero) is coded first by an adaptive binary range coder; invalid cells
-// are filled deterministically so the predictor always sees values. Values with sigma are coded in
-// quarter steps of their own kept sigma; there a slice may predict from neighbours rescaled to the
-// cell's own step.
+// Tables: each channel is quantised (in the log domain, or in quarter steps of each cell's own
+// sigma), then a 3D integer grid (slices x rows x periodic columns) is coded by a per-slice
+// least-squares linear predictor over causal neighbours, smoothed boxes of the two previous
+// slices and the previous channel's local steps, with residuals entropy-coded by rANS in contexts
+// chosen from the neighbouring residual magnitudes (and, for smooth data, the prediction's
+// fractional part). Validity (valid / invalid / zero) is coded first by an adaptive binary range
+// coder; invalid cells are filled deterministically so the predictor always sees values. Sigma is
+// either its own grid or predicted from the decoded values and corrected where it drifts.
 #include "gonio/store/codec.hpp"
 
 #include <Eigen/Dense>

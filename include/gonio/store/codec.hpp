@@ -18,8 +18,8 @@ namespace gonio {
 inline constexpr double kDefaultPrecision = 1e-4;   // max relative error without sigma
 inline constexpr double kDefaultAngleStep = 1e-6;   // radians
 inline constexpr double kSigmaStepFraction = 0.25;  // value step <= sigma / 4
-// Sigma itself is kept to this relative precision or better (1/16 to 1/64, whichever codes the
-// table smaller; 1/64 for scattered samples).
+// Sigma itself is kept to this relative precision or better (1/16 to 1/64 in tables, chosen by
+// the payload size; 1/64 for scattered samples).
 inline constexpr double kSigmaRelativePrecision = 1.0 / 16;
 
 struct EncodeOptions {
@@ -28,8 +28,9 @@ struct EncodeOptions {
 };
 
 // What an encoding keeps: one JSON object per payload (also written into the store file).
-// Keys: "value_max_relative_error" (per channel), "sigma_step_fraction" (when sigma decides),
-// "angle_step_rad", "sigma_relative_precision".
+// Keys: "value_max_relative_error" (per channel), "value_log_step" (per channel, where values are
+// log-quantised), "value_step" (how sigma set the steps), "declared_precision",
+// "sigma_step_fraction" (when sigma decides), "sigma_relative_precision", "angle_step_rad".
 using PrecisionInfo = nlohmann::json;
 
 std::vector<uint8_t> encode_table(const IsotropicTable& table, const EncodeOptions& opts,
