@@ -38,6 +38,9 @@ constexpr int kNeighbourTaps = 10;                // W2 .. UW as differences fro
 constexpr int kSpatialTaps = kNeighbourTaps + 3;  // + W4 + W5, and the two previous slices' boxes
 constexpr int kTaps = kSpatialTaps + 2;           // + two from the previous channel
 constexpr int kWeightShift = 12;
+// Table payloads' rANS probabilities are scaled to 2^14 (sample payloads keep 2^12): finer
+// probabilities for the very skewed residuals of smooth tables.
+constexpr int kTableProbBits = 14;
 // A slice's predictor is fitted on about this many cells (a regular subsample of larger slices):
 // they fix 15 weights as well as all the cells do, at a fraction of the encoding time.
 constexpr std::size_t kTrainingCells = 3000;
@@ -458,9 +461,9 @@ std::vector<uint8_t> encode_grid(const GridDims& g, std::vector<std::vector<int3
 
   // Fill invalid cells, fit the per-slice predictors, code residuals.
   // The predictor table: each slice's mode and weights as changes from the previous slice's.
-  IntEncoder weights(kWeightContexts);
+  IntEncoder weights(kWeightContexts, kTableProbBits);
   std::array<int16_t, kTaps> last_wt{};
-  IntEncoder res(kResidualContexts);
+  IntEncoder res(kResidualContexts, kTableProbBits);
   std::vector<int32_t> boxes(g.cells());
   std::vector<double> box_tmp(g.slice());
   for (std::size_t c = 0; c < nc; ++c) {
@@ -707,9 +710,9 @@ void decode_grid(std::span<const uint8_t> data, const GridDims& g, std::size_t n
       std::unique_ptr<int32_t[]>(nc > 1 ? new int32_t[g.cells()] : nullptr)};
   std::unique_ptr<uint8_t[]> sbuf(new uint8_t[g.cells()]);
   BinDecoder mask(r.block());
-  IntDecoder wr(r.block(), kWeightContexts);
+  IntDecoder wr(r.block(), kWeightContexts, kTableProbBits);
   std::array<int64_t, kTaps> last_wt{};
-  IntDecoder res(r.block(), kResidualContexts);
+  IntDecoder res(r.block(), kResidualContexts, kTableProbBits);
   std::vector<uint8_t> rm(g.slice());
   std::vector<int64_t> rrow(g.n2);
   std::vector<double> part(g.n2);
@@ -1190,7 +1193,7 @@ void encode_planar(ByteWriter& w, const GridDims& g, const std::vector<std::vect
     std::vector<std::vector<uint8_t>> streams;
     for (int shift = kSigmaPrecisionShift; shift <= kSigmaPrecisionShift + 2; ++shift) {
       const double fine = fine_unit(shift);
-      IntEncoder enc(kFollowContexts);
+      IntEncoder enc(kFollowContexts, kTableProbBits);
       for (std::size_t c = 0; c < nc; ++c) {
         smoothed_logs(q[c].data(), st[c].data(), g, steps[c] / fine, t.data());
         encode_follow(enc, sigma[c], st[c].data(), t.data(), g.cells(), fine);
@@ -1377,7 +1380,7 @@ void decode_planar(ByteReader& r, const GridDims& g, std::size_t nc, uint8_t sig
   }
   if (sigma_mode == kSigmaFollows) {
     const auto value_grid = r.block();
-    IntDecoder dec(r.block(), kFollowContexts);
+    IntDecoder dec(r.block(), kFollowContexts, kTableProbBits);
     const double fine = fine_unit(follow_shift);
     std::unique_ptr<int32_t[]> t(new int32_t[g.cells()]), n(new int32_t[g.cells()]);
     std::unique_ptr<uint8_t[]> sst(new uint8_t[g.cells()]);

@@ -5,30 +5,30 @@
 
 namespace gonio::store_detail {
 
-FrequencyTable normalise_counts(const std::array<uint64_t, kAlphabet>& counts) {
+FrequencyTable normalise_counts(const std::array<uint64_t, kAlphabet>& counts, uint32_t scale) {
   FrequencyTable t;
   uint64_t total = 0;
   for (auto c : counts) total += c;
   if (total == 0) {
-    t.freq[0] = kProbScale;
+    t.freq[0] = scale;
   } else {
     uint64_t sum = 0;
     for (int s = 0; s < kAlphabet; ++s) {
       if (counts[s] == 0) continue;
-      const uint64_t f = std::max<uint64_t>(1, (counts[s] * kProbScale + total / 2) / total);
+      const uint64_t f = std::max<uint64_t>(1, (counts[s] * scale + total / 2) / total);
       t.freq[s] = static_cast<uint32_t>(f);
       sum += f;
     }
     // Fix the total: adjust the most frequent symbols, never dropping one below 1.
-    while (sum != kProbScale) {
+    while (sum != scale) {
       int best = 0;
       for (int s = 1; s < kAlphabet; ++s)
         if (t.freq[s] > t.freq[best]) best = s;
-      if (sum < kProbScale) {
-        t.freq[best] += static_cast<uint32_t>(kProbScale - sum);
-        sum = kProbScale;
+      if (sum < scale) {
+        t.freq[best] += static_cast<uint32_t>(scale - sum);
+        sum = scale;
       } else {
-        const uint64_t excess = sum - kProbScale;
+        const uint64_t excess = sum - scale;
         const uint64_t take = std::min<uint64_t>(excess, t.freq[best] - 1);
         t.freq[best] -= static_cast<uint32_t>(std::max<uint64_t>(take, 1));
         sum -= std::max<uint64_t>(take, 1);
@@ -51,18 +51,18 @@ void write_table(ByteWriter& w, const FrequencyTable& t) {
   for (int s = 0; s < n; ++s) w.varint(t.freq[s]);
 }
 
-FrequencyTable read_table(ByteReader& r) {
+FrequencyTable read_table(ByteReader& r, uint32_t scale) {
   FrequencyTable t;
   const int n = r.u8();
   if (n > kAlphabet) throw CorruptData("frequency table has too many symbols");
   uint64_t sum = 0;
   for (int s = 0; s < n; ++s) {
     const uint64_t f = r.varint();
-    if (f > kProbScale) throw CorruptData("frequency out of range");
+    if (f > scale) throw CorruptData("frequency out of range");
     t.freq[s] = static_cast<uint32_t>(f);
     sum += f;
   }
-  if (sum != kProbScale) throw CorruptData("frequency table does not sum to the scale");
+  if (sum != scale) throw CorruptData("frequency table does not sum to the scale");
   uint32_t start = 0;
   for (int s = 0; s < kAlphabet; ++s) {
     t.start[s] = start;
@@ -74,7 +74,8 @@ FrequencyTable read_table(ByteReader& r) {
 std::vector<uint8_t> IntEncoder::finish() {
   std::vector<FrequencyTable> tables;
   tables.reserve(counts_.size());
-  for (const auto& c : counts_) tables.push_back(normalise_counts(c));
+  const auto scale = uint32_t{1} << prob_bits_;
+  for (const auto& c : counts_) tables.push_back(normalise_counts(c, scale));
 
   std::vector<uint8_t> rev;
   rev.reserve(sym_.size() / 2 + 16);
@@ -84,12 +85,12 @@ std::vector<uint8_t> IntEncoder::finish() {
     uint32_t& x = xs[i & 1];
     const FrequencyTable& t = tables[ctx_[i]];
     const uint32_t f = t.freq[sym_[i]];
-    const uint32_t x_max = ((IntDecoder::kRansL >> kProbBits) << 8) * f;
+    const uint32_t x_max = ((IntDecoder::kRansL >> prob_bits_) << 8) * f;
     while (x >= x_max) {
       rev.push_back(static_cast<uint8_t>(x & 0xff));
       x >>= 8;
     }
-    x = ((x / f) << kProbBits) + (x % f) + t.start[sym_[i]];
+    x = ((x / f) << prob_bits_) + (x % f) + t.start[sym_[i]];
   }
   for (int st = 1; st >= 0; --st)
     for (int k = 3; k >= 0; --k) rev.push_back(static_cast<uint8_t>(xs[st] >> (8 * k)));
@@ -103,15 +104,16 @@ std::vector<uint8_t> IntEncoder::finish() {
   return std::move(w.data());
 }
 
-IntDecoder::IntDecoder(std::span<const uint8_t> data, int contexts) : bits_({}) {
+IntDecoder::IntDecoder(std::span<const uint8_t> data, int contexts, int prob_bits)
+    : prob_bits_(prob_bits), slot_mask_((uint32_t{1} << prob_bits) - 1), bits_({}) {
   ByteReader r(data);
   const uint64_t n = r.varint();
   if (n != static_cast<uint64_t>(contexts)) throw CorruptData("unexpected number of contexts");
   tables_.reserve(contexts);
-  for (int c = 0; c < contexts; ++c) tables_.push_back(read_table(r));
-  slot_sym_.resize(static_cast<std::size_t>(contexts) << kProbBits);
+  for (int c = 0; c < contexts; ++c) tables_.push_back(read_table(r, slot_mask_ + 1));
+  slot_sym_.resize(static_cast<std::size_t>(contexts) << prob_bits_);
   for (int c = 0; c < contexts; ++c) {
-    uint8_t* out = slot_sym_.data() + (static_cast<std::size_t>(c) << kProbBits);
+    uint8_t* out = slot_sym_.data() + (static_cast<std::size_t>(c) << prob_bits_);
     for (int s = 0; s < kAlphabet; ++s)
       std::fill(out + tables_[c].start[s], out + tables_[c].start[s] + tables_[c].freq[s],
                 static_cast<uint8_t>(s));

@@ -218,15 +218,17 @@ struct FrequencyTable {
   std::array<uint32_t, kAlphabet> start{};
 };
 
-// Scales counts to sum kProbScale, every present symbol keeping a non-zero frequency.
-FrequencyTable normalise_counts(const std::array<uint64_t, kAlphabet>& counts);
+// Scales counts to sum `scale`, every present symbol keeping a non-zero frequency.
+FrequencyTable normalise_counts(const std::array<uint64_t, kAlphabet>& counts, uint32_t scale);
 void write_table(ByteWriter& w, const FrequencyTable& t);
-FrequencyTable read_table(ByteReader& r);
+FrequencyTable read_table(ByteReader& r, uint32_t scale);
 
 // Encodes (context, value) pairs: symbols through rANS, extra bits into a raw stream.
 class IntEncoder {
  public:
-  explicit IntEncoder(int contexts) : counts_(contexts) {}
+  // Probabilities are scaled to 2^prob_bits (at most 16).
+  explicit IntEncoder(int contexts, int prob_bits = kProbBits)
+      : counts_(contexts), prob_bits_(prob_bits) {}
   void put(int ctx, uint64_t z) {
     const SymbolCode s = symbol_of(z);
     ctx_.push_back(static_cast<uint8_t>(ctx));
@@ -240,6 +242,7 @@ class IntEncoder {
 
  private:
   std::vector<std::array<uint64_t, kAlphabet>> counts_;
+  int prob_bits_;
   std::vector<uint8_t> ctx_, sym_;
   BitWriter bits_;
 };
@@ -247,15 +250,15 @@ class IntEncoder {
 class IntDecoder {
  public:
   // Parses the tables; throws CorruptData on malformed input.
-  IntDecoder(std::span<const uint8_t> data, int contexts);
+  IntDecoder(std::span<const uint8_t> data, int contexts, int prob_bits = kProbBits);
   // Symbols alternate between two rANS states so consecutive decodes can overlap.
   [[gnu::always_inline]] uint64_t get(int ctx) {
     uint32_t& x = x_[which_];
     which_ ^= 1;
-    const uint32_t slot = x & (kProbScale - 1);
-    const uint32_t s = slot_sym_[(static_cast<std::size_t>(ctx) << kProbBits) | slot];
+    const uint32_t slot = x & slot_mask_;
+    const uint32_t s = slot_sym_[(static_cast<std::size_t>(ctx) << prob_bits_) | slot];
     const FrequencyTable& t = tables_[ctx];
-    x = t.freq[s] * (x >> kProbBits) + slot - t.start[s];
+    x = t.freq[s] * (x >> prob_bits_) + slot - t.start[s];
     while (x < kRansL) {
       if (pos_ < rans_.size()) {
         x = (x << 8) | rans_[pos_++];
@@ -277,6 +280,8 @@ class IntDecoder {
 
  private:
   std::vector<FrequencyTable> tables_;
+  int prob_bits_;
+  uint32_t slot_mask_;
   std::vector<uint8_t> slot_sym_;
   std::span<const uint8_t> rans_;
   std::size_t pos_ = 0;
