@@ -296,6 +296,34 @@ PrecisionInfo check_sigma_bounds(const IsotropicTable& t) {
 
 }  // namespace
 
+TEST(Codec, NarrowTablesRoundTripThroughTheGenericDecoder) {
+  // Up to 7 columns every cell takes the decoder's per-cell path (the row-at-a-time one needs
+  // more): a slowly varying table (residuals below one step: the fraction residual model), a
+  // glossy one, and a noisy one with sigma.
+  const auto round_trip = [](const IsotropicTable& t, double precision) {
+    EncodeOptions o;
+    o.precision = precision;
+    const IsotropicTable back = decode_isotropic_table(encode_table(t, o), "narrow");
+    for (int c = 0; c < 3; ++c)
+      for (std::size_t i = 0; i < t.cells(); ++i) {
+        const double a = t.values[c][i];
+        ASSERT_EQ(cell_valid(a), cell_valid(back.values[c][i])) << t.n_phi_d << " " << i;
+        if (a > 0) {
+          ASSERT_LE(std::abs(back.values[c][i] - a), a * precision) << t.n_phi_d << " " << i;
+        }
+      }
+  };
+  for (int np : {1, 2, 5, 7}) {
+    IsotropicTable gentle = IsotropicTable::make(rgb_channels(), 20, 24, np);
+    for (int c = 0; c < 3; ++c)
+      for (std::size_t i = 0; i < gentle.cells(); ++i)
+        gentle.values[c][i] = 0.3 + 0.1 * c + 0.1 * std::sin(0.002 * static_cast<double>(i));
+    round_trip(gentle, 1e-2);
+    round_trip(test::glossy_table(12, 16, np), 2.5e-4);
+    check_sigma_bounds(test::glossy_table(12, 16, np, 0.01, 7));
+  }
+}
+
 TEST(Codec, SigmaFollowsTheValuesUnderMultiplicativeNoise) {
   // Sigma a fixed fraction of a value that varies along every axis: sigma is predicted from the
   // decoded values and costs almost nothing, so the payload is hardly larger than the values
