@@ -53,6 +53,8 @@ constexpr int kResidualContexts = kFractionContexts + 16 * 4;
 // contexts, or against the prediction's floor with its fractional part in the context (much
 // better for smooth data, whose residuals are mostly below one step).
 constexpr uint8_t kCentred = 0, kFraction = 1;
+// Added to a channel's residual model when its edge cells use the smoothed edge predictor.
+constexpr uint8_t kSmoothedEdges = 2;
 // Predictor table contexts: 0 residual model, 1 slice mode, 2 + k tap k's change.
 constexpr int kWeightContexts = 2 + kTaps;
 // Box features: 5 x 5 sums of a previous slice, brought to about one cell's scale (the "box
@@ -266,6 +268,17 @@ inline int64_t edge_prediction(const Rows& w, uint32_t i1, uint32_t i2) {
   if (i2 >= 2) return 2 * int64_t{w.r[i2 - 1]} - w.r[i2 - 2];
   if (i2 == 1) return w.r[0];
   return 0;
+}
+
+// The edge predictor for noisy grids: the current row's west (or north) neighbour plus the step
+// between the same cells of the previous slice's box means, which carry little noise. Slices
+// without a previous one use the plane predictor.
+inline int64_t edge_prediction(const Rows& w, uint32_t i1, uint32_t i2, uint32_t n2,
+                               bool smoothed) {
+  if (!smoothed || !w.b1) return edge_prediction(w, i1, i2);
+  if (i2 >= 1) return int64_t{w.r[i2 - 1]} + w.b1[i2] - w.b1[i2 - 1];
+  if (i1 >= 1) return int64_t{w.n[0]} + w.b1[0] - w.b1[static_cast<std::ptrdiff_t>(0) - n2];
+  return w.b1[0];
 }
 
 inline int32_t fill_value(const Rows& w, uint32_t i1, uint32_t i2) {
@@ -503,6 +516,20 @@ std::vector<uint8_t> encode_grid(const GridDims& g, std::vector<std::vector<int3
       hist[m][ctx][sym.symbol]++;
       bits[m] += sym.nbits;
     };
+    // The edge predictor: plane (smooth data) or smoothed (noisy data), whichever costs less.
+    double edge_cost[2] = {0, 0};
+    for (uint32_t i0 = 1; i0 < g.n0; ++i0)
+      for (uint32_t i1 = 0; i1 < g.n1; ++i1) {
+        const Rows rw = rows_at(qc, g, i0, i1, boxes_for(i0));
+        const uint8_t* sr = st + i0 * g.slice() + static_cast<std::size_t>(i1) * g.n2;
+        for (uint32_t i2 = 0; i2 < g.n2 && !interior(i1, i2); ++i2) {
+          if (sr[i2] != kValid) continue;
+          for (int m = 0; m < 2; ++m)
+            edge_cost[m] += std::log2(1.0 + static_cast<double>(std::abs(
+                                                rw.r[i2] - edge_prediction(rw, i1, i2, g.n2, m))));
+        }
+      }
+    const bool smoothed_edges = edge_cost[1] < edge_cost[0];
     std::vector<int16_t> slice_weights;
     for (uint32_t i0 = 0; i0 < g.n0; ++i0) {
       const SliceBoxes bx = boxes_for(i0);
@@ -532,7 +559,7 @@ std::vector<uint8_t> encode_grid(const GridDims& g, std::vector<std::vector<int3
             continue;
           }
           if (!interior(i1, i2)) {
-            const int64_t r = int64_t{rw.r[i2]} - edge_prediction(rw, i1, i2);
+            const int64_t r = int64_t{rw.r[i2]} - edge_prediction(rw, i1, i2, g.n2, smoothed_edges);
             for (int m = 0; m < 2; ++m) {
               record(m, kEdgeContext, r);
               rmr[m][i2] = magnitude(r);
@@ -566,7 +593,7 @@ std::vector<uint8_t> encode_grid(const GridDims& g, std::vector<std::vector<int3
       }
     // The fraction model decodes cell after cell (slower): only where it saves noticeably.
     const uint8_t model = bits[kFraction] < 0.98 * bits[kCentred] ? kFraction : kCentred;
-    weights.put(0, model);
+    weights.put(0, model | (smoothed_edges ? kSmoothedEdges : 0));
     for (std::size_t k = 0; k < slice_weights.size(); k += kTaps + 1) {
       weights.put(1, static_cast<uint64_t>(slice_weights[k]));
       for (int t = 0; t < kTaps; ++t) {
@@ -740,8 +767,10 @@ void decode_grid(std::span<const uint8_t> data, const GridDims& g, std::size_t n
     int32_t* qc = qbuf[c & 1].get();
     const int32_t* prev = c > 0 ? qbuf[(c - 1) & 1].get() : nullptr;
     int32_t* ec = exps ? (*exps)[c].data() : nullptr;
-    const uint64_t model = wr.get(0);
-    if (model != kCentred && model != kFraction) throw CorruptData("bad residual model");
+    const uint64_t flags = wr.get(0);
+    if (flags > (kFraction | kSmoothedEdges)) throw CorruptData("bad residual model");
+    const uint64_t model = flags & kFraction;
+    const bool smoothed_edges = (flags & kSmoothedEdges) != 0;
     for (uint32_t i0 = 0; i0 < g.n0; ++i0) {
       const uint64_t mode = wr.get(1);
       if (mode > 1 || (mode == 1 && !ec)) throw CorruptData("bad predictor mode");
@@ -786,7 +815,7 @@ void decode_grid(std::span<const uint8_t> data, const GridDims& g, std::size_t n
             int64_t base;
             int ctx;
             if (!interior(i1, i2)) {
-              base = edge_prediction(rw, i1, i2);
+              base = edge_prediction(rw, i1, i2, g.n2, smoothed_edges);
               ctx = kEdgeContext;
             } else {
               int64_t w1, acc;
@@ -850,7 +879,7 @@ void decode_grid(std::span<const uint8_t> data, const GridDims& g, std::size_t n
           }
           int64_t pred;
           if (!interior(i1, i2))
-            pred = edge_prediction(rw, i1, i2);
+            pred = edge_prediction(rw, i1, i2, g.n2, smoothed_edges);
           else if (scaled)
             pred = interior_prediction<true>(rw, i2, g.n2, wt, &ew, ew.r[i2], ratio, pp);
           else
