@@ -76,23 +76,17 @@ inline IsotropicTable tabulate(const Material& m, double noise, unsigned seed) {
   if (noise > 0) t.sigma.assign(3, std::vector<double>(t.cells(), 0.0));
   std::mt19937_64 rng(seed);
   std::normal_distribution<double> gauss(0.0, 1.0);
-  for (int h = 0; h < t.n_theta_h; ++h)
-    for (int d = 0; d < t.n_theta_d; ++d)
-      for (int p = 0; p < t.n_phi_d; ++p) {
-        Vec3 wi, wo;
-        from_half_diff({t.theta_h_centre(h), 0, t.theta_d_centre(d), t.phi_d_centre(p)}, wi, wo);
-        if (wi.z() <= 0 || wo.z() <= 0) continue;
-        double v[3];
-        m(wi, wo, v);
-        const std::size_t i = t.index(h, d, p);
-        for (int c = 0; c < 3; ++c) {
-          t.values[c][i] = noise > 0 ? v[c] * (1 + noise * gauss(rng)) : v[c];
-          if (noise > 0) {
-            t.values[c][i] = std::max(t.values[c][i], 1e-3 * v[c]);
-            t.sigma[c][i] = noise * v[c];
-          }
-        }
+  t.for_each_cell_above_horizon([&](int, int, int, std::size_t i, const Vec3& wi, const Vec3& wo) {
+    double v[3];
+    m(wi, wo, v);
+    for (int c = 0; c < 3; ++c) {
+      t.values[c][i] = noise > 0 ? v[c] * (1 + noise * gauss(rng)) : v[c];
+      if (noise > 0) {
+        t.values[c][i] = std::max(t.values[c][i], 1e-3 * v[c]);
+        t.sigma[c][i] = noise * v[c];
       }
+    }
+  });
   return t;
 }
 

@@ -11,17 +11,12 @@ IsotropicTable tabulate_merl(const Brdf& brdf) {
   IsotropicTable t = IsotropicTable::make(brdf.channels());
   const std::size_t nc = brdf.channels().size();
   std::vector<double> fr(nc);
-  for (int h = 0; h < t.n_theta_h; ++h)
-    for (int d = 0; d < t.n_theta_d; ++d)
-      for (int p = 0; p < t.n_phi_d; ++p) {
-        Vec3 wi, wo;
-        from_half_diff({t.theta_h_centre(h), 0.0, t.theta_d_centre(d), t.phi_d_centre(p)}, wi,
-                       wo);
-        const std::size_t idx = t.index(h, d, p);
-        if (!(wi.z() > 0) || !(wo.z() > 0)) continue;  // stays invalid
+  // Cells below the horizon stay invalid.
+  t.for_each_cell_above_horizon(
+      [&](int, int, int, std::size_t idx, const Vec3& wi, const Vec3& wo) {
         brdf.eval(wi, wo, fr);
         for (std::size_t c = 0; c < nc; ++c) t.values[c][idx] = fr[c];
-      }
+      });
   return t;
 }
 

@@ -47,6 +47,11 @@ double IsotropicTable::phi_d_centre(int i) const {
   return (i + 0.5) * kPi / n_phi_d;
 }
 
+bool IsotropicTable::cell_directions(int h, int d, int p, Vec3& wi, Vec3& wo) const {
+  from_half_diff({theta_h_centre(h), 0.0, theta_d_centre(d), phi_d_centre(p)}, wi, wo);
+  return wi.z() > 0.0 && wo.z() > 0.0;
+}
+
 double IsotropicTable::theta_h_coord(double theta_h) const {
   if (!(theta_h > 0.0)) return 0.0;
   const double u = theta_h / (kPi / 2.0);
@@ -99,22 +104,16 @@ SampleSet table_samples(const IsotropicTable& t) {
   const std::size_t nc = t.channels.size();
   SampleSet s(t.channels, t.has_sigma());
   std::vector<double> v(nc), sg(t.has_sigma() ? nc : 0);
-  for (int h = 0; h < t.n_theta_h; ++h)
-    for (int d = 0; d < t.n_theta_d; ++d)
-      for (int p = 0; p < t.n_phi_d; ++p) {
-        const std::size_t i = t.index(h, d, p);
-        bool ok = true;
-        for (std::size_t c = 0; c < nc; ++c) ok = ok && cell_valid(t.values[c][i]);
-        if (!ok) continue;
-        Vec3 wi, wo;
-        from_half_diff({t.theta_h_centre(h), 0.0, t.theta_d_centre(d), t.phi_d_centre(p)}, wi, wo);
-        if (wi.z() <= 0.0 || wo.z() <= 0.0) continue;
-        for (std::size_t c = 0; c < nc; ++c) {
-          v[c] = t.values[c][i];
-          if (t.has_sigma()) sg[c] = t.sigma[c][i];
-        }
-        s.push_back(DirectionPair::from_vectors(wi, wo), v, sg);
-      }
+  t.for_each_cell_above_horizon([&](int, int, int, std::size_t i, const Vec3& wi, const Vec3& wo) {
+    bool ok = true;
+    for (std::size_t c = 0; c < nc; ++c) ok = ok && cell_valid(t.values[c][i]);
+    if (!ok) return;
+    for (std::size_t c = 0; c < nc; ++c) {
+      v[c] = t.values[c][i];
+      if (t.has_sigma()) sg[c] = t.sigma[c][i];
+    }
+    s.push_back(DirectionPair::from_vectors(wi, wo), v, sg);
+  });
   return s;
 }
 

@@ -462,9 +462,8 @@ TEST(ExportMerl, TableReadsBackThroughTheStore) {
     for (int d : {0, 30, 60})
       for (int p : {0, 45, 90, 179}) {
         Vec3 wi, wo;
-        from_half_diff({t.theta_h_centre(h), 0.0, t.theta_d_centre(d), t.phi_d_centre(p)}, wi, wo);
         const std::size_t idx = t.index(h, d, p);
-        if (wi.z() <= 0 || wo.z() <= 0) {
+        if (!t.cell_directions(h, d, p, wi, wo)) {
           EXPECT_FALSE(cell_valid(t.values[0][idx]));
           continue;
         }

@@ -35,21 +35,15 @@ inline IsotropicTable glossy_table(int nh, int nd, int np, double noise = 0, uns
   std::mt19937_64 rng(seed);
   std::normal_distribution<double> g(0, 1);
   if (noise > 0) t.sigma.assign(3, std::vector<double>(t.cells(), 0.0));
-  for (int h = 0; h < nh; ++h)
-    for (int d = 0; d < nd; ++d)
-      for (int p = 0; p < np; ++p) {
-        Vec3 wi, wo;
-        from_half_diff({t.theta_h_centre(h), 0, t.theta_d_centre(d), t.phi_d_centre(p)}, wi, wo);
-        if (wi.z() <= 0 || wo.z() <= 0) continue;
-        const double ch = std::cos(t.theta_h_centre(h));
-        const double f = std::pow(1 - std::cos(t.theta_d_centre(d)), 5);
-        for (int c = 0; c < 3; ++c) {
-          const double v = (0.1 + 0.1 * c) / kPi + (0.5 + f) * 20.0 * std::pow(ch, 80.0 + 20 * c);
-          const std::size_t i = t.index(h, d, p);
-          t.values[c][i] = noise > 0 ? v * (1 + noise * g(rng)) : v;
-          if (noise > 0) t.sigma[c][i] = noise * v;
-        }
-      }
+  t.for_each_cell_above_horizon([&](int h, int d, int, std::size_t i, const Vec3&, const Vec3&) {
+    const double ch = std::cos(t.theta_h_centre(h));
+    const double f = std::pow(1 - std::cos(t.theta_d_centre(d)), 5);
+    for (int c = 0; c < 3; ++c) {
+      const double v = (0.1 + 0.1 * c) / kPi + (0.5 + f) * 20.0 * std::pow(ch, 80.0 + 20 * c);
+      t.values[c][i] = noise > 0 ? v * (1 + noise * g(rng)) : v;
+      if (noise > 0) t.sigma[c][i] = noise * v;
+    }
+  });
   return t;
 }
 

@@ -242,14 +242,9 @@ TEST(Codec, ConstantMerlTableCodesTinyAndDecodes) {
   // A Lambertian table: every valid cell holds the same value, so residuals cost almost nothing
   // and the payload is far smaller than the cell count; the size limits must still accept it.
   IsotropicTable t = IsotropicTable::make(rgb_channels());
-  for (int h = 0; h < t.n_theta_h; ++h)
-    for (int d = 0; d < t.n_theta_d; ++d)
-      for (int p = 0; p < t.n_phi_d; ++p) {
-        Vec3 wi, wo;
-        from_half_diff({t.theta_h_centre(h), 0, t.theta_d_centre(d), t.phi_d_centre(p)}, wi, wo);
-        if (wi.z() <= 0 || wo.z() <= 0) continue;
-        for (int c = 0; c < 3; ++c) t.values[c][t.index(h, d, p)] = (0.2 + 0.1 * c) / kPi;
-      }
+  t.for_each_cell_above_horizon([&](int, int, int, std::size_t i, const Vec3&, const Vec3&) {
+    for (int c = 0; c < 3; ++c) t.values[c][i] = (0.2 + 0.1 * c) / kPi;
+  });
   const auto bytes = encode_table(t, {});
   EXPECT_LT(bytes.size(), 64u * 1024);
   const IsotropicTable back = decode_isotropic_table(bytes, "lambert.exr");

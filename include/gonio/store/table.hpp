@@ -55,6 +55,19 @@ struct IsotropicTable {
   double phi_d_coord(double phi_d) const;
   // Index of the cell holding the angles (the nearest-cell lookup).
   std::size_t cell_of(double theta_h, double theta_d, double phi_d) const;
+  // The directions of cell (h, d, p)'s centre (phi_h = 0); false when either is not above the
+  // horizon (such cells stay invalid in a tabulation).
+  bool cell_directions(int h, int d, int p, Vec3& wi, Vec3& wo) const;
+  // Calls f(h, d, p, index, wi, wo) for every cell whose centre directions are above the horizon,
+  // in the table's order.
+  template <class F>
+  void for_each_cell_above_horizon(F&& f) const {
+    Vec3 wi, wo;
+    for (int h = 0; h < n_theta_h; ++h)
+      for (int d = 0; d < n_theta_d; ++d)
+        for (int p = 0; p < n_phi_d; ++p)
+          if (cell_directions(h, d, p, wi, wo)) f(h, d, p, index(h, d, p), wi, wo);
+  }
 
   // Throws Error when the shape of values / sigma does not match the dimensions.
   void check_shape() const;
