@@ -646,20 +646,24 @@ struct RowInputs {
   const int32_t *n, *nn, *u, *b1, *b2, *p, *pn;
 };
 
+// One column's row-independent sum; e1 and e2 are the columns east of i (wrapped at the end).
+[[gnu::always_inline]] inline double row_term(const RowInputs& in, const double* w, uint32_t i,
+                                              uint32_t e1, uint32_t e2) {
+  const double pi = in.p[i];
+  return w[0] * in.n[i] + w[1] * in.n[i - 1] + w[2] * in.n[e1] + w[3] * in.n[e2] +
+         w[4] * in.n[i - 2] + w[5] * in.nn[i] + w[6] * in.u[i] + w[7] * in.u[i - 1] +
+         w[8] * in.b1[i] + w[9] * in.b2[i] + w[10] * (pi - in.p[i - 1]) + w[11] * (pi - in.pn[i]);
+}
+
 #if defined(__x86_64__) && (defined(__GNUC__) || defined(__clang__))
 __attribute__((target_clones("avx2", "default")))
 #endif
 void row_sums(const RowInputs& in, const double* wp, uint32_t begin, uint32_t end,
               double* __restrict out) {
-  const int32_t* __restrict n = in.n, * __restrict nn = in.nn, * __restrict u = in.u, * __restrict b1 = in.b1, * __restrict b2 = in.b2, * __restrict p = in.p, * __restrict pn = in.pn;
-  const double w0 = wp[0], w1 = wp[1], w2 = wp[2], w3 = wp[3], w4 = wp[4], w5 = wp[5], w6 = wp[6],
-               w7 = wp[7], w8 = wp[8], w9 = wp[9], w10 = wp[10], w11 = wp[11];
-  for (uint32_t i = begin; i < end; ++i) {
-    const double pi = p[i];
-    out[i] = w0 * n[i] + w1 * n[i - 1] + w2 * n[i + 1] + w3 * n[i + 2] + w4 * n[i - 2] +
-             w5 * nn[i] + w6 * u[i] + w7 * u[i - 1] + w8 * b1[i] + w9 * b2[i] +
-             w10 * (pi - p[i - 1]) + w11 * (pi - pn[i]);
-  }
+  const RowInputs local = in;
+  double w[12];
+  for (int k = 0; k < 12; ++k) w[k] = wp[k];
+  for (uint32_t i = begin; i < end; ++i) out[i] = row_term(local, w, i, i + 1, i + 2);
 }
 
 // The row-independent part of the accumulator for columns [first, n2) of an interior row.
@@ -678,11 +682,7 @@ void row_part(const Rows& rw, const Rows* pw, const SplitWeights& sw, const int3
   for (uint32_t i = vec_end; i < n2; ++i) {
     const uint32_t e1 = i + 1 >= n2 ? i + 1 - n2 : i + 1;
     const uint32_t e2 = i + 2 >= n2 ? (i + 2 - n2) % n2 : i + 2;
-    const double pi = in.p[i];
-    out[i] = sw.w[0] * in.n[i] + sw.w[1] * in.n[i - 1] + sw.w[2] * in.n[e1] + sw.w[3] * in.n[e2] +
-             sw.w[4] * in.n[i - 2] + sw.w[5] * in.nn[i] + sw.w[6] * in.u[i] +
-             sw.w[7] * in.u[i - 1] + sw.w[8] * in.b1[i] + sw.w[9] * in.b2[i] +
-             sw.w[10] * (pi - in.p[i - 1]) + sw.w[11] * (pi - in.pn[i]);
+    out[i] = row_term(in, sw.w, i, e1, e2);
   }
 }
 
