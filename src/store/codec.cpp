@@ -147,9 +147,12 @@ void box_means(const int32_t* s, uint32_t n1, uint32_t n2, int32_t* __restrict o
     }
     const double* __restrict r0 = r[0], * __restrict r1 = r[1], * __restrict r2 = r[2], * __restrict r3 = r[3], * __restrict r4 = r[4];
     int32_t* __restrict o = out + static_cast<std::size_t>(i1) * n2;
-    for (uint32_t i2 = 0; i2 < n2; ++i2)
-      o[i2] =
-          static_cast<int32_t>(std::floor((r0[i2] + r1[i2] + r2[i2] + r3[i2] + r4[i2]) * kFactor));
+    // floor as truncation corrected by one below zero (|x| < 2^31): this form vectorises.
+    for (uint32_t i2 = 0; i2 < n2; ++i2) {
+      const double x = (r0[i2] + r1[i2] + r2[i2] + r3[i2] + r4[i2]) * kFactor;
+      const auto t = static_cast<int32_t>(x);
+      o[i2] = t - (static_cast<double>(t) > x ? 1 : 0);
+    }
   }
 }
 
@@ -710,6 +713,16 @@ constexpr uint32_t kFastFirst = 5;
 
 // ---- grid decoder ---------------------------------------------------------------------------
 
+void request_huge_pages(const void* p, std::size_t bytes);
+
+// Uninitialised scratch storage for n values, on huge pages where the system has them.
+template <class T>
+std::unique_ptr<T[]> scratch(std::size_t n) {
+  std::unique_ptr<T[]> b(new T[n]);
+  request_huge_pages(b.get(), n * sizeof(T));
+  return b;
+}
+
 // Decodes channel after channel into reused buffers and hands each to `sink(c, q, state)`.
 // `exps`: the sigma exponent grids of a sigma-units value grid (refilled here as the encoder did).
 // `known`: per channel, states the reader already has (the sigma grid's, for the value grid).
@@ -732,10 +745,9 @@ void decode_grid(std::span<const uint8_t> data, const GridDims& g, std::size_t n
   }
   // Every cell is written before it is read, so the buffers need no initialisation.
   // Two value buffers: channel c predicts from channel c - 1.
-  std::unique_ptr<int32_t[]> qbuf[2] = {
-      std::unique_ptr<int32_t[]>(new int32_t[g.cells()]),
-      std::unique_ptr<int32_t[]>(nc > 1 ? new int32_t[g.cells()] : nullptr)};
-  std::unique_ptr<uint8_t[]> sbuf(new uint8_t[g.cells()]);
+  std::unique_ptr<int32_t[]> qbuf[2] = {scratch<int32_t>(g.cells()),
+                                        nc > 1 ? scratch<int32_t>(g.cells()) : nullptr};
+  std::unique_ptr<uint8_t[]> sbuf = scratch<uint8_t>(g.cells());
   BinDecoder mask(r.block());
   IntDecoder wr(r.block(), kWeightContexts, kTableProbBits);
   std::array<int64_t, kTaps> last_wt{};
@@ -754,14 +766,28 @@ void decode_grid(std::span<const uint8_t> data, const GridDims& g, std::size_t n
       std::array<std::array<uint16_t, 2>, kMaskContexts> probs;
       for (auto& p : probs) p = {1024, 1024};
       std::size_t idx = 0;
+      const auto decode_state = [&](int ctx) {
+        auto& p = probs[ctx];
+        uint8_t v = kValid;
+        if (mask.get(p[0])) v = mask.get(p[1]) ? kZero : kInvalid;
+        st[idx] = v;
+      };
       for (uint32_t i0 = 0; i0 < g.n0; ++i0)
-        for (uint32_t i1 = 0; i1 < g.n1; ++i1)
-          for (uint32_t i2 = 0; i2 < g.n2; ++i2, ++idx) {
-            auto& p = probs[mask_context(st, g, i0, i1, i2)];
-            uint8_t v = kValid;
-            if (mask.get(p[0])) v = mask.get(p[1]) ? kZero : kInvalid;
-            st[idx] = v;
+        for (uint32_t i1 = 0; i1 < g.n1; ++i1) {
+          if (i1 == 0 || g.n2 < 3) {
+            for (uint32_t i2 = 0; i2 < g.n2; ++i2, ++idx)
+              decode_state(mask_context(st, g, i0, i1, i2));
+            continue;
           }
+          // Rows after the first: the west, north and north-east states directly, except at the
+          // row's ends (mask_context's rules).
+          decode_state(mask_context(st, g, i0, i1, 0));
+          ++idx;
+          for (uint32_t i2 = 1; i2 + 1 < g.n2; ++i2, ++idx)
+            decode_state(st[idx - 1] * 9 + st[idx - g.n2] * 3 + st[idx - g.n2 + 1]);
+          decode_state(mask_context(st, g, i0, i1, g.n2 - 1));
+          ++idx;
+        }
       if (mask.overrun()) throw CorruptData("validity mask truncated");
     }
     int32_t* qc = qbuf[c & 1].get();
@@ -1019,6 +1045,9 @@ void assign_generated(std::vector<double>& out, std::size_t n, const F& f) {
 // exp(q step) at valid cells, 0 at zero cells, `invalid` at invalid ones.
 void dequantise(const int32_t* q, const uint8_t* st, std::size_t n, double step,
                 std::vector<double>& out, double invalid = -1.0);
+void prepare_output(std::vector<double>& out, std::size_t n);
+// Ranges of log-quantised values below this decode from one table of exp (at most 512 KB).
+constexpr int64_t kSingleTable = int64_t{1} << 16;
 
 // ---- sigma mode 3: sigma follows the values -----------------------------------------------
 // Values are log-quantised with one step per channel (fine enough for every cell's sigma); sigma
@@ -1035,35 +1064,49 @@ double fine_unit(int shift) {
   return std::log1p(std::ldexp(1.0, -shift)) * (1.0 - 1e-7) / kFineTolerance;
 }
 
-// T of every valid cell: the mean of the valid log values within kSmoothRadius along the
+// T of a row's valid cells: the mean of the valid log values within kSmoothRadius along the
 // (periodic) row, in fine units. Plain IEEE arithmetic, so every platform gets the same T.
-void smoothed_logs(const int32_t* q, const uint8_t* st, const GridDims& g, double ratio,
-                   int32_t* t) {
-  const int64_t n2 = g.n2, rad = std::min<int64_t>(kSmoothRadius, (n2 - 1) / 2);
-  const int64_t width = n2 + 2 * rad;  // the row with rad wrapped columns on either side
-  std::vector<int64_t> sum(width + 1, 0);
-  std::vector<int32_t> cnt(width + 1, 0);
-  double scale[2 * kSmoothRadius + 2] = {};
-  for (int64_t c = 1; c <= 2 * rad + 1; ++c) scale[c] = ratio / static_cast<double>(c);
-  for (std::size_t row = 0; row < static_cast<std::size_t>(g.n0) * g.n1; ++row) {
-    const int32_t* qr = q + row * g.n2;
-    const uint8_t* sr = st + row * g.n2;
+class RowSmoother {
+ public:
+  RowSmoother(uint32_t n2, double ratio)
+      : n2_(n2),
+        rad_(std::min<int64_t>(kSmoothRadius, (int64_t{n2} - 1) / 2)),
+        sum_(n2 + 2 * rad_ + 1, 0),
+        cnt_(n2 + 2 * rad_ + 1, 0) {
+    for (int64_t c = 1; c <= 2 * rad_ + 1; ++c) scale_[c] = ratio / static_cast<double>(c);
+  }
+  // Writes T at the valid cells of the row `qr` (states `sr`) into `tr`.
+  void row(const int32_t* qr, const uint8_t* sr, int32_t* tr) {
+    const int64_t width = n2_ + 2 * rad_;  // the row with rad wrapped columns on either side
     for (int64_t k = 0; k < width; ++k) {
-      int64_t j = k - rad;
-      j += j < 0 ? n2 : (j >= n2 ? -n2 : 0);
+      int64_t j = k - rad_;
+      j += j < 0 ? n2_ : (j >= n2_ ? -n2_ : 0);
       const bool ok = sr[j] == kValid;
-      sum[k + 1] = sum[k] + (ok ? qr[j] : 0);
-      cnt[k + 1] = cnt[k] + (ok ? 1 : 0);
+      sum_[k + 1] = sum_[k] + (ok ? qr[j] : 0);
+      cnt_[k + 1] = cnt_[k] + (ok ? 1 : 0);
     }
-    int32_t* tr = t + row * g.n2;
-    for (int64_t i2 = 0; i2 < n2; ++i2) {
+    for (int64_t i2 = 0; i2 < n2_; ++i2) {
       if (sr[i2] != kValid) continue;
-      const int64_t hi = i2 + 2 * rad + 1;
-      const double y = static_cast<double>(sum[hi] - sum[i2]) * scale[cnt[hi] - cnt[i2]];
+      const int64_t hi = i2 + 2 * rad_ + 1;
+      const double y = static_cast<double>(sum_[hi] - sum_[i2]) * scale_[cnt_[hi] - cnt_[i2]];
       if (!(std::abs(y) < 1e9)) throw CorruptData("sigma scale out of range");
       tr[i2] = static_cast<int32_t>(y >= 0 ? y + 0.5 : y - 0.5);
     }
   }
+
+ private:
+  int64_t n2_, rad_;
+  std::vector<int64_t> sum_;
+  std::vector<int32_t> cnt_;
+  double scale_[2 * kSmoothRadius + 2] = {};
+};
+
+// T of every valid cell of a grid (`ratio`: value log step / fine unit).
+void smoothed_logs(const int32_t* q, const uint8_t* st, const GridDims& g, double ratio,
+                   int32_t* t) {
+  RowSmoother smooth(g.n2, ratio);
+  for (std::size_t row = 0; row < static_cast<std::size_t>(g.n0) * g.n1; ++row)
+    smooth.row(q + row * g.n2, st + row * g.n2, t + row * g.n2);
 }
 
 // Codes one channel's sigma against its decoded values; fills `n` (fine units) and `sst`.
@@ -1099,35 +1142,77 @@ void encode_follow(IntEncoder& enc, const std::vector<double>& sigma, const uint
   }
 }
 
-// The decoder's side: fine-unit log sigma `n` and its states (valid / zero sigma / invalid).
-void decode_follow(IntDecoder& dec, const uint8_t* st, const int32_t* t, std::size_t cells,
-                   int32_t* n, uint8_t* sst) {
-  int64_t q = 0;
-  // Gaps count the cells without a correction; a cell reached with no gap left is corrected.
-  uint64_t gap = dec.get(0);
+// The decoder's side: one channel's sigma from its decoded values `q` (states `st`; `ratio`:
+// value log step / fine unit), a row at a time: exp(fine (T + Q)) as a table of exp(fine T)
+// over T's range times exp(fine Q), which changes only at corrections.
+void decode_follow(IntDecoder& dec, const int32_t* q, const uint8_t* st, const GridDims& g,
+                   double ratio, double fine, std::vector<double>& sigma) {
+  const std::size_t cells = g.cells();
   const auto checked = [](int64_t v) {
     if (v < -(int64_t{1} << 30) || v > (int64_t{1} << 30)) throw CorruptData("sigma out of range");
-    return static_cast<int32_t>(v);
+    return v;
   };
-  for (std::size_t i = 0; i < cells; ++i) {
-    sst[i] = st[i];
-    if (st[i] != kValid) continue;
-    if (gap == 0) {
-      q = checked(q + checked(dec.get_signed(1)) * int64_t{kFineCorrection});
-      gap = dec.get(0);
-    } else {
-      --gap;
-    }
-    n[i] = checked(int64_t{t[i]} + q);
+  prepare_output(sigma, cells);
+  // T lies within ratio times the range of q (every cell of q holds a valid value's copy).
+  int32_t lo = 0, hi = 0;
+  if (cells > 0) {
+    lo = *std::min_element(q, q + cells);
+    hi = *std::max_element(q, q + cells);
   }
+  const double tlo = std::floor(std::min(lo * ratio, hi * ratio)) - 2;
+  const double thi = std::ceil(std::max(lo * ratio, hi * ratio)) + 2;
+  std::vector<double> table;
+  if (thi - tlo < static_cast<double>(kSingleTable)) {
+    table.resize(static_cast<std::size_t>(thi - tlo) + 1);
+    for (std::size_t k = 0; k < table.size(); ++k)
+      table[k] = std::exp((tlo + static_cast<double>(k)) * fine);
+  }
+  const auto t0 = static_cast<int64_t>(tlo);
+  const auto last = static_cast<int64_t>(table.size()) - 1;
+  RowSmoother smooth(g.n2, ratio);
+  std::vector<int32_t> trow(g.n2);
+  // Rows are built here and appended: the output is written once, without zero-filling first.
+  // Invalid cells and zero values without a sigma get 0.
+  std::vector<double> orow(g.n2);
+  int64_t qv = 0;
+  double eq = 1.0;  // exp(fine Q)
+  // Gaps count the cells without a correction; a cell reached with no gap left is corrected.
+  uint64_t gap = dec.get(0);
+  for (std::size_t row = 0; row < static_cast<std::size_t>(g.n0) * g.n1; ++row) {
+    const uint8_t* sr = st + row * g.n2;
+    smooth.row(q + row * g.n2, sr, trow.data());
+    double* o = orow.data();
+    for (uint32_t i2 = 0; i2 < g.n2; ++i2) {
+      if (sr[i2] != kValid) {
+        o[i2] = 0.0;
+        continue;
+      }
+      if (gap == 0) {
+        qv = checked(qv + checked(dec.get_signed(1)) * int64_t{kFineCorrection});
+        eq = std::exp(static_cast<double>(qv) * fine);
+        gap = dec.get(0);
+      } else {
+        --gap;
+      }
+      const int64_t t = trow[i2];
+      const int64_t k = t - t0;
+      if (k >= 0 && k <= last) {
+        checked(t + qv);
+        o[i2] = table[static_cast<std::size_t>(k)] * eq;
+      } else {
+        o[i2] = std::exp(static_cast<double>(checked(t + qv)) * fine);
+      }
+    }
+    sigma.insert(sigma.end(), orow.begin(), orow.end());
+  }
+  double* out = sigma.data();
   if (gap != 0) throw CorruptData("sigma corrections overrun the table");
   int64_t prev = 0;
   for (std::size_t i = 0; i < cells; ++i) {
     if (st[i] != kZero) continue;
-    if (dec.get(2) == 0) continue;  // sigma 0: state stays "zero"
+    if (dec.get(2) == 0) continue;  // sigma 0
     prev = checked(prev + checked(dec.get_signed(3)));
-    n[i] = checked(prev * kFineCorrection);
-    sst[i] = kValid;
+    out[i] = std::exp(static_cast<double>(checked(prev * kFineCorrection)) * fine);
   }
 }
 
@@ -1310,52 +1395,70 @@ void encode_planar(ByteWriter& w, const GridDims& g, const std::vector<std::vect
   }
 }
 
-// Output storage of n doubles without zero-filling; on Linux the pages are requested as huge
-// pages, which makes first touch of a whole table much cheaper.
-void prepare_output(std::vector<double>& out, std::size_t n) {
-  out.clear();
-  out.shrink_to_fit();
-  out.reserve(n);
+// Asks for huge pages over the whole 2 MB pages of [p, p + bytes): first touch of a table-sized
+// buffer then costs a handful of page faults instead of thousands.
+void request_huge_pages([[maybe_unused]] const void* p, [[maybe_unused]] std::size_t bytes) {
 #ifdef __linux__
   constexpr std::uintptr_t kHuge = std::uintptr_t{1} << 21;
-  const auto begin = reinterpret_cast<std::uintptr_t>(out.data());
+  const auto begin = reinterpret_cast<std::uintptr_t>(p);
   const std::uintptr_t lo = (begin + kHuge - 1) & ~(kHuge - 1);
-  const std::uintptr_t hi = (begin + n * sizeof(double)) & ~(kHuge - 1);
+  const std::uintptr_t hi = (begin + bytes) & ~(kHuge - 1);
   if (hi > lo) madvise(reinterpret_cast<void*>(lo), hi - lo, MADV_HUGEPAGE);
 #endif
 }
 
-// Turns log-quantised integers back into values: exp(q * step) from two small tables.
+// Output storage of n doubles without zero-filling, on huge pages where the system has them.
+void prepare_output(std::vector<double>& out, std::size_t n) {
+  out.clear();
+  out.shrink_to_fit();
+  out.reserve(n);
+  request_huge_pages(out.data(), n * sizeof(double));
+}
+
+// Turns log-quantised integers back into values: exp(q * step), from a table of exp over the
+// values' range (two tables, for the high and low bits, when the range is wide).
 void dequantise(const int32_t* q, const uint8_t* st, std::size_t n, double step,
                 std::vector<double>& out, double invalid) {
   prepare_output(out, n);
-  int64_t lo = std::numeric_limits<int64_t>::max(), hi = std::numeric_limits<int64_t>::min();
-  for (std::size_t i = 0; i < n; ++i)
-    if (st[i] == kValid) {
-      lo = std::min<int64_t>(lo, q[i]);
-      hi = std::max<int64_t>(hi, q[i]);
-    }
-  const bool tabulate = lo <= hi && hi - lo < (int64_t{1} << 24);
-  const double special[3] = {0.0, invalid, 0.0};  // by state: valid (unused), invalid, zero
-  if (!tabulate) {
+  // The range over every cell: cells that are not valid hold copies of valid neighbours (or
+  // zero), so this bounds the valid range and needs no branch.
+  int32_t lo = std::numeric_limits<int32_t>::max(), hi = std::numeric_limits<int32_t>::min();
+  for (std::size_t i = 0; i < n; ++i) {
+    lo = std::min(lo, q[i]);
+    hi = std::max(hi, q[i]);
+  }
+  const double special[4] = {0.0, invalid, 0.0,
+                             invalid};  // by state: valid (unused), invalid, zero
+  if (n == 0) return;
+  const int64_t span = int64_t{hi} - lo;
+  if (span >= (int64_t{1} << 24)) {
     assign_generated(out, n, [&](std::size_t i) {
-      return st[i] == kValid ? std::exp(q[i] * step) : special[st[i] < 3 ? st[i] : 1];
+      return st[i] == kValid ? std::exp(q[i] * step) : special[st[i] & 3];
     });
     return;
   }
-  std::vector<double> low_t(4096), high_t(static_cast<std::size_t>((hi - lo) >> 12) + 1);
+  const double base = std::exp(static_cast<double>(lo) * step);
+  if (span < kSingleTable) {
+    std::vector<double> table(static_cast<std::size_t>(span) + 1);
+    for (std::size_t k = 0; k < table.size(); ++k)
+      table[k] = base * std::exp(static_cast<double>(k) * step);
+    const double* t = table.data();
+    assign_generated(out, n, [&](std::size_t i) {
+      const double x = t[static_cast<uint32_t>(q[i] - lo)];
+      return st[i] == kValid ? x : special[st[i] & 3];
+    });
+    return;
+  }
+  std::vector<double> low_t(4096), high_t(static_cast<std::size_t>(span >> 12) + 1);
   for (int k = 0; k < 4096; ++k) low_t[k] = std::exp(k * step);
   for (std::size_t k = 0; k < high_t.size(); ++k)
-    high_t[k] = std::exp(static_cast<double>(k) * 4096.0 * step);
-  const double base = std::exp(static_cast<double>(lo) * step);
-  const auto range = static_cast<uint32_t>(hi - lo);
+    high_t[k] = base * std::exp(static_cast<double>(k) * 4096.0 * step);
   const double* lt = low_t.data();
   const double* ht = high_t.data();
-  // Built in one pass: no zero-filling of the output first.
   assign_generated(out, n, [&](std::size_t i) {
-    const uint32_t k = std::min(static_cast<uint32_t>(static_cast<int64_t>(q[i]) - lo), range);
-    const double x = base * ht[k >> 12] * lt[k & 4095];
-    return st[i] == kValid ? x : special[st[i] < 3 ? st[i] : 1];
+    const auto k = static_cast<uint32_t>(q[i] - lo);
+    const double x = ht[k >> 12] * lt[k & 4095];
+    return st[i] == kValid ? x : special[st[i] & 3];
   });
 }
 
@@ -1411,14 +1514,10 @@ void decode_planar(ByteReader& r, const GridDims& g, std::size_t nc, uint8_t sig
     const auto value_grid = r.block();
     IntDecoder dec(r.block(), kFollowContexts, kTableProbBits);
     const double fine = fine_unit(follow_shift);
-    std::unique_ptr<int32_t[]> t(new int32_t[g.cells()]), n(new int32_t[g.cells()]);
-    std::unique_ptr<uint8_t[]> sst(new uint8_t[g.cells()]);
     sigma.assign(nc, {});
     decode_grid(value_grid, g, nc, [&](std::size_t c, const int32_t* q, const uint8_t* st) {
       dequantise(q, st, g.cells(), steps[c], values[c]);
-      smoothed_logs(q, st, g, steps[c] / fine, t.get());
-      decode_follow(dec, st, t.get(), g.cells(), n.get(), sst.get());
-      dequantise(n.get(), sst.get(), g.cells(), fine, sigma[c], 0.0);  // invalid: no sigma
+      decode_follow(dec, q, st, g, steps[c] / fine, fine, sigma[c]);
     });
     dec.check_end();
     return;
