@@ -75,13 +75,17 @@ void run_case(const char* name, const IsotropicTable& t, double precision, bool 
 
   PrecisionInfo info;
   const auto payload = encode_table(t, opts, &info);
-  double best = 1e9, best_wall = 1e9;
+  // Best of 5, and the first of them: its output lands in memory the process has not used yet
+  // (on this kind of virtual machine, first-touch page faults cost as much as the decoding).
+  double best = 1e9, best_wall = 1e9, first = 0;
   IsotropicTable back;
   for (int k = 0; k < 5; ++k) {
     const auto t0 = std::chrono::steady_clock::now();
     const double c0 = thread_cpu_seconds();
     back = decode_isotropic_table(payload, "bench");
-    best = std::min(best, thread_cpu_seconds() - c0);
+    const double cpu = thread_cpu_seconds() - c0;
+    if (k == 0) first = cpu;
+    best = std::min(best, cpu);
     best_wall = std::min(best_wall, seconds_since(t0));
   }
   // Where the bytes go: the same values without the sigma grid, at the same value step.
@@ -126,9 +130,9 @@ void run_case(const char* name, const IsotropicTable& t, double precision, bool 
   if (sigma_share > 0)
     std::printf("%-26s sigma grid %.1f%% of the payload\n", "", 100 * sigma_share);
   std::printf(
-      "%-26s decode payload %.1f ms CPU, %.1f ms wall (target 50 ms), read_store %.1f ms wall, "
-      "invalid kept %s\n",
-      "", best * 1e3, best_wall * 1e3, read_s * 1e3, invalid_kept ? "yes" : "NO");
+      "%-26s decode payload best %.1f ms CPU, %.1f ms wall (target 50 ms; first of 5 %.1f ms CPU), "
+      "read_store %.1f ms wall, invalid kept %s\n",
+      "", best * 1e3, best_wall * 1e3, first * 1e3, read_s * 1e3, invalid_kept ? "yes" : "NO");
   const bool pass = r_half >= (noisy ? 1.8 : 2.0) && r_merl >= (noisy ? 19.0 : 45.0) &&
                     invalid_kept && (noisy ? max_step_over_sigma <= 0.125 : max_rel <= precision) &&
                     best <= 0.050;

@@ -1483,19 +1483,16 @@ void decode_planar(ByteReader& r, const GridDims& g, std::size_t nc, uint8_t sig
     decode_grid(
         r.block(), g, nc,
         [&](std::size_t c, const int32_t* q, const uint8_t* st) {
-          prepare_output(values[c], g.cells());
-          values[c].resize(g.cells());
-          double* o = values[c].data();
           double* sg = sigma[c].data();
-          for (std::size_t i = 0; i < g.cells(); ++i) {
-            if (st[i] == kValid) {
-              const double v = static_cast<double>(q[i]) * (unit * sg[i]);
-              o[i] = v >= 0.0 ? v : -1.0;
-            } else {
-              o[i] = st[i] == kZero ? 0.0 : -1.0;
-            }
+          prepare_output(values[c], g.cells());
+          assign_generated(values[c], g.cells(), [&](std::size_t i) {
+            if (st[i] != kValid) return st[i] == kZero ? 0.0 : -1.0;
+            const double v = static_cast<double>(q[i]) * (unit * sg[i]);
+            return v >= 0.0 ? v : -1.0;
+          });
+          const double* o = values[c].data();
+          for (std::size_t i = 0; i < g.cells(); ++i)
             if (!(o[i] >= 0.0) || !(sg[i] >= 0.0)) sg[i] = 0.0;
-          }
         },
         &exps, &us.ratio, &sstates);
     return;
