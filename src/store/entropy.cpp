@@ -111,12 +111,22 @@ IntDecoder::IntDecoder(std::span<const uint8_t> data, int contexts, int prob_bit
   if (n != static_cast<uint64_t>(contexts)) throw CorruptData("unexpected number of contexts");
   tables_.reserve(contexts);
   for (int c = 0; c < contexts; ++c) tables_.push_back(read_table(r, slot_mask_ + 1));
-  slot_sym_.resize(static_cast<std::size_t>(contexts) << prob_bits_);
+  bucket_shift_ = std::max(0, prob_bits_ - kBucketBits);
+  bucket_sym_.assign(static_cast<std::size_t>(contexts) << kBucketBits, 0);
+  ends_.resize(static_cast<std::size_t>(contexts) * kAlphabet);
   for (int c = 0; c < contexts; ++c) {
-    uint8_t* out = slot_sym_.data() + (static_cast<std::size_t>(c) << prob_bits_);
-    for (int s = 0; s < kAlphabet; ++s)
-      std::fill(out + tables_[c].start[s], out + tables_[c].start[s] + tables_[c].freq[s],
-                static_cast<uint8_t>(s));
+    const FrequencyTable& t = tables_[c];
+    uint8_t* bucket = bucket_sym_.data() + (static_cast<std::size_t>(c) << kBucketBits);
+    uint32_t* end = ends_.data() + static_cast<std::size_t>(c) * kAlphabet;
+    for (int s = 0; s < kAlphabet; ++s) {
+      end[s] = t.start[s] + t.freq[s];
+      if (t.freq[s] == 0) continue;
+      // Buckets whose first slot lies in this symbol's range.
+      const uint32_t first = (t.start[s] + (1u << bucket_shift_) - 1) >> bucket_shift_;
+      const uint32_t last = (end[s] - 1) >> bucket_shift_;
+      for (uint32_t b = first; b <= last && b < (1u << kBucketBits); ++b)
+        bucket[b] = static_cast<uint8_t>(s);
+    }
   }
   rans_ = r.block();
   bits_ = BitReader(r.block());

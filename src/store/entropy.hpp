@@ -256,7 +256,11 @@ class IntDecoder {
     uint32_t& x = x_[which_];
     which_ ^= 1;
     const uint32_t slot = x & slot_mask_;
-    const uint32_t s = slot_sym_[(static_cast<std::size_t>(ctx) << prob_bits_) | slot];
+    // The bucket's first symbol, then on past the symbols that end at or before the slot.
+    uint32_t s =
+        bucket_sym_[(static_cast<std::size_t>(ctx) << kBucketBits) | (slot >> bucket_shift_)];
+    const uint32_t* end = ends_.data() + static_cast<std::size_t>(ctx) * kAlphabet;
+    while (slot >= end[s]) ++s;
     const FrequencyTable& t = tables_[ctx];
     x = t.freq[s] * (x >> prob_bits_) + slot - t.start[s];
     while (x < kRansL) {
@@ -279,10 +283,15 @@ class IntDecoder {
   static constexpr uint32_t kRansL = 1u << 23;
 
  private:
+  // Slots map to symbols through 2^kBucketBits buckets per context (a table small enough to stay
+  // in cache), each holding the symbol of its first slot.
+  static constexpr int kBucketBits = 10;
   std::vector<FrequencyTable> tables_;
   int prob_bits_;
   uint32_t slot_mask_;
-  std::vector<uint8_t> slot_sym_;
+  int bucket_shift_;
+  std::vector<uint8_t> bucket_sym_;
+  std::vector<uint32_t> ends_;  // per context and symbol: start + frequency
   std::span<const uint8_t> rans_;
   std::size_t pos_ = 0;
   uint32_t x_[2] = {0, 0};
