@@ -1427,8 +1427,8 @@ void dequantise(const int32_t* q, const uint8_t* st, std::size_t n, double step,
     lo = std::min(lo, q[i]);
     hi = std::max(hi, q[i]);
   }
-  const double special[4] = {0.0, invalid, 0.0,
-                             invalid};  // by state: valid (unused), invalid, zero
+  // By state: valid (unused), invalid, zero (and, for a corrupt state, invalid).
+  const double special[4] = {0.0, invalid, 0.0, invalid};
   if (n == 0) return;
   const int64_t span = int64_t{hi} - lo;
   if (span >= (int64_t{1} << 24)) {
