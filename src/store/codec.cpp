@@ -121,7 +121,7 @@ inline Rows rows_at(const int32_t* q, const GridDims& g, uint32_t i0, uint32_t i
 __attribute__((target_clones("avx2", "default")))
 #endif
 void box_means(const int32_t* s, uint32_t n1, uint32_t n2, int32_t* __restrict out,
-               double* __restrict tmp) {
+               double* __restrict tmp, double* __restrict out_d = nullptr) {
   constexpr double kFactor = static_cast<double>(kBoxScale) / (int64_t{1} << kBoxShift);
   for (uint32_t i1 = 0; i1 < n1; ++i1) {
     const int32_t* __restrict row = s + static_cast<std::size_t>(i1) * n2;
@@ -152,6 +152,10 @@ void box_means(const int32_t* s, uint32_t n1, uint32_t n2, int32_t* __restrict o
       const double x = (r0[i2] + r1[i2] + r2[i2] + r3[i2] + r4[i2]) * kFactor;
       const auto t = static_cast<int32_t>(x);
       o[i2] = t - (static_cast<double>(t) > x ? 1 : 0);
+    }
+    if (out_d) {
+      double* __restrict od = out_d + static_cast<std::size_t>(i1) * n2;
+      for (uint32_t i2 = 0; i2 < n2; ++i2) od[i2] = o[i2];
     }
   }
 }
@@ -261,8 +265,12 @@ inline int64_t interior_prediction(const Rows& w, uint32_t i2, uint32_t n2, cons
 inline int64_t fraction_base(int64_t w1, int64_t acc) {
   return w1 + (acc >> kWeightShift);
 }
+// The prediction's fractional part in quarters (0..3), and the context it selects.
+inline uint32_t fraction_quarter(int64_t acc) {
+  return static_cast<uint32_t>((acc >> (kWeightShift - 2)) & 3);
+}
 inline int fraction_context(int activity_ctx, int64_t acc) {
-  return kFractionContexts + activity_ctx * 4 + static_cast<int>((acc >> (kWeightShift - 2)) & 3);
+  return kFractionContexts + activity_ctx * 4 + static_cast<int>(fraction_quarter(acc));
 }
 
 inline int64_t edge_prediction(const Rows& w, uint32_t i1, uint32_t i2) {
@@ -644,9 +652,11 @@ SplitWeights split_weights(const int16_t* wt, const SliceBoxes& bx) {
   return sw;
 }
 
-// Rows the row sums read; absent ones point at a row of zeros.
+// Rows the row sums read: the channel's own rows and box means as doubles (converted once per
+// row), the previous channel's as integers; absent ones point at a row of zeros.
 struct RowInputs {
-  const int32_t *n, *nn, *u, *b1, *b2, *p, *pn;
+  const double *n, *nn, *u, *b1, *b2;
+  const int32_t *p, *pn;
 };
 
 // One column's row-independent sum; e1 and e2 are the columns east of i (wrapped at the end).
@@ -670,15 +680,8 @@ void row_sums(const RowInputs& in, const double* wp, uint32_t begin, uint32_t en
 }
 
 // The row-independent part of the accumulator for columns [first, n2) of an interior row.
-void row_part(const Rows& rw, const Rows* pw, const SplitWeights& sw, const int32_t* zeros,
-              uint32_t first, uint32_t n2, double* out) {
-  RowInputs in{rw.n,
-               rw.nn,
-               rw.u ? rw.u : rw.n,
-               rw.b1 ? rw.b1 : zeros,
-               rw.b2 ? rw.b2 : zeros,
-               pw ? pw->r : zeros,
-               pw ? pw->n : zeros};
+void row_part(const RowInputs& in, const SplitWeights& sw, uint32_t first, uint32_t n2,
+              double* out) {
   // Columns whose north-east neighbours wrap around are summed one by one.
   const uint32_t vec_end = n2 >= first + 2 ? n2 - 2 : first;
   row_sums(in, sw.w, first, vec_end, out);
@@ -756,8 +759,12 @@ void decode_grid(std::span<const uint8_t> data, const GridDims& g, std::size_t n
   std::vector<int64_t> rrow(g.n2);
   std::vector<double> part(g.n2);
   const std::vector<int32_t> zeros(g.n2, 0);
-  // Box means of the last two decoded slices (slice s at ring[s & 1]).
+  // Box means of the last two decoded slices (slice s at ring[s & 1]), and the same as doubles
+  // with the channel's last two slices for the row sums.
   std::unique_ptr<int32_t[]> ring(new int32_t[2 * g.slice()]);
+  std::unique_ptr<double[]> ring_d(new double[2 * g.slice()]);
+  std::unique_ptr<double[]> qd(new double[2 * g.slice()]);
+  const std::vector<double> zeros_d(g.n2, 0.0);
   std::unique_ptr<double[]> box_tmp(new double[g.slice()]);
   for (std::size_t c = 0; c < nc; ++c) {
     uint8_t* st = sbuf.get();
@@ -811,7 +818,17 @@ void decode_grid(std::span<const uint8_t> data, const GridDims& g, std::size_t n
       if (i0 >= 1) bx.b1 = ring.get() + ((i0 - 1) & 1) * g.slice();
       if (i0 >= 2) bx.b2 = ring.get() + (i0 & 1) * g.slice();
       const SplitWeights sw = split_weights(wt, bx);
+      double* qd_slice = qd.get() + (i0 & 1) * g.slice();
+      const double* qd_prev = qd.get() + ((i0 + 1) & 1) * g.slice();
+      const double* b1d = i0 >= 1 ? ring_d.get() + ((i0 - 1) & 1) * g.slice() : nullptr;
+      const double* b2d = i0 >= 2 ? ring_d.get() + (i0 & 1) * g.slice() : nullptr;
+      // Each decoded row as doubles, once: row i1 - 1 before row i1, the last after the slice.
+      const auto convert_row = [&](uint32_t i1) {
+        const int32_t* from = qc + i0 * g.slice() + static_cast<std::size_t>(i1) * g.n2;
+        std::copy(from, from + g.n2, qd_slice + static_cast<std::size_t>(i1) * g.n2);
+      };
       for (uint32_t i1 = 0; i1 < g.n1; ++i1) {
+        if (i1 >= 1) convert_row(i1 - 1);
         const Rows rw = rows_at(qc, g, i0, i1, bx);
         const Rows ew = ec ? rows_at(ec, g, i0, i1) : Rows{};
         const Rows pw = prev ? rows_at(prev, g, i0, i1) : Rows{};
@@ -828,7 +845,18 @@ void decode_grid(std::span<const uint8_t> data, const GridDims& g, std::size_t n
         // Interior rows of plain slices: the fast path from column kFastFirst on.
         const bool fast = !scaled && i1 >= 2 && g.n2 > kFastFirst + 2;
         const uint32_t generic_end = fast ? kFastFirst : g.n2;
-        if (fast) row_part(rw, pp, sw, zeros.data(), kFastFirst, g.n2, part.data());
+        if (fast) {
+          const std::size_t off = static_cast<std::size_t>(i1) * g.n2;
+          const double* nd = qd_slice + off - g.n2;
+          const RowInputs in{nd,
+                             nd - g.n2,
+                             i0 >= 1 ? qd_prev + off : nd,
+                             b1d ? b1d + off : zeros_d.data(),
+                             b2d ? b2d + off : zeros_d.data(),
+                             pp ? pp->r : zeros.data(),
+                             pp ? pp->n : zeros.data()};
+          row_part(in, sw, kFastFirst, g.n2, part.data());
+        }
         if (model == kFraction) {
           // Contexts need the prediction: one pass, cell after cell.
           for (uint32_t i2 = 0; i2 < generic_end; ++i2) {
@@ -869,8 +897,9 @@ void decode_grid(std::span<const uint8_t> data, const GridDims& g, std::size_t n
               }
               const int64_t acc = x.acc(part[i2], sw);
               const uint32_t e1 = i2 + 1 >= g.n2 ? i2 + 1 - g.n2 : i2 + 1;
-              const int64_t rv =
-                  res.get_signed(fraction_context(kActivity.ctx[activity(up, i2, e1)], acc));
+              // fraction_context, with the prediction's part added last.
+              const int64_t rv = res.get_signed(
+                  fraction_context(kActivity.ctx[activity(up, i2, e1)], 0), fraction_quarter(acc));
               rmr[i2] = magnitude(rv);
               const int64_t v = x.w1 + (acc >> kWeightShift) + rv;
               store(i2, v);
@@ -927,7 +956,9 @@ void decode_grid(std::span<const uint8_t> data, const GridDims& g, std::size_t n
           }
         }
       }
-      box_means(qc + i0 * g.slice(), g.n1, g.n2, ring.get() + (i0 & 1) * g.slice(), box_tmp.get());
+      convert_row(g.n1 - 1);
+      box_means(qc + i0 * g.slice(), g.n1, g.n2, ring.get() + (i0 & 1) * g.slice(), box_tmp.get(),
+                ring_d.get() + (i0 & 1) * g.slice());
     }
     sink(c, qc, st);
   }

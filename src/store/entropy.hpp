@@ -252,14 +252,19 @@ class IntDecoder {
   // Parses the tables; throws CorruptData on malformed input.
   IntDecoder(std::span<const uint8_t> data, int contexts, int prob_bits = kProbBits);
   // Symbols alternate between two rANS states so consecutive decodes can overlap.
-  [[gnu::always_inline]] uint64_t get(int ctx) {
+  [[gnu::always_inline]] uint64_t get(int ctx) { return get(ctx, 0); }
+  // Decodes in context ctx0 + k, for a caller that learns k late: the lookup address is formed
+  // from ctx0 and the rANS state first, so k adds one step to the decode, not four.
+  [[gnu::always_inline]] uint64_t get(int ctx0, uint32_t k) {
     uint32_t& x = x_[which_];
     which_ ^= 1;
     const uint32_t slot = x & slot_mask_;
+    const std::size_t first =
+        (static_cast<std::size_t>(ctx0) << kBucketBits) + (slot >> bucket_shift_);
+    const std::size_t ctx = static_cast<std::size_t>(ctx0) + k;
     // The bucket's first symbol, then on past the symbols that end at or before the slot.
-    uint32_t s =
-        bucket_sym_[(static_cast<std::size_t>(ctx) << kBucketBits) | (slot >> bucket_shift_)];
-    const uint32_t* end = ends_.data() + static_cast<std::size_t>(ctx) * kAlphabet;
+    uint32_t s = bucket_sym_[first + (static_cast<std::size_t>(k) << kBucketBits)];
+    const uint32_t* end = ends_.data() + ctx * kAlphabet;
     while (slot >= end[s]) ++s;
     const FrequencyTable& t = tables_[ctx];
     x = t.freq[s] * (x >> prob_bits_) + slot - t.start[s];
@@ -277,6 +282,7 @@ class IntDecoder {
     return v + kDirect - 1;
   }
   [[gnu::always_inline]] int64_t get_signed(int ctx) { return unzigzag(get(ctx)); }
+  [[gnu::always_inline]] int64_t get_signed(int ctx0, uint32_t k) { return unzigzag(get(ctx0, k)); }
   // Throws CorruptData when the stream was overrun or did not end where the encoder ended.
   void check_end() const;
 
