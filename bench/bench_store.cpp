@@ -75,8 +75,8 @@ void run_case(const char* name, const IsotropicTable& t, double precision, bool 
 
   PrecisionInfo info;
   const auto payload = encode_table(t, opts, &info);
-  // Best of 5, and the first of them: its output lands in memory the process has not used yet
-  // (on this kind of virtual machine, first-touch page faults cost as much as the decoding).
+  // Best of 5, and the first of them: its output lands in memory the process has not used yet,
+  // whose page faults can cost as much as the decoding on a machine where faults are slow.
   double best = 1e9, best_wall = 1e9, first = 0;
   IsotropicTable back;
   for (int k = 0; k < 5; ++k) {
