@@ -16,12 +16,10 @@
 #include <iterator>
 #include <limits>
 #include <memory>
-#ifdef __linux__
-#include <sys/mman.h>
-#endif
 
 #include "entropy.hpp"
 #include "gonio/core/error.hpp"
+#include "gonio/core/memory.hpp"
 
 namespace gonio {
 
@@ -716,16 +714,6 @@ constexpr uint32_t kFastFirst = 5;
 
 // ---- grid decoder ---------------------------------------------------------------------------
 
-void request_huge_pages(const void* p, std::size_t bytes);
-
-// Uninitialised scratch storage for n values, on huge pages where the system has them.
-template <class T>
-std::unique_ptr<T[]> scratch(std::size_t n) {
-  std::unique_ptr<T[]> b(new T[n]);
-  request_huge_pages(b.get(), n * sizeof(T));
-  return b;
-}
-
 // Decodes channel after channel into reused buffers and hands each to `sink(c, q, state)`.
 // `exps`: the sigma exponent grids of a sigma-units value grid (refilled here as the encoder did).
 // `known`: per channel, states the reader already has (the sigma grid's, for the value grid).
@@ -748,9 +736,9 @@ void decode_grid(std::span<const uint8_t> data, const GridDims& g, std::size_t n
   }
   // Every cell is written before it is read, so the buffers need no initialisation.
   // Two value buffers: channel c predicts from channel c - 1.
-  std::unique_ptr<int32_t[]> qbuf[2] = {scratch<int32_t>(g.cells()),
-                                        nc > 1 ? scratch<int32_t>(g.cells()) : nullptr};
-  std::unique_ptr<uint8_t[]> sbuf = scratch<uint8_t>(g.cells());
+  std::unique_ptr<int32_t[]> qbuf[2] = {huge_page_buffer<int32_t>(g.cells()),
+                                        nc > 1 ? huge_page_buffer<int32_t>(g.cells()) : nullptr};
+  std::unique_ptr<uint8_t[]> sbuf = huge_page_buffer<uint8_t>(g.cells());
   BinDecoder mask(r.block());
   IntDecoder wr(r.block(), kWeightContexts, kTableProbBits);
   std::array<int64_t, kTaps> last_wt{};
@@ -1424,18 +1412,6 @@ void encode_planar(ByteWriter& w, const GridDims& g, const std::vector<std::vect
       (*info)["sigma_relative_precision"] = kSigmaLogPrecision;
     }
   }
-}
-
-// Asks for huge pages over the whole 2 MB pages of [p, p + bytes): first touch of a table-sized
-// buffer then costs a handful of page faults instead of thousands.
-void request_huge_pages([[maybe_unused]] const void* p, [[maybe_unused]] std::size_t bytes) {
-#ifdef __linux__
-  constexpr std::uintptr_t kHuge = std::uintptr_t{1} << 21;
-  const auto begin = reinterpret_cast<std::uintptr_t>(p);
-  const std::uintptr_t lo = (begin + kHuge - 1) & ~(kHuge - 1);
-  const std::uintptr_t hi = (begin + bytes) & ~(kHuge - 1);
-  if (hi > lo) madvise(reinterpret_cast<void*>(lo), hi - lo, MADV_HUGEPAGE);
-#endif
 }
 
 // Output storage of n doubles without zero-filling, on huge pages where the system has them.

@@ -9,44 +9,13 @@
 #include <new>
 #include <string>
 
-#if defined(__linux__)
-#include <sys/mman.h>
-#endif
-
 #include "gonio/core/error.hpp"
 
 namespace gonio {
 
-namespace detail {
-
-template <class T>
-T* LookupAllocator<T>::allocate(std::size_t n) {
-  if (n > static_cast<std::size_t>(-1) / sizeof(T) / 2) throw std::bad_alloc();
-  constexpr std::size_t kHuge = std::size_t{2} << 20;
-  const std::size_t bytes = n * sizeof(T);
-  const std::size_t align = bytes >= kHuge ? kHuge : 64;
-  const std::size_t rounded = (bytes + align - 1) / align * align;
-  void* p = std::aligned_alloc(align, rounded == 0 ? align : rounded);
-  if (!p) throw std::bad_alloc();
-#if defined(__linux__) && defined(MADV_HUGEPAGE)
-  // Advice only: where transparent huge pages are unavailable the table stays on small pages.
-  if (align == kHuge) (void)::madvise(p, rounded, MADV_HUGEPAGE);
-#endif
-  return static_cast<T*>(p);
-}
-
-template <class T>
-void LookupAllocator<T>::deallocate(T* p, std::size_t) noexcept {
-  std::free(p);
-}
-
-template struct LookupAllocator<float>;
-
-}  // namespace detail
-
 namespace {
 
-using LookupCells = std::vector<float, detail::LookupAllocator<float>>;
+using LookupCells = HugePageVector<float>;
 
 constexpr double kHalfPi = kPi / 2.0;
 

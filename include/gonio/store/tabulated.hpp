@@ -32,28 +32,10 @@
 #include <vector>
 
 #include "gonio/core/brdf.hpp"
+#include "gonio/core/memory.hpp"
 #include "gonio/store/table.hpp"
 
 namespace gonio {
-
-namespace detail {
-// Allocator for the lookup table: 64-byte aligned; blocks of 2 MB and more are aligned to 2 MB
-// and advised for transparent huge pages (Linux).
-template <class T>
-struct LookupAllocator {
-  using value_type = T;
-  LookupAllocator() = default;
-  template <class U>
-  LookupAllocator(const LookupAllocator<U>&) {}
-  T* allocate(std::size_t n);
-  void deallocate(T* p, std::size_t) noexcept;
-  template <class U>
-  bool operator==(const LookupAllocator<U>&) const {
-    return true;
-  }
-};
-extern template struct LookupAllocator<float>;
-}  // namespace detail
 
 class TabulatedBrdf final : public Brdf {
  public:
@@ -93,8 +75,8 @@ class TabulatedBrdf final : public Brdf {
   bool iso_ = true;
   ThetaHMapping mapping_ = ThetaHMapping::Merl;
   int n_[4] = {0, 0, 0, 0};
-  std::size_t stride_ = 4;  // floats per cell (channels rounded up to a multiple of 4)
-  std::vector<float, detail::LookupAllocator<float>> cells_;  // interleaved, invalid cells filled
+  std::size_t stride_ = 4;       // floats per cell (channels rounded up to a multiple of 4)
+  HugePageVector<float> cells_;  // interleaved, invalid cells filled
 };
 
 // Fast Rusinkiewicz angles for unit wi, wo in the upper hemisphere (phi_d in (-pi, pi]);
