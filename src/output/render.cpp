@@ -14,6 +14,7 @@
 #include "bvh.hpp"
 #include "gonio/core/albedo.hpp"
 #include "gonio/core/error.hpp"
+#include "gonio/core/memory.hpp"
 #include "gonio/output/export.hpp"
 
 namespace gonio::output {
@@ -313,9 +314,11 @@ Image render_image(const Mesh& mesh_in, const Brdf& brdf, const RenderOptions& o
 
   const int W = opts.width, H = opts.height;
   const std::size_t npix = static_cast<std::size_t>(W) * static_cast<std::size_t>(H);
-  std::vector<float> inv_z(npix, 0.0f);  // 1 / depth; 0 = empty
-  std::vector<int> tri_id(npix, -1);
-  std::vector<std::array<float, 2>> bary(npix);
+  // Per-pixel buffers on huge pages: a fresh render's page faults would otherwise cost a good
+  // part of its time on machines where faults are slow.
+  HugePageVector<float> inv_z(npix, 0.0f);  // 1 / depth; 0 = empty
+  HugePageVector<int> tri_id(npix, -1);
+  HugePageVector<std::array<float, 2>> bary(npix);
 
   // Screen projection of every vertex.
   struct Proj {

@@ -9,6 +9,8 @@
 #include <string_view>
 #include <vector>
 
+#include "gonio/core/memory.hpp"
+
 namespace gonio::output {
 
 struct Rgb {
@@ -37,8 +39,8 @@ class Image {
            static_cast<std::size_t>(x);
   }
   int width_ = 0, height_ = 0;
-  std::vector<Rgb> rgb_;
-  std::vector<float> alpha_;
+  HugePageVector<Rgb> rgb_;  // on huge pages: large images are filled at once
+  HugePageVector<float> alpha_;
 };
 
 // Linear value to 8-bit sRGB after multiplying by `exposure` and clamping to [0, 1].
@@ -64,8 +66,7 @@ void write_exr(const std::filesystem::path& path, const Image& image,
 Image read_exr(const std::filesystem::path& path);
 
 // Writes PNG or EXR chosen by the extension (.png, .exr); throws UsageError for others.
-void write_image(const std::filesystem::path& path, const Image& image,
-                 const PngOptions& png = {});
+void write_image(const std::filesystem::path& path, const Image& image, const PngOptions& png = {});
 
 std::string base64_encode(const std::uint8_t* data, std::size_t size);
 inline std::string base64_encode(const std::vector<std::uint8_t>& bytes) {
