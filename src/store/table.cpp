@@ -99,20 +99,28 @@ void AnisotropicTable::check_shape() const {
   if (!sigma.empty()) check_planar(sigma, channels.size(), cells(), "sigma");
 }
 
+namespace {
+
+// Cell i's values (and sigma) into v and sg; false when any channel is invalid there.
+template <class Table>
+bool cell_samples(const Table& t, std::size_t i, std::vector<double>& v, std::vector<double>& sg) {
+  for (std::size_t c = 0; c < t.channels.size(); ++c) {
+    if (!cell_valid(t.values[c][i])) return false;
+    v[c] = t.values[c][i];
+    if (t.has_sigma()) sg[c] = t.sigma[c][i];
+  }
+  return true;
+}
+
+}  // namespace
+
 SampleSet table_samples(const IsotropicTable& t) {
   t.check_shape();
   const std::size_t nc = t.channels.size();
   SampleSet s(t.channels, t.has_sigma());
   std::vector<double> v(nc), sg(t.has_sigma() ? nc : 0);
   t.for_each_cell_above_horizon([&](int, int, int, std::size_t i, const Vec3& wi, const Vec3& wo) {
-    bool ok = true;
-    for (std::size_t c = 0; c < nc; ++c) ok = ok && cell_valid(t.values[c][i]);
-    if (!ok) return;
-    for (std::size_t c = 0; c < nc; ++c) {
-      v[c] = t.values[c][i];
-      if (t.has_sigma()) sg[c] = t.sigma[c][i];
-    }
-    s.push_back(DirectionPair::from_vectors(wi, wo), v, sg);
+    if (cell_samples(t, i, v, sg)) s.push_back(DirectionPair::from_vectors(wi, wo), v, sg);
   });
   return s;
 }
@@ -126,14 +134,7 @@ SampleSet table_samples(const AnisotropicTable& t) {
     for (int b = 0; b < t.n_phi_i; ++b)
       for (int c2 = 0; c2 < t.n_theta_o; ++c2)
         for (int d = 0; d < t.n_phi_o; ++d) {
-          const std::size_t i = t.index(a, b, c2, d);
-          bool ok = true;
-          for (std::size_t c = 0; c < nc; ++c) ok = ok && cell_valid(t.values[c][i]);
-          if (!ok) continue;
-          for (std::size_t c = 0; c < nc; ++c) {
-            v[c] = t.values[c][i];
-            if (t.has_sigma()) sg[c] = t.sigma[c][i];
-          }
+          if (!cell_samples(t, t.index(a, b, c2, d), v, sg)) continue;
           s.push_back({t.theta_centre(a, t.n_theta_i), t.phi_centre(b, t.n_phi_i),
                        t.theta_centre(c2, t.n_theta_o), t.phi_centre(d, t.n_phi_o)},
                       v, sg);
