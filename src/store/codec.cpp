@@ -1061,9 +1061,29 @@ void assign_generated(std::vector<double>& out, std::size_t n, const F& f) {
   out.assign(Generated<F>{&f, 0}, Generated<F>{&f, n});
 }
 
-// exp(q step) at valid cells, 0 at zero cells, `invalid` at invalid ones.
+// The range of a decoded grid's integers over every cell: cells that are not valid hold copies
+// of valid neighbours (or zero), so it bounds the valid values and needs no branch.
+struct GridRange {
+  int32_t lo = 0, hi = 0;
+};
+GridRange grid_range(const int32_t* q, std::size_t n) {
+  GridRange r;
+  if (n == 0) return r;
+  r.lo = r.hi = q[0];
+  for (std::size_t i = 0; i < n; ++i) {
+    r.lo = std::min(r.lo, q[i]);
+    r.hi = std::max(r.hi, q[i]);
+  }
+  return r;
+}
+
+// exp(q step) at valid cells, 0 at zero cells, `invalid` at invalid ones; `range` bounds q.
+void dequantise(const int32_t* q, const uint8_t* st, std::size_t n, const GridRange& range,
+                double step, std::vector<double>& out, double invalid = -1.0);
 void dequantise(const int32_t* q, const uint8_t* st, std::size_t n, double step,
-                std::vector<double>& out, double invalid = -1.0);
+                std::vector<double>& out, double invalid = -1.0) {
+  dequantise(q, st, n, grid_range(q, n), step, out, invalid);
+}
 void prepare_output(std::vector<double>& out, std::size_t n);
 // Ranges of log-quantised values below this decode from one table of exp (at most 512 KB).
 constexpr int64_t kSingleTable = int64_t{1} << 16;
@@ -1165,19 +1185,15 @@ void encode_follow(IntEncoder& enc, const std::vector<double>& sigma, const uint
 // value log step / fine unit), a row at a time: exp(fine (T + Q)) as a table of exp(fine T)
 // over T's range times exp(fine Q), which changes only at corrections.
 void decode_follow(IntDecoder& dec, const int32_t* q, const uint8_t* st, const GridDims& g,
-                   double ratio, double fine, std::vector<double>& sigma) {
+                   const GridRange& range, double ratio, double fine, std::vector<double>& sigma) {
   const std::size_t cells = g.cells();
   const auto checked = [](int64_t v) {
     if (v < -(int64_t{1} << 30) || v > (int64_t{1} << 30)) throw CorruptData("sigma out of range");
     return v;
   };
   prepare_output(sigma, cells);
-  // T lies within ratio times the range of q (every cell of q holds a valid value's copy).
-  int32_t lo = 0, hi = 0;
-  if (cells > 0) {
-    lo = *std::min_element(q, q + cells);
-    hi = *std::max_element(q, q + cells);
-  }
+  // T lies within ratio times the range of q.
+  const double lo = range.lo, hi = range.hi;
   const double tlo = std::floor(std::min(lo * ratio, hi * ratio)) - 2;
   const double thi = std::ceil(std::max(lo * ratio, hi * ratio)) + 2;
   std::vector<double> table;
@@ -1216,7 +1232,7 @@ void decode_follow(IntDecoder& dec, const int32_t* q, const uint8_t* st, const G
       const int64_t t = trow[i2];
       const int64_t k = t - t0;
       if (k >= 0 && k <= last) {
-        checked(t + qv);
+        checked(t + qv);  // the same bound as the exp path below
         o[i2] = table[static_cast<std::size_t>(k)] * eq;
       } else {
         o[i2] = std::exp(static_cast<double>(checked(t + qv)) * fine);
@@ -1424,16 +1440,10 @@ void prepare_output(std::vector<double>& out, std::size_t n) {
 
 // Turns log-quantised integers back into values: exp(q * step), from a table of exp over the
 // values' range (two tables, for the high and low bits, when the range is wide).
-void dequantise(const int32_t* q, const uint8_t* st, std::size_t n, double step,
-                std::vector<double>& out, double invalid) {
+void dequantise(const int32_t* q, const uint8_t* st, std::size_t n, const GridRange& range,
+                double step, std::vector<double>& out, double invalid) {
   prepare_output(out, n);
-  // The range over every cell: cells that are not valid hold copies of valid neighbours (or
-  // zero), so this bounds the valid range and needs no branch.
-  int32_t lo = std::numeric_limits<int32_t>::max(), hi = std::numeric_limits<int32_t>::min();
-  for (std::size_t i = 0; i < n; ++i) {
-    lo = std::min(lo, q[i]);
-    hi = std::max(hi, q[i]);
-  }
+  const int32_t lo = range.lo, hi = range.hi;
   // By state: valid (unused), invalid, zero (and, for a corrupt state, invalid).
   const double special[4] = {0.0, invalid, 0.0, invalid};
   if (n == 0) return;
@@ -1520,8 +1530,9 @@ void decode_planar(ByteReader& r, const GridDims& g, std::size_t nc, uint8_t sig
     const double fine = fine_unit(follow_shift);
     sigma.assign(nc, {});
     decode_grid(value_grid, g, nc, [&](std::size_t c, const int32_t* q, const uint8_t* st) {
-      dequantise(q, st, g.cells(), steps[c], values[c]);
-      decode_follow(dec, q, st, g, steps[c] / fine, fine, sigma[c]);
+      const GridRange range = grid_range(q, g.cells());
+      dequantise(q, st, g.cells(), range, steps[c], values[c]);
+      decode_follow(dec, q, st, g, range, steps[c] / fine, fine, sigma[c]);
     });
     dec.check_end();
     return;

@@ -122,7 +122,6 @@ class ByteReader {
 inline constexpr int kDirect = 64;
 inline constexpr int kAlphabet = kDirect + 64;
 inline constexpr int kProbBits = 12;
-inline constexpr uint32_t kProbScale = 1u << kProbBits;
 
 inline uint64_t zigzag(int64_t v) {
   return (static_cast<uint64_t>(v) << 1) ^ static_cast<uint64_t>(v >> 63);
