@@ -658,8 +658,10 @@ struct RowInputs {
 };
 
 // One column's row-independent sum; e1 and e2 are the columns east of i (wrapped at the end).
-[[gnu::always_inline]] inline double row_term(const RowInputs& in, const double* w, uint32_t i,
-                                              uint32_t e1, uint32_t e2) {
+// Indices are std::size_t: with 32-bit ones the compiler has to allow for i - 1 wrapping around,
+// cannot treat the neighbours as contiguous and gathers them one by one instead of vectorising.
+[[gnu::always_inline]] inline double row_term(const RowInputs& in, const double* w, std::size_t i,
+                                              std::size_t e1, std::size_t e2) {
   const double pi = in.p[i];
   return w[0] * in.n[i] + w[1] * in.n[i - 1] + w[2] * in.n[e1] + w[3] * in.n[e2] +
          w[4] * in.n[i - 2] + w[5] * in.nn[i] + w[6] * in.u[i] + w[7] * in.u[i - 1] +
@@ -674,7 +676,7 @@ void row_sums(const RowInputs& in, const double* wp, uint32_t begin, uint32_t en
   const RowInputs local = in;
   double w[12];
   for (int k = 0; k < 12; ++k) w[k] = wp[k];
-  for (uint32_t i = begin; i < end; ++i) out[i] = row_term(local, w, i, i + 1, i + 2);
+  for (std::size_t i = begin; i < end; ++i) out[i] = row_term(local, w, i, i + 1, i + 2);
 }
 
 // The row-independent part of the accumulator for columns [first, n2) of an interior row.
