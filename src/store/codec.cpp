@@ -1116,8 +1116,25 @@ class RowSmoother {
         cnt_(n2 + 2 * rad_ + 1, 0) {
     for (int64_t c = 1; c <= 2 * rad_ + 1; ++c) scale_[c] = ratio / static_cast<double>(c);
   }
-  // Writes T at the valid cells of the row `qr` (states `sr`) into `tr`.
-  void row(const int32_t* qr, const uint8_t* sr, int32_t* tr) {
+  // Writes T at the valid cells of the row `qr` (states `sr`) into `tr`; true when every cell of
+  // the row is valid.
+  bool row(const int32_t* qr, const uint8_t* sr, int32_t* tr) {
+    bool all_valid = true;
+    for (int64_t i2 = 0; i2 < n2_; ++i2) all_valid &= sr[i2] == kValid;
+    if (all_valid && n2_ > 2 * rad_) {
+      // Every window holds 2 rad + 1 cells: a running sum, the same integers as the prefix sums.
+      int64_t sum = 0;
+      for (int64_t j = -rad_; j <= rad_; ++j) sum += qr[j < 0 ? j + n2_ : j];
+      const double scale = scale_[2 * rad_ + 1];
+      for (int64_t i2 = 0; i2 < n2_; ++i2) {
+        const double y = static_cast<double>(sum) * scale;
+        if (!(std::abs(y) < 1e9)) throw CorruptData("sigma scale out of range");
+        tr[i2] = static_cast<int32_t>(y >= 0 ? y + 0.5 : y - 0.5);
+        const int64_t in = i2 + rad_ + 1, out = i2 - rad_;
+        sum += qr[in >= n2_ ? in - n2_ : in] - qr[out < 0 ? out + n2_ : out];
+      }
+      return true;
+    }
     const int64_t width = n2_ + 2 * rad_;  // the row with rad wrapped columns on either side
     for (int64_t k = 0; k < width; ++k) {
       int64_t j = k - rad_;
@@ -1133,6 +1150,7 @@ class RowSmoother {
       if (!(std::abs(y) < 1e9)) throw CorruptData("sigma scale out of range");
       tr[i2] = static_cast<int32_t>(y >= 0 ? y + 0.5 : y - 0.5);
     }
+    return false;
   }
 
  private:
@@ -1215,9 +1233,26 @@ void decode_follow(IntDecoder& dec, const int32_t* q, const uint8_t* st, const G
   double eq = 1.0;  // exp(fine Q)
   // Gaps count the cells without a correction; a cell reached with no gap left is corrected.
   uint64_t gap = dec.get(0);
+  // T + Q of any cell lies within this bound of Q, so a row whose Q is at most 2^30 - tbound
+  // needs no per-cell range check.
+  const int64_t tbound = static_cast<int64_t>(std::max(std::abs(tlo), std::abs(thi)));
   for (std::size_t row = 0; row < static_cast<std::size_t>(g.n0) * g.n1; ++row) {
     const uint8_t* sr = st + row * g.n2;
-    smooth.row(q + row * g.n2, sr, trow.data());
+    const bool all_valid = smooth.row(q + row * g.n2, sr, trow.data());
+    if (all_valid && gap >= g.n2 && !table.empty() && std::abs(qv) <= (int64_t{1} << 30) - tbound) {
+      // The common row: every cell valid, no correction, T within the table.
+      gap -= g.n2;
+      const double* tab = table.data();
+      const int32_t* tr = trow.data();
+      const auto cell = [&](std::size_t i2) {
+        const int64_t k = int64_t{tr[i2]} - t0;
+        return k >= 0 && k <= last ? tab[k] * eq
+                                   : std::exp(static_cast<double>(checked(tr[i2] + qv)) * fine);
+      };
+      sigma.insert(sigma.end(), Generated<decltype(cell)>{&cell, 0},
+                   Generated<decltype(cell)>{&cell, g.n2});
+      continue;
+    }
     double* o = orow.data();
     for (uint32_t i2 = 0; i2 < g.n2; ++i2) {
       if (sr[i2] != kValid) {
