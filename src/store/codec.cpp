@@ -20,6 +20,7 @@
 #include "entropy.hpp"
 #include "gonio/core/error.hpp"
 #include "gonio/core/memory.hpp"
+#include "gonio/store/store.hpp"
 
 namespace gonio {
 
@@ -30,7 +31,8 @@ namespace {
 constexpr uint32_t kMagicIso = 0x4F534947;      // "GISO"
 constexpr uint32_t kMagicAniso = 0x494E4147;    // "GANI"
 constexpr uint32_t kMagicSamples = 0x504D5347;  // "GSMP"
-constexpr uint8_t kCodecVersion = 3;
+constexpr uint8_t kCodecVersion = 4;
+constexpr uint8_t kOldestTableCodec = 3;  // the oldest table payloads this reader decodes
 
 constexpr int kNeighbourTaps = 10;                // W2 .. UW as differences from W1
 constexpr int kSpatialTaps = kNeighbourTaps + 3;  // + W4 + W5, and the two previous slices' boxes
@@ -290,7 +292,12 @@ inline int64_t edge_prediction(const Rows& w, uint32_t i1, uint32_t i2, uint32_t
   return w.b1[0];
 }
 
-inline int32_t fill_value(const Rows& w, uint32_t i1, uint32_t i2) {
+// The value a cell that is not valid holds for its neighbours' predictions. Codec 4 takes the
+// north neighbour first: where a row's run of valid cells starts, the cells west of it would
+// otherwise repeat a value from the far side of the gap, hundreds of steps off near the horizon,
+// and mislead every tap that reaches them. Codec 3 took the west neighbour first.
+inline int32_t fill_value(const Rows& w, uint32_t i1, uint32_t i2, bool north_first) {
+  if (north_first && i1 >= 1) return w.n[i2];
   if (i2 >= 1) return w.r[i2 - 1];
   if (i1 >= 1) return w.n[i2];
   if (w.u) return w.u[i2];
@@ -349,7 +356,10 @@ std::array<int16_t, kTaps> fit_weights(const int32_t* q, const uint8_t* st, cons
       // Train only where the neighbourhood holds real values.
       const uint8_t* sn = sr - g.n2;
       const uint32_t e1 = (i2 + 1) % g.n2, e2 = (i2 + 2) % g.n2;
-      if (sr[i2 - 1] | sr[i2 - 2] | sr[i2 - 3] | sn[i2] | sn[i2 - 1] | sn[i2 - 2] | sn[e1] |
+      // W4 and W5 as well: the fit is least squares, and a few cells whose taps reach far-off
+      // fills pull every weight.
+      const uint8_t w45 = i2 >= 5 ? sr[i2 - 4] | sr[i2 - 5] : (i2 >= 4 ? sr[i2 - 4] : 0);
+      if (sr[i2 - 1] | sr[i2 - 2] | sr[i2 - 3] | w45 | sn[i2] | sn[i2 - 1] | sn[i2 - 2] | sn[e1] |
           sn[e2] | (sn - g.n2)[i2])
         continue;
       int64_t f[kTaps];
@@ -440,7 +450,7 @@ void fill_cells(int32_t* qc, const uint8_t* st, const GridDims& g) {
     for (uint32_t i1 = 0; i1 < g.n1; ++i1) {
       const Rows rw = rows_at(qc, g, i0, i1);
       for (uint32_t i2 = 0; i2 < g.n2; ++i2, ++idx)
-        if (st[idx] != kValid) qc[idx] = fill_value(rw, i1, i2);
+        if (st[idx] != kValid) qc[idx] = fill_value(rw, i1, i2, true);
     }
 }
 
@@ -720,8 +730,8 @@ constexpr uint32_t kFastFirst = 5;
 // `exps`: the sigma exponent grids of a sigma-units value grid (refilled here as the encoder did).
 // `known`: per channel, states the reader already has (the sigma grid's, for the value grid).
 template <class Sink>
-void decode_grid(std::span<const uint8_t> data, const GridDims& g, std::size_t nc, Sink&& sink,
-                 std::vector<std::vector<int32_t>>* exps = nullptr,
+void decode_grid(std::span<const uint8_t> data, const GridDims& g, std::size_t nc, bool north_first,
+                 Sink&& sink, std::vector<std::vector<int32_t>>* exps = nullptr,
                  const RatioTable* ratio = nullptr,
                  const std::vector<std::vector<uint8_t>>* known = nullptr) {
   ByteReader r(data);
@@ -852,8 +862,8 @@ void decode_grid(std::span<const uint8_t> data, const GridDims& g, std::size_t n
           for (uint32_t i2 = 0; i2 < generic_end; ++i2) {
             if (sr[i2] != kValid) {
               rmr[i2] = 0;
-              out[i2] = fill_value(rw, i1, i2);
-              if (ec) const_cast<int32_t*>(ew.r)[i2] = fill_value(ew, i1, i2);
+              out[i2] = fill_value(rw, i1, i2, north_first);
+              if (ec) const_cast<int32_t*>(ew.r)[i2] = fill_value(ew, i1, i2, north_first);
               continue;
             }
             int64_t base;
@@ -881,8 +891,8 @@ void decode_grid(std::span<const uint8_t> data, const GridDims& g, std::size_t n
             for (uint32_t i2 = generic_end; i2 < g.n2; ++i2) {
               if (sr[i2] != kValid) {
                 rmr[i2] = 0;
-                out[i2] = x.push(x.w1);
-                if (ec) const_cast<int32_t*>(ew.r)[i2] = ew.r[i2 - 1];
+                out[i2] = x.push(north_first ? rw.n[i2] : x.w1);
+                if (ec) const_cast<int32_t*>(ew.r)[i2] = north_first ? ew.n[i2] : ew.r[i2 - 1];
                 continue;
               }
               const int64_t acc = x.acc(part[i2], sw);
@@ -918,8 +928,8 @@ void decode_grid(std::span<const uint8_t> data, const GridDims& g, std::size_t n
         const int64_t* rv = rrow.data();
         for (uint32_t i2 = 0; i2 < generic_end; ++i2) {
           if (sr[i2] != kValid) {
-            out[i2] = fill_value(rw, i1, i2);
-            if (ec) const_cast<int32_t*>(ew.r)[i2] = fill_value(ew, i1, i2);
+            out[i2] = fill_value(rw, i1, i2, north_first);
+            if (ec) const_cast<int32_t*>(ew.r)[i2] = fill_value(ew, i1, i2, north_first);
             continue;
           }
           int64_t pred;
@@ -935,8 +945,8 @@ void decode_grid(std::span<const uint8_t> data, const GridDims& g, std::size_t n
           Recent x(out, kFastFirst);
           for (uint32_t i2 = generic_end; i2 < g.n2; ++i2) {
             if (sr[i2] != kValid) {
-              out[i2] = x.push(x.w1);
-              if (ec) const_cast<int32_t*>(ew.r)[i2] = ew.r[i2 - 1];
+              out[i2] = x.push(north_first ? rw.n[i2] : x.w1);
+              if (ec) const_cast<int32_t*>(ew.r)[i2] = north_first ? ew.n[i2] : ew.r[i2 - 1];
               continue;
             }
             const int64_t acc = x.acc(part[i2], sw);
@@ -1516,9 +1526,10 @@ void dequantise(const int32_t* q, const uint8_t* st, std::size_t n, const GridRa
   });
 }
 
-void decode_planar(ByteReader& r, const GridDims& g, std::size_t nc, uint8_t sigma_mode,
-                   std::vector<std::vector<double>>& values,
+void decode_planar(ByteReader& r, const GridDims& g, std::size_t nc, uint8_t codec,
+                   uint8_t sigma_mode, std::vector<std::vector<double>>& values,
                    std::vector<std::vector<double>>& sigma) {
+  const bool north_first = codec >= 4;
   values.assign(nc, {});
   sigma.clear();
   if (sigma_mode == kSigmaUnits) {
@@ -1529,13 +1540,14 @@ void decode_planar(ByteReader& r, const GridDims& g, std::size_t nc, uint8_t sig
     sigma.assign(nc, {});
     std::vector<std::vector<int32_t>> exps(nc);
     std::vector<std::vector<uint8_t>> sstates(nc);
-    decode_grid(r.block(), g, nc, [&](std::size_t c, const int32_t* q, const uint8_t* st) {
-      dequantise(q, st, g.cells(), us.sigma_log_step, sigma[c]);
-      exps[c].assign(q, q + g.cells());
-      sstates[c].assign(st, st + g.cells());
-    });
+    decode_grid(r.block(), g, nc, north_first,
+                [&](std::size_t c, const int32_t* q, const uint8_t* st) {
+                  dequantise(q, st, g.cells(), us.sigma_log_step, sigma[c]);
+                  exps[c].assign(q, q + g.cells());
+                  sstates[c].assign(st, st + g.cells());
+                });
     decode_grid(
-        r.block(), g, nc,
+        r.block(), g, nc, north_first,
         [&](std::size_t c, const int32_t* q, const uint8_t* st) {
           double* sg = sigma[c].data();
           prepare_output(values[c], g.cells());
@@ -1566,36 +1578,40 @@ void decode_planar(ByteReader& r, const GridDims& g, std::size_t nc, uint8_t sig
     IntDecoder dec(r.block(), kFollowContexts, kTableProbBits);
     const double fine = fine_unit(follow_shift);
     sigma.assign(nc, {});
-    decode_grid(value_grid, g, nc, [&](std::size_t c, const int32_t* q, const uint8_t* st) {
-      const GridRange range = grid_range(q, g.cells());
-      dequantise(q, st, g.cells(), range, steps[c], values[c]);
-      decode_follow(dec, q, st, g, range, steps[c] / fine, fine, sigma[c]);
-    });
+    decode_grid(value_grid, g, nc, north_first,
+                [&](std::size_t c, const int32_t* q, const uint8_t* st) {
+                  const GridRange range = grid_range(q, g.cells());
+                  dequantise(q, st, g.cells(), range, steps[c], values[c]);
+                  decode_follow(dec, q, st, g, range, steps[c] / fine, fine, sigma[c]);
+                });
     dec.check_end();
     return;
   }
-  decode_grid(r.block(), g, nc, [&](std::size_t c, const int32_t* q, const uint8_t* st) {
-    dequantise(q, st, g.cells(), steps[c], values[c]);
-  });
+  decode_grid(r.block(), g, nc, north_first,
+              [&](std::size_t c, const int32_t* q, const uint8_t* st) {
+                dequantise(q, st, g.cells(), steps[c], values[c]);
+              });
   if (sigma_mode == kSigmaLogStep) {
     const double ls = r.f64();
     if (!(ls >= 1e-10 && ls <= 2.0)) throw CorruptData("sigma step out of range");
     sigma.assign(nc, {});
-    decode_grid(r.block(), g, nc, [&](std::size_t c, const int32_t* q, const uint8_t* st) {
-      dequantise(q, st, g.cells(), ls, sigma[c]);
-      for (std::size_t i = 0; i < g.cells(); ++i)
-        if (!cell_valid(values[c][i])) sigma[c][i] = 0.0;
-    });
+    decode_grid(r.block(), g, nc, north_first,
+                [&](std::size_t c, const int32_t* q, const uint8_t* st) {
+                  dequantise(q, st, g.cells(), ls, sigma[c]);
+                  for (std::size_t i = 0; i < g.cells(); ++i)
+                    if (!cell_valid(values[c][i])) sigma[c][i] = 0.0;
+                });
   }
 }
 
 // Table payloads of codec versions 1 and 2 (store formats 1.0 and 1.1) used other predictors
-// and are not read.
+// and are not read; version 3 (store format 1.2) differs from 4 only in its fill rule.
 void check_codec_version(uint8_t v) {
-  if (v != kCodecVersion)
+  if (v < kOldestTableCodec || v > kCodecVersion)
     throw CorruptData("payload codec version " + std::to_string(v) +
-                      " is not supported (this gonio reads codec version " +
-                      std::to_string(kCodecVersion) + ", store format 1.2)");
+                      " is not supported (this gonio reads codec versions " +
+                      std::to_string(kOldestTableCodec) + " to " + std::to_string(kCodecVersion) +
+                      ", store format 1." + std::to_string(kStoreVersionMinor) + ")");
 }
 
 uint32_t checked_dim(ByteReader& r) {
@@ -1640,7 +1656,8 @@ IsotropicTable decode_isotropic_table(std::span<const uint8_t> data, const std::
   return guarded(source, "isotropic table", [&] {
     ByteReader r(data);
     if (r.u32() != kMagicIso) throw CorruptData("not an isotropic table payload");
-    check_codec_version(r.u8());
+    const uint8_t codec = r.u8();
+    check_codec_version(codec);
     IsotropicTable t;
     t.n_theta_h = static_cast<int>(checked_dim(r));
     t.n_theta_d = static_cast<int>(checked_dim(r));
@@ -1655,7 +1672,7 @@ IsotropicTable decode_isotropic_table(std::span<const uint8_t> data, const std::
                      static_cast<uint32_t>(t.n_phi_d)};
     if (g.cells() * t.channels.size() > max_cells_for(data.size()))
       throw CorruptData("table size not justified by the data length");
-    decode_planar(r, g, t.channels.size(), has_sigma, t.values, t.sigma);
+    decode_planar(r, g, t.channels.size(), codec, has_sigma, t.values, t.sigma);
     return t;
   });
 }
@@ -1679,7 +1696,8 @@ AnisotropicTable decode_anisotropic_table(std::span<const uint8_t> data,
   return guarded(source, "anisotropic table", [&] {
     ByteReader r(data);
     if (r.u32() != kMagicAniso) throw CorruptData("not an anisotropic table payload");
-    check_codec_version(r.u8());
+    const uint8_t codec = r.u8();
+    check_codec_version(codec);
     AnisotropicTable t;
     t.n_theta_i = static_cast<int>(checked_dim(r));
     t.n_phi_i = static_cast<int>(checked_dim(r));
@@ -1694,7 +1712,7 @@ AnisotropicTable decode_anisotropic_table(std::span<const uint8_t> data,
                      static_cast<uint32_t>(t.n_theta_o), static_cast<uint32_t>(t.n_phi_o)};
     if (g.cells() * t.channels.size() > max_cells_for(data.size()))
       throw CorruptData("table size not justified by the data length");
-    decode_planar(r, g, t.channels.size(), has_sigma, t.values, t.sigma);
+    decode_planar(r, g, t.channels.size(), codec, has_sigma, t.values, t.sigma);
     return t;
   });
 }

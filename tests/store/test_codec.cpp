@@ -2,11 +2,14 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <filesystem>
 #include <random>
 
 #include "gonio/core/error.hpp"
 #include "gonio/store/codec.hpp"
 #include "store_test_util.hpp"
+
+namespace fs = std::filesystem;
 
 using namespace gonio;
 
@@ -427,8 +430,48 @@ TEST(Codec, EarlierTableCodecVersionIsRefusedClearly) {
     EXPECT_NE(m.find("old.exr"), std::string::npos) << m;
     EXPECT_NE(m.find("codec version 2 is not supported"), std::string::npos) << m;
   }
-  bytes[4] = 4;
+  bytes[4] = 5;
   EXPECT_THROW(decode_isotropic_table(bytes, "new.exr"), Error);
+}
+
+// Payloads written by the codec-3 encoder (store format 1.2): smooth values, sigma following
+// the values, and sigma units. They decode with codec 3's fill rule, to within the precision
+// the encoder reported, with the same cells invalid.
+TEST(Codec, TablePayloadsOfCodecVersionThreeStillDecode) {
+  const fs::path data = fs::path(GONIO_SOURCE_DIR) / "tests" / "store" / "data";
+  struct Case {
+    const char* file;
+    IsotropicTable table;
+  };
+  IsotropicTable units = test::glossy_table(4, 8, 16, 0.01, 5);
+  for (auto& s : units.sigma)
+    for (double& v : s)
+      if (v > 0) v = 0.1;
+  const Case cases[] = {{"codec3_smooth.bin", test::glossy_table(4, 8, 16)},
+                        {"codec3_sigma_follows.bin", test::glossy_table(4, 8, 16, 0.01, 3)},
+                        {"codec3_sigma_units.bin", units}};
+  for (const Case& c : cases) {
+    SCOPED_TRACE(c.file);
+    const auto bytes = test::read_bytes(data / c.file);
+    ASSERT_GT(bytes.size(), 5u);
+    ASSERT_EQ(bytes[4], 3);
+    const IsotropicTable back = decode_isotropic_table(bytes, c.file);
+    const IsotropicTable& t = c.table;
+    ASSERT_EQ(back.cells(), t.cells());
+    ASSERT_EQ(back.sigma.empty(), t.sigma.empty());
+    for (int ch = 0; ch < 3; ++ch)
+      for (std::size_t i = 0; i < t.cells(); ++i) {
+        const double a = t.values[ch][i], b = back.values[ch][i];
+        ASSERT_EQ(cell_valid(a), cell_valid(b)) << "cell " << i;
+        if (!cell_valid(a)) continue;
+        if (t.sigma.empty()) {
+          ASSERT_LE(std::abs(b - a), 1e-3 * a) << "cell " << i;
+        } else {
+          ASSERT_LE(std::abs(b - a), 0.125 * t.sigma[ch][i]) << "cell " << i;
+          ASSERT_NEAR(back.sigma[ch][i], t.sigma[ch][i], t.sigma[ch][i] / 16) << "cell " << i;
+        }
+      }
+  }
 }
 
 TEST(Codec, SamplePayloadsOfCodecVersionOneStillDecode) {
@@ -443,6 +486,6 @@ TEST(Codec, SamplePayloadsOfCodecVersionOneStillDecode) {
     ASSERT_EQ(b.size(), 1u);
     EXPECT_NEAR(b.value(2)[0], 0.3, 0.3 * kDefaultPrecision);
   }
-  bytes[4] = 4;
+  bytes[4] = 5;
   EXPECT_THROW(decode_samples(bytes, "new.exr"), Error);
 }
