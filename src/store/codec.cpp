@@ -55,6 +55,7 @@ constexpr int kResidualContexts = kFractionContexts + 16 * 4;
 constexpr uint8_t kCentred = 0, kFraction = 1;
 // Added to a channel's residual model when its edge cells use the smoothed edge predictor.
 constexpr uint8_t kSmoothedEdges = 2;
+constexpr uint8_t kExtendedBoxes = 4;  // codec 4: box means over rows extended (extend_rows)
 // Predictor table contexts: 0 residual model, 1 slice mode, 2 + k tap k's change.
 constexpr int kWeightContexts = 2 + kTaps;
 // Box features: 5 x 5 sums of a previous slice, brought to about one cell's scale (the "box
@@ -156,6 +157,32 @@ void box_means(const int32_t* s, uint32_t n1, uint32_t n2, int32_t* __restrict o
     if (out_d) {
       double* __restrict od = out_d + static_cast<std::size_t>(i1) * n2;
       for (uint32_t i2 = 0; i2 < n2; ++i2) od[i2] = o[i2];
+    }
+  }
+}
+
+// A decoded slice with every cell that is not valid replaced by the nearest valid cell west of
+// it along its row (periodic), or the row's first valid cell where there is none; a row without
+// valid cells repeats the row above as replaced (or keeps its fills, in the first row). The box
+// means of codec 4 average this: the slice is complete by then, so the replacement may look east,
+// and near the horizon it stays close to the values where the causal fills cannot.
+void extend_rows(const int32_t* s, const uint8_t* st, uint32_t n1, uint32_t n2,
+                 int32_t* __restrict out) {
+  for (uint32_t i1 = 0; i1 < n1; ++i1) {
+    const std::size_t off = static_cast<std::size_t>(i1) * n2;
+    const int32_t* row = s + off;
+    const uint8_t* sr = st + off;
+    int32_t* o = out + off;
+    uint32_t first = 0;
+    while (first < n2 && sr[first] != kValid) ++first;
+    if (first == n2) {
+      std::copy(i1 >= 1 ? o - n2 : row, (i1 >= 1 ? o - n2 : row) + n2, o);
+      continue;
+    }
+    int32_t last = row[first];
+    for (uint32_t i2 = 0; i2 < n2; ++i2) {
+      if (sr[i2] == kValid) last = row[i2];
+      o[i2] = i2 < first ? row[first] : last;
     }
   }
 }
@@ -498,18 +525,11 @@ std::vector<uint8_t> encode_grid(const GridDims& g, std::vector<std::vector<int3
   IntEncoder res(kResidualContexts, kTableProbBits);
   std::vector<int32_t> boxes(g.cells());
   std::vector<double> box_tmp(g.slice());
+  std::vector<int32_t> extended(g.slice());
   for (std::size_t c = 0; c < nc; ++c) {
     int32_t* qc = q[c].data();
     const uint8_t* st = state[c].data();
     fill_cells(qc, st, g);
-    for (uint32_t i0 = 0; i0 < g.n0; ++i0)
-      box_means(qc + i0 * g.slice(), g.n1, g.n2, boxes.data() + i0 * g.slice(), box_tmp.data());
-    const auto boxes_for = [&](uint32_t i0) {
-      SliceBoxes bx;
-      if (i0 >= 1) bx.b1 = boxes.data() + (i0 - 1) * g.slice();
-      if (i0 >= 2) bx.b2 = boxes.data() + (i0 - 2) * g.slice();
-      return bx;
-    };
     const int32_t* prev = c > 0 ? q[c - 1].data() : nullptr;
     Scale sc{nullptr, nullptr, prev};
     const Scale plain{nullptr, nullptr, prev};
@@ -517,111 +537,146 @@ std::vector<uint8_t> encode_grid(const GridDims& g, std::vector<std::vector<int3
       fill_cells(exps[c].data(), st, g);
       sc = {exps[c].data(), ratio, prev};
     }
-    // Both residual models for every valid cell; the cheaper one is coded.
-    std::vector<uint8_t> ctx_of[2];
-    std::vector<int64_t> res_of[2];
-    std::vector<std::array<uint64_t, kAlphabet>> hist[2];
-    double bits[2] = {0, 0};
-    std::vector<uint8_t> rm[2] = {std::vector<uint8_t>(g.slice()), std::vector<uint8_t>(g.slice())};
-    for (int m = 0; m < 2; ++m) {
-      hist[m].assign(kResidualContexts, {});
-      ctx_of[m].reserve(g.cells());
-      res_of[m].reserve(g.cells());
-    }
-    const auto record = [&](int m, int ctx, int64_t r) {
-      const SymbolCode sym = symbol_of(zigzag(r));
-      ctx_of[m].push_back(static_cast<uint8_t>(ctx));
-      res_of[m].push_back(r);
-      hist[m][ctx][sym.symbol]++;
-      bits[m] += sym.nbits;
-    };
-    // The edge predictor: plane (smooth data) or smoothed (noisy data), whichever costs less.
-    double edge_cost[2] = {0, 0};
-    for (uint32_t i0 = 1; i0 < g.n0; ++i0)
-      for (uint32_t i1 = 0; i1 < g.n1; ++i1) {
-        const Rows rw = rows_at(qc, g, i0, i1, boxes_for(i0));
-        const uint8_t* sr = st + i0 * g.slice() + static_cast<std::size_t>(i1) * g.n2;
-        for (uint32_t i2 = 0; i2 < g.n2 && !interior(i1, i2); ++i2) {
-          if (sr[i2] != kValid) continue;
-          for (int m = 0; m < 2; ++m)
-            edge_cost[m] += std::log2(1.0 + static_cast<double>(std::abs(
-                                                rw.r[i2] - edge_prediction(rw, i1, i2, g.n2, m))));
+    // Box means over the slices as they decode (the causal fills) or over rows extended to the
+    // nearest valid cell: the second is better near the horizon on most tables, not all. The
+    // encoder codes the channel both ways and keeps the cheaper.
+    struct Coded {
+      double bits = std::numeric_limits<double>::infinity();
+      uint8_t flags = 0;
+      std::vector<int16_t> slice_weights;
+      std::vector<uint8_t> ctx;
+      std::vector<int64_t> res;
+    } best;
+    for (const bool extend : {false, true}) {
+      for (uint32_t i0 = 0; i0 < g.n0; ++i0) {
+        const int32_t* slice = qc + i0 * g.slice();
+        if (extend) {
+          extend_rows(slice, st + i0 * g.slice(), g.n1, g.n2, extended.data());
+          slice = extended.data();
         }
+        box_means(slice, g.n1, g.n2, boxes.data() + i0 * g.slice(), box_tmp.data());
       }
-    const bool smoothed_edges = edge_cost[1] < edge_cost[0];
-    std::vector<int16_t> slice_weights;
-    for (uint32_t i0 = 0; i0 < g.n0; ++i0) {
-      const SliceBoxes bx = boxes_for(i0);
-      // Sigma-units grids: each slice predicts either from the neighbours' integers as they are
-      // (best where the value / sigma ratio is smooth) or from the neighbours brought to the
-      // cell's own units (best where the values are smooth); the encoder keeps the cheaper.
-      auto wt = fit_weights(qc, st, g, i0, plain, bx);
-      bool scaled = false;
-      if (sc.e) {
-        const auto ws = fit_weights(qc, st, g, i0, sc, bx);
-        scaled = slice_cost(qc, st, g, i0, ws.data(), sc, bx) <
-                 slice_cost(qc, st, g, i0, wt.data(), plain, bx);
-        if (scaled) wt = ws;
+      const auto boxes_for = [&](uint32_t i0) {
+        SliceBoxes bx;
+        if (i0 >= 1) bx.b1 = boxes.data() + (i0 - 1) * g.slice();
+        if (i0 >= 2) bx.b2 = boxes.data() + (i0 - 2) * g.slice();
+        return bx;
+      };
+      // Both residual models for every valid cell; the cheaper one is coded.
+      std::vector<uint8_t> ctx_of[2];
+      std::vector<int64_t> res_of[2];
+      std::vector<std::array<uint64_t, kAlphabet>> hist[2];
+      double bits[2] = {0, 0};
+      std::vector<uint8_t> rm[2] = {std::vector<uint8_t>(g.slice()),
+                                    std::vector<uint8_t>(g.slice())};
+      for (int m = 0; m < 2; ++m) {
+        hist[m].assign(kResidualContexts, {});
+        ctx_of[m].reserve(g.cells());
+        res_of[m].reserve(g.cells());
       }
-      slice_weights.push_back(scaled ? 1 : 0);
-      slice_weights.insert(slice_weights.end(), wt.begin(), wt.end());
-      for (uint32_t i1 = 0; i1 < g.n1; ++i1) {
-        const Rows rw = rows_at(qc, g, i0, i1, bx);
-        const Rows pw = prev ? rows_at(prev, g, i0, i1) : Rows{};
-        const Rows* pp = prev ? &pw : nullptr;
-        const std::size_t row = i0 * g.slice() + static_cast<std::size_t>(i1) * g.n2;
-        uint8_t* rmr[2] = {rm[0].data() + static_cast<std::size_t>(i1) * g.n2,
-                           rm[1].data() + static_cast<std::size_t>(i1) * g.n2};
-        for (uint32_t i2 = 0; i2 < g.n2; ++i2) {
-          if (st[row + i2] != kValid) {
-            rmr[0][i2] = rmr[1][i2] = 0;
-            continue;
+      const auto record = [&](int m, int ctx, int64_t r) {
+        const SymbolCode sym = symbol_of(zigzag(r));
+        ctx_of[m].push_back(static_cast<uint8_t>(ctx));
+        res_of[m].push_back(r);
+        hist[m][ctx][sym.symbol]++;
+        bits[m] += sym.nbits;
+      };
+      // The edge predictor: plane (smooth data) or smoothed (noisy data), whichever costs less.
+      double edge_cost[2] = {0, 0};
+      for (uint32_t i0 = 1; i0 < g.n0; ++i0)
+        for (uint32_t i1 = 0; i1 < g.n1; ++i1) {
+          const Rows rw = rows_at(qc, g, i0, i1, boxes_for(i0));
+          const uint8_t* sr = st + i0 * g.slice() + static_cast<std::size_t>(i1) * g.n2;
+          for (uint32_t i2 = 0; i2 < g.n2 && !interior(i1, i2); ++i2) {
+            if (sr[i2] != kValid) continue;
+            for (int m = 0; m < 2; ++m)
+              edge_cost[m] +=
+                  std::log2(1.0 + static_cast<double>(
+                                      std::abs(rw.r[i2] - edge_prediction(rw, i1, i2, g.n2, m))));
           }
-          if (!interior(i1, i2)) {
-            const int64_t r = int64_t{rw.r[i2]} - edge_prediction(rw, i1, i2, g.n2, smoothed_edges);
-            for (int m = 0; m < 2; ++m) {
-              record(m, kEdgeContext, r);
-              rmr[m][i2] = magnitude(r);
+        }
+      const bool smoothed_edges = edge_cost[1] < edge_cost[0];
+      std::vector<int16_t> slice_weights;
+      for (uint32_t i0 = 0; i0 < g.n0; ++i0) {
+        const SliceBoxes bx = boxes_for(i0);
+        // Sigma-units grids: each slice predicts either from the neighbours' integers as they are
+        // (best where the value / sigma ratio is smooth) or from the neighbours brought to the
+        // cell's own units (best where the values are smooth); the encoder keeps the cheaper.
+        auto wt = fit_weights(qc, st, g, i0, plain, bx);
+        bool scaled = false;
+        if (sc.e) {
+          const auto ws = fit_weights(qc, st, g, i0, sc, bx);
+          scaled = slice_cost(qc, st, g, i0, ws.data(), sc, bx) <
+                   slice_cost(qc, st, g, i0, wt.data(), plain, bx);
+          if (scaled) wt = ws;
+        }
+        slice_weights.push_back(scaled ? 1 : 0);
+        slice_weights.insert(slice_weights.end(), wt.begin(), wt.end());
+        for (uint32_t i1 = 0; i1 < g.n1; ++i1) {
+          const Rows rw = rows_at(qc, g, i0, i1, bx);
+          const Rows pw = prev ? rows_at(prev, g, i0, i1) : Rows{};
+          const Rows* pp = prev ? &pw : nullptr;
+          const std::size_t row = i0 * g.slice() + static_cast<std::size_t>(i1) * g.n2;
+          uint8_t* rmr[2] = {rm[0].data() + static_cast<std::size_t>(i1) * g.n2,
+                             rm[1].data() + static_cast<std::size_t>(i1) * g.n2};
+          for (uint32_t i2 = 0; i2 < g.n2; ++i2) {
+            if (st[row + i2] != kValid) {
+              rmr[0][i2] = rmr[1][i2] = 0;
+              continue;
             }
-            continue;
+            if (!interior(i1, i2)) {
+              const int64_t r =
+                  int64_t{rw.r[i2]} - edge_prediction(rw, i1, i2, g.n2, smoothed_edges);
+              for (int m = 0; m < 2; ++m) {
+                record(m, kEdgeContext, r);
+                rmr[m][i2] = magnitude(r);
+              }
+              continue;
+            }
+            int64_t w1, acc;
+            if (scaled) {
+              const Rows ew = rows_at(sc.e, g, i0, i1);
+              acc = interior_acc<true>(rw, i2, g.n2, wt.data(), w1, &ew, ew.r[i2], sc.ratio, pp);
+            } else {
+              acc = interior_acc<false>(rw, i2, g.n2, wt.data(), w1, nullptr, 0, nullptr, pp);
+            }
+            const int64_t v = rw.r[i2];
+            const int64_t rc = v - (w1 + ((acc + (1 << (kWeightShift - 1))) >> kWeightShift));
+            record(kCentred, residual_context(rmr[kCentred], i1, i2, g.n2), rc);
+            rmr[kCentred][i2] = magnitude(rc);
+            const int64_t rf = v - fraction_base(w1, acc);
+            record(kFraction, fraction_context(residual_context(rmr[kFraction], i1, i2, g.n2), acc),
+                   rf);
+            rmr[kFraction][i2] = magnitude(rf);
           }
-          int64_t w1, acc;
-          if (scaled) {
-            const Rows ew = rows_at(sc.e, g, i0, i1);
-            acc = interior_acc<true>(rw, i2, g.n2, wt.data(), w1, &ew, ew.r[i2], sc.ratio, pp);
-          } else {
-            acc = interior_acc<false>(rw, i2, g.n2, wt.data(), w1, nullptr, 0, nullptr, pp);
-          }
-          const int64_t v = rw.r[i2];
-          const int64_t rc = v - (w1 + ((acc + (1 << (kWeightShift - 1))) >> kWeightShift));
-          record(kCentred, residual_context(rmr[kCentred], i1, i2, g.n2), rc);
-          rmr[kCentred][i2] = magnitude(rc);
-          const int64_t rf = v - fraction_base(w1, acc);
-          record(kFraction, fraction_context(residual_context(rmr[kFraction], i1, i2, g.n2), acc),
-                 rf);
-          rmr[kFraction][i2] = magnitude(rf);
         }
       }
+      for (int m = 0; m < 2; ++m)
+        for (const auto& h : hist[m]) {
+          uint64_t total = 0;
+          for (auto n : h) total += n;
+          for (auto n : h)
+            if (n) bits[m] += static_cast<double>(n) * std::log2(static_cast<double>(total) / n);
+        }
+      // The fraction model decodes cell after cell (slower): only where it saves noticeably.
+      const uint8_t model = bits[kFraction] < 0.98 * bits[kCentred] ? kFraction : kCentred;
+      if (bits[model] >= best.bits) continue;
+      best.bits = bits[model];
+      best.flags = static_cast<uint8_t>(model | (smoothed_edges ? kSmoothedEdges : 0) |
+                                        (extend ? kExtendedBoxes : 0));
+      best.slice_weights = std::move(slice_weights);
+      best.ctx = std::move(ctx_of[model]);
+      best.res = std::move(res_of[model]);
     }
-    for (int m = 0; m < 2; ++m)
-      for (const auto& h : hist[m]) {
-        uint64_t total = 0;
-        for (auto n : h) total += n;
-        for (auto n : h)
-          if (n) bits[m] += static_cast<double>(n) * std::log2(static_cast<double>(total) / n);
-      }
-    // The fraction model decodes cell after cell (slower): only where it saves noticeably.
-    const uint8_t model = bits[kFraction] < 0.98 * bits[kCentred] ? kFraction : kCentred;
-    weights.put(0, model | (smoothed_edges ? kSmoothedEdges : 0));
-    for (std::size_t k = 0; k < slice_weights.size(); k += kTaps + 1) {
-      weights.put(1, static_cast<uint64_t>(slice_weights[k]));
+    weights.put(0, best.flags);
+    for (std::size_t k = 0; k < best.slice_weights.size(); k += kTaps + 1) {
+      weights.put(1, static_cast<uint64_t>(best.slice_weights[k]));
       for (int t = 0; t < kTaps; ++t) {
-        weights.put_signed(2 + t, int64_t{slice_weights[k + 1 + t]} - last_wt[t]);
-        last_wt[t] = slice_weights[k + 1 + t];
+        weights.put_signed(2 + t, int64_t{best.slice_weights[k + 1 + t]} - last_wt[t]);
+        last_wt[t] = best.slice_weights[k + 1 + t];
       }
     }
-    for (std::size_t k = 0; k < ctx_of[model].size(); ++k)
-      res.put_signed(ctx_of[model][k], res_of[model][k]);
+    for (std::size_t k = 0; k < best.ctx.size(); ++k) res.put_signed(best.ctx[k], best.res[k]);
   }
   w.block(weights.finish());
   w.block(res.finish());
@@ -729,8 +784,9 @@ constexpr uint32_t kFastFirst = 5;
 // Decodes channel after channel into reused buffers and hands each to `sink(c, q, state)`.
 // `exps`: the sigma exponent grids of a sigma-units value grid (refilled here as the encoder did).
 // `known`: per channel, states the reader already has (the sigma grid's, for the value grid).
+// `codec4`: codec 4's fills (north first) and choice of box means; else codec 3's.
 template <class Sink>
-void decode_grid(std::span<const uint8_t> data, const GridDims& g, std::size_t nc, bool north_first,
+void decode_grid(std::span<const uint8_t> data, const GridDims& g, std::size_t nc, bool codec4,
                  Sink&& sink, std::vector<std::vector<int32_t>>* exps = nullptr,
                  const RatioTable* ratio = nullptr,
                  const std::vector<std::vector<uint8_t>>* known = nullptr) {
@@ -766,6 +822,7 @@ void decode_grid(std::span<const uint8_t> data, const GridDims& g, std::size_t n
   std::unique_ptr<double[]> qd(new double[2 * g.slice()]);
   const std::vector<double> zeros_d(g.n2, 0.0);
   std::unique_ptr<double[]> box_tmp(new double[g.slice()]);
+  std::unique_ptr<int32_t[]> extended(codec4 ? new int32_t[g.slice()] : nullptr);
   for (std::size_t c = 0; c < nc; ++c) {
     uint8_t* st = sbuf.get();
     if (same[c] == kMaskKnown) std::copy((*known)[c].begin(), (*known)[c].end(), st);
@@ -801,7 +858,9 @@ void decode_grid(std::span<const uint8_t> data, const GridDims& g, std::size_t n
     const int32_t* prev = c > 0 ? qbuf[(c - 1) & 1].get() : nullptr;
     int32_t* ec = exps ? (*exps)[c].data() : nullptr;
     const uint64_t flags = wr.get(0);
-    if (flags > (kFraction | kSmoothedEdges)) throw CorruptData("bad residual model");
+    if (flags > (kFraction | kSmoothedEdges | (codec4 ? kExtendedBoxes : 0)))
+      throw CorruptData("bad residual model");
+    const bool extended_boxes = (flags & kExtendedBoxes) != 0;
     const uint64_t model = flags & kFraction;
     const bool smoothed_edges = (flags & kSmoothedEdges) != 0;
     for (uint32_t i0 = 0; i0 < g.n0; ++i0) {
@@ -862,8 +921,8 @@ void decode_grid(std::span<const uint8_t> data, const GridDims& g, std::size_t n
           for (uint32_t i2 = 0; i2 < generic_end; ++i2) {
             if (sr[i2] != kValid) {
               rmr[i2] = 0;
-              out[i2] = fill_value(rw, i1, i2, north_first);
-              if (ec) const_cast<int32_t*>(ew.r)[i2] = fill_value(ew, i1, i2, north_first);
+              out[i2] = fill_value(rw, i1, i2, codec4);
+              if (ec) const_cast<int32_t*>(ew.r)[i2] = fill_value(ew, i1, i2, codec4);
               continue;
             }
             int64_t base;
@@ -891,8 +950,8 @@ void decode_grid(std::span<const uint8_t> data, const GridDims& g, std::size_t n
             for (uint32_t i2 = generic_end; i2 < g.n2; ++i2) {
               if (sr[i2] != kValid) {
                 rmr[i2] = 0;
-                out[i2] = x.push(north_first ? rw.n[i2] : x.w1);
-                if (ec) const_cast<int32_t*>(ew.r)[i2] = north_first ? ew.n[i2] : ew.r[i2 - 1];
+                out[i2] = x.push(codec4 ? rw.n[i2] : x.w1);
+                if (ec) const_cast<int32_t*>(ew.r)[i2] = codec4 ? ew.n[i2] : ew.r[i2 - 1];
                 continue;
               }
               const int64_t acc = x.acc(part[i2], sw);
@@ -928,8 +987,8 @@ void decode_grid(std::span<const uint8_t> data, const GridDims& g, std::size_t n
         const int64_t* rv = rrow.data();
         for (uint32_t i2 = 0; i2 < generic_end; ++i2) {
           if (sr[i2] != kValid) {
-            out[i2] = fill_value(rw, i1, i2, north_first);
-            if (ec) const_cast<int32_t*>(ew.r)[i2] = fill_value(ew, i1, i2, north_first);
+            out[i2] = fill_value(rw, i1, i2, codec4);
+            if (ec) const_cast<int32_t*>(ew.r)[i2] = fill_value(ew, i1, i2, codec4);
             continue;
           }
           int64_t pred;
@@ -945,8 +1004,8 @@ void decode_grid(std::span<const uint8_t> data, const GridDims& g, std::size_t n
           Recent x(out, kFastFirst);
           for (uint32_t i2 = generic_end; i2 < g.n2; ++i2) {
             if (sr[i2] != kValid) {
-              out[i2] = x.push(north_first ? rw.n[i2] : x.w1);
-              if (ec) const_cast<int32_t*>(ew.r)[i2] = north_first ? ew.n[i2] : ew.r[i2 - 1];
+              out[i2] = x.push(codec4 ? rw.n[i2] : x.w1);
+              if (ec) const_cast<int32_t*>(ew.r)[i2] = codec4 ? ew.n[i2] : ew.r[i2 - 1];
               continue;
             }
             const int64_t acc = x.acc(part[i2], sw);
@@ -957,7 +1016,12 @@ void decode_grid(std::span<const uint8_t> data, const GridDims& g, std::size_t n
         }
       }
       convert_row(g.n1 - 1);
-      box_means(qc + i0 * g.slice(), g.n1, g.n2, ring.get() + (i0 & 1) * g.slice(), box_tmp.get(),
+      const int32_t* boxed = qc + i0 * g.slice();
+      if (extended_boxes) {
+        extend_rows(boxed, st + i0 * g.slice(), g.n1, g.n2, extended.get());
+        boxed = extended.get();
+      }
+      box_means(boxed, g.n1, g.n2, ring.get() + (i0 & 1) * g.slice(), box_tmp.get(),
                 ring_d.get() + (i0 & 1) * g.slice());
     }
     sink(c, qc, st);
@@ -1529,7 +1593,7 @@ void dequantise(const int32_t* q, const uint8_t* st, std::size_t n, const GridRa
 void decode_planar(ByteReader& r, const GridDims& g, std::size_t nc, uint8_t codec,
                    uint8_t sigma_mode, std::vector<std::vector<double>>& values,
                    std::vector<std::vector<double>>& sigma) {
-  const bool north_first = codec >= 4;
+  const bool codec4 = codec >= 4;
   values.assign(nc, {});
   sigma.clear();
   if (sigma_mode == kSigmaUnits) {
@@ -1540,14 +1604,13 @@ void decode_planar(ByteReader& r, const GridDims& g, std::size_t nc, uint8_t cod
     sigma.assign(nc, {});
     std::vector<std::vector<int32_t>> exps(nc);
     std::vector<std::vector<uint8_t>> sstates(nc);
-    decode_grid(r.block(), g, nc, north_first,
-                [&](std::size_t c, const int32_t* q, const uint8_t* st) {
-                  dequantise(q, st, g.cells(), us.sigma_log_step, sigma[c]);
-                  exps[c].assign(q, q + g.cells());
-                  sstates[c].assign(st, st + g.cells());
-                });
+    decode_grid(r.block(), g, nc, codec4, [&](std::size_t c, const int32_t* q, const uint8_t* st) {
+      dequantise(q, st, g.cells(), us.sigma_log_step, sigma[c]);
+      exps[c].assign(q, q + g.cells());
+      sstates[c].assign(st, st + g.cells());
+    });
     decode_grid(
-        r.block(), g, nc, north_first,
+        r.block(), g, nc, codec4,
         [&](std::size_t c, const int32_t* q, const uint8_t* st) {
           double* sg = sigma[c].data();
           prepare_output(values[c], g.cells());
@@ -1578,29 +1641,26 @@ void decode_planar(ByteReader& r, const GridDims& g, std::size_t nc, uint8_t cod
     IntDecoder dec(r.block(), kFollowContexts, kTableProbBits);
     const double fine = fine_unit(follow_shift);
     sigma.assign(nc, {});
-    decode_grid(value_grid, g, nc, north_first,
-                [&](std::size_t c, const int32_t* q, const uint8_t* st) {
-                  const GridRange range = grid_range(q, g.cells());
-                  dequantise(q, st, g.cells(), range, steps[c], values[c]);
-                  decode_follow(dec, q, st, g, range, steps[c] / fine, fine, sigma[c]);
-                });
+    decode_grid(value_grid, g, nc, codec4, [&](std::size_t c, const int32_t* q, const uint8_t* st) {
+      const GridRange range = grid_range(q, g.cells());
+      dequantise(q, st, g.cells(), range, steps[c], values[c]);
+      decode_follow(dec, q, st, g, range, steps[c] / fine, fine, sigma[c]);
+    });
     dec.check_end();
     return;
   }
-  decode_grid(r.block(), g, nc, north_first,
-              [&](std::size_t c, const int32_t* q, const uint8_t* st) {
-                dequantise(q, st, g.cells(), steps[c], values[c]);
-              });
+  decode_grid(r.block(), g, nc, codec4, [&](std::size_t c, const int32_t* q, const uint8_t* st) {
+    dequantise(q, st, g.cells(), steps[c], values[c]);
+  });
   if (sigma_mode == kSigmaLogStep) {
     const double ls = r.f64();
     if (!(ls >= 1e-10 && ls <= 2.0)) throw CorruptData("sigma step out of range");
     sigma.assign(nc, {});
-    decode_grid(r.block(), g, nc, north_first,
-                [&](std::size_t c, const int32_t* q, const uint8_t* st) {
-                  dequantise(q, st, g.cells(), ls, sigma[c]);
-                  for (std::size_t i = 0; i < g.cells(); ++i)
-                    if (!cell_valid(values[c][i])) sigma[c][i] = 0.0;
-                });
+    decode_grid(r.block(), g, nc, codec4, [&](std::size_t c, const int32_t* q, const uint8_t* st) {
+      dequantise(q, st, g.cells(), ls, sigma[c]);
+      for (std::size_t i = 0; i < g.cells(); ++i)
+        if (!cell_valid(values[c][i])) sigma[c][i] = 0.0;
+    });
   }
 }
 
