@@ -506,15 +506,29 @@ std::vector<uint8_t> encode_grid(const GridDims& g, std::vector<std::vector<int3
   for (std::size_t c = 0; c < nc; ++c) {
     if (flags[c] != kMaskCoded) continue;
     std::vector<std::array<uint16_t, 2>> probs(kMaskContexts, {1024, 1024});
+    // Rows after a slice's first say first whether they repeat the row above (most rows of a
+    // measured table do), in a context of the previous row's answer; those code no cells.
+    std::array<uint16_t, 2> row_probs = {1024, 1024};
+    int last_same = 0;
     const uint8_t* st = state[c].data();
     std::size_t idx = 0;
     for (uint32_t i0 = 0; i0 < g.n0; ++i0)
-      for (uint32_t i1 = 0; i1 < g.n1; ++i1)
+      for (uint32_t i1 = 0; i1 < g.n1; ++i1) {
+        if (i1 >= 1) {
+          const bool same = std::equal(st + idx, st + idx + g.n2, st + idx - g.n2);
+          mask.put(row_probs[last_same], same ? 1 : 0);
+          last_same = same ? 1 : 0;
+          if (same) {
+            idx += g.n2;
+            continue;
+          }
+        }
         for (uint32_t i2 = 0; i2 < g.n2; ++i2, ++idx) {
           auto& p = probs[mask_context(st, g, i0, i1, i2)];
           mask.put(p[0], st[idx] != kValid);
           if (st[idx] != kValid) mask.put(p[1], st[idx] == kZero);
         }
+      }
   }
   w.block(mask.finish());
 
@@ -836,8 +850,18 @@ void decode_grid(std::span<const uint8_t> data, const GridDims& g, std::size_t n
         if (mask.get(p[0])) v = mask.get(p[1]) ? kZero : kInvalid;
         st[idx] = v;
       };
+      std::array<uint16_t, 2> row_probs = {1024, 1024};  // codec 4: rows as the row above
+      int last_same = 0;
       for (uint32_t i0 = 0; i0 < g.n0; ++i0)
         for (uint32_t i1 = 0; i1 < g.n1; ++i1) {
+          if (codec4 && i1 >= 1) {
+            last_same = mask.get(row_probs[last_same]);
+            if (last_same) {
+              std::copy(st + idx - g.n2, st + idx, st + idx);
+              idx += g.n2;
+              continue;
+            }
+          }
           if (i1 == 0 || g.n2 < 3) {
             for (uint32_t i2 = 0; i2 < g.n2; ++i2, ++idx)
               decode_state(mask_context(st, g, i0, i1, i2));
