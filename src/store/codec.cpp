@@ -32,6 +32,9 @@ constexpr uint32_t kMagicIso = 0x4F534947;      // "GISO"
 constexpr uint32_t kMagicAniso = 0x494E4147;    // "GANI"
 constexpr uint32_t kMagicSamples = 0x504D5347;  // "GSMP"
 constexpr uint8_t kCodecVersion = 4;
+// Sample payloads have kept their layout since codec 1 and still carry version 3, so readers of
+// store format 1.2 read the samples of newer files.
+constexpr uint8_t kSampleCodecVersion = 3;
 constexpr uint8_t kOldestTableCodec = 3;  // the oldest table payloads this reader decodes
 
 constexpr int kNeighbourTaps = 10;                // W2 .. UW as differences from W1
@@ -1819,7 +1822,7 @@ std::vector<uint8_t> encode_samples(const SampleSet& s, const EncodeOptions& opt
   const std::size_t nc = s.channel_count();
   ByteWriter w;
   w.u32(kMagicSamples);
-  w.u8(kCodecVersion);
+  w.u8(kSampleCodecVersion);
   w.u64(s.size());
   write_channels(w, s.channels());
   w.u8(s.has_sigma() ? 1 : 0);
@@ -1895,7 +1898,11 @@ SampleSet decode_samples(std::span<const uint8_t> data, const std::string& sourc
     ByteReader r(data);
     if (r.u32() != kMagicSamples) throw CorruptData("not a sample payload");
     // The sample layout is unchanged since codec version 1.
-    if (const uint8_t v = r.u8(); v != 1 && v != 2) check_codec_version(v);
+    if (const uint8_t v = r.u8(); v < 1 || v > kSampleCodecVersion)
+      throw CorruptData("payload codec version " + std::to_string(v) +
+                        " is not supported (this gonio reads sample payloads of codec versions "
+                        "1 to " +
+                        std::to_string(kSampleCodecVersion) + ")");
     const uint64_t n = r.u64();
     auto channels = read_channels(r);
     const std::size_t nc = channels.size();

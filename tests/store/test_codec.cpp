@@ -480,12 +480,13 @@ TEST(Codec, SamplePayloadsOfCodecVersionOneStillDecode) {
   s.push_back({0.1, 0.2, 0.3, 0.4}, v, {});
   auto bytes = encode_samples(s, {});
   ASSERT_GT(bytes.size(), 5u);
+  EXPECT_EQ(bytes[4], 3);       // table codec 4 left the sample layout as it was
   for (uint8_t old : {1, 2}) {  // same layout as version 3
     bytes[4] = old;
     const SampleSet b = decode_samples(bytes, "old.exr");
     ASSERT_EQ(b.size(), 1u);
     EXPECT_NEAR(b.value(2)[0], 0.3, 0.3 * kDefaultPrecision);
   }
-  bytes[4] = 5;
+  bytes[4] = 4;
   EXPECT_THROW(decode_samples(bytes, "new.exr"), Error);
 }
