@@ -176,6 +176,12 @@ void extend_rows(const int32_t* s, const uint8_t* st, uint32_t n1, uint32_t n2,
     const int32_t* row = s + off;
     const uint8_t* sr = st + off;
     int32_t* o = out + off;
+    uint8_t not_valid = 0;  // an OR of the states (kValid is 0): this form vectorises
+    for (std::size_t i2 = 0; i2 < n2; ++i2) not_valid |= sr[i2];
+    if (not_valid == kValid) {
+      std::copy(row, row + n2, o);
+      continue;
+    }
     uint32_t first = 0;
     while (first < n2 && sr[first] != kValid) ++first;
     if (first == n2) {
@@ -1220,9 +1226,9 @@ class RowSmoother {
   // Writes T at the valid cells of the row `qr` (states `sr`) into `tr`; true when every cell of
   // the row is valid.
   bool row(const int32_t* qr, const uint8_t* sr, int32_t* tr) {
-    bool all_valid = true;
-    for (int64_t i2 = 0; i2 < n2_; ++i2) all_valid &= sr[i2] == kValid;
-    if (all_valid && n2_ > 2 * rad_) {
+    uint8_t not_valid = 0;  // an OR of the states (kValid is 0): this form vectorises
+    for (int64_t i2 = 0; i2 < n2_; ++i2) not_valid |= sr[i2];
+    if (not_valid == kValid && n2_ > 2 * rad_) {
       // Every window holds 2 rad + 1 cells: a running sum, the same integers as the prefix sums.
       int64_t sum = 0;
       for (int64_t j = -rad_; j <= rad_; ++j) sum += qr[j < 0 ? j + n2_ : j];
