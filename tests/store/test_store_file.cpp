@@ -76,6 +76,28 @@ TEST(StoreFile, AllPartsRoundTrip) {
   std::filesystem::remove_all(dir);
 }
 
+// A file written by store format 1.2 (table codec 3): the current reader still reads it, and
+// reports the version it was written in.
+TEST(StoreFile, FormatOnePointTwoFilesStillRead) {
+  const auto path =
+      std::filesystem::path(GONIO_SOURCE_DIR) / "tests" / "store" / "data" / "format_1_2.exr";
+  const StoreSummary summary = inspect_store(path);
+  EXPECT_EQ(summary.version_major, 1);
+  EXPECT_EQ(summary.version_minor, 2);
+  const StoreContents sc = read_store(path);
+  ASSERT_TRUE(sc.isotropic.has_value());
+  const IsotropicTable t = test::glossy_table(4, 3, 8);
+  ASSERT_EQ(sc.isotropic->cells(), t.cells());
+  for (int c = 0; c < 3; ++c)
+    for (std::size_t i = 0; i < t.cells(); ++i) {
+      const double a = t.values[c][i], b = sc.isotropic->values[c][i];
+      ASSERT_EQ(cell_valid(a), cell_valid(b)) << "cell " << i;
+      if (cell_valid(a)) {
+        EXPECT_NEAR(b, a, a * kDefaultPrecision) << "cell " << i;
+      }
+    }
+}
+
 TEST(StoreFile, ParsesFromMemoryLikeFromDisk) {
   const auto dir = test::temp_dir("memory");
   const auto path = dir / "m.exr";
