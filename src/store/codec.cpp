@@ -165,8 +165,8 @@ void box_means(const int32_t* s, uint32_t n1, uint32_t n2, int32_t* __restrict o
 }
 
 // A decoded slice with every cell that is not valid replaced by the nearest valid cell west of
-// it along its row (periodic), or the row's first valid cell where there is none; a row without
-// valid cells repeats the row above as replaced (or keeps its fills, in the first row). The box
+// it in its row, or by the row's first valid cell where there is none; a row without valid
+// cells repeats the row above as replaced (or keeps its fills, in the first row). The box
 // means of codec 4 average this: the slice is complete by then, so the replacement may look east,
 // and near the horizon it stays close to the values where the causal fills cannot.
 void extend_rows(const int32_t* s, const uint8_t* st, uint32_t n1, uint32_t n2,
@@ -490,6 +490,130 @@ void fill_cells(int32_t* qc, const uint8_t* st, const GridDims& g) {
     }
 }
 
+// One channel of a grid coded against the box means `boxes` (one slice after another): the
+// per-slice weights and modes, each cell's residual and context under the cheaper residual
+// model, and the channel's flags (residual model, edge predictor).
+struct CodedChannel {
+  double bits = std::numeric_limits<double>::infinity();  // estimated cost of the residuals
+  uint8_t flags = 0;
+  std::vector<int16_t> slice_weights;  // per slice: the mode, then kTaps weights
+  std::vector<uint8_t> ctx;
+  std::vector<int64_t> res;
+};
+
+CodedChannel code_channel(const GridDims& g, const int32_t* qc, const uint8_t* st,
+                          const int32_t* boxes, const Scale& plain, const Scale& sc,
+                          const int32_t* prev) {
+  const auto boxes_for = [&](uint32_t i0) {
+    SliceBoxes bx;
+    if (i0 >= 1) bx.b1 = boxes + (i0 - 1) * g.slice();
+    if (i0 >= 2) bx.b2 = boxes + (i0 - 2) * g.slice();
+    return bx;
+  };
+  // Both residual models for every valid cell; the cheaper one is coded.
+  std::vector<uint8_t> ctx_of[2];
+  std::vector<int64_t> res_of[2];
+  std::vector<std::array<uint64_t, kAlphabet>> hist[2];
+  double bits[2] = {0, 0};
+  std::vector<uint8_t> rm[2] = {std::vector<uint8_t>(g.slice()), std::vector<uint8_t>(g.slice())};
+  for (int m = 0; m < 2; ++m) {
+    hist[m].assign(kResidualContexts, {});
+    ctx_of[m].reserve(g.cells());
+    res_of[m].reserve(g.cells());
+  }
+  const auto record = [&](int m, int ctx, int64_t r) {
+    const SymbolCode sym = symbol_of(zigzag(r));
+    ctx_of[m].push_back(static_cast<uint8_t>(ctx));
+    res_of[m].push_back(r);
+    hist[m][ctx][sym.symbol]++;
+    bits[m] += sym.nbits;
+  };
+  // The edge predictor: plane (smooth data) or smoothed (noisy data), whichever costs less.
+  double edge_cost[2] = {0, 0};
+  for (uint32_t i0 = 1; i0 < g.n0; ++i0)
+    for (uint32_t i1 = 0; i1 < g.n1; ++i1) {
+      const Rows rw = rows_at(qc, g, i0, i1, boxes_for(i0));
+      const uint8_t* sr = st + i0 * g.slice() + static_cast<std::size_t>(i1) * g.n2;
+      for (uint32_t i2 = 0; i2 < g.n2 && !interior(i1, i2); ++i2) {
+        if (sr[i2] != kValid) continue;
+        for (int m = 0; m < 2; ++m)
+          edge_cost[m] += std::log2(
+              1.0 + static_cast<double>(std::abs(rw.r[i2] - edge_prediction(rw, i1, i2, g.n2, m))));
+      }
+    }
+  const bool smoothed_edges = edge_cost[1] < edge_cost[0];
+  std::vector<int16_t> slice_weights;
+  for (uint32_t i0 = 0; i0 < g.n0; ++i0) {
+    const SliceBoxes bx = boxes_for(i0);
+    // Sigma-units grids: each slice predicts either from the neighbours' integers as they are
+    // (best where the value / sigma ratio is smooth) or from the neighbours brought to the
+    // cell's own units (best where the values are smooth); the encoder keeps the cheaper.
+    auto wt = fit_weights(qc, st, g, i0, plain, bx);
+    bool scaled = false;
+    if (sc.e) {
+      const auto ws = fit_weights(qc, st, g, i0, sc, bx);
+      scaled = slice_cost(qc, st, g, i0, ws.data(), sc, bx) <
+               slice_cost(qc, st, g, i0, wt.data(), plain, bx);
+      if (scaled) wt = ws;
+    }
+    slice_weights.push_back(scaled ? 1 : 0);
+    slice_weights.insert(slice_weights.end(), wt.begin(), wt.end());
+    for (uint32_t i1 = 0; i1 < g.n1; ++i1) {
+      const Rows rw = rows_at(qc, g, i0, i1, bx);
+      const Rows pw = prev ? rows_at(prev, g, i0, i1) : Rows{};
+      const Rows* pp = prev ? &pw : nullptr;
+      const std::size_t row = i0 * g.slice() + static_cast<std::size_t>(i1) * g.n2;
+      uint8_t* rmr[2] = {rm[0].data() + static_cast<std::size_t>(i1) * g.n2,
+                         rm[1].data() + static_cast<std::size_t>(i1) * g.n2};
+      for (uint32_t i2 = 0; i2 < g.n2; ++i2) {
+        if (st[row + i2] != kValid) {
+          rmr[0][i2] = rmr[1][i2] = 0;
+          continue;
+        }
+        if (!interior(i1, i2)) {
+          const int64_t r = int64_t{rw.r[i2]} - edge_prediction(rw, i1, i2, g.n2, smoothed_edges);
+          for (int m = 0; m < 2; ++m) {
+            record(m, kEdgeContext, r);
+            rmr[m][i2] = magnitude(r);
+          }
+          continue;
+        }
+        int64_t w1, acc;
+        if (scaled) {
+          const Rows ew = rows_at(sc.e, g, i0, i1);
+          acc = interior_acc<true>(rw, i2, g.n2, wt.data(), w1, &ew, ew.r[i2], sc.ratio, pp);
+        } else {
+          acc = interior_acc<false>(rw, i2, g.n2, wt.data(), w1, nullptr, 0, nullptr, pp);
+        }
+        const int64_t v = rw.r[i2];
+        const int64_t rc = v - (w1 + ((acc + (1 << (kWeightShift - 1))) >> kWeightShift));
+        record(kCentred, residual_context(rmr[kCentred], i1, i2, g.n2), rc);
+        rmr[kCentred][i2] = magnitude(rc);
+        const int64_t rf = v - fraction_base(w1, acc);
+        record(kFraction, fraction_context(residual_context(rmr[kFraction], i1, i2, g.n2), acc),
+               rf);
+        rmr[kFraction][i2] = magnitude(rf);
+      }
+    }
+  }
+  for (int m = 0; m < 2; ++m)
+    for (const auto& h : hist[m]) {
+      uint64_t total = 0;
+      for (auto n : h) total += n;
+      for (auto n : h)
+        if (n) bits[m] += static_cast<double>(n) * std::log2(static_cast<double>(total) / n);
+    }
+  // The fraction model decodes cell after cell (slower): only where it saves noticeably.
+  const uint8_t model = bits[kFraction] < 0.98 * bits[kCentred] ? kFraction : kCentred;
+  CodedChannel out;
+  out.bits = bits[model];
+  out.flags = static_cast<uint8_t>(model | (smoothed_edges ? kSmoothedEdges : 0));
+  out.slice_weights = std::move(slice_weights);
+  out.ctx = std::move(ctx_of[model]);
+  out.res = std::move(res_of[model]);
+  return out;
+}
+
 // `exps` (optional): per channel, the filled sigma exponent grid of a sigma-units value grid.
 std::vector<uint8_t> encode_grid(const GridDims& g, std::vector<std::vector<int32_t>> q,
                                  const std::vector<std::vector<uint8_t>>& state,
@@ -563,13 +687,7 @@ std::vector<uint8_t> encode_grid(const GridDims& g, std::vector<std::vector<int3
     // Box means over the slices as they decode (the causal fills) or over rows extended to the
     // nearest valid cell: the second is better near the horizon on most tables, not all. The
     // encoder codes the channel both ways and keeps the cheaper.
-    struct Coded {
-      double bits = std::numeric_limits<double>::infinity();
-      uint8_t flags = 0;
-      std::vector<int16_t> slice_weights;
-      std::vector<uint8_t> ctx;
-      std::vector<int64_t> res;
-    } best;
+    CodedChannel best;
     for (const bool extend : {false, true}) {
       for (uint32_t i0 = 0; i0 < g.n0; ++i0) {
         const int32_t* slice = qc + i0 * g.slice();
@@ -579,117 +697,10 @@ std::vector<uint8_t> encode_grid(const GridDims& g, std::vector<std::vector<int3
         }
         box_means(slice, g.n1, g.n2, boxes.data() + i0 * g.slice(), box_tmp.data());
       }
-      const auto boxes_for = [&](uint32_t i0) {
-        SliceBoxes bx;
-        if (i0 >= 1) bx.b1 = boxes.data() + (i0 - 1) * g.slice();
-        if (i0 >= 2) bx.b2 = boxes.data() + (i0 - 2) * g.slice();
-        return bx;
-      };
-      // Both residual models for every valid cell; the cheaper one is coded.
-      std::vector<uint8_t> ctx_of[2];
-      std::vector<int64_t> res_of[2];
-      std::vector<std::array<uint64_t, kAlphabet>> hist[2];
-      double bits[2] = {0, 0};
-      std::vector<uint8_t> rm[2] = {std::vector<uint8_t>(g.slice()),
-                                    std::vector<uint8_t>(g.slice())};
-      for (int m = 0; m < 2; ++m) {
-        hist[m].assign(kResidualContexts, {});
-        ctx_of[m].reserve(g.cells());
-        res_of[m].reserve(g.cells());
-      }
-      const auto record = [&](int m, int ctx, int64_t r) {
-        const SymbolCode sym = symbol_of(zigzag(r));
-        ctx_of[m].push_back(static_cast<uint8_t>(ctx));
-        res_of[m].push_back(r);
-        hist[m][ctx][sym.symbol]++;
-        bits[m] += sym.nbits;
-      };
-      // The edge predictor: plane (smooth data) or smoothed (noisy data), whichever costs less.
-      double edge_cost[2] = {0, 0};
-      for (uint32_t i0 = 1; i0 < g.n0; ++i0)
-        for (uint32_t i1 = 0; i1 < g.n1; ++i1) {
-          const Rows rw = rows_at(qc, g, i0, i1, boxes_for(i0));
-          const uint8_t* sr = st + i0 * g.slice() + static_cast<std::size_t>(i1) * g.n2;
-          for (uint32_t i2 = 0; i2 < g.n2 && !interior(i1, i2); ++i2) {
-            if (sr[i2] != kValid) continue;
-            for (int m = 0; m < 2; ++m)
-              edge_cost[m] +=
-                  std::log2(1.0 + static_cast<double>(
-                                      std::abs(rw.r[i2] - edge_prediction(rw, i1, i2, g.n2, m))));
-          }
-        }
-      const bool smoothed_edges = edge_cost[1] < edge_cost[0];
-      std::vector<int16_t> slice_weights;
-      for (uint32_t i0 = 0; i0 < g.n0; ++i0) {
-        const SliceBoxes bx = boxes_for(i0);
-        // Sigma-units grids: each slice predicts either from the neighbours' integers as they are
-        // (best where the value / sigma ratio is smooth) or from the neighbours brought to the
-        // cell's own units (best where the values are smooth); the encoder keeps the cheaper.
-        auto wt = fit_weights(qc, st, g, i0, plain, bx);
-        bool scaled = false;
-        if (sc.e) {
-          const auto ws = fit_weights(qc, st, g, i0, sc, bx);
-          scaled = slice_cost(qc, st, g, i0, ws.data(), sc, bx) <
-                   slice_cost(qc, st, g, i0, wt.data(), plain, bx);
-          if (scaled) wt = ws;
-        }
-        slice_weights.push_back(scaled ? 1 : 0);
-        slice_weights.insert(slice_weights.end(), wt.begin(), wt.end());
-        for (uint32_t i1 = 0; i1 < g.n1; ++i1) {
-          const Rows rw = rows_at(qc, g, i0, i1, bx);
-          const Rows pw = prev ? rows_at(prev, g, i0, i1) : Rows{};
-          const Rows* pp = prev ? &pw : nullptr;
-          const std::size_t row = i0 * g.slice() + static_cast<std::size_t>(i1) * g.n2;
-          uint8_t* rmr[2] = {rm[0].data() + static_cast<std::size_t>(i1) * g.n2,
-                             rm[1].data() + static_cast<std::size_t>(i1) * g.n2};
-          for (uint32_t i2 = 0; i2 < g.n2; ++i2) {
-            if (st[row + i2] != kValid) {
-              rmr[0][i2] = rmr[1][i2] = 0;
-              continue;
-            }
-            if (!interior(i1, i2)) {
-              const int64_t r =
-                  int64_t{rw.r[i2]} - edge_prediction(rw, i1, i2, g.n2, smoothed_edges);
-              for (int m = 0; m < 2; ++m) {
-                record(m, kEdgeContext, r);
-                rmr[m][i2] = magnitude(r);
-              }
-              continue;
-            }
-            int64_t w1, acc;
-            if (scaled) {
-              const Rows ew = rows_at(sc.e, g, i0, i1);
-              acc = interior_acc<true>(rw, i2, g.n2, wt.data(), w1, &ew, ew.r[i2], sc.ratio, pp);
-            } else {
-              acc = interior_acc<false>(rw, i2, g.n2, wt.data(), w1, nullptr, 0, nullptr, pp);
-            }
-            const int64_t v = rw.r[i2];
-            const int64_t rc = v - (w1 + ((acc + (1 << (kWeightShift - 1))) >> kWeightShift));
-            record(kCentred, residual_context(rmr[kCentred], i1, i2, g.n2), rc);
-            rmr[kCentred][i2] = magnitude(rc);
-            const int64_t rf = v - fraction_base(w1, acc);
-            record(kFraction, fraction_context(residual_context(rmr[kFraction], i1, i2, g.n2), acc),
-                   rf);
-            rmr[kFraction][i2] = magnitude(rf);
-          }
-        }
-      }
-      for (int m = 0; m < 2; ++m)
-        for (const auto& h : hist[m]) {
-          uint64_t total = 0;
-          for (auto n : h) total += n;
-          for (auto n : h)
-            if (n) bits[m] += static_cast<double>(n) * std::log2(static_cast<double>(total) / n);
-        }
-      // The fraction model decodes cell after cell (slower): only where it saves noticeably.
-      const uint8_t model = bits[kFraction] < 0.98 * bits[kCentred] ? kFraction : kCentred;
-      if (bits[model] >= best.bits) continue;
-      best.bits = bits[model];
-      best.flags = static_cast<uint8_t>(model | (smoothed_edges ? kSmoothedEdges : 0) |
-                                        (extend ? kExtendedBoxes : 0));
-      best.slice_weights = std::move(slice_weights);
-      best.ctx = std::move(ctx_of[model]);
-      best.res = std::move(res_of[model]);
+      CodedChannel coded = code_channel(g, qc, st, boxes.data(), plain, sc, prev);
+      if (coded.bits >= best.bits) continue;
+      best = std::move(coded);
+      if (extend) best.flags |= kExtendedBoxes;
     }
     weights.put(0, best.flags);
     for (std::size_t k = 0; k < best.slice_weights.size(); k += kTaps + 1) {
