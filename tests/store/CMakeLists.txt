@@ -5,3 +5,5 @@ gonio_add_test(gonio_store_tests SOURCES ${store_tests} LIBS gonio_store)
 if(GONIO_SANITIZE)
   target_compile_definitions(gonio_store_tests PRIVATE GONIO_SANITIZE=1)
 endif()
+# The entropy coder's tests reach its private header (src/store/entropy.hpp).
+target_include_directories(gonio_store_tests PRIVATE ${PROJECT_SOURCE_DIR}/src/store)

@@ -8,7 +8,7 @@
 #include <utility>
 #include <vector>
 
-#include "../../src/store/entropy.hpp"
+#include "entropy.hpp"
 
 namespace {
 
