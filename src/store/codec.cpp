@@ -164,6 +164,14 @@ void box_means(const int32_t* s, uint32_t n1, uint32_t n2, int32_t* __restrict o
   }
 }
 
+// Whether every state of a row is kValid, as an OR of the states (kValid is 0): this form
+// vectorises, a loop over booleans does not.
+inline bool all_valid(const uint8_t* sr, std::size_t n) {
+  uint8_t any = 0;
+  for (std::size_t i = 0; i < n; ++i) any |= sr[i];
+  return any == kValid;
+}
+
 // A decoded slice with every cell that is not valid replaced by the nearest valid cell west of
 // it in its row, or by the row's first valid cell where there is none; a row without valid
 // cells repeats the row above as replaced (or keeps its fills, in the first row). The box
@@ -176,16 +184,15 @@ void extend_rows(const int32_t* s, const uint8_t* st, uint32_t n1, uint32_t n2,
     const int32_t* row = s + off;
     const uint8_t* sr = st + off;
     int32_t* o = out + off;
-    uint8_t not_valid = 0;  // an OR of the states (kValid is 0): this form vectorises
-    for (std::size_t i2 = 0; i2 < n2; ++i2) not_valid |= sr[i2];
-    if (not_valid == kValid) {
+    if (all_valid(sr, n2)) {
       std::copy(row, row + n2, o);
       continue;
     }
     uint32_t first = 0;
     while (first < n2 && sr[first] != kValid) ++first;
     if (first == n2) {
-      std::copy(i1 >= 1 ? o - n2 : row, (i1 >= 1 ? o - n2 : row) + n2, o);
+      const int32_t* from = i1 >= 1 ? o - n2 : row;
+      std::copy(from, from + n2, o);
       continue;
     }
     int32_t last = row[first];
@@ -501,9 +508,11 @@ struct CodedChannel {
   std::vector<int64_t> res;
 };
 
+// `sc`: the neighbours' units (sigma-units grids) and the previous channel's grid.
 CodedChannel code_channel(const GridDims& g, const int32_t* qc, const uint8_t* st,
-                          const int32_t* boxes, const Scale& plain, const Scale& sc,
-                          const int32_t* prev) {
+                          const int32_t* boxes, const Scale& sc) {
+  const int32_t* prev = sc.prev;
+  const Scale plain{nullptr, nullptr, prev};
   const auto boxes_for = [&](uint32_t i0) {
     SliceBoxes bx;
     if (i0 >= 1) bx.b1 = boxes + (i0 - 1) * g.slice();
@@ -679,7 +688,6 @@ std::vector<uint8_t> encode_grid(const GridDims& g, std::vector<std::vector<int3
     fill_cells(qc, st, g);
     const int32_t* prev = c > 0 ? q[c - 1].data() : nullptr;
     Scale sc{nullptr, nullptr, prev};
-    const Scale plain{nullptr, nullptr, prev};
     if (!exps.empty()) {
       fill_cells(exps[c].data(), st, g);
       sc = {exps[c].data(), ratio, prev};
@@ -697,7 +705,7 @@ std::vector<uint8_t> encode_grid(const GridDims& g, std::vector<std::vector<int3
         }
         box_means(slice, g.n1, g.n2, boxes.data() + i0 * g.slice(), box_tmp.data());
       }
-      CodedChannel coded = code_channel(g, qc, st, boxes.data(), plain, sc, prev);
+      CodedChannel coded = code_channel(g, qc, st, boxes.data(), sc);
       if (coded.bits >= best.bits) continue;
       best = std::move(coded);
       if (extend) best.flags |= kExtendedBoxes;
@@ -856,7 +864,7 @@ void decode_grid(std::span<const uint8_t> data, const GridDims& g, std::size_t n
   std::unique_ptr<double[]> qd(new double[2 * g.slice()]);
   const std::vector<double> zeros_d(g.n2, 0.0);
   std::unique_ptr<double[]> box_tmp(new double[g.slice()]);
-  std::unique_ptr<int32_t[]> extended(codec4 ? new int32_t[g.slice()] : nullptr);
+  std::unique_ptr<int32_t[]> extended;  // allocated for the first channel that asks for it
   for (std::size_t c = 0; c < nc; ++c) {
     uint8_t* st = sbuf.get();
     if (same[c] == kMaskKnown) std::copy((*known)[c].begin(), (*known)[c].end(), st);
@@ -994,8 +1002,8 @@ void decode_grid(std::span<const uint8_t> data, const GridDims& g, std::size_t n
             for (uint32_t i2 = generic_end; i2 < g.n2; ++i2) {
               if (sr[i2] != kValid) {
                 rmr[i2] = 0;
-                out[i2] = x.push(codec4 ? rw.n[i2] : x.w1);
-                if (ec) const_cast<int32_t*>(ew.r)[i2] = codec4 ? ew.n[i2] : ew.r[i2 - 1];
+                out[i2] = x.push(fill_value(rw, i1, i2, codec4));
+                if (ec) const_cast<int32_t*>(ew.r)[i2] = fill_value(ew, i1, i2, codec4);
                 continue;
               }
               const int64_t acc = x.acc(part[i2], sw);
@@ -1048,8 +1056,8 @@ void decode_grid(std::span<const uint8_t> data, const GridDims& g, std::size_t n
           Recent x(out, kFastFirst);
           for (uint32_t i2 = generic_end; i2 < g.n2; ++i2) {
             if (sr[i2] != kValid) {
-              out[i2] = x.push(codec4 ? rw.n[i2] : x.w1);
-              if (ec) const_cast<int32_t*>(ew.r)[i2] = codec4 ? ew.n[i2] : ew.r[i2 - 1];
+              out[i2] = x.push(fill_value(rw, i1, i2, codec4));
+              if (ec) const_cast<int32_t*>(ew.r)[i2] = fill_value(ew, i1, i2, codec4);
               continue;
             }
             const int64_t acc = x.acc(part[i2], sw);
@@ -1062,6 +1070,7 @@ void decode_grid(std::span<const uint8_t> data, const GridDims& g, std::size_t n
       convert_row(g.n1 - 1);
       const int32_t* boxed = qc + i0 * g.slice();
       if (extended_boxes) {
+        if (!extended) extended.reset(new int32_t[g.slice()]);
         extend_rows(boxed, st + i0 * g.slice(), g.n1, g.n2, extended.get());
         boxed = extended.get();
       }
@@ -1237,17 +1246,14 @@ class RowSmoother {
   // Writes T at the valid cells of the row `qr` (states `sr`) into `tr`; true when every cell of
   // the row is valid.
   bool row(const int32_t* qr, const uint8_t* sr, int32_t* tr) {
-    uint8_t not_valid = 0;  // an OR of the states (kValid is 0): this form vectorises
-    for (int64_t i2 = 0; i2 < n2_; ++i2) not_valid |= sr[i2];
-    if (not_valid == kValid && n2_ > 2 * rad_) {
-      // Every window holds 2 rad + 1 cells: a running sum, the same integers as the prefix sums.
+    if (all_valid(sr, static_cast<std::size_t>(n2_))) {
+      // Every window holds 2 rad + 1 cells (2 rad < n2): a running sum, the same integers as the
+      // prefix sums below.
       int64_t sum = 0;
       for (int64_t j = -rad_; j <= rad_; ++j) sum += qr[j < 0 ? j + n2_ : j];
       const double scale = scale_[2 * rad_ + 1];
       for (int64_t i2 = 0; i2 < n2_; ++i2) {
-        const double y = static_cast<double>(sum) * scale;
-        if (!(std::abs(y) < 1e9)) throw CorruptData("sigma scale out of range");
-        tr[i2] = static_cast<int32_t>(y >= 0 ? y + 0.5 : y - 0.5);
+        tr[i2] = rounded(static_cast<double>(sum) * scale);
         const int64_t in = i2 + rad_ + 1, out = i2 - rad_;
         sum += qr[in >= n2_ ? in - n2_ : in] - qr[out < 0 ? out + n2_ : out];
       }
@@ -1264,14 +1270,17 @@ class RowSmoother {
     for (int64_t i2 = 0; i2 < n2_; ++i2) {
       if (sr[i2] != kValid) continue;
       const int64_t hi = i2 + 2 * rad_ + 1;
-      const double y = static_cast<double>(sum_[hi] - sum_[i2]) * scale_[cnt_[hi] - cnt_[i2]];
-      if (!(std::abs(y) < 1e9)) throw CorruptData("sigma scale out of range");
-      tr[i2] = static_cast<int32_t>(y >= 0 ? y + 0.5 : y - 0.5);
+      tr[i2] = rounded(static_cast<double>(sum_[hi] - sum_[i2]) * scale_[cnt_[hi] - cnt_[i2]]);
     }
     return false;
   }
 
  private:
+  // T: y rounded half away from zero, refused beyond the range a sane table reaches.
+  static int32_t rounded(double y) {
+    if (!(std::abs(y) < 1e9)) throw CorruptData("sigma scale out of range");
+    return static_cast<int32_t>(y >= 0 ? y + 0.5 : y - 0.5);
+  }
   int64_t n2_, rad_;
   std::vector<int64_t> sum_;
   std::vector<int32_t> cnt_;
@@ -1325,7 +1334,7 @@ void encode_follow(IntEncoder& enc, const std::vector<double>& sigma, const uint
 void decode_follow(IntDecoder& dec, const int32_t* q, const uint8_t* st, const GridDims& g,
                    const GridRange& range, double ratio, double fine, std::vector<double>& sigma) {
   const std::size_t cells = g.cells();
-  const auto checked = [](int64_t v) {
+  const auto checked = [](int64_t v) __attribute__((always_inline)) {
     if (v < -(int64_t{1} << 30) || v > (int64_t{1} << 30)) throw CorruptData("sigma out of range");
     return v;
   };
@@ -1362,7 +1371,7 @@ void decode_follow(IntDecoder& dec, const int32_t* q, const uint8_t* st, const G
       gap -= g.n2;
       const double* tab = table.data();
       const int32_t* tr = trow.data();
-      const auto cell = [&](std::size_t i2) {
+      const auto cell = [&](std::size_t i2) __attribute__((always_inline)) {
         const int64_t k = int64_t{tr[i2]} - t0;
         return k >= 0 && k <= last ? tab[k] * eq
                                    : std::exp(static_cast<double>(checked(tr[i2] + qv)) * fine);
@@ -1709,8 +1718,9 @@ void decode_planar(ByteReader& r, const GridDims& g, std::size_t nc, uint8_t cod
 }
 
 // Table payloads of codec versions 1 and 2 (store formats 1.0 and 1.1) used other predictors
-// and are not read; version 3 (store format 1.2) differs from 4 only in its fill rule.
-void check_codec_version(uint8_t v) {
+// and are not read; version 3 (store format 1.2) differs from 4 in its fills, box means and
+// masks, which decode_planar chooses by the version.
+void check_table_codec_version(uint8_t v) {
   if (v < kOldestTableCodec || v > kCodecVersion)
     throw CorruptData("payload codec version " + std::to_string(v) +
                       " is not supported (this gonio reads codec versions " +
@@ -1761,7 +1771,7 @@ IsotropicTable decode_isotropic_table(std::span<const uint8_t> data, const std::
     ByteReader r(data);
     if (r.u32() != kMagicIso) throw CorruptData("not an isotropic table payload");
     const uint8_t codec = r.u8();
-    check_codec_version(codec);
+    check_table_codec_version(codec);
     IsotropicTable t;
     t.n_theta_h = static_cast<int>(checked_dim(r));
     t.n_theta_d = static_cast<int>(checked_dim(r));
@@ -1801,7 +1811,7 @@ AnisotropicTable decode_anisotropic_table(std::span<const uint8_t> data,
     ByteReader r(data);
     if (r.u32() != kMagicAniso) throw CorruptData("not an anisotropic table payload");
     const uint8_t codec = r.u8();
-    check_codec_version(codec);
+    check_table_codec_version(codec);
     AnisotropicTable t;
     t.n_theta_i = static_cast<int>(checked_dim(r));
     t.n_phi_i = static_cast<int>(checked_dim(r));

@@ -435,8 +435,8 @@ TEST(Codec, EarlierTableCodecVersionIsRefusedClearly) {
 }
 
 // Payloads written by the codec-3 encoder (store format 1.2): smooth values, sigma following
-// the values, and sigma units. They decode with codec 3's fill rule, to within the precision
-// the encoder reported, with the same cells invalid.
+// the values, and sigma units. They decode by codec 3's rules, to within the precision the
+// encoder reported, with the same cells invalid.
 TEST(Codec, TablePayloadsOfCodecVersionThreeStillDecode) {
   const fs::path data = fs::path(GONIO_SOURCE_DIR) / "tests" / "store" / "data";
   struct Case {

@@ -44,7 +44,9 @@ void expect_round_trip(int prob_bits) {
   const std::vector<uint8_t> bytes = enc.finish();
   IntDecoder dec(bytes, 5, prob_bits);
   for (std::size_t i = 0; i < stream.size(); ++i) {
-    const uint64_t got = dec.get(stream[i].first);
+    // Every other symbol through get(ctx0, k), which finds context ctx0 + k's bucket late.
+    const int ctx = stream[i].first;
+    const uint64_t got = i % 2 ? dec.get(0, static_cast<uint32_t>(ctx)) : dec.get(ctx);
     ASSERT_EQ(got, stream[i].second)
         << "symbol " << i << " in context " << stream[i].first << " at 2^" << prob_bits;
   }
