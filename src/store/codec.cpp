@@ -16,6 +16,7 @@
 #include <iterator>
 #include <limits>
 #include <memory>
+#include <optional>
 
 #include "entropy.hpp"
 #include "gonio/core/error.hpp"
@@ -31,7 +32,7 @@ namespace {
 constexpr uint32_t kMagicIso = 0x4F534947;      // "GISO"
 constexpr uint32_t kMagicAniso = 0x494E4147;    // "GANI"
 constexpr uint32_t kMagicSamples = 0x504D5347;  // "GSMP"
-constexpr uint8_t kCodecVersion = 4;
+constexpr uint8_t kCodecVersion = 5;
 // Sample payloads have kept their layout since codec 1 and still carry version 3, so readers of
 // store format 1.2 read the samples of newer files.
 constexpr uint8_t kSampleCodecVersion = 3;
@@ -826,12 +827,13 @@ constexpr uint32_t kFastFirst = 5;
 // Decodes channel after channel into reused buffers and hands each to `sink(c, q, state)`.
 // `exps`: the sigma exponent grids of a sigma-units value grid (refilled here as the encoder did).
 // `known`: per channel, states the reader already has (the sigma grid's, for the value grid).
-// `codec4`: codec 4's fills (north first) and choice of box means; else codec 3's.
+// `codec`: the payload's codec version; 4 and later fill north first and may extend box rows.
 template <class Sink>
-void decode_grid(std::span<const uint8_t> data, const GridDims& g, std::size_t nc, bool codec4,
+void decode_grid(std::span<const uint8_t> data, const GridDims& g, std::size_t nc, uint8_t codec,
                  Sink&& sink, std::vector<std::vector<int32_t>>* exps = nullptr,
                  const RatioTable* ratio = nullptr,
                  const std::vector<std::vector<uint8_t>>* known = nullptr) {
+  const bool codec4 = codec >= 4;
   ByteReader r(data);
   if (r.u32() != g.n0 || r.u32() != g.n1 || r.u32() != g.n2 || r.u32() != nc)
     throw CorruptData("grid dimensions disagree with the table header");
@@ -1415,6 +1417,77 @@ void decode_follow(IntDecoder& dec, const int32_t* q, const uint8_t* st, const G
   }
 }
 
+// ---- sigma mode 3: refined cells (codec 5) ---------------------------------------------------
+// A value step s a little coarser than the finest any cell needs saves log2(s / s_finest) bits at
+// every value; the cells whose rounding on it would be more than an eighth of their sigma off
+// (large positive noise) are listed with a half-step refinement instead, at about 16 bits each.
+constexpr int kRefinementContexts = 3;  // 0 refined cells in the channel, 1 gap, 2 direction
+constexpr double kRefinementBits = 16;  // the encoder's estimate of one refinement's cost
+// Steps tried, as multiples of the finest; a half step stays within the bound up to a factor 2.
+constexpr double kStepFactors[] = {1.0, 1.01, 1.02, 1.03, 1.04, 1.05, 1.06};
+// A cell is refined when its rounding error exceeds this share of sigma / 8, which leaves room
+// for the last-bit differences between the decoder's exp tables and std::exp.
+constexpr double kRefineMargin = 1.0 - 1e-4;
+
+struct RefinedStep {
+  double step;
+  std::vector<uint32_t> cells;  // in scan order
+};
+
+// Among kStepFactors x `finest`, the step whose estimated cost (values plus refinements) is
+// least, and the cells it leaves to refine.
+RefinedStep refined_step(const std::vector<double>& v, const std::vector<double>& sigma,
+                         const std::vector<uint8_t>& st, double finest) {
+  RefinedStep best{finest, {}};
+  std::size_t valid = 0;
+  for (uint8_t s : st) valid += s == kValid;
+  double best_gain = 0;
+  for (double factor : kStepFactors) {
+    const double step = finest * factor;
+    std::vector<uint32_t> cells;
+    for (std::size_t i = 0; i < v.size(); ++i) {
+      if (st[i] != kValid) continue;
+      const double kept = std::exp(static_cast<double>(log_quantise(v[i], step)) * step);
+      if (std::abs(kept - v[i]) > kRefineMargin * sigma[i] / 8) {
+        const double x = std::log(v[i]) / step;
+        const double up = std::exp((std::round(x) + (x > std::round(x) ? 0.5 : -0.5)) * step);
+        if (!(std::abs(up - v[i]) <= kRefineMargin * sigma[i] / 8)) {
+          cells.clear();
+          cells.push_back(std::numeric_limits<uint32_t>::max());  // half a step is not enough
+          break;
+        }
+        cells.push_back(static_cast<uint32_t>(i));
+      }
+    }
+    if (!cells.empty() && cells.back() == std::numeric_limits<uint32_t>::max()) continue;
+    const double gain = static_cast<double>(valid) * std::log2(factor) -
+                        kRefinementBits * static_cast<double>(cells.size());
+    if (gain > best_gain) {
+      best_gain = gain;
+      best = {step, std::move(cells)};
+    }
+  }
+  return best;
+}
+
+// One channel's refinements: their count, then per cell the gap from the previous one and
+// whether it lies half a step above its integer (1) or below (0).
+void encode_refinements(IntEncoder& enc, const std::vector<uint32_t>& cells,
+                        const std::vector<int32_t>& q, const std::vector<double>& v, double step) {
+  enc.put(0, cells.size());
+  int64_t last = -1;
+  for (uint32_t i : cells) {
+    enc.put(1, static_cast<uint64_t>(int64_t{i} - last - 1));
+    last = i;
+    enc.put(2, std::log(v[i]) / step > q[i] ? 1 : 0);
+  }
+}
+
+// The refined value of a cell: half a step above or below its integer.
+double refined_value(int32_t q, bool up, double step) {
+  return std::exp((static_cast<double>(q) + (up ? 0.5 : -0.5)) * step);
+}
+
 // Writes the sigma mode, value and sigma grids for a planar table with `g` grid dims.
 void encode_planar(ByteWriter& w, const GridDims& g, const std::vector<std::vector<double>>& values,
                    const std::vector<std::vector<double>>& sigma, const EncodeOptions& opts,
@@ -1487,8 +1560,11 @@ void encode_planar(ByteWriter& w, const GridDims& g, const std::vector<std::vect
         (*info)["sigma_relative_precision"] = std::ldexp(1.0, -shift);
       }
     }
-    // Sigma mode 3: values on one log step per channel, sigma following the values.
+    // Sigma mode 3: values on one log step per channel, sigma following the values. The step
+    // may be a little coarser than the finest cell needs: the few cells it would leave more than
+    // an eighth of their sigma away are refined by half a step.
     std::vector<double> steps(nc);
+    IntEncoder refinements(kRefinementContexts, kTableProbBits);
     for (std::size_t c = 0; c < nc; ++c) {
       double s = std::numeric_limits<double>::infinity();
       for (std::size_t i = 0; i < g.cells(); ++i)
@@ -1496,9 +1572,13 @@ void encode_planar(ByteWriter& w, const GridDims& g, const std::vector<std::vect
           s = std::min(s,
                        std::log1p(kSigmaStepFraction * sigma[c][i] / values[c][i]) * (1.0 - 1e-7));
       steps[c] = std::isfinite(s) ? std::max(s, 1e-9) : declared;
+      const RefinedStep rs = refined_step(values[c], sigma[c], st[c], steps[c]);
+      steps[c] = rs.step;
       for (std::size_t i = 0; i < g.cells(); ++i)
         q[c][i] = st[c][i] == kValid ? log_quantise(values[c][i], steps[c]) : 0;
+      encode_refinements(refinements, rs.cells, q[c], values[c], steps[c]);
     }
+    const std::vector<uint8_t> refined = refinements.finish();
     const std::vector<uint8_t> value_grid = encode_grid(g, q, st);
     std::vector<uint8_t> follow;
     int follow_shift = 0;
@@ -1521,20 +1601,23 @@ void encode_planar(ByteWriter& w, const GridDims& g, const std::vector<std::vect
         follow = streams[k];
         follow_shift = kSigmaPrecisionShift + static_cast<int>(k);
       }
-    if (value_grid.size() + follow.size() + 8 * nc + 32 < best.size()) {
+    if (value_grid.size() + follow.size() + refined.size() + 8 * nc + 40 < best.size()) {
       ByteWriter out;
       out.u8(kSigmaFollows);
       out.u8(static_cast<uint8_t>(follow_shift));
       for (double s : steps) out.f64(s);
       out.block(value_grid);
       out.block(follow);
+      out.block(refined);
       best = std::move(out.data());
       if (info) {
         nlohmann::json errs = nlohmann::json::array();
         for (double s : steps) errs.push_back(std::expm1(s / 2));
         (*info)["value_max_relative_error"] = errs;
         (*info)["value_log_step"] = steps;
-        (*info)["value_step"] = "one log step per channel, at most a quarter of every cell's sigma";
+        (*info)["value_step"] =
+            "one log step per channel, with a half-step refinement at every cell whose rounding "
+            "would exceed an eighth of its sigma";
         (*info)["declared_precision"] = opts.precision;
         (*info)["sigma_step_fraction"] = kSigmaStepFraction;
         (*info)["sigma_relative_precision"] = std::ldexp(1.0, -follow_shift);
@@ -1643,10 +1726,27 @@ void dequantise(const int32_t* q, const uint8_t* st, std::size_t n, const GridRa
   });
 }
 
+// One channel's refinements (codec 5, sigma mode 3), applied to its dequantised values.
+void decode_refinements(IntDecoder& dec, const int32_t* q, const uint8_t* st, std::size_t cells,
+                        double step, std::vector<double>& values) {
+  const uint64_t count = dec.get(0);
+  if (count > cells) throw CorruptData("more refined cells than cells");
+  uint64_t next = 0;  // the first cell the next refinement may name
+  for (uint64_t k = 0; k < count; ++k) {
+    const uint64_t gap = dec.get(1);
+    if (gap >= cells - next) throw CorruptData("refined cell beyond the table");
+    const std::size_t i = static_cast<std::size_t>(next + gap);
+    if (st[i] != kValid) throw CorruptData("refined cell is not valid");
+    const uint64_t up = dec.get(2);
+    if (up > 1) throw CorruptData("bad refinement");
+    values[i] = refined_value(q[i], up == 1, step);
+    next = i + 1;
+  }
+}
+
 void decode_planar(ByteReader& r, const GridDims& g, std::size_t nc, uint8_t codec,
                    uint8_t sigma_mode, std::vector<std::vector<double>>& values,
                    std::vector<std::vector<double>>& sigma) {
-  const bool codec4 = codec >= 4;
   values.assign(nc, {});
   sigma.clear();
   if (sigma_mode == kSigmaUnits) {
@@ -1657,13 +1757,13 @@ void decode_planar(ByteReader& r, const GridDims& g, std::size_t nc, uint8_t cod
     sigma.assign(nc, {});
     std::vector<std::vector<int32_t>> exps(nc);
     std::vector<std::vector<uint8_t>> sstates(nc);
-    decode_grid(r.block(), g, nc, codec4, [&](std::size_t c, const int32_t* q, const uint8_t* st) {
+    decode_grid(r.block(), g, nc, codec, [&](std::size_t c, const int32_t* q, const uint8_t* st) {
       dequantise(q, st, g.cells(), us.sigma_log_step, sigma[c]);
       exps[c].assign(q, q + g.cells());
       sstates[c].assign(st, st + g.cells());
     });
     decode_grid(
-        r.block(), g, nc, codec4,
+        r.block(), g, nc, codec,
         [&](std::size_t c, const int32_t* q, const uint8_t* st) {
           double* sg = sigma[c].data();
           prepare_output(values[c], g.cells());
@@ -1692,24 +1792,28 @@ void decode_planar(ByteReader& r, const GridDims& g, std::size_t nc, uint8_t cod
   if (sigma_mode == kSigmaFollows) {
     const auto value_grid = r.block();
     IntDecoder dec(r.block(), kFollowContexts, kTableProbBits);
+    std::optional<IntDecoder> refinements;
+    if (codec >= 5) refinements.emplace(r.block(), kRefinementContexts, kTableProbBits);
     const double fine = fine_unit(follow_shift);
     sigma.assign(nc, {});
-    decode_grid(value_grid, g, nc, codec4, [&](std::size_t c, const int32_t* q, const uint8_t* st) {
+    decode_grid(value_grid, g, nc, codec, [&](std::size_t c, const int32_t* q, const uint8_t* st) {
       const GridRange range = grid_range(q, g.cells());
       dequantise(q, st, g.cells(), range, steps[c], values[c]);
+      if (refinements) decode_refinements(*refinements, q, st, g.cells(), steps[c], values[c]);
       decode_follow(dec, q, st, g, range, steps[c] / fine, fine, sigma[c]);
     });
     dec.check_end();
+    if (refinements) refinements->check_end();
     return;
   }
-  decode_grid(r.block(), g, nc, codec4, [&](std::size_t c, const int32_t* q, const uint8_t* st) {
+  decode_grid(r.block(), g, nc, codec, [&](std::size_t c, const int32_t* q, const uint8_t* st) {
     dequantise(q, st, g.cells(), steps[c], values[c]);
   });
   if (sigma_mode == kSigmaLogStep) {
     const double ls = r.f64();
     if (!(ls >= 1e-10 && ls <= 2.0)) throw CorruptData("sigma step out of range");
     sigma.assign(nc, {});
-    decode_grid(r.block(), g, nc, codec4, [&](std::size_t c, const int32_t* q, const uint8_t* st) {
+    decode_grid(r.block(), g, nc, codec, [&](std::size_t c, const int32_t* q, const uint8_t* st) {
       dequantise(q, st, g.cells(), ls, sigma[c]);
       for (std::size_t i = 0; i < g.cells(); ++i)
         if (!cell_valid(values[c][i])) sigma[c][i] = 0.0;

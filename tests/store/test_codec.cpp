@@ -147,7 +147,8 @@ TEST(Codec, SamplesRoundTripWithinPrecision) {
 namespace {
 
 constexpr const char* kFollowsStep =
-    "one log step per channel, at most a quarter of every cell's sigma";
+    "one log step per channel, with a half-step refinement at every cell whose rounding would "
+    "exceed an eighth of its sigma";
 constexpr const char* kUnitsStep = "a quarter of each cell's kept sigma";
 
 // Truncations of a good table payload are all detected; flipped bits give a clean error or a
@@ -322,10 +323,9 @@ TEST(Codec, NarrowTablesRoundTripThroughTheGenericDecoder) {
   }
 }
 
-TEST(Codec, SigmaFollowsTheValuesUnderMultiplicativeNoise) {
-  // Sigma a fixed fraction of a value that varies along every axis: sigma is predicted from the
-  // decoded values and costs almost nothing, so the payload is hardly larger than the values
-  // alone at the same step, and smaller than sigma coded as its own grid.
+// A glossy table with 1% multiplicative noise (sigma 1% of the noise-free value), both varying
+// along every axis: a table for sigma mode 3.
+IsotropicTable multiplicative_noise_table() {
   IsotropicTable t = test::glossy_table(16, 24, 48, 0.01, 3);
   for (int h = 0; h < t.n_theta_h; ++h)
     for (int d = 0; d < t.n_theta_d; ++d)
@@ -336,6 +336,14 @@ TEST(Codec, SigmaFollowsTheValuesUnderMultiplicativeNoise) {
           t.sigma[c][t.index(h, d, p)] *= f;
         }
       }
+  return t;
+}
+
+TEST(Codec, SigmaFollowsTheValuesUnderMultiplicativeNoise) {
+  // Sigma a fixed fraction of a value that varies along every axis: sigma is predicted from the
+  // decoded values and costs almost nothing, so the payload is hardly larger than the values
+  // alone at the same step, and smaller than sigma coded as its own grid.
+  const IsotropicTable t = multiplicative_noise_table();
   const PrecisionInfo info = check_sigma_bounds(t);
   ASSERT_EQ(info["value_step"], kFollowsStep);
   IsotropicTable plain = t;
@@ -345,6 +353,38 @@ TEST(Codec, SigmaFollowsTheValuesUnderMultiplicativeNoise) {
   const std::size_t with_sigma = encode_table(t, {}).size(),
                     without = encode_table(plain, po).size();
   EXPECT_LT(with_sigma, without * 1.05 + 64) << with_sigma << " vs " << without;
+}
+
+TEST(Codec, ACoarserValueStepRefinesTheCellsItWouldLeaveOutOfBounds) {
+  // Sigma is 1% of the noise-free value, so cells with large positive noise need the finest
+  // step. The encoder takes a coarser one and refines those cells by half a step: some decoded
+  // values lie half-way between two steps, and every value keeps its sigma / 8 bound.
+  const IsotropicTable t = multiplicative_noise_table();
+  double finest = 1e9;
+  for (std::size_t c = 0; c < 3; ++c)
+    for (std::size_t i = 0; i < t.cells(); ++i)
+      if (t.values[c][i] > 0)
+        finest = std::min(finest, std::log1p(t.sigma[c][i] / (4 * t.values[c][i])) * (1 - 1e-7));
+  const PrecisionInfo info = check_sigma_bounds(t);
+  ASSERT_EQ(info["value_step"], kFollowsStep);
+  const IsotropicTable back = decode_isotropic_table(encode_table(t, {}), "mem");
+  for (std::size_t c = 0; c < 3; ++c) {
+    const double step = info["value_log_step"][c].get<double>();
+    EXPECT_GT(step, finest * 1.005) << c;
+    EXPECT_LT(step, finest * 2) << c;
+    std::size_t halfway = 0, valid = 0;
+    for (std::size_t i = 0; i < t.cells(); ++i) {
+      if (!(back.values[c][i] > 0)) continue;
+      ++valid;
+      const double x = std::log(back.values[c][i]) / step;
+      if (std::abs(std::abs(x - std::floor(x) - 0.5)) < 1e-6)
+        ++halfway;
+      else
+        EXPECT_NEAR(x, std::round(x), 1e-6) << c << " " << i;
+    }
+    EXPECT_GT(halfway, 0u) << c;
+    EXPECT_LT(halfway, valid / 100) << c;
+  }
 }
 
 TEST(Codec, SigmaDriftingFromTheValuesIsCorrectedWithinItsPrecision) {
@@ -430,31 +470,34 @@ TEST(Codec, EarlierTableCodecVersionIsRefusedClearly) {
     EXPECT_NE(m.find("old.exr"), std::string::npos) << m;
     EXPECT_NE(m.find("codec version 2 is not supported"), std::string::npos) << m;
   }
-  bytes[4] = 5;
+  bytes[4] = 6;
   EXPECT_THROW(decode_isotropic_table(bytes, "new.exr"), Error);
 }
 
-// Payloads written by the codec-3 encoder (store format 1.2): smooth values, sigma following
-// the values, and sigma units. They decode by codec 3's rules, to within the precision the
-// encoder reported, with the same cells invalid.
-TEST(Codec, TablePayloadsOfCodecVersionThreeStillDecode) {
+// Payloads written by the codec-3 encoder (store format 1.2: smooth values, sigma following
+// the values, and sigma units) and by the codec-4 encoder (store format 1.3: sigma following the
+// values, without refined cells). They decode by the rules of their version, to within the
+// precision the encoder reported, with the same cells invalid.
+TEST(Codec, TablePayloadsOfEarlierCodecVersionsStillDecode) {
   const fs::path data = fs::path(GONIO_SOURCE_DIR) / "tests" / "store" / "data";
   struct Case {
     const char* file;
     IsotropicTable table;
+    uint8_t version;
   };
   IsotropicTable units = test::glossy_table(4, 8, 16, 0.01, 5);
   for (auto& s : units.sigma)
     for (double& v : s)
       if (v > 0) v = 0.1;
-  const Case cases[] = {{"codec3_smooth.bin", test::glossy_table(4, 8, 16)},
-                        {"codec3_sigma_follows.bin", test::glossy_table(4, 8, 16, 0.01, 3)},
-                        {"codec3_sigma_units.bin", units}};
+  const Case cases[] = {{"codec3_smooth.bin", test::glossy_table(4, 8, 16), 3},
+                        {"codec3_sigma_follows.bin", test::glossy_table(4, 8, 16, 0.01, 3), 3},
+                        {"codec3_sigma_units.bin", units, 3},
+                        {"codec4_sigma_follows.bin", test::glossy_table(4, 8, 16, 0.01, 3), 4}};
   for (const Case& c : cases) {
     SCOPED_TRACE(c.file);
     const auto bytes = test::read_bytes(data / c.file);
     ASSERT_GT(bytes.size(), 5u);
-    ASSERT_EQ(bytes[4], 3);
+    ASSERT_EQ(bytes[4], c.version);
     const IsotropicTable back = decode_isotropic_table(bytes, c.file);
     const IsotropicTable& t = c.table;
     ASSERT_EQ(back.cells(), t.cells());

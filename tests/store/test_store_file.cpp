@@ -98,6 +98,29 @@ TEST(StoreFile, FormatOnePointTwoFilesStillRead) {
     }
 }
 
+TEST(StoreFile, FormatOnePointThreeFilesStillRead) {
+  // A table with sigma following the values, written by the codec-4 encoder.
+  const auto path =
+      std::filesystem::path(GONIO_SOURCE_DIR) / "tests" / "store" / "data" / "format_1_3.exr";
+  const StoreSummary summary = inspect_store(path);
+  EXPECT_EQ(summary.version_major, 1);
+  EXPECT_EQ(summary.version_minor, 3);
+  const StoreContents sc = read_store(path);
+  ASSERT_TRUE(sc.isotropic.has_value());
+  const IsotropicTable t = test::glossy_table(4, 3, 8, 0.01, 3);
+  ASSERT_EQ(sc.isotropic->cells(), t.cells());
+  ASSERT_FALSE(sc.isotropic->sigma.empty());
+  for (int c = 0; c < 3; ++c)
+    for (std::size_t i = 0; i < t.cells(); ++i) {
+      const double a = t.values[c][i], b = sc.isotropic->values[c][i];
+      ASSERT_EQ(cell_valid(a), cell_valid(b)) << "cell " << i;
+      if (cell_valid(a)) {
+        EXPECT_LE(std::abs(b - a), t.sigma[c][i] / 8) << "cell " << i;
+        EXPECT_NEAR(sc.isotropic->sigma[c][i] / t.sigma[c][i], 1.0, 1.0 / 16) << "cell " << i;
+      }
+    }
+}
+
 TEST(StoreFile, ParsesFromMemoryLikeFromDisk) {
   const auto dir = test::temp_dir("memory");
   const auto path = dir / "m.exr";

@@ -17,7 +17,7 @@
 namespace gonio {
 
 inline constexpr int kStoreVersionMajor = 1;
-inline constexpr int kStoreVersionMinor = 3;
+inline constexpr int kStoreVersionMinor = 4;
 
 struct StoreContents {
   std::optional<SampleSet> samples;
