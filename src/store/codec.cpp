@@ -48,6 +48,8 @@ constexpr int kTableProbBits = 14;
 // A slice's predictor is fitted on about this many cells (a regular subsample of larger slices):
 // they fix 15 weights as well as all the cells do, at a fraction of the encoding time.
 constexpr std::size_t kTrainingCells = 3000;
+// Row-varying weights (three times as many) are fitted on more.
+constexpr std::size_t kVaryingTrainingCells = 6000;
 // Residual contexts: 0..15 activity ("centred" residual model), 16 edge cells, then 64 for the
 // "fraction" model: activity (16) x the prediction's fractional part (4).
 constexpr int kEdgeContext = 16;
@@ -60,8 +62,15 @@ constexpr uint8_t kCentred = 0, kFraction = 1;
 // Added to a channel's residual model when its edge cells use the smoothed edge predictor.
 constexpr uint8_t kSmoothedEdges = 2;
 constexpr uint8_t kExtendedBoxes = 4;  // codec 4: box means over rows extended (extend_rows)
-// Predictor table contexts: 0 residual model, 1 slice mode, 2 + k tap k's change.
+// Per-slice predictor modes: plain, scaled (neighbours in the cell's sigma units), and (codec 5)
+// plain with weights varying along the slice's rows.
+constexpr uint8_t kPlainMode = 0, kScaledMode = 1, kVaryingMode = 2;
+// Predictor table contexts: 0 residual model, 1 slice mode, 2 + k tap k's change; codec 5 adds
+// the changes of the row-varying parts (2 + kTaps + k, 2 + 2 kTaps + k).
 constexpr int kWeightContexts = 2 + kTaps;
+constexpr int kVaryingWeightContexts = 2 + 3 * kTaps;
+// The encoder's estimate of the extra bits a row-varying slice's weights cost.
+constexpr double kVaryingWeightBits = 2 * kTaps * 10;
 // Box features: 5 x 5 sums of a previous slice, brought to about one cell's scale (the "box
 // mean", which stays within the int32 range of the cells it sums).
 constexpr int64_t kBoxScale = 2621, kBoxShift = 16;  // 2621 / 2^16 ~ 1 / 25
@@ -240,6 +249,43 @@ inline int64_t rescale(int64_t v, int32_t ev, int32_t e0, const RatioTable& r) {
   return (v * r[d + kMaxShift] + (int64_t{1} << (kRatioBits - 1))) >> kRatioBits;
 }
 
+// ---- row-varying weights (codec 5) ----------------------------------------------------------
+// The best weights change across a slice (near the horizon, and with theta_d on sharp lobes):
+// a slice of mode kVaryingMode gives each tap w(i1) = a + (b U + c V) / 2^12, where U and V are
+// fixed-point forms of the row position x in (-1, 1) and of x^2 - 1/3.
+constexpr int kRowBasisShift = 12;
+struct RowBasis {
+  int64_t u, v;
+};
+inline RowBasis row_basis(uint32_t i1, uint32_t n1) {
+  const int64_t u =
+      (2 * int64_t{i1} + 1 - int64_t{n1}) * (int64_t{1} << kRowBasisShift) / int64_t{n1};
+  return {u, ((u * u) >> kRowBasisShift) - 1365};
+}
+
+struct SliceWeights {
+  uint8_t mode = kPlainMode;
+  std::array<int16_t, kTaps> a{};       // the weights (kVaryingMode: their mean part)
+  std::array<int16_t, kTaps> b{}, c{};  // kVaryingMode: the parts along U and V
+};
+
+// The weights of row i1 into `out`; false when one leaves the int16 range.
+inline bool row_weights(const SliceWeights& s, uint32_t i1, uint32_t n1, int16_t* out) {
+  if (s.mode != kVaryingMode) {
+    std::copy(s.a.begin(), s.a.end(), out);
+    return true;
+  }
+  const RowBasis rb = row_basis(i1, n1);
+  for (int k = 0; k < kTaps; ++k) {
+    const int64_t w =
+        s.a[k] +
+        ((s.b[k] * rb.u + s.c[k] * rb.v + (int64_t{1} << (kRowBasisShift - 1))) >> kRowBasisShift);
+    if (w < -32767 || w > 32767) return false;
+    out[k] = static_cast<int16_t>(w);
+  }
+  return true;
+}
+
 inline int64_t box_feature(const int32_t* b, uint32_t i2, int64_t w1) {
   return b ? b[i2] - w1 : 0;
 }
@@ -385,13 +431,21 @@ inline int mask_context(const uint8_t* st, const GridDims& g, uint32_t i0, uint3
 
 // ---- grid encoder ---------------------------------------------------------------------------
 
-std::array<int16_t, kTaps> fit_weights(const int32_t* q, const uint8_t* st, const GridDims& g,
-                                       uint32_t i0, const Scale& sc, const SliceBoxes& bx) {
-  std::vector<Eigen::Matrix<double, kTaps, 1>> xs;
+// A slice's training cells for the predictor fit: a regular subsample of about `wanted` interior
+// cells whose neighbourhood holds real values; per cell its features, target and row.
+struct TrainingSet {
+  Eigen::MatrixXd x;  // cells x kTaps
+  Eigen::VectorXd t;
+  std::vector<uint32_t> row;
+};
+
+TrainingSet training_set(const int32_t* q, const uint8_t* st, const GridDims& g, uint32_t i0,
+                         const Scale& sc, const SliceBoxes& bx, std::size_t wanted) {
+  std::vector<std::array<double, kTaps>> xs;
   std::vector<double> ts;
+  std::vector<uint32_t> rows;
   const std::size_t base = i0 * g.slice();
-  const uint32_t stride =
-      static_cast<uint32_t>(std::max<std::size_t>(1, g.slice() / kTrainingCells));
+  const uint32_t stride = static_cast<uint32_t>(std::max<std::size_t>(1, g.slice() / wanted));
   for (uint32_t i1 = 2; i1 < g.n1; ++i1) {
     const Rows w = rows_at(q, g, i0, i1, bx);
     const uint8_t* sr = st + base + static_cast<std::size_t>(i1) * g.n2;
@@ -416,57 +470,114 @@ std::array<int16_t, kTaps> fit_weights(const int32_t* q, const uint8_t* st, cons
       } else {
         w1 = interior_features<false>(w, i2, g.n2, f, nullptr, 0, nullptr, pp);
       }
-      const double t = static_cast<double>(int64_t{w.r[i2]} - w1);
-      Eigen::Matrix<double, kTaps, 1> x;
+      std::array<double, kTaps> x;
       for (int k = 0; k < kTaps; ++k) x[k] = static_cast<double>(f[k]);
       xs.push_back(x);
-      ts.push_back(t);
+      ts.push_back(static_cast<double>(int64_t{w.r[i2]} - w1));
+      rows.push_back(i1);
     }
   }
-  const std::size_t used = xs.size();
-  std::array<int16_t, kTaps> wq{};
-  if (used < 4 * kTaps) {
-    wq[1] = 1 << kWeightShift;  // plane predictor W + N - NW
-    wq[2] = -(1 << kWeightShift);
-    return wq;
+  TrainingSet out;
+  out.x.resize(static_cast<Eigen::Index>(xs.size()), kTaps);
+  out.t.resize(static_cast<Eigen::Index>(xs.size()));
+  for (std::size_t k = 0; k < xs.size(); ++k) {
+    for (int j = 0; j < kTaps; ++j) out.x(static_cast<Eigen::Index>(k), j) = xs[k][j];
+    out.t[static_cast<Eigen::Index>(k)] = ts[k];
   }
-  // Weighted least squares, twice: the second pass down-weights the training cells the first
-  // fit predicts badly (Cauchy weights), so a few sharp features do not make the predictor
-  // amplify the noise everywhere else.
-  std::vector<double> wgt(used, 1.0);
-  Eigen::Matrix<double, kTaps, 1> sol = Eigen::Matrix<double, kTaps, 1>::Zero();
-  for (int pass = 0; pass < 3; ++pass) {
-    Eigen::Matrix<double, kTaps, kTaps> ata = Eigen::Matrix<double, kTaps, kTaps>::Zero();
-    Eigen::Matrix<double, kTaps, 1> atb = Eigen::Matrix<double, kTaps, 1>::Zero();
-    for (std::size_t k = 0; k < used; ++k) {
-      ata.selfadjointView<Eigen::Upper>().rankUpdate(xs[k], wgt[k]);
-      atb += xs[k] * (ts[k] * wgt[k]);
-    }
-    Eigen::Matrix<double, kTaps, kTaps> full = ata.selfadjointView<Eigen::Upper>();
-    const double ridge = 1e-6 * full.trace() / kTaps + 1e-9;
-    full.diagonal().array() += ridge;
-    sol = full.ldlt().solve(atb);
-    if (pass == 2 || !sol.allFinite()) break;
-    std::vector<double> err(used);
-    for (std::size_t k = 0; k < used; ++k) err[k] = std::abs(ts[k] - xs[k].dot(sol));
-    std::vector<double> tmp = err;
-    std::nth_element(tmp.begin(), tmp.begin() + used / 2, tmp.end());
-    const double scale = 2.0 * (1.4826 * tmp[used / 2] + 0.5);
-    for (std::size_t k = 0; k < used; ++k)
-      wgt[k] = 1.0 / (1.0 + (err[k] / scale) * (err[k] / scale));
-  }
-  for (int k = 0; k < kTaps; ++k) {
-    const double v = std::isfinite(sol[k]) ? sol[k] * (1 << kWeightShift) : 0.0;
-    wq[k] = static_cast<int16_t>(std::clamp<double>(std::llround(v), -32767, 32767));
-  }
-  return wq;
+  out.row = std::move(rows);
+  return out;
 }
 
-// A proxy of the bits a slice's interior residuals cost with weights `wt`.
+// Weighted least squares, in three passes: the later ones down-weight the training cells the
+// previous fit predicts badly (Cauchy weights), so a few sharp features do not make the
+// predictor amplify the noise everywhere else. A tiny ridge keeps unused taps at zero.
+Eigen::VectorXd robust_fit(const Eigen::MatrixXd& x, const Eigen::VectorXd& t) {
+  const Eigen::Index n = x.rows(), p = x.cols();
+  Eigen::VectorXd wgt = Eigen::VectorXd::Ones(n);
+  Eigen::VectorXd sol = Eigen::VectorXd::Zero(p);
+  for (int pass = 0; pass < 3; ++pass) {
+    const Eigen::VectorXd root = wgt.cwiseSqrt();
+    const Eigen::MatrixXd xw = x.array().colwise() * root.array();
+    Eigen::MatrixXd ata = Eigen::MatrixXd::Zero(p, p);
+    ata.selfadjointView<Eigen::Lower>().rankUpdate(xw.transpose());
+    ata = ata.selfadjointView<Eigen::Lower>();
+    const Eigen::VectorXd atb = xw.transpose() * (t.array() * root.array()).matrix();
+    const double ridge = 1e-6 * ata.trace() / static_cast<double>(p) + 1e-9;
+    ata.diagonal().array() += ridge;
+    sol = ata.ldlt().solve(atb);
+    if (pass == 2 || !sol.allFinite()) break;
+    const Eigen::VectorXd err = (t - x * sol).cwiseAbs();
+    std::vector<double> tmp(err.data(), err.data() + n);
+    std::nth_element(tmp.begin(), tmp.begin() + n / 2, tmp.end());
+    const double scale = 2.0 * (1.4826 * tmp[static_cast<std::size_t>(n / 2)] + 0.5);
+    wgt = (1.0 + (err / scale).array().square()).inverse().matrix();
+  }
+  return sol;
+}
+
+int16_t quantised_weight(double w) {
+  const double v = std::isfinite(w) ? w * (1 << kWeightShift) : 0.0;
+  return static_cast<int16_t>(
+      std::clamp<double>(static_cast<double>(std::llround(v)), -32767, 32767));
+}
+
+// A slice's constant weights, fitted on about kTrainingCells cells.
+SliceWeights fit_weights(const int32_t* q, const uint8_t* st, const GridDims& g, uint32_t i0,
+                         const Scale& sc, const SliceBoxes& bx) {
+  SliceWeights out;
+  out.mode = sc.e ? kScaledMode : kPlainMode;
+  const TrainingSet ts = training_set(q, st, g, i0, sc, bx, kTrainingCells);
+  if (ts.x.rows() < 4 * kTaps) {
+    out.a[1] = 1 << kWeightShift;  // plane predictor W + N - NW
+    out.a[2] = -(1 << kWeightShift);
+    return out;
+  }
+  const Eigen::VectorXd sol = robust_fit(ts.x, ts.t);
+  for (int k = 0; k < kTaps; ++k) out.a[k] = quantised_weight(sol[k]);
+  return out;
+}
+
+// A slice's row-varying plain weights (kVaryingMode), fitted on about kVaryingTrainingCells
+// cells; nothing when the slice has too few or a row's weights would leave the int16 range.
+std::optional<SliceWeights> fit_varying_weights(const int32_t* q, const uint8_t* st,
+                                                const GridDims& g, uint32_t i0, const Scale& sc,
+                                                const SliceBoxes& bx) {
+  const Scale plain{nullptr, nullptr, sc.prev};
+  const TrainingSet ts = training_set(q, st, g, i0, plain, bx, kVaryingTrainingCells);
+  if (ts.x.rows() < 12 * kTaps) return std::nullopt;
+  Eigen::MatrixXd x(ts.x.rows(), 3 * kTaps);
+  for (Eigen::Index k = 0; k < ts.x.rows(); ++k) {
+    const RowBasis rb = row_basis(ts.row[static_cast<std::size_t>(k)], g.n1);
+    const double u = std::ldexp(static_cast<double>(rb.u), -kRowBasisShift);
+    const double v = std::ldexp(static_cast<double>(rb.v), -kRowBasisShift);
+    for (int j = 0; j < kTaps; ++j) {
+      x(k, j) = ts.x(k, j);
+      x(k, kTaps + j) = ts.x(k, j) * u;
+      x(k, 2 * kTaps + j) = ts.x(k, j) * v;
+    }
+  }
+  const Eigen::VectorXd sol = robust_fit(x, ts.t);
+  SliceWeights out;
+  out.mode = kVaryingMode;
+  for (int k = 0; k < kTaps; ++k) {
+    out.a[k] = quantised_weight(sol[k]);
+    out.b[k] = quantised_weight(sol[kTaps + k]);
+    out.c[k] = quantised_weight(sol[2 * kTaps + k]);
+  }
+  int16_t w[kTaps];
+  for (uint32_t i1 = 0; i1 < g.n1; ++i1)
+    if (!row_weights(out, i1, g.n1, w)) return std::nullopt;
+  return out;
+}
+
+// A proxy of the bits a slice's interior residuals cost with weights `sw` (`sc.e` for the
+// scaled mode).
 double slice_cost(const int32_t* q, const uint8_t* st, const GridDims& g, uint32_t i0,
-                  const int16_t* wt, const Scale& sc, const SliceBoxes& bx) {
+                  const SliceWeights& sw, const Scale& sc, const SliceBoxes& bx) {
   double cost = 0;
+  int16_t wt[kTaps] = {};
   for (uint32_t i1 = 2; i1 < g.n1; ++i1) {
+    row_weights(sw, i1, g.n1, wt);
     const Rows rw = rows_at(q, g, i0, i1, bx);
     const uint8_t* sr = st + i0 * g.slice() + static_cast<std::size_t>(i1) * g.n2;
     for (uint32_t i2 = 3; i2 < g.n2; ++i2) {
@@ -504,14 +615,14 @@ void fill_cells(int32_t* qc, const uint8_t* st, const GridDims& g) {
 struct CodedChannel {
   double bits = std::numeric_limits<double>::infinity();  // estimated cost of the residuals
   uint8_t flags = 0;
-  std::vector<int16_t> slice_weights;  // per slice: the mode, then kTaps weights
+  std::vector<SliceWeights> slice_weights;
   std::vector<uint8_t> ctx;
   std::vector<int64_t> res;
 };
 
 // `sc`: the neighbours' units (sigma-units grids) and the previous channel's grid.
 CodedChannel code_channel(const GridDims& g, const int32_t* qc, const uint8_t* st,
-                          const int32_t* boxes, const Scale& sc) {
+                          const int32_t* boxes, const Scale& sc, bool allow_varying) {
   const int32_t* prev = sc.prev;
   const Scale plain{nullptr, nullptr, prev};
   const auto boxes_for = [&](uint32_t i0) {
@@ -552,23 +663,36 @@ CodedChannel code_channel(const GridDims& g, const int32_t* qc, const uint8_t* s
       }
     }
   const bool smoothed_edges = edge_cost[1] < edge_cost[0];
-  std::vector<int16_t> slice_weights;
+  std::vector<SliceWeights> slice_weights;
+  double weight_bits = 0;  // the row-varying parts' estimated extra cost
   for (uint32_t i0 = 0; i0 < g.n0; ++i0) {
     const SliceBoxes bx = boxes_for(i0);
     // Sigma-units grids: each slice predicts either from the neighbours' integers as they are
     // (best where the value / sigma ratio is smooth) or from the neighbours brought to the
-    // cell's own units (best where the values are smooth); the encoder keeps the cheaper.
-    auto wt = fit_weights(qc, st, g, i0, plain, bx);
-    bool scaled = false;
+    // cell's own units (best where the values are smooth). Plain weights may also vary along
+    // the rows, for the cost of their two extra parts. The encoder keeps the cheapest.
+    SliceWeights sw = fit_weights(qc, st, g, i0, plain, bx);
+    double cost = slice_cost(qc, st, g, i0, sw, plain, bx);
     if (sc.e) {
-      const auto ws = fit_weights(qc, st, g, i0, sc, bx);
-      scaled = slice_cost(qc, st, g, i0, ws.data(), sc, bx) <
-               slice_cost(qc, st, g, i0, wt.data(), plain, bx);
-      if (scaled) wt = ws;
+      const SliceWeights ws = fit_weights(qc, st, g, i0, sc, bx);
+      const double c = slice_cost(qc, st, g, i0, ws, sc, bx);
+      if (c < cost) {
+        sw = ws;
+        cost = c;
+      }
     }
-    slice_weights.push_back(scaled ? 1 : 0);
-    slice_weights.insert(slice_weights.end(), wt.begin(), wt.end());
+    if (const auto wv = allow_varying ? fit_varying_weights(qc, st, g, i0, sc, bx) : std::nullopt) {
+      const double c = slice_cost(qc, st, g, i0, *wv, plain, bx) + kVaryingWeightBits;
+      if (c < cost) {
+        sw = *wv;
+        weight_bits += kVaryingWeightBits;
+      }
+    }
+    slice_weights.push_back(sw);
+    const bool scaled = sw.mode == kScaledMode;
+    int16_t wt[kTaps] = {};
     for (uint32_t i1 = 0; i1 < g.n1; ++i1) {
+      row_weights(sw, i1, g.n1, wt);
       const Rows rw = rows_at(qc, g, i0, i1, bx);
       const Rows pw = prev ? rows_at(prev, g, i0, i1) : Rows{};
       const Rows* pp = prev ? &pw : nullptr;
@@ -591,9 +715,9 @@ CodedChannel code_channel(const GridDims& g, const int32_t* qc, const uint8_t* s
         int64_t w1, acc;
         if (scaled) {
           const Rows ew = rows_at(sc.e, g, i0, i1);
-          acc = interior_acc<true>(rw, i2, g.n2, wt.data(), w1, &ew, ew.r[i2], sc.ratio, pp);
+          acc = interior_acc<true>(rw, i2, g.n2, wt, w1, &ew, ew.r[i2], sc.ratio, pp);
         } else {
-          acc = interior_acc<false>(rw, i2, g.n2, wt.data(), w1, nullptr, 0, nullptr, pp);
+          acc = interior_acc<false>(rw, i2, g.n2, wt, w1, nullptr, 0, nullptr, pp);
         }
         const int64_t v = rw.r[i2];
         const int64_t rc = v - (w1 + ((acc + (1 << (kWeightShift - 1))) >> kWeightShift));
@@ -616,7 +740,7 @@ CodedChannel code_channel(const GridDims& g, const int32_t* qc, const uint8_t* s
   // The fraction model decodes cell after cell (slower): only where it saves noticeably.
   const uint8_t model = bits[kFraction] < 0.98 * bits[kCentred] ? kFraction : kCentred;
   CodedChannel out;
-  out.bits = bits[model];
+  out.bits = bits[model] + weight_bits;
   out.flags = static_cast<uint8_t>(model | (smoothed_edges ? kSmoothedEdges : 0));
   out.slice_weights = std::move(slice_weights);
   out.ctx = std::move(ctx_of[model]);
@@ -625,11 +749,14 @@ CodedChannel code_channel(const GridDims& g, const int32_t* qc, const uint8_t* s
 }
 
 // `exps` (optional): per channel, the filled sigma exponent grid of a sigma-units value grid.
+// `row_varying`: whether slices may take row-varying weights (their fits cost most of the
+// encoding time, so the encoder leaves them out of the sigma-units trials it discards).
 std::vector<uint8_t> encode_grid(const GridDims& g, std::vector<std::vector<int32_t>> q,
                                  const std::vector<std::vector<uint8_t>>& state,
                                  std::vector<std::vector<int32_t>> exps = {},
                                  const RatioTable* ratio = nullptr,
-                                 const std::vector<std::vector<uint8_t>>* known = nullptr) {
+                                 const std::vector<std::vector<uint8_t>>* known = nullptr,
+                                 bool row_varying = true) {
   const std::size_t nc = q.size();
   ByteWriter w;
   w.u32(g.n0);
@@ -677,8 +804,8 @@ std::vector<uint8_t> encode_grid(const GridDims& g, std::vector<std::vector<int3
 
   // Fill invalid cells, fit the per-slice predictors, code residuals.
   // The predictor table: each slice's mode and weights as changes from the previous slice's.
-  IntEncoder weights(kWeightContexts, kTableProbBits);
-  std::array<int16_t, kTaps> last_wt{};
+  IntEncoder weights(kVaryingWeightContexts, kTableProbBits);
+  SliceWeights last;  // the previous slice's weights, and the last row-varying parts
   IntEncoder res(kResidualContexts, kTableProbBits);
   std::vector<int32_t> boxes(g.cells());
   std::vector<double> box_tmp(g.slice());
@@ -695,9 +822,9 @@ std::vector<uint8_t> encode_grid(const GridDims& g, std::vector<std::vector<int3
     }
     // Box means over the slices as they decode (the causal fills) or over rows extended to the
     // nearest valid cell: the second is better near the horizon on most tables, not all. The
-    // encoder codes the channel both ways and keeps the cheaper.
-    CodedChannel best;
-    for (const bool extend : {false, true}) {
+    // encoder codes the channel both ways with constant weights and keeps the cheaper, then
+    // tries that way again with row-varying weights allowed (their fits are the costly part).
+    const auto form_boxes = [&](bool extend) {
       for (uint32_t i0 = 0; i0 < g.n0; ++i0) {
         const int32_t* slice = qc + i0 * g.slice();
         if (extend) {
@@ -706,18 +833,34 @@ std::vector<uint8_t> encode_grid(const GridDims& g, std::vector<std::vector<int3
         }
         box_means(slice, g.n1, g.n2, boxes.data() + i0 * g.slice(), box_tmp.data());
       }
-      CodedChannel coded = code_channel(g, qc, st, boxes.data(), sc);
+    };
+    CodedChannel best;
+    bool best_extend = false;
+    for (const bool extend : {false, true}) {
+      form_boxes(extend);
+      CodedChannel coded = code_channel(g, qc, st, boxes.data(), sc, false);
       if (coded.bits >= best.bits) continue;
       best = std::move(coded);
-      if (extend) best.flags |= kExtendedBoxes;
+      best_extend = extend;
     }
+    if (row_varying) {
+      form_boxes(best_extend);
+      CodedChannel varying = code_channel(g, qc, st, boxes.data(), sc, true);
+      if (varying.bits < best.bits) best = std::move(varying);
+    }
+    if (best_extend) best.flags |= kExtendedBoxes;
     weights.put(0, best.flags);
-    for (std::size_t k = 0; k < best.slice_weights.size(); k += kTaps + 1) {
-      weights.put(1, static_cast<uint64_t>(best.slice_weights[k]));
+    for (const SliceWeights& sw : best.slice_weights) {
+      weights.put(1, sw.mode);
+      for (int t = 0; t < kTaps; ++t) weights.put_signed(2 + t, int64_t{sw.a[t]} - last.a[t]);
+      last.a = sw.a;
+      if (sw.mode != kVaryingMode) continue;
       for (int t = 0; t < kTaps; ++t) {
-        weights.put_signed(2 + t, int64_t{best.slice_weights[k + 1 + t]} - last_wt[t]);
-        last_wt[t] = best.slice_weights[k + 1 + t];
+        weights.put_signed(2 + kTaps + t, int64_t{sw.b[t]} - last.b[t]);
+        weights.put_signed(2 + 2 * kTaps + t, int64_t{sw.c[t]} - last.c[t]);
       }
+      last.b = sw.b;
+      last.c = sw.c;
     }
     for (std::size_t k = 0; k < best.ctx.size(); ++k) res.put_signed(best.ctx[k], best.res[k]);
   }
@@ -852,8 +995,10 @@ void decode_grid(std::span<const uint8_t> data, const GridDims& g, std::size_t n
                                         nc > 1 ? huge_page_buffer<int32_t>(g.cells()) : nullptr};
   std::unique_ptr<uint8_t[]> sbuf = huge_page_buffer<uint8_t>(g.cells());
   BinDecoder mask(r.block());
-  IntDecoder wr(r.block(), kWeightContexts, kTableProbBits);
-  std::array<int64_t, kTaps> last_wt{};
+  const bool varying_allowed = codec >= 5;
+  IntDecoder wr(r.block(), varying_allowed ? kVaryingWeightContexts : kWeightContexts,
+                kTableProbBits);
+  SliceWeights slw;  // the current slice's weights (and the last row-varying parts)
   IntDecoder res(r.block(), kResidualContexts, kTableProbBits);
   std::vector<uint8_t> rm(g.slice());
   std::vector<int64_t> rrow(g.n2);
@@ -919,18 +1064,28 @@ void decode_grid(std::span<const uint8_t> data, const GridDims& g, std::size_t n
     const bool smoothed_edges = (flags & kSmoothedEdges) != 0;
     for (uint32_t i0 = 0; i0 < g.n0; ++i0) {
       const uint64_t mode = wr.get(1);
-      if (mode > 1 || (mode == 1 && !ec)) throw CorruptData("bad predictor mode");
-      const bool scaled = mode == 1;
-      int16_t wt[kTaps];
-      for (int t = 0; t < kTaps; ++t) {
-        last_wt[t] += wr.get_signed(2 + t);
-        if (last_wt[t] < -32767 || last_wt[t] > 32767) throw CorruptData("bad predictor weight");
-        wt[t] = static_cast<int16_t>(last_wt[t]);
-      }
+      if (mode > (varying_allowed ? kVaryingMode : kScaledMode) || (mode == kScaledMode && !ec))
+        throw CorruptData("bad predictor mode");
+      slw.mode = static_cast<uint8_t>(mode);
+      const bool scaled = mode == kScaledMode, varying = mode == kVaryingMode;
+      const auto next_weight = [&](int ctx, int16_t& w) {
+        const int64_t v = w + wr.get_signed(ctx);
+        if (v < -32767 || v > 32767) throw CorruptData("bad predictor weight");
+        w = static_cast<int16_t>(v);
+      };
+      for (int t = 0; t < kTaps; ++t) next_weight(2 + t, slw.a[t]);
+      if (varying)
+        for (int t = 0; t < kTaps; ++t) {
+          next_weight(2 + kTaps + t, slw.b[t]);
+          next_weight(2 + 2 * kTaps + t, slw.c[t]);
+        }
       SliceBoxes bx;
       if (i0 >= 1) bx.b1 = ring.get() + ((i0 - 1) & 1) * g.slice();
       if (i0 >= 2) bx.b2 = ring.get() + (i0 & 1) * g.slice();
-      const SplitWeights sw = split_weights(wt, bx);
+      // The weights of the current row (the slice's own unless they vary by row).
+      int16_t wt[kTaps] = {};
+      row_weights(slw, 0, g.n1, wt);
+      SplitWeights sw = split_weights(wt, bx);
       double* qd_slice = qd.get() + (i0 & 1) * g.slice();
       const double* qd_prev = qd.get() + ((i0 + 1) & 1) * g.slice();
       const double* b1d = i0 >= 1 ? ring_d.get() + ((i0 - 1) & 1) * g.slice() : nullptr;
@@ -942,6 +1097,10 @@ void decode_grid(std::span<const uint8_t> data, const GridDims& g, std::size_t n
       };
       for (uint32_t i1 = 0; i1 < g.n1; ++i1) {
         if (i1 >= 1) convert_row(i1 - 1);
+        if (varying) {
+          if (!row_weights(slw, i1, g.n1, wt)) throw CorruptData("bad predictor weight");
+          sw = split_weights(wt, bx);
+        }
         const Rows rw = rows_at(qc, g, i0, i1, bx);
         const Rows ew = ec ? rows_at(ec, g, i0, i1) : Rows{};
         const Rows pw = prev ? rows_at(prev, g, i0, i1) : Rows{};
@@ -1236,19 +1395,36 @@ double fine_unit(int shift) {
 
 // T of a row's valid cells: the mean of the valid log values within kSmoothRadius along the
 // (periodic) row, in fine units. Plain IEEE arithmetic, so every platform gets the same T.
+// Codec 5 (`quadratic`): where all 7 cells of the window are valid, T is instead the centre of
+// the window's least-squares parabola (the Savitzky-Golay weights -2 3 6 7 6 3 -2, over 21),
+// which follows a sharp lobe's curvature that the mean flattens.
 class RowSmoother {
  public:
-  RowSmoother(uint32_t n2, double ratio)
+  RowSmoother(uint32_t n2, double ratio, bool quadratic)
       : n2_(n2),
         rad_(std::min<int64_t>(kSmoothRadius, (int64_t{n2} - 1) / 2)),
+        quadratic_(quadratic && rad_ == kSmoothRadius),
         sum_(n2 + 2 * rad_ + 1, 0),
-        cnt_(n2 + 2 * rad_ + 1, 0) {
+        cnt_(n2 + 2 * rad_ + 1, 0),
+        quad_scale_(ratio / 21.0) {
     for (int64_t c = 1; c <= 2 * rad_ + 1; ++c) scale_[c] = ratio / static_cast<double>(c);
   }
   // Writes T at the valid cells of the row `qr` (states `sr`) into `tr`; true when every cell of
   // the row is valid.
   bool row(const int32_t* qr, const uint8_t* sr, int32_t* tr) {
-    if (all_valid(sr, static_cast<std::size_t>(n2_))) {
+    const auto at = [&](int64_t j) {
+      return int64_t{qr[j < 0 ? j + n2_ : (j >= n2_ ? j - n2_ : j)]};
+    };
+    const auto parabola = [&](int64_t i) {
+      const int64_t s = 7 * at(i) + 6 * (at(i - 1) + at(i + 1)) + 3 * (at(i - 2) + at(i + 2)) -
+                        2 * (at(i - 3) + at(i + 3));
+      return rounded(static_cast<double>(s) * quad_scale_);
+    };
+    if (quadratic_ && all_valid(sr, static_cast<std::size_t>(n2_))) {
+      for (int64_t i2 = 0; i2 < n2_; ++i2) tr[i2] = parabola(i2);
+      return true;
+    }
+    if (!quadratic_ && all_valid(sr, static_cast<std::size_t>(n2_))) {
       // Every window holds 2 rad + 1 cells (2 rad < n2): a running sum, the same integers as the
       // prefix sums below.
       int64_t sum = 0;
@@ -1272,7 +1448,10 @@ class RowSmoother {
     for (int64_t i2 = 0; i2 < n2_; ++i2) {
       if (sr[i2] != kValid) continue;
       const int64_t hi = i2 + 2 * rad_ + 1;
-      tr[i2] = rounded(static_cast<double>(sum_[hi] - sum_[i2]) * scale_[cnt_[hi] - cnt_[i2]]);
+      const int32_t count = cnt_[hi] - cnt_[i2];
+      tr[i2] = quadratic_ && count == 2 * rad_ + 1
+                   ? parabola(i2)
+                   : rounded(static_cast<double>(sum_[hi] - sum_[i2]) * scale_[count]);
     }
     return false;
   }
@@ -1284,15 +1463,17 @@ class RowSmoother {
     return static_cast<int32_t>(y >= 0 ? y + 0.5 : y - 0.5);
   }
   int64_t n2_, rad_;
+  bool quadratic_;
   std::vector<int64_t> sum_;
   std::vector<int32_t> cnt_;
   double scale_[2 * kSmoothRadius + 2] = {};
+  double quad_scale_;
 };
 
 // T of every valid cell of a grid (`ratio`: value log step / fine unit).
 void smoothed_logs(const int32_t* q, const uint8_t* st, const GridDims& g, double ratio,
                    int32_t* t) {
-  RowSmoother smooth(g.n2, ratio);
+  RowSmoother smooth(g.n2, ratio, true);
   for (std::size_t row = 0; row < static_cast<std::size_t>(g.n0) * g.n1; ++row)
     smooth.row(q + row * g.n2, st + row * g.n2, t + row * g.n2);
 }
@@ -1334,15 +1515,18 @@ void encode_follow(IntEncoder& enc, const std::vector<double>& sigma, const uint
 // value log step / fine unit), a row at a time: exp(fine (T + Q)) as a table of exp(fine T)
 // over T's range times exp(fine Q), which changes only at corrections.
 void decode_follow(IntDecoder& dec, const int32_t* q, const uint8_t* st, const GridDims& g,
-                   const GridRange& range, double ratio, double fine, std::vector<double>& sigma) {
+                   const GridRange& range, double ratio, double fine, bool quadratic,
+                   std::vector<double>& sigma) {
   const std::size_t cells = g.cells();
   const auto checked = [](int64_t v) __attribute__((always_inline)) {
     if (v < -(int64_t{1} << 30) || v > (int64_t{1} << 30)) throw CorruptData("sigma out of range");
     return v;
   };
   prepare_output(sigma, cells);
-  // T lies within ratio times the range of q.
-  const double lo = range.lo, hi = range.hi;
+  // T lies within ratio times the range of q, widened by 4/21 of it either side for the
+  // parabola's negative weights.
+  const double widen = quadratic ? 4.0 * (static_cast<double>(range.hi) - range.lo) / 21.0 : 0.0;
+  const double lo = range.lo - widen, hi = range.hi + widen;
   const double tlo = std::floor(std::min(lo * ratio, hi * ratio)) - 2;
   const double thi = std::ceil(std::max(lo * ratio, hi * ratio)) + 2;
   std::vector<double> table;
@@ -1353,7 +1537,7 @@ void decode_follow(IntDecoder& dec, const int32_t* q, const uint8_t* st, const G
   }
   const auto t0 = static_cast<int64_t>(tlo);
   const auto last = static_cast<int64_t>(table.size()) - 1;
-  RowSmoother smooth(g.n2, ratio);
+  RowSmoother smooth(g.n2, ratio, quadratic);
   std::vector<int32_t> trow(g.n2);
   // Rows are built here and appended: the output is written once, without zero-filling first.
   // Invalid cells and zero values without a sigma get 0.
@@ -1527,7 +1711,9 @@ void encode_planar(ByteWriter& w, const GridDims& g, const std::vector<std::vect
       for (std::size_t i = 0; i < g.cells(); ++i)
         sst[c][i] = st[c][i] == kInvalid ? kInvalid : (sigma[c][i] > 1e-300 ? kValid : kZero);
     std::vector<uint8_t> best;
-    for (int shift = kSigmaPrecisionShift; shift <= kSigmaPrecisionShift + 2; ++shift) {
+    int best_shift = 0;
+    // Each sigma precision with constant weights, then the best one with row-varying weights.
+    const auto units_trial = [&](int shift, bool row_varying) {
       ByteWriter out;
       out.u8(kSigmaUnits);
       out.u8(static_cast<uint8_t>(shift));
@@ -1535,7 +1721,7 @@ void encode_planar(ByteWriter& w, const GridDims& g, const std::vector<std::vect
       for (std::size_t c = 0; c < nc; ++c)
         for (std::size_t i = 0; i < g.cells(); ++i)
           q[c][i] = sst[c][i] == kValid ? log_quantise(sigma[c][i], us.sigma_log_step) : 0;
-      out.block(encode_grid(g, q, sst));
+      out.block(encode_grid(g, q, sst, {}, nullptr, nullptr, row_varying));
       std::vector<std::vector<int32_t>> exps = q;
       for (std::size_t c = 0; c < nc; ++c) fill_cells(exps[c].data(), sst[c].data(), g);
       std::vector<double> kept, worst(nc, 0.0);
@@ -1549,9 +1735,10 @@ void encode_planar(ByteWriter& w, const GridDims& g, const std::vector<std::vect
           worst[c] = std::max(worst[c], 0.5 * step / values[c][i]);
         }
       }
-      out.block(encode_grid(g, q, st, std::move(exps), &us.ratio, &sst));
-      if (!best.empty() && out.data().size() >= best.size()) continue;
+      out.block(encode_grid(g, q, st, std::move(exps), &us.ratio, &sst, row_varying));
+      if (!best.empty() && out.data().size() >= best.size()) return;
       best = std::move(out.data());
+      best_shift = shift;
       if (info) {
         (*info)["value_max_relative_error"] = worst;
         (*info)["value_step"] = "a quarter of each cell's kept sigma";
@@ -1559,7 +1746,10 @@ void encode_planar(ByteWriter& w, const GridDims& g, const std::vector<std::vect
         (*info)["sigma_step_fraction"] = kSigmaStepFraction;
         (*info)["sigma_relative_precision"] = std::ldexp(1.0, -shift);
       }
-    }
+    };
+    for (int shift = kSigmaPrecisionShift; shift <= kSigmaPrecisionShift + 2; ++shift)
+      units_trial(shift, false);
+    units_trial(best_shift, true);
     // Sigma mode 3: values on one log step per channel, sigma following the values. The step
     // may be a little coarser than the finest cell needs: the few cells it would leave more than
     // an eighth of their sigma away are refined by half a step.
@@ -1800,7 +1990,7 @@ void decode_planar(ByteReader& r, const GridDims& g, std::size_t nc, uint8_t cod
       const GridRange range = grid_range(q, g.cells());
       dequantise(q, st, g.cells(), range, steps[c], values[c]);
       if (refinements) decode_refinements(*refinements, q, st, g.cells(), steps[c], values[c]);
-      decode_follow(dec, q, st, g, range, steps[c] / fine, fine, sigma[c]);
+      decode_follow(dec, q, st, g, range, steps[c] / fine, fine, codec >= 5, sigma[c]);
     });
     dec.check_end();
     if (refinements) refinements->check_end();

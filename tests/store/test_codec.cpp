@@ -293,25 +293,27 @@ PrecisionInfo check_sigma_bounds(const IsotropicTable& t) {
   return info;
 }
 
+// A table without sigma through encode and decode at `precision`: every value within it.
+void round_trip(const IsotropicTable& t, double precision) {
+  EncodeOptions o;
+  o.precision = precision;
+  const IsotropicTable back = decode_isotropic_table(encode_table(t, o), "mem");
+  for (int c = 0; c < 3; ++c)
+    for (std::size_t i = 0; i < t.cells(); ++i) {
+      const double a = t.values[c][i];
+      ASSERT_EQ(cell_valid(a), cell_valid(back.values[c][i])) << t.n_phi_d << " " << i;
+      if (a > 0) {
+        ASSERT_LE(std::abs(back.values[c][i] - a), a * precision) << t.n_phi_d << " " << i;
+      }
+    }
+}
+
 }  // namespace
 
 TEST(Codec, NarrowTablesRoundTripThroughTheGenericDecoder) {
   // Up to 7 columns every cell takes the decoder's per-cell path (the row-at-a-time one needs
   // more): a slowly varying table (residuals below one step: the fraction residual model), a
   // glossy one, and a noisy one with sigma.
-  const auto round_trip = [](const IsotropicTable& t, double precision) {
-    EncodeOptions o;
-    o.precision = precision;
-    const IsotropicTable back = decode_isotropic_table(encode_table(t, o), "narrow");
-    for (int c = 0; c < 3; ++c)
-      for (std::size_t i = 0; i < t.cells(); ++i) {
-        const double a = t.values[c][i];
-        ASSERT_EQ(cell_valid(a), cell_valid(back.values[c][i])) << t.n_phi_d << " " << i;
-        if (a > 0) {
-          ASSERT_LE(std::abs(back.values[c][i] - a), a * precision) << t.n_phi_d << " " << i;
-        }
-      }
-  };
   for (int np : {1, 2, 5, 7}) {
     IsotropicTable gentle = IsotropicTable::make(rgb_channels(), 20, 24, np);
     for (int c = 0; c < 3; ++c)
@@ -325,8 +327,8 @@ TEST(Codec, NarrowTablesRoundTripThroughTheGenericDecoder) {
 
 // A glossy table with 1% multiplicative noise (sigma 1% of the noise-free value), both varying
 // along every axis: a table for sigma mode 3.
-IsotropicTable multiplicative_noise_table() {
-  IsotropicTable t = test::glossy_table(16, 24, 48, 0.01, 3);
+IsotropicTable multiplicative_noise_table(int nh = 16, int nd = 24, int np = 48) {
+  IsotropicTable t = test::glossy_table(nh, nd, np, 0.01, 3);
   for (int h = 0; h < t.n_theta_h; ++h)
     for (int d = 0; d < t.n_theta_d; ++d)
       for (int p = 0; p < t.n_phi_d; ++p) {
@@ -385,6 +387,25 @@ TEST(Codec, ACoarserValueStepRefinesTheCellsItWouldLeaveOutOfBounds) {
     EXPECT_GT(halfway, 0u) << c;
     EXPECT_LT(halfway, valid / 100) << c;
   }
+}
+
+TEST(Codec, SlicesWhoseBestWeightsChangeAlongTheRowsRoundTrip) {
+  // Finely sampled theta_d: the best predictor changes from the first rows to the horizon, and
+  // the encoder gives such slices row-varying weights. A smooth GGX lobe with Fresnel (the
+  // "fraction" residual model) and a noisy table (the centred one), every value within its
+  // bound.
+  IsotropicTable ggx = IsotropicTable::make(rgb_channels(), 16, 30, 60);
+  ggx.for_each_cell_above_horizon(
+      [&](int, int, int, std::size_t i, const Vec3& wi, const Vec3& wo) {
+        const Vec3 h = (wi + wo).normalized();
+        const double a2 = 0.15 * 0.15, k = h.z() * h.z() * (a2 - 1) + 1;
+        const double d = a2 / (kPi * k * k) / (4 * wi.z() * wo.z() + 0.05);
+        const double fresnel = 0.04 + 0.96 * std::pow(1 - std::max(0.0, wi.dot(h)), 5);
+        for (int c = 0; c < 3; ++c)
+          ggx.values[c][i] = (0.05 + 0.03 * c) / kPi + (0.9 - 0.2 * c) * fresnel * d;
+      });
+  round_trip(ggx, 2.5e-4);
+  check_sigma_bounds(multiplicative_noise_table(6, 60, 90));
 }
 
 TEST(Codec, SigmaDriftingFromTheValuesIsCorrectedWithinItsPrecision) {
