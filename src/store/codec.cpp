@@ -1393,6 +1393,28 @@ double fine_unit(int shift) {
   return std::log1p(std::ldexp(1.0, -shift)) * (1.0 - 1e-7) / kFineTolerance;
 }
 
+// Codec 5's T along an all-valid row: `e` holds the row's n integers as doubles with 3 wrapped
+// cells at either end. The weighted sums are exact integers below 2^36; each is scaled, rounded
+// half away from zero and clamped to +-1e9 (false when one reaches it, a range no sane table
+// reaches). Vectorised (AVX2 where the processor has it), so written without branches.
+#if defined(__x86_64__) && (defined(__GNUC__) || defined(__clang__))
+__attribute__((target_clones("avx2", "default")))
+#endif
+bool parabola_row(const double* e, std::size_t n, double scale, int32_t* __restrict tr) {
+  constexpr int32_t kLimit = 1000000000;
+  constexpr double kLimitD = kLimit;
+  for (std::size_t i = 0; i < n; ++i) {
+    const double y = (7 * e[i + 3] + 6 * (e[i + 2] + e[i + 4]) + 3 * (e[i + 1] + e[i + 5]) -
+                      2 * (e[i] + e[i + 6])) *
+                     scale;
+    const double r = y + std::copysign(0.5, y);
+    tr[i] = static_cast<int32_t>(r < -kLimitD ? -kLimitD : (r > kLimitD ? kLimitD : r));
+  }
+  int32_t reached = 0;
+  for (std::size_t i = 0; i < n; ++i) reached |= (tr[i] == kLimit) | (tr[i] == -kLimit);
+  return reached == 0;
+}
+
 // T of a row's valid cells: the mean of the valid log values within kSmoothRadius along the
 // (periodic) row, in fine units. Plain IEEE arithmetic, so every platform gets the same T.
 // Codec 5 (`quadratic`): where all 7 cells of the window are valid, T is instead the centre of
@@ -1406,6 +1428,7 @@ class RowSmoother {
         quadratic_(quadratic && rad_ == kSmoothRadius),
         sum_(n2 + 2 * rad_ + 1, 0),
         cnt_(n2 + 2 * rad_ + 1, 0),
+        ext_(n2 + 2 * rad_),
         quad_scale_(ratio / 21.0) {
     for (int64_t c = 1; c <= 2 * rad_ + 1; ++c) scale_[c] = ratio / static_cast<double>(c);
   }
@@ -1421,7 +1444,16 @@ class RowSmoother {
       return rounded(static_cast<double>(s) * quad_scale_);
     };
     if (quadratic_ && all_valid(sr, static_cast<std::size_t>(n2_))) {
-      for (int64_t i2 = 0; i2 < n2_; ++i2) tr[i2] = parabola(i2);
+      // The row with its wrapped ends as doubles: the weighted sums are exact integers below
+      // 2^36, and the loop vectorises.
+      double* e = ext_.data();
+      for (int64_t j = 0; j < rad_; ++j) {
+        e[j] = qr[n2_ - rad_ + j];
+        e[n2_ + rad_ + j] = qr[j];
+      }
+      for (int64_t j = 0; j < n2_; ++j) e[rad_ + j] = qr[j];
+      if (!parabola_row(e, static_cast<std::size_t>(n2_), quad_scale_, tr))
+        throw CorruptData("sigma scale out of range");
       return true;
     }
     if (!quadratic_ && all_valid(sr, static_cast<std::size_t>(n2_))) {
@@ -1458,14 +1490,16 @@ class RowSmoother {
 
  private:
   // T: y rounded half away from zero, refused beyond the range a sane table reaches.
+  static constexpr double kMaxT = 1e9;
   static int32_t rounded(double y) {
-    if (!(std::abs(y) < 1e9)) throw CorruptData("sigma scale out of range");
+    if (!(std::abs(y) < kMaxT)) throw CorruptData("sigma scale out of range");
     return static_cast<int32_t>(y >= 0 ? y + 0.5 : y - 0.5);
   }
   int64_t n2_, rad_;
   bool quadratic_;
   std::vector<int64_t> sum_;
   std::vector<int32_t> cnt_;
+  std::vector<double> ext_;  // an all-valid row with rad_ wrapped cells at either end
   double scale_[2 * kSmoothRadius + 2] = {};
   double quad_scale_;
 };
