@@ -1652,6 +1652,11 @@ struct RefinedStep {
   std::vector<uint32_t> cells;  // in scan order
 };
 
+// The refined value of a cell: half a step above or below its integer.
+double refined_value(int32_t q, bool up, double step) {
+  return std::exp((static_cast<double>(q) + (up ? 0.5 : -0.5)) * step);
+}
+
 // Among kStepFactors x `finest`, the step whose estimated cost (values plus refinements) is
 // least, and the cells it leaves to refine.
 RefinedStep refined_step(const std::vector<double>& v, const std::vector<double>& sigma,
@@ -1663,21 +1668,17 @@ RefinedStep refined_step(const std::vector<double>& v, const std::vector<double>
   for (double factor : kStepFactors) {
     const double step = finest * factor;
     std::vector<uint32_t> cells;
-    for (std::size_t i = 0; i < v.size(); ++i) {
+    bool feasible = true;  // false when half a step is not enough for some cell
+    for (std::size_t i = 0; i < v.size() && feasible; ++i) {
       if (st[i] != kValid) continue;
-      const double kept = std::exp(static_cast<double>(log_quantise(v[i], step)) * step);
-      if (std::abs(kept - v[i]) > kRefineMargin * sigma[i] / 8) {
-        const double x = std::log(v[i]) / step;
-        const double up = std::exp((std::round(x) + (x > std::round(x) ? 0.5 : -0.5)) * step);
-        if (!(std::abs(up - v[i]) <= kRefineMargin * sigma[i] / 8)) {
-          cells.clear();
-          cells.push_back(std::numeric_limits<uint32_t>::max());  // half a step is not enough
-          break;
-        }
-        cells.push_back(static_cast<uint32_t>(i));
-      }
+      const double bound = kRefineMargin * sigma[i] / 8;
+      const int32_t q = log_quantise(v[i], step);
+      if (std::abs(std::exp(static_cast<double>(q) * step) - v[i]) <= bound) continue;
+      const bool up = std::log(v[i]) / step > q;
+      feasible = std::abs(refined_value(q, up, step) - v[i]) <= bound;
+      cells.push_back(static_cast<uint32_t>(i));
     }
-    if (!cells.empty() && cells.back() == std::numeric_limits<uint32_t>::max()) continue;
+    if (!feasible) continue;
     const double gain = static_cast<double>(valid) * std::log2(factor) -
                         kRefinementBits * static_cast<double>(cells.size());
     if (gain > best_gain) {
@@ -1699,11 +1700,6 @@ void encode_refinements(IntEncoder& enc, const std::vector<uint32_t>& cells,
     last = i;
     enc.put(2, std::log(v[i]) / step > q[i] ? 1 : 0);
   }
-}
-
-// The refined value of a cell: half a step above or below its integer.
-double refined_value(int32_t q, bool up, double step) {
-  return std::exp((static_cast<double>(q) + (up ? 0.5 : -0.5)) * step);
 }
 
 // Writes the sigma mode, value and sigma grids for a planar table with `g` grid dims.
