@@ -12,11 +12,15 @@
 
 #include <Eigen/Dense>
 #include <algorithm>
+#include <atomic>
 #include <cmath>
+#include <exception>
 #include <iterator>
 #include <limits>
 #include <memory>
+#include <mutex>
 #include <optional>
+#include <thread>
 
 #include "entropy.hpp"
 #include "gonio/core/error.hpp"
@@ -748,6 +752,36 @@ CodedChannel code_channel(const GridDims& g, const int32_t* qc, const uint8_t* s
   return out;
 }
 
+// Runs f(0) .. f(n - 1) on up to as many threads as the machine has cores; the first exception
+// any of them throws is rethrown here once all have finished.
+template <class F>
+void run_parallel(std::size_t n, const F& f) {
+  const std::size_t workers =
+      std::min<std::size_t>(n, std::max(1u, std::thread::hardware_concurrency()));
+  if (workers <= 1) {
+    for (std::size_t i = 0; i < n; ++i) f(i);
+    return;
+  }
+  std::atomic<std::size_t> next{0};
+  std::mutex failed_mutex;
+  std::exception_ptr failed;
+  const auto work = [&] {
+    for (std::size_t i; (i = next++) < n;) {
+      try {
+        f(i);
+      } catch (...) {
+        const std::lock_guard<std::mutex> lock(failed_mutex);
+        if (!failed) failed = std::current_exception();
+      }
+    }
+  };
+  std::vector<std::thread> threads;
+  for (std::size_t k = 1; k < workers; ++k) threads.emplace_back(work);
+  work();
+  for (auto& t : threads) t.join();
+  if (failed) std::rethrow_exception(failed);
+}
+
 // `exps` (optional): per channel, the filled sigma exponent grid of a sigma-units value grid.
 // `row_varying`: whether slices may take row-varying weights (their fits cost most of the
 // encoding time, so the encoder leaves them out of the sigma-units trials it discards).
@@ -807,19 +841,22 @@ std::vector<uint8_t> encode_grid(const GridDims& g, std::vector<std::vector<int3
   IntEncoder weights(kVaryingWeightContexts, kTableProbBits);
   SliceWeights last;  // the previous slice's weights, and the last row-varying parts
   IntEncoder res(kResidualContexts, kTableProbBits);
-  std::vector<int32_t> boxes(g.cells());
-  std::vector<double> box_tmp(g.slice());
-  std::vector<int32_t> extended(g.slice());
+  // Every channel filled first: each then codes against the previous one's filled grid, so the
+  // channels are independent and code in parallel; their streams are written in order after.
   for (std::size_t c = 0; c < nc; ++c) {
-    int32_t* qc = q[c].data();
+    fill_cells(q[c].data(), state[c].data(), g);
+    if (!exps.empty()) fill_cells(exps[c].data(), state[c].data(), g);
+  }
+  std::vector<CodedChannel> coded(nc);
+  const auto code = [&](std::size_t c) {
+    const int32_t* qc = q[c].data();
     const uint8_t* st = state[c].data();
-    fill_cells(qc, st, g);
     const int32_t* prev = c > 0 ? q[c - 1].data() : nullptr;
-    Scale sc{nullptr, nullptr, prev};
-    if (!exps.empty()) {
-      fill_cells(exps[c].data(), st, g);
-      sc = {exps[c].data(), ratio, prev};
-    }
+    const Scale sc =
+        exps.empty() ? Scale{nullptr, nullptr, prev} : Scale{exps[c].data(), ratio, prev};
+    std::vector<int32_t> boxes(g.cells());
+    std::vector<double> box_tmp(g.slice());
+    std::vector<int32_t> extended(g.slice());
     // Box means over the slices as they decode (the causal fills) or over rows extended to the
     // nearest valid cell: the second is better near the horizon on most tables, not all. The
     // encoder codes the channel both ways with constant weights and keeps the cheaper, then
@@ -838,9 +875,9 @@ std::vector<uint8_t> encode_grid(const GridDims& g, std::vector<std::vector<int3
     bool best_extend = false;
     for (const bool extend : {false, true}) {
       form_boxes(extend);
-      CodedChannel coded = code_channel(g, qc, st, boxes.data(), sc, false);
-      if (coded.bits >= best.bits) continue;
-      best = std::move(coded);
+      CodedChannel trial = code_channel(g, qc, st, boxes.data(), sc, false);
+      if (trial.bits >= best.bits) continue;
+      best = std::move(trial);
       best_extend = extend;
     }
     if (row_varying) {
@@ -849,6 +886,10 @@ std::vector<uint8_t> encode_grid(const GridDims& g, std::vector<std::vector<int3
       if (varying.bits < best.bits) best = std::move(varying);
     }
     if (best_extend) best.flags |= kExtendedBoxes;
+    coded[c] = std::move(best);
+  };
+  run_parallel(nc, code);
+  for (const CodedChannel& best : coded) {
     weights.put(0, best.flags);
     for (const SliceWeights& sw : best.slice_weights) {
       weights.put(1, sw.mode);
