@@ -838,7 +838,6 @@ std::vector<uint8_t> encode_grid(const GridDims& g, std::vector<std::vector<int3
 
   // Fill invalid cells, fit the per-slice predictors, code residuals.
   // The predictor table: each slice's mode and weights as changes from the previous slice's.
-  IntEncoder weights(kVaryingWeightContexts, kTableProbBits);
   SliceWeights last;  // the previous slice's weights, and the last row-varying parts
   IntEncoder res(kResidualContexts, kTableProbBits);
   // Every channel filled first: each then codes against the previous one's filled grid, so the
@@ -889,6 +888,11 @@ std::vector<uint8_t> encode_grid(const GridDims& g, std::vector<std::vector<int3
     coded[c] = std::move(best);
   };
   run_parallel(nc, code);
+  // The row-varying contexts only when a slice uses them (each empty one costs a few bytes).
+  bool any_varying = false;
+  for (const CodedChannel& cc : coded)
+    for (const SliceWeights& sw : cc.slice_weights) any_varying |= sw.mode == kVaryingMode;
+  IntEncoder weights(any_varying ? kVaryingWeightContexts : kWeightContexts, kTableProbBits);
   for (const CodedChannel& best : coded) {
     weights.put(0, best.flags);
     for (const SliceWeights& sw : best.slice_weights) {
@@ -1036,8 +1040,11 @@ void decode_grid(std::span<const uint8_t> data, const GridDims& g, std::size_t n
                                         nc > 1 ? huge_page_buffer<int32_t>(g.cells()) : nullptr};
   std::unique_ptr<uint8_t[]> sbuf = huge_page_buffer<uint8_t>(g.cells());
   BinDecoder mask(r.block());
-  const bool varying_allowed = codec >= 5;
-  IntDecoder wr(r.block(), varying_allowed ? kVaryingWeightContexts : kWeightContexts,
+  // Codec 5 predictor tables hold the row-varying contexts when some slice uses them.
+  const auto weight_block = r.block();
+  const bool varying_allowed =
+      codec >= 5 && ByteReader(weight_block).varint() == uint64_t{kVaryingWeightContexts};
+  IntDecoder wr(weight_block, varying_allowed ? kVaryingWeightContexts : kWeightContexts,
                 kTableProbBits);
   SliceWeights slw;  // the current slice's weights (and the last row-varying parts)
   IntDecoder res(r.block(), kResidualContexts, kTableProbBits);
