@@ -74,7 +74,9 @@ void run_case(const char* name, const IsotropicTable& t, double precision, bool 
   const double store_size = static_cast<double>(fs::file_size(store));
 
   PrecisionInfo info;
+  const auto t_enc = std::chrono::steady_clock::now();
   const auto payload = encode_table(t, opts, &info);
+  const double encode_s = seconds_since(t_enc);
   // Best of 5, and the first of them: its output lands in memory the process has not used yet,
   // whose page faults can cost as much as the decoding on a machine where faults are slow.
   double best = 1e9, best_wall = 1e9, first = 0;
@@ -133,6 +135,7 @@ void run_case(const char* name, const IsotropicTable& t, double precision, bool 
       "%-26s decode payload best %.1f ms CPU, %.1f ms wall (target 50 ms; first of 5 %.1f ms CPU), "
       "read_store %.1f ms wall, invalid kept %s\n",
       "", best * 1e3, best_wall * 1e3, first * 1e3, read_s * 1e3, invalid_kept ? "yes" : "NO");
+  std::printf("%-26s encode %.2f s wall (%zu B payload)\n", "", encode_s, payload.size());
   const bool pass = r_half >= (noisy ? 1.8 : 2.0) && r_merl >= (noisy ? 19.0 : 45.0) &&
                     invalid_kept && (noisy ? max_step_over_sigma <= 0.125 : max_rel <= precision) &&
                     best <= 0.050;
