@@ -12,19 +12,16 @@
 
 #include <Eigen/Dense>
 #include <algorithm>
-#include <atomic>
 #include <cmath>
-#include <exception>
 #include <iterator>
 #include <limits>
 #include <memory>
-#include <mutex>
 #include <optional>
-#include <thread>
 
 #include "entropy.hpp"
 #include "gonio/core/error.hpp"
 #include "gonio/core/memory.hpp"
+#include "gonio/core/parallel.hpp"
 #include "gonio/store/store.hpp"
 
 namespace gonio {
@@ -752,36 +749,6 @@ CodedChannel code_channel(const GridDims& g, const int32_t* qc, const uint8_t* s
   return out;
 }
 
-// Runs f(0) .. f(n - 1) on up to as many threads as the machine has cores; the first exception
-// any of them throws is rethrown here once all have finished.
-template <class F>
-void run_parallel(std::size_t n, const F& f) {
-  const std::size_t workers =
-      std::min<std::size_t>(n, std::max(1u, std::thread::hardware_concurrency()));
-  if (workers <= 1) {
-    for (std::size_t i = 0; i < n; ++i) f(i);
-    return;
-  }
-  std::atomic<std::size_t> next{0};
-  std::mutex failed_mutex;
-  std::exception_ptr failed;
-  const auto work = [&] {
-    for (std::size_t i; (i = next++) < n;) {
-      try {
-        f(i);
-      } catch (...) {
-        const std::lock_guard<std::mutex> lock(failed_mutex);
-        if (!failed) failed = std::current_exception();
-      }
-    }
-  };
-  std::vector<std::thread> threads;
-  for (std::size_t k = 1; k < workers; ++k) threads.emplace_back(work);
-  work();
-  for (auto& t : threads) t.join();
-  if (failed) std::rethrow_exception(failed);
-}
-
 // `exps` (optional): per channel, the filled sigma exponent grid of a sigma-units value grid.
 // `row_varying`: whether slices may take row-varying weights (their fits cost most of the
 // encoding time, so the encoder leaves them out of the sigma-units trials it discards).
@@ -887,7 +854,7 @@ std::vector<uint8_t> encode_grid(const GridDims& g, std::vector<std::vector<int3
     if (best_extend) best.flags |= kExtendedBoxes;
     coded[c] = std::move(best);
   };
-  run_parallel(nc, code);
+  parallel_for(nc, resolve_threads(0), code);
   // The row-varying contexts only when a slice uses them (each empty one costs a few bytes).
   bool any_varying = false;
   for (const CodedChannel& cc : coded)

@@ -76,49 +76,45 @@ TEST(StoreFile, AllPartsRoundTrip) {
   std::filesystem::remove_all(dir);
 }
 
-// A file written by store format 1.2 (table codec 3): the current reader still reads it, and
-// reports the version it was written in.
-TEST(StoreFile, FormatOnePointTwoFilesStillRead) {
-  const auto path =
-      std::filesystem::path(GONIO_SOURCE_DIR) / "tests" / "store" / "data" / "format_1_2.exr";
-  const StoreSummary summary = inspect_store(path);
-  EXPECT_EQ(summary.version_major, 1);
-  EXPECT_EQ(summary.version_minor, 2);
-  const StoreContents sc = read_store(path);
-  ASSERT_TRUE(sc.isotropic.has_value());
-  const IsotropicTable t = test::glossy_table(4, 3, 8);
-  ASSERT_EQ(sc.isotropic->cells(), t.cells());
-  for (int c = 0; c < 3; ++c)
-    for (std::size_t i = 0; i < t.cells(); ++i) {
-      const double a = t.values[c][i], b = sc.isotropic->values[c][i];
-      ASSERT_EQ(cell_valid(a), cell_valid(b)) << "cell " << i;
-      if (cell_valid(a)) {
-        EXPECT_NEAR(b, a, a * kDefaultPrecision) << "cell " << i;
-      }
-    }
-}
+namespace {
 
-TEST(StoreFile, FormatOnePointThreeFilesStillRead) {
-  // A table with sigma following the values, written by the codec-4 encoder.
-  const auto path =
-      std::filesystem::path(GONIO_SOURCE_DIR) / "tests" / "store" / "data" / "format_1_3.exr";
+// A file written by an earlier store format from `t`: the current reader still reads it, reports
+// the version it was written in, and gives back every value (and sigma) within the precision it
+// was written at.
+void expect_earlier_format_reads(const char* file, int minor, const IsotropicTable& t) {
+  SCOPED_TRACE(file);
+  const auto path = std::filesystem::path(GONIO_SOURCE_DIR) / "tests" / "store" / "data" / file;
   const StoreSummary summary = inspect_store(path);
   EXPECT_EQ(summary.version_major, 1);
-  EXPECT_EQ(summary.version_minor, 3);
+  EXPECT_EQ(summary.version_minor, minor);
   const StoreContents sc = read_store(path);
   ASSERT_TRUE(sc.isotropic.has_value());
-  const IsotropicTable t = test::glossy_table(4, 3, 8, 0.01, 3);
   ASSERT_EQ(sc.isotropic->cells(), t.cells());
-  ASSERT_FALSE(sc.isotropic->sigma.empty());
+  ASSERT_EQ(sc.isotropic->sigma.empty(), t.sigma.empty());
   for (int c = 0; c < 3; ++c)
     for (std::size_t i = 0; i < t.cells(); ++i) {
       const double a = t.values[c][i], b = sc.isotropic->values[c][i];
       ASSERT_EQ(cell_valid(a), cell_valid(b)) << "cell " << i;
-      if (cell_valid(a)) {
+      if (!cell_valid(a)) continue;
+      if (t.sigma.empty()) {
+        EXPECT_NEAR(b, a, a * kDefaultPrecision) << "cell " << i;
+      } else {
         EXPECT_LE(std::abs(b - a), t.sigma[c][i] / 8) << "cell " << i;
         EXPECT_NEAR(sc.isotropic->sigma[c][i] / t.sigma[c][i], 1.0, 1.0 / 16) << "cell " << i;
       }
     }
+}
+
+}  // namespace
+
+TEST(StoreFile, FormatOnePointTwoFilesStillRead) {
+  // Table codec 3, smooth values.
+  expect_earlier_format_reads("format_1_2.exr", 2, test::glossy_table(4, 3, 8));
+}
+
+TEST(StoreFile, FormatOnePointThreeFilesStillRead) {
+  // Table codec 4, sigma following the values.
+  expect_earlier_format_reads("format_1_3.exr", 3, test::glossy_table(4, 3, 8, 0.01, 3));
 }
 
 TEST(StoreFile, ParsesFromMemoryLikeFromDisk) {
