@@ -62,6 +62,8 @@ constexpr int kResidualContexts = kFractionContexts + 16 * 4;
 constexpr uint8_t kCentred = 0, kFraction = 1;
 // Added to a channel's residual model when its edge cells use the smoothed edge predictor.
 constexpr uint8_t kSmoothedEdges = 2;
+// Codec 5: with kSmoothedEdges, the edge predictor averages over several neighbours (anchored).
+constexpr uint8_t kAnchoredEdges = 8;
 constexpr uint8_t kExtendedBoxes = 4;  // codec 4: box means over rows extended (extend_rows)
 // Per-slice predictor modes: plain, scaled (neighbours in the cell's sigma units), and (codec 5)
 // plain with weights varying along the slice's rows.
@@ -375,9 +377,27 @@ inline int64_t edge_prediction(const Rows& w, uint32_t i1, uint32_t i2) {
 // The edge predictor for noisy grids: the current row's west (or north) neighbour plus the step
 // between the same cells of the previous slice's box means, which carry little noise. Slices
 // without a previous one use the plane predictor.
-inline int64_t edge_prediction(const Rows& w, uint32_t i1, uint32_t i2, uint32_t n2,
-                               bool smoothed) {
+// Codec 5 (`anchored`) averages the offsets from the box means over every decoded neighbour
+// among W1, W2, W3 and the north row's NW, N, NE (wrapped): one neighbour's noise, six times over.
+inline int64_t edge_prediction(const Rows& w, uint32_t i1, uint32_t i2, uint32_t n2, bool smoothed,
+                               bool anchored) {
   if (!smoothed || !w.b1) return edge_prediction(w, i1, i2);
+  if (anchored) {
+    int64_t sum = 0, k = 0;
+    for (uint32_t d = 1; d <= 3 && d <= i2; ++d, ++k) sum += int64_t{w.r[i2 - d]} - w.b1[i2 - d];
+    if (i1 >= 1) {
+      const int32_t* bn = w.b1 - static_cast<std::ptrdiff_t>(n2);
+      for (const uint32_t j :
+           {i2 == 0 ? n2 - 1 : i2 - 1, i2, i2 + 1 >= n2 ? i2 + 1 - n2 : i2 + 1}) {
+        sum += int64_t{w.n[j]} - bn[j];
+        ++k;
+      }
+    }
+    if (k == 0) return w.b1[i2];
+    // sum / k rounded half up, with floor division: exact and the same on every platform.
+    const int64_t num = 2 * sum + k, den = 2 * k;
+    return w.b1[i2] + (num >= 0 ? num / den : -((-num + den - 1) / den));
+  }
   if (i2 >= 1) return int64_t{w.r[i2 - 1]} + w.b1[i2] - w.b1[i2 - 1];
   if (i1 >= 1) return int64_t{w.n[0]} + w.b1[0] - w.b1[static_cast<std::ptrdiff_t>(0) - n2];
   return w.b1[0];
@@ -650,20 +670,23 @@ CodedChannel code_channel(const GridDims& g, const int32_t* qc, const uint8_t* s
     hist[m][ctx][sym.symbol]++;
     bits[m] += sym.nbits;
   };
-  // The edge predictor: plane (smooth data) or smoothed (noisy data), whichever costs less.
-  double edge_cost[2] = {0, 0};
+  // The edge predictor, whichever costs least: plane (smooth data), smoothed from one neighbour,
+  // or smoothed and anchored on several (noisy data).
+  double edge_cost[3] = {0, 0, 0};
   for (uint32_t i0 = 1; i0 < g.n0; ++i0)
     for (uint32_t i1 = 0; i1 < g.n1; ++i1) {
       const Rows rw = rows_at(qc, g, i0, i1, boxes_for(i0));
       const uint8_t* sr = st + i0 * g.slice() + static_cast<std::size_t>(i1) * g.n2;
       for (uint32_t i2 = 0; i2 < g.n2 && !interior(i1, i2); ++i2) {
         if (sr[i2] != kValid) continue;
-        for (int m = 0; m < 2; ++m)
-          edge_cost[m] += std::log2(
-              1.0 + static_cast<double>(std::abs(rw.r[i2] - edge_prediction(rw, i1, i2, g.n2, m))));
+        for (int m = 0; m < 3; ++m)
+          edge_cost[m] +=
+              std::log2(1.0 + static_cast<double>(std::abs(
+                                  rw.r[i2] - edge_prediction(rw, i1, i2, g.n2, m >= 1, m == 2))));
       }
     }
-  const bool smoothed_edges = edge_cost[1] < edge_cost[0];
+  const int edge_kind = static_cast<int>(std::min_element(edge_cost, edge_cost + 3) - edge_cost);
+  const bool smoothed_edges = edge_kind >= 1, anchored_edges = edge_kind == 2;
   std::vector<SliceWeights> slice_weights;
   double weight_bits = 0;  // the row-varying parts' estimated extra cost
   for (uint32_t i0 = 0; i0 < g.n0; ++i0) {
@@ -706,7 +729,8 @@ CodedChannel code_channel(const GridDims& g, const int32_t* qc, const uint8_t* s
           continue;
         }
         if (!interior(i1, i2)) {
-          const int64_t r = int64_t{rw.r[i2]} - edge_prediction(rw, i1, i2, g.n2, smoothed_edges);
+          const int64_t r =
+              int64_t{rw.r[i2]} - edge_prediction(rw, i1, i2, g.n2, smoothed_edges, anchored_edges);
           for (int m = 0; m < 2; ++m) {
             record(m, kEdgeContext, r);
             rmr[m][i2] = magnitude(r);
@@ -742,7 +766,8 @@ CodedChannel code_channel(const GridDims& g, const int32_t* qc, const uint8_t* s
   const uint8_t model = bits[kFraction] < 0.98 * bits[kCentred] ? kFraction : kCentred;
   CodedChannel out;
   out.bits = bits[model] + weight_bits;
-  out.flags = static_cast<uint8_t>(model | (smoothed_edges ? kSmoothedEdges : 0));
+  out.flags = static_cast<uint8_t>(model | (smoothed_edges ? kSmoothedEdges : 0) |
+                                   (anchored_edges ? kAnchoredEdges : 0));
   out.slice_weights = std::move(slice_weights);
   out.ctx = std::move(ctx_of[model]);
   out.res = std::move(res_of[model]);
@@ -1072,8 +1097,11 @@ void decode_grid(std::span<const uint8_t> data, const GridDims& g, std::size_t n
     const int32_t* prev = c > 0 ? qbuf[(c - 1) & 1].get() : nullptr;
     int32_t* ec = exps ? (*exps)[c].data() : nullptr;
     const uint64_t flags = wr.get(0);
-    if (flags > (kFraction | kSmoothedEdges | (codec4 ? kExtendedBoxes : 0)))
+    const uint64_t known_flags = kFraction | kSmoothedEdges | (codec4 ? kExtendedBoxes : 0) |
+                                 (codec >= 5 ? kAnchoredEdges : 0);
+    if ((flags & ~known_flags) != 0 || ((flags & kAnchoredEdges) && !(flags & kSmoothedEdges)))
       throw CorruptData("bad residual model");
+    const bool anchored_edges = (flags & kAnchoredEdges) != 0;
     const bool extended_boxes = (flags & kExtendedBoxes) != 0;
     const uint64_t model = flags & kFraction;
     const bool smoothed_edges = (flags & kSmoothedEdges) != 0;
@@ -1156,7 +1184,7 @@ void decode_grid(std::span<const uint8_t> data, const GridDims& g, std::size_t n
             int64_t base;
             int ctx;
             if (!interior(i1, i2)) {
-              base = edge_prediction(rw, i1, i2, g.n2, smoothed_edges);
+              base = edge_prediction(rw, i1, i2, g.n2, smoothed_edges, anchored_edges);
               ctx = kEdgeContext;
             } else {
               int64_t w1, acc;
@@ -1221,7 +1249,7 @@ void decode_grid(std::span<const uint8_t> data, const GridDims& g, std::size_t n
           }
           int64_t pred;
           if (!interior(i1, i2))
-            pred = edge_prediction(rw, i1, i2, g.n2, smoothed_edges);
+            pred = edge_prediction(rw, i1, i2, g.n2, smoothed_edges, anchored_edges);
           else if (scaled)
             pred = interior_prediction<true>(rw, i2, g.n2, wt, &ew, ew.r[i2], ratio, pp);
           else
