@@ -1436,22 +1436,27 @@ double fine_unit(int shift) {
   return std::log1p(std::ldexp(1.0, -shift)) * (1.0 - 1e-7) / kFineTolerance;
 }
 
+// T is refused beyond this range, which no sane table reaches.
+constexpr double kMaxT = 1e9;
+
+// The Savitzky-Golay sum of the 7 cells from e[0], as a double: an exact integer below 2^36.
+inline double parabola_sum(const double* e) {
+  return 7 * e[3] + 6 * (e[2] + e[4]) + 3 * (e[1] + e[5]) - 2 * (e[0] + e[6]);
+}
+
 // Codec 5's T along an all-valid row: `e` holds the row's n integers as doubles with 3 wrapped
-// cells at either end. The weighted sums are exact integers below 2^36; each is scaled, rounded
-// half away from zero and clamped to +-1e9 (false when one reaches it, a range no sane table
-// reaches). Vectorised (AVX2 where the processor has it), so written without branches.
+// cells at either end. Each sum is scaled, rounded half away from zero and clamped to +-kMaxT
+// (false when one reaches it). Vectorised (AVX2 where the processor has it), so written without
+// branches.
 #if defined(__x86_64__) && (defined(__GNUC__) || defined(__clang__))
 __attribute__((target_clones("avx2", "default")))
 #endif
 bool parabola_row(const double* e, std::size_t n, double scale, int32_t* __restrict tr) {
-  constexpr int32_t kLimit = 1000000000;
-  constexpr double kLimitD = kLimit;
+  constexpr auto kLimit = static_cast<int32_t>(kMaxT);
   for (std::size_t i = 0; i < n; ++i) {
-    const double y = (7 * e[i + 3] + 6 * (e[i + 2] + e[i + 4]) + 3 * (e[i + 1] + e[i + 5]) -
-                      2 * (e[i] + e[i + 6])) *
-                     scale;
+    const double y = parabola_sum(e + i) * scale;
     const double r = y + std::copysign(0.5, y);
-    tr[i] = static_cast<int32_t>(r < -kLimitD ? -kLimitD : (r > kLimitD ? kLimitD : r));
+    tr[i] = static_cast<int32_t>(r < -kMaxT ? -kMaxT : (r > kMaxT ? kMaxT : r));
   }
   int32_t reached = 0;
   for (std::size_t i = 0; i < n; ++i) reached |= (tr[i] == kLimit) | (tr[i] == -kLimit);
@@ -1478,28 +1483,22 @@ class RowSmoother {
   // Writes T at the valid cells of the row `qr` (states `sr`) into `tr`; true when every cell of
   // the row is valid.
   bool row(const int32_t* qr, const uint8_t* sr, int32_t* tr) {
-    const auto at = [&](int64_t j) {
-      return int64_t{qr[j < 0 ? j + n2_ : (j >= n2_ ? j - n2_ : j)]};
-    };
-    const auto parabola = [&](int64_t i) {
-      const int64_t s = 7 * at(i) + 6 * (at(i - 1) + at(i + 1)) + 3 * (at(i - 2) + at(i + 2)) -
-                        2 * (at(i - 3) + at(i + 3));
-      return rounded(static_cast<double>(s) * quad_scale_);
-    };
-    if (quadratic_ && all_valid(sr, static_cast<std::size_t>(n2_))) {
-      // The row with its wrapped ends as doubles: the weighted sums are exact integers below
-      // 2^36, and the loop vectorises.
+    const bool full = all_valid(sr, static_cast<std::size_t>(n2_));
+    // The parabola reads the row as doubles with its wrapped ends (ext_).
+    if (quadratic_) {
       double* e = ext_.data();
       for (int64_t j = 0; j < rad_; ++j) {
         e[j] = qr[n2_ - rad_ + j];
         e[n2_ + rad_ + j] = qr[j];
       }
       for (int64_t j = 0; j < n2_; ++j) e[rad_ + j] = qr[j];
-      if (!parabola_row(e, static_cast<std::size_t>(n2_), quad_scale_, tr))
+    }
+    if (quadratic_ && full) {
+      if (!parabola_row(ext_.data(), static_cast<std::size_t>(n2_), quad_scale_, tr))
         throw CorruptData("sigma scale out of range");
       return true;
     }
-    if (!quadratic_ && all_valid(sr, static_cast<std::size_t>(n2_))) {
+    if (full) {
       // Every window holds 2 rad + 1 cells (2 rad < n2): a running sum, the same integers as the
       // prefix sums below.
       int64_t sum = 0;
@@ -1525,15 +1524,14 @@ class RowSmoother {
       const int64_t hi = i2 + 2 * rad_ + 1;
       const int32_t count = cnt_[hi] - cnt_[i2];
       tr[i2] = quadratic_ && count == 2 * rad_ + 1
-                   ? parabola(i2)
+                   ? rounded(parabola_sum(ext_.data() + i2) * quad_scale_)
                    : rounded(static_cast<double>(sum_[hi] - sum_[i2]) * scale_[count]);
     }
     return false;
   }
 
  private:
-  // T: y rounded half away from zero, refused beyond the range a sane table reaches.
-  static constexpr double kMaxT = 1e9;
+  // T: y rounded half away from zero, refused beyond kMaxT.
   static int32_t rounded(double y) {
     if (!(std::abs(y) < kMaxT)) throw CorruptData("sigma scale out of range");
     return static_cast<int32_t>(y >= 0 ? y + 0.5 : y - 0.5);

@@ -379,7 +379,7 @@ TEST(Codec, ACoarserValueStepRefinesTheCellsItWouldLeaveOutOfBounds) {
       if (!(back.values[c][i] > 0)) continue;
       ++valid;
       const double x = std::log(back.values[c][i]) / step;
-      if (std::abs(std::abs(x - std::floor(x) - 0.5)) < 1e-6)
+      if (std::abs(x - std::floor(x) - 0.5) < 1e-6)
         ++halfway;
       else
         EXPECT_NEAR(x, std::round(x), 1e-6) << c << " " << i;
