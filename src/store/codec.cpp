@@ -24,6 +24,14 @@
 #include "gonio/core/parallel.hpp"
 #include "gonio/store/store.hpp"
 
+// Loops written without branches get an AVX2 copy, chosen at load time where the processor has
+// it; the results are the same (integer and exactly rounded double arithmetic).
+#if defined(__x86_64__) && (defined(__GNUC__) || defined(__clang__))
+#define GONIO_VECTOR_CLONES __attribute__((target_clones("avx2", "default")))
+#else
+#define GONIO_VECTOR_CLONES
+#endif
+
 namespace gonio {
 
 using namespace store_detail;
@@ -134,9 +142,7 @@ inline Rows rows_at(const int32_t* q, const GridDims& g, uint32_t i0, uint32_t i
 
 // 5 x 5 box means of one filled slice (rows clamped at the edges, columns periodic):
 // floor(sum * 2621 / 2^16), computed in double, where every step is exact (|sum| < 2^36).
-#if defined(__x86_64__) && (defined(__GNUC__) || defined(__clang__))
-__attribute__((target_clones("avx2", "default")))
-#endif
+GONIO_VECTOR_CLONES
 void box_means(const int32_t* s, uint32_t n1, uint32_t n2, int32_t* __restrict out,
                double* __restrict tmp, double* __restrict out_d = nullptr) {
   constexpr double kFactor = static_cast<double>(kBoxScale) / (int64_t{1} << kBoxShift);
@@ -956,9 +962,7 @@ struct RowInputs {
          w[8] * in.b1[i] + w[9] * in.b2[i] + w[10] * (pi - in.p[i - 1]) + w[11] * (pi - in.pn[i]);
 }
 
-#if defined(__x86_64__) && (defined(__GNUC__) || defined(__clang__))
-__attribute__((target_clones("avx2", "default")))
-#endif
+GONIO_VECTOR_CLONES
 void row_sums(const RowInputs& in, const double* wp, uint32_t begin, uint32_t end,
               double* __restrict out) {
   const RowInputs local = in;
@@ -1399,15 +1403,15 @@ void assign_generated(std::vector<double>& out, std::size_t n, const F& f) {
 struct GridRange {
   int32_t lo = 0, hi = 0;
 };
+GONIO_VECTOR_CLONES
 GridRange grid_range(const int32_t* q, std::size_t n) {
-  GridRange r;
-  if (n == 0) return r;
-  r.lo = r.hi = q[0];
+  if (n == 0) return {};
+  int32_t lo = q[0], hi = q[0];
   for (std::size_t i = 0; i < n; ++i) {
-    r.lo = std::min(r.lo, q[i]);
-    r.hi = std::max(r.hi, q[i]);
+    lo = q[i] < lo ? q[i] : lo;
+    hi = q[i] > hi ? q[i] : hi;
   }
-  return r;
+  return {lo, hi};
 }
 
 // exp(q step) at valid cells, 0 at zero cells, `invalid` at invalid ones; `range` bounds q.
@@ -1448,9 +1452,7 @@ inline double parabola_sum(const double* e) {
 // cells at either end. Each sum is scaled, rounded half away from zero and clamped to +-kMaxT
 // (false when one reaches it). Vectorised (AVX2 where the processor has it), so written without
 // branches.
-#if defined(__x86_64__) && (defined(__GNUC__) || defined(__clang__))
-__attribute__((target_clones("avx2", "default")))
-#endif
+GONIO_VECTOR_CLONES
 bool parabola_row(const double* e, std::size_t n, double scale, int32_t* __restrict tr) {
   constexpr auto kLimit = static_cast<int32_t>(kMaxT);
   for (std::size_t i = 0; i < n; ++i) {
