@@ -1964,11 +1964,12 @@ void dequantise(const int32_t* q, const uint8_t* st, std::size_t n, const GridRa
     });
     return;
   }
-  const double base = std::exp(static_cast<double>(lo) * step);
+  // Every entry is exp of its own exponent: a product with exp(lo step) would overflow or lose
+  // precision where the values span more than the double range (a subnormal among normal values).
   if (span < kSingleTable) {
     std::vector<double> table(static_cast<std::size_t>(span) + 1);
     for (std::size_t k = 0; k < table.size(); ++k)
-      table[k] = base * std::exp(static_cast<double>(k) * step);
+      table[k] = std::exp((static_cast<double>(lo) + static_cast<double>(k)) * step);
     const double* t = table.data();
     assign_generated(out, n, [&](std::size_t i) {
       const double x = t[static_cast<uint32_t>(q[i] - lo)];
@@ -1979,7 +1980,7 @@ void dequantise(const int32_t* q, const uint8_t* st, std::size_t n, const GridRa
   std::vector<double> low_t(4096), high_t(static_cast<std::size_t>(span >> 12) + 1);
   for (int k = 0; k < 4096; ++k) low_t[k] = std::exp(k * step);
   for (std::size_t k = 0; k < high_t.size(); ++k)
-    high_t[k] = base * std::exp(static_cast<double>(k) * 4096.0 * step);
+    high_t[k] = std::exp((static_cast<double>(lo) + static_cast<double>(k) * 4096.0) * step);
   const double* lt = low_t.data();
   const double* ht = high_t.data();
   assign_generated(out, n, [&](std::size_t i) {

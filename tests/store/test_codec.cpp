@@ -310,6 +310,21 @@ void round_trip(const IsotropicTable& t, double precision) {
 
 }  // namespace
 
+TEST(Codec, ValuesSpanningMoreThanTheDoubleRangeKeepTheirPrecision) {
+  // exp(q step) of the smallest integer times exp of the offsets would overflow (or lose the
+  // precision of a subnormal) when one channel holds both ends of the double range: here a
+  // subnormal cell among ordinary values, and 1e-200 beside 1e200 (the two-table decoder).
+  IsotropicTable t = test::glossy_table(12, 16, 24);
+  t.values[0][30] = 1e-300;
+  t.values[0][31] = 1e-310;
+  t.values[1][40] = 1e-200;
+  t.values[1][41] = 1e200;
+  round_trip(t, 1e-4);
+  IsotropicTable narrow = test::glossy_table(12, 16, 24);
+  narrow.values[2][5] = 1e-250;  // one table of exp over the range (span below 2^16 steps)
+  round_trip(narrow, 0.3);
+}
+
 TEST(Codec, NarrowTablesRoundTripThroughTheGenericDecoder) {
   // Up to 7 columns every cell takes the decoder's per-cell path (the row-at-a-time one needs
   // more): a slowly varying table (residuals below one step: the fraction residual model), a
