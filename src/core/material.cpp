@@ -8,6 +8,7 @@
 
 #include "gonio/core/error.hpp"
 #include "gonio/core/json_file.hpp"
+#include "gonio/core/output_file.hpp"
 
 namespace gonio {
 
@@ -239,12 +240,7 @@ json to_json(const MaterialDoc& doc) {
 }
 
 void write_material(const std::filesystem::path& path, const MaterialDoc& doc) {
-  const std::string text = to_json(doc).dump(2) + "\n";
-  std::ofstream out(path, std::ios::binary | std::ios::trunc);
-  if (!out) throw Error(path.string() + ": cannot open for writing");
-  out << text;
-  out.flush();
-  if (!out) throw Error(path.string() + ": write failed");
+  write_output_file(path, to_json(doc).dump(2) + "\n");
 }
 
 PhongModel phong_from_material(const MaterialDoc& doc) {

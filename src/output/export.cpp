@@ -9,6 +9,7 @@
 #include <sstream>
 
 #include "gonio/core/error.hpp"
+#include "gonio/core/output_file.hpp"
 #include "gonio/output/image.hpp"
 #include "gonio/output/merl_export.hpp"
 #include "gonio/output/mesh.hpp"
@@ -261,6 +262,8 @@ void export_mtl(const MaterialDoc& doc, const std::filesystem::path& out, const 
   os << "Ns " << num(ns) << "\n";
   os << "d 1\n";
   os << "illum 2\n";
+  // Both files or neither: the sphere's path is checked before the material is written.
+  if (opts.obj) check_output_path(*opts.obj);
   write_file(out, os.str());
   rep.files.push_back(out);
   if (opts.obj) {

@@ -13,6 +13,7 @@
 #include <fstream>
 
 #include "gonio/core/error.hpp"
+#include "gonio/core/output_file.hpp"
 
 namespace gonio::output {
 
@@ -87,11 +88,11 @@ std::vector<std::uint8_t> encode_png_raw(int width, int height, int channels,
   std::vector<std::uint8_t> ihdr;
   put_u32(ihdr, static_cast<std::uint32_t>(width));
   put_u32(ihdr, static_cast<std::uint32_t>(height));
-  ihdr.push_back(8);                             // bit depth
-  ihdr.push_back(channels == 4 ? 6 : 2);         // colour type RGBA / RGB
-  ihdr.push_back(0);                             // deflate
-  ihdr.push_back(0);                             // adaptive filtering
-  ihdr.push_back(0);                             // no interlace
+  ihdr.push_back(8);                      // bit depth
+  ihdr.push_back(channels == 4 ? 6 : 2);  // colour type RGBA / RGB
+  ihdr.push_back(0);                      // deflate
+  ihdr.push_back(0);                      // adaptive filtering
+  ihdr.push_back(0);                      // no interlace
   put_chunk(out, "IHDR", ihdr);
   // sRGB rendering intent: perceptual.
   put_chunk(out, "sRGB", {0});
@@ -130,45 +131,57 @@ std::vector<std::uint8_t> encode_png_rgb8(int width, int height,
   return encode_png_raw(width, height, 3, rgb);
 }
 
-void write_exr(const std::filesystem::path& path, const Image& image, ExrPixel pixel) {
+namespace {
+
+// The image into the OpenEXR file `file_path` (a temporary file of write_exr).
+void write_exr_pixels(const std::filesystem::path& file_path, const Image& image, ExrPixel pixel) {
   const int w = image.width(), h = image.height();
+  if (pixel == ExrPixel::Half) {
+    Imf::Array2D<Imf::Rgba> px(h, w);
+    for (int y = 0; y < h; ++y)
+      for (int x = 0; x < w; ++x) {
+        const Rgb& c = image.at(x, y);
+        px[y][x] = Imf::Rgba(c.r, c.g, c.b, image.alpha(x, y));
+      }
+    Imf::RgbaOutputFile file(file_path.string().c_str(), w, h, Imf::WRITE_RGBA, 1, Imath::V2f(0, 0),
+                             1, Imf::INCREASING_Y, Imf::ZIP_COMPRESSION);
+    file.setFrameBuffer(&px[0][0], 1, static_cast<std::size_t>(w));
+    file.writePixels(h);
+  } else {
+    Imf::Header header(w, h);
+    header.compression() = Imf::ZIP_COMPRESSION;
+    const char* names[4] = {"R", "G", "B", "A"};
+    for (const char* n : names) header.channels().insert(n, Imf::Channel(Imf::FLOAT));
+    std::vector<float> planes[4];
+    for (auto& p : planes) p.resize(static_cast<std::size_t>(w) * static_cast<std::size_t>(h));
+    for (int y = 0; y < h; ++y)
+      for (int x = 0; x < w; ++x) {
+        const std::size_t i =
+            static_cast<std::size_t>(y) * static_cast<std::size_t>(w) + static_cast<std::size_t>(x);
+        const Rgb& c = image.at(x, y);
+        planes[0][i] = c.r;
+        planes[1][i] = c.g;
+        planes[2][i] = c.b;
+        planes[3][i] = image.alpha(x, y);
+      }
+    Imf::FrameBuffer fb;
+    for (int k = 0; k < 4; ++k)
+      fb.insert(names[k], Imf::Slice(Imf::FLOAT, reinterpret_cast<char*>(planes[k].data()),
+                                     sizeof(float), sizeof(float) * static_cast<std::size_t>(w)));
+    Imf::OutputFile file(file_path.string().c_str(), header);
+    file.setFrameBuffer(fb);
+    file.writePixels(h);
+  }
+}
+
+}  // namespace
+
+void write_exr(const std::filesystem::path& path, const Image& image, ExrPixel pixel) {
   try {
-    if (pixel == ExrPixel::Half) {
-      Imf::Array2D<Imf::Rgba> px(h, w);
-      for (int y = 0; y < h; ++y)
-        for (int x = 0; x < w; ++x) {
-          const Rgb& c = image.at(x, y);
-          px[y][x] = Imf::Rgba(c.r, c.g, c.b, image.alpha(x, y));
-        }
-      Imf::RgbaOutputFile file(path.string().c_str(), w, h, Imf::WRITE_RGBA, 1,
-                               Imath::V2f(0, 0), 1, Imf::INCREASING_Y, Imf::ZIP_COMPRESSION);
-      file.setFrameBuffer(&px[0][0], 1, static_cast<std::size_t>(w));
-      file.writePixels(h);
-    } else {
-      Imf::Header header(w, h);
-      header.compression() = Imf::ZIP_COMPRESSION;
-      const char* names[4] = {"R", "G", "B", "A"};
-      for (const char* n : names) header.channels().insert(n, Imf::Channel(Imf::FLOAT));
-      std::vector<float> planes[4];
-      for (auto& p : planes) p.resize(static_cast<std::size_t>(w) * static_cast<std::size_t>(h));
-      for (int y = 0; y < h; ++y)
-        for (int x = 0; x < w; ++x) {
-          const std::size_t i = static_cast<std::size_t>(y) * static_cast<std::size_t>(w) +
-                                static_cast<std::size_t>(x);
-          const Rgb& c = image.at(x, y);
-          planes[0][i] = c.r;
-          planes[1][i] = c.g;
-          planes[2][i] = c.b;
-          planes[3][i] = image.alpha(x, y);
-        }
-      Imf::FrameBuffer fb;
-      for (int k = 0; k < 4; ++k)
-        fb.insert(names[k], Imf::Slice(Imf::FLOAT, reinterpret_cast<char*>(planes[k].data()),
-                                       sizeof(float), sizeof(float) * static_cast<std::size_t>(w)));
-      Imf::OutputFile file(path.string().c_str(), header);
-      file.setFrameBuffer(fb);
-      file.writePixels(h);
-    }
+    write_output_via(
+        path, [&](const std::filesystem::path& tmp) { write_exr_pixels(tmp, image, pixel); });
+  } catch (const Error&) {
+    throw;
   } catch (const std::exception& e) {
     throw Error(path.string() + ": cannot write OpenEXR image: " + e.what());
   }
@@ -212,8 +225,8 @@ std::string base64_encode(const std::uint8_t* data, std::size_t size) {
   out.reserve((size + 2) / 3 * 4);
   std::size_t i = 0;
   for (; i + 2 < size; i += 3) {
-    const std::uint32_t v = (std::uint32_t{data[i]} << 16) | (std::uint32_t{data[i + 1]} << 8) |
-                            data[i + 2];
+    const std::uint32_t v =
+        (std::uint32_t{data[i]} << 16) | (std::uint32_t{data[i + 1]} << 8) | data[i + 2];
     out += kAlphabet[(v >> 18) & 63];
     out += kAlphabet[(v >> 12) & 63];
     out += kAlphabet[(v >> 6) & 63];
@@ -262,11 +275,7 @@ std::string data_uri(std::string_view mime, const std::vector<std::uint8_t>& byt
 }
 
 void write_file(const std::filesystem::path& path, std::string_view bytes) {
-  std::ofstream out(path, std::ios::binary | std::ios::trunc);
-  if (!out) throw Error(path.string() + ": cannot open for writing");
-  out.write(bytes.data(), static_cast<std::streamsize>(bytes.size()));
-  out.close();
-  if (!out) throw Error(path.string() + ": write failed");
+  write_output_file(path, bytes);
 }
 
 void write_file(const std::filesystem::path& path, const std::vector<std::uint8_t>& bytes) {

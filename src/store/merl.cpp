@@ -7,6 +7,7 @@
 #include <fstream>
 
 #include "gonio/core/error.hpp"
+#include "gonio/core/output_file.hpp"
 
 namespace gonio {
 
@@ -108,11 +109,8 @@ std::vector<uint8_t> format_merl(const IsotropicTable& t) {
 
 void write_merl(const std::filesystem::path& path, const IsotropicTable& t) {
   const auto bytes = format_merl(t);
-  std::ofstream out(path, std::ios::binary | std::ios::trunc);
-  if (!out) throw Error(path.string() + ": cannot open for writing");
-  out.write(reinterpret_cast<const char*>(bytes.data()),
-            static_cast<std::streamsize>(bytes.size()));
-  if (!out) throw Error(path.string() + ": write failed");
+  write_output_file(path,
+                    std::string_view(reinterpret_cast<const char*>(bytes.data()), bytes.size()));
 }
 
 }  // namespace gonio

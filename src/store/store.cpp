@@ -24,6 +24,7 @@
 #include <utility>
 
 #include "gonio/core/error.hpp"
+#include "gonio/core/output_file.hpp"
 
 namespace gonio {
 
@@ -293,6 +294,32 @@ std::vector<uint8_t> read_file_bytes(const std::filesystem::path& path) {
   return bytes;
 }
 
+// The store's parts, as written by write_store, into the file `file_path`.
+void write_parts(const std::filesystem::path& file_path, std::vector<Imf::Header>& headers,
+                 std::vector<std::vector<uint32_t>>& words) {
+  Imf::MultiPartOutputFile file(file_path.c_str(), headers.data(),
+                                static_cast<int>(headers.size()));
+  {
+    Imf::OutputPart part(file, 0);
+    float y = 0;
+    Imf::FrameBuffer fb;
+    fb.insert("Y",
+              Imf::Slice(Imf::FLOAT, reinterpret_cast<char*>(&y), sizeof(float), sizeof(float)));
+    part.setFrameBuffer(fb);
+    part.writePixels(1);
+  }
+  for (std::size_t i = 0; i < words.size(); ++i) {
+    Imf::OutputPart part(file, static_cast<int>(i + 1));
+    const int width = headers[i + 1].dataWindow().max.x + 1;
+    const int height = headers[i + 1].dataWindow().max.y + 1;
+    Imf::FrameBuffer fb;
+    fb.insert(kPayloadChannel, Imf::Slice(Imf::UINT, reinterpret_cast<char*>(words[i].data()),
+                                          sizeof(uint32_t), sizeof(uint32_t) * width));
+    part.setFrameBuffer(fb);
+    part.writePixels(height);
+  }
+}
+
 template <class F>
 auto exr_guard(const std::string& source, F&& f) {
   try {
@@ -390,28 +417,14 @@ void write_store(const std::filesystem::path& path, const StoreContents& sc,
     w.resize(static_cast<std::size_t>(width) * std::max(height, 1), 0);
     headers.push_back(payload_header(p, width, std::max(height, 1)));
   }
-  exr_guard(source, [&] {
-    Imf::MultiPartOutputFile file(source.c_str(), headers.data(), static_cast<int>(headers.size()));
-    {
-      Imf::OutputPart part(file, 0);
-      float y = 0;
-      Imf::FrameBuffer fb;
-      fb.insert("Y",
-                Imf::Slice(Imf::FLOAT, reinterpret_cast<char*>(&y), sizeof(float), sizeof(float)));
-      part.setFrameBuffer(fb);
-      part.writePixels(1);
+  write_output_via(path, [&](const std::filesystem::path& tmp) {
+    try {
+      write_parts(tmp, headers, words);
+    } catch (const Error&) {
+      throw;
+    } catch (const std::exception& e) {
+      throw Error(source + ": cannot write the store file: " + e.what());
     }
-    for (std::size_t i = 0; i < payloads.size(); ++i) {
-      Imf::OutputPart part(file, static_cast<int>(i + 1));
-      const int width = headers[i + 1].dataWindow().max.x + 1;
-      const int height = headers[i + 1].dataWindow().max.y + 1;
-      Imf::FrameBuffer fb;
-      fb.insert(kPayloadChannel, Imf::Slice(Imf::UINT, reinterpret_cast<char*>(words[i].data()),
-                                            sizeof(uint32_t), sizeof(uint32_t) * width));
-      part.setFrameBuffer(fb);
-      part.writePixels(height);
-    }
-    return 0;
   });
 }
 
