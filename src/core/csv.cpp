@@ -21,6 +21,7 @@
 #include <cerrno>
 
 #include "gonio/core/error.hpp"
+#include "gonio/core/output_file.hpp"
 
 namespace gonio {
 
@@ -240,8 +241,12 @@ SampleSet parse_csv(std::string_view text, const std::string& source, CsvReadOpt
       ncols = layout->slot_of_column.size();
       row.assign(4 + 2 * n, 0.0);
       set = SampleSet(layout->channels, layout->has_sigma);
-      // One allocation: the lines left bound the number of rows; trimmed at the end.
-      set.resize(static_cast<std::size_t>(std::count(p, end, '\n')) + 1);
+      // One allocation, trimmed at the end: the rows are at most the lines left, and at most the
+      // bytes left over the 2 ncols bytes a row takes at least (a digit and a separator a field),
+      // so blank or comment lines cannot make it larger than the file justifies.
+      const auto bytes_left = static_cast<std::size_t>(end - p);
+      set.resize(std::min(static_cast<std::size_t>(std::count(p, end, '\n')) + 1,
+                          bytes_left / (2 * ncols) + 1));
       value_cols.clear();
       sigma_cols.clear();
       for (std::size_t c = 0; c < n; ++c) {
@@ -289,6 +294,7 @@ SampleSet parse_csv(std::string_view text, const std::string& source, CsvReadOpt
         first_negative_what = layout->channels[c].name;
       }
     }
+    if (count >= set.size()) fail_at(source, line, "more rows than the bound taken for the file");
     const DirectionPair d{deg_to_rad(row[0]), azimuth(row[1]), deg_to_rad(row[2]), azimuth(row[3])};
     set.set_direction(count, d);
     for (std::size_t c = 0; c < n; ++c) value_cols[c][count] = row[4 + c];
@@ -449,11 +455,7 @@ void write_csv(const std::filesystem::path& path, const SampleSet& samples) {
   } catch (const Error& e) {
     throw Error(path.string() + ": " + e.what());
   }
-  std::ofstream out(path, std::ios::binary | std::ios::trunc);
-  if (!out) throw Error(path.string() + ": cannot open for writing");
-  out.write(text.data(), static_cast<std::streamsize>(text.size()));
-  out.flush();
-  if (!out) throw Error(path.string() + ": write failed");
+  write_output_file(path, text);
 }
 
 }  // namespace gonio
