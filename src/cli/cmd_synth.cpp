@@ -3,6 +3,8 @@
 #include <iostream>
 
 #include "commands.hpp"
+#include "gonio/acquisition/planning.hpp"
+#include "gonio/acquisition/rig.hpp"
 #include "gonio/core/error.hpp"
 #include "gonio/core/material.hpp"
 #include "gonio/core/plan.hpp"
@@ -23,7 +25,12 @@ struct SynthArgs {
 
 void run_synth(const SynthArgs& a) {
   const BrdfPtr brdf = open_material(a.material);
-  const Plan plan = load_plan(a.plan, a.seed);
+  // Adaptive plans are designed for a rig: the simulated one's, whose geometry synth imitates.
+  PlanningOptions popts;
+  popts.seed = a.seed;
+  const bool adaptive = a.plan.rfind("adaptive:", 0) == 0;
+  const Plan plan =
+      adaptive ? make_rig_plan(a.plan, default_sim_rig(), popts).plan : load_plan(a.plan, a.seed);
   if (plan.points.empty()) throw Error("plan '" + a.plan + "' has no points");
   SynthOptions opts;
   opts.noise = a.noise;
@@ -45,7 +52,7 @@ void register_synth(CLI::App& app) {
       ->required();
   cmd->add_option("--plan", args->plan,
                   "plan file or SPEC (random:N, grid:STEP, isogrid:STEP, "
-                  "inplane:STEP, rusinkiewicz:NH,ND,NP)")
+                  "inplane:STEP, rusinkiewicz:NH,ND,NP, adaptive:N)")
       ->required();
   cmd->add_option("-o,--output", args->output, "output sample file (.csv, ...)")->required();
   cmd->add_option("--noise", args->noise,

@@ -1,13 +1,18 @@
 // Scan plans: geometric plan kinds from a SPEC, and the plan file (JSON, angles in degrees).
 #include "gonio/core/plan.hpp"
 
+#include <algorithm>
+#include <cfloat>
 #include <charconv>
 #include <cmath>
+#include <cstdio>
 #include <fstream>
+#include <initializer_list>
 #include <sstream>
 
 #include "gonio/core/error.hpp"
 #include "gonio/core/json_file.hpp"
+#include "gonio/core/output_file.hpp"
 #include "gonio/core/random.hpp"
 
 namespace gonio {
@@ -121,6 +126,23 @@ void check_size(std::size_t n, std::string_view spec) {
                      " points, more than the limit of " + std::to_string(kMaxPlanPoints));
 }
 
+// Refuses a grid whose size, estimated from its step before any direction is listed, is well
+// over the limit: a tiny STEP would otherwise exhaust memory listing the directions.
+// `axes`: the number of values along each of the grid's axes, as floor(range / step) + 1.
+void check_estimate(std::initializer_list<double> axes, std::string_view spec) {
+  double n = 1;
+  for (double a : axes) n *= a;
+  if (n > 2.0 * static_cast<double>(kMaxPlanPoints)) {
+    char buf[32];
+    std::snprintf(buf, sizeof buf, "%.3g", std::min(n, DBL_MAX));
+    throw UsageError("plan SPEC '" + std::string(spec) + "' makes about " + buf +
+                     " points, more than the limit of " + std::to_string(kMaxPlanPoints));
+  }
+}
+double axis_values(double range, double step) {
+  return std::floor(range / step) + 1;
+}
+
 // Degrees for a plan file: the short decimal when it converts back to the same radians.
 double nice_degrees(double rad) {
   const double deg = rad_to_deg(rad);
@@ -183,6 +205,9 @@ Plan make_plan(std::string_view spec, std::uint64_t seed) {
   } else if (kind == "grid") {
     expect_args(1, "grid:STEP (degrees)");
     const double step = parse_positive(parts.positional[0], spec, "STEP");
+    const double theta_n = axis_values(std::min(max_theta, 90.0), step);
+    const double dirs_n = theta_n * axis_values(360.0, step);
+    check_estimate({dirs_n, dirs_n}, spec);
     const auto dirs = hemisphere_grid(step, max_theta, 360.0, false);
     check_size(dirs.size() * dirs.size(), spec);
     plan.points.reserve(dirs.size() * dirs.size());
@@ -193,6 +218,8 @@ Plan make_plan(std::string_view spec, std::uint64_t seed) {
     // phi_i = 0 and phi_o in [0, 180] cover every distinct geometry of the grid.
     expect_args(1, "isogrid:STEP (degrees)");
     const double step = parse_positive(parts.positional[0], spec, "STEP");
+    const double theta_n = axis_values(std::min(max_theta, 90.0), step);
+    check_estimate({theta_n, theta_n, axis_values(180.0, step)}, spec);
     const auto thetas = theta_values(step, max_theta);
     const auto outs = hemisphere_grid(step, max_theta, 180.0, true);
     check_size(thetas.size() * outs.size(), spec);
@@ -202,7 +229,10 @@ Plan make_plan(std::string_view spec, std::uint64_t seed) {
     // The plane of incidence on the forward side: phi_i = 0, phi_o = 180.
     expect_args(1, "inplane:STEP (degrees)");
     const double step = parse_positive(parts.positional[0], spec, "STEP");
+    const double theta_n = axis_values(std::min(max_theta, 90.0), step);
+    check_estimate({theta_n, theta_n}, spec);
     const auto thetas = theta_values(step, max_theta);
+    check_size(thetas.size() * thetas.size(), spec);
     for (double ti : thetas)
       for (double to : thetas) plan.points.push_back(pair_deg(ti, 0.0, to, 180.0));
   } else if (kind == "rusinkiewicz") {
@@ -234,9 +264,13 @@ Plan make_plan(std::string_view spec, std::uint64_t seed) {
           plan.points.push_back(dp);
         }
     plan.extra["skipped"] = skipped;
+  } else if (kind == "adaptive") {
+    throw UsageError("plan SPEC '" + std::string(spec) +
+                     "': adaptive plans are made for a rig (by gonio plan, synth, acquire, demo), "
+                     "not here");
   } else {
     throw UsageError("plan SPEC '" + std::string(spec) + "': unknown kind '" + kind +
-                     "' (known: random, grid, isogrid, inplane, rusinkiewicz)");
+                     "' (known: random, grid, isogrid, inplane, rusinkiewicz, adaptive)");
   }
   if (max_theta != 90.0) plan.extra["max_theta"] = max_theta;
   return plan;
@@ -319,11 +353,7 @@ void write_plan(const std::filesystem::path& path, const Plan& plan) {
     text += points[k].dump();
   }
   text += points.empty() ? "]\n}\n" : "\n  ]\n}\n";
-  std::ofstream out(path, std::ios::binary | std::ios::trunc);
-  if (!out) throw Error(path.string() + ": cannot open for writing");
-  out << text;
-  out.flush();
-  if (!out) throw Error(path.string() + ": write failed");
+  write_output_file(path, text);
 }
 
 Plan load_plan(std::string_view path_or_spec, std::uint64_t seed) {
