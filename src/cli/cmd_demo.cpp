@@ -6,6 +6,7 @@
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
+#include <fstream>
 #include <iomanip>
 #include <iostream>
 #include <sstream>
@@ -46,7 +47,9 @@ double seconds_since(Clock::time_point t0) {
   return std::chrono::duration<double>(Clock::now() - t0).count();
 }
 
-void step(const std::string& what) { std::cerr << "\n== " << what << "\n"; }
+void step(const std::string& what) {
+  std::cerr << "\n== " << what << "\n";
+}
 
 // One row of the fitted-against-true table.
 std::string compare_row(const std::string& name, double truth, double fitted, double sigma) {
@@ -60,12 +63,34 @@ std::string compare_row(const std::string& name, double truth, double fitted, do
   return os.str();
 }
 
+// The file that marks a folder as a demo's output: a later demo may replace what is in such a
+// folder, and only there.
+constexpr const char* kDemoMarker = ".gonio-demo";
+
+// Makes `out` ready for a run: created when missing; emptied of a previous demo's session when it
+// holds one; refused when it holds anything the demo did not write.
+void prepare_output_folder(const fs::path& out) {
+  std::error_code ec;
+  if (fs::exists(out, ec) && !fs::is_directory(out, ec))
+    throw Error("demo: '" + out.string() + "' exists and is not a folder");
+  if (fs::is_directory(out, ec) && !fs::is_empty(out, ec) && !fs::exists(out / kDemoMarker, ec))
+    throw Error("demo: '" + out.string() +
+                "' holds files that gonio demo did not write; choose another --out or empty it");
+  fs::create_directories(out, ec);
+  if (ec) throw Error("demo: cannot create the folder '" + out.string() + "': " + ec.message());
+  std::ofstream(out / kDemoMarker)
+      << "Written by gonio demo, which replaces this folder's contents "
+         "when run again with the same --out.\n";
+  const fs::path session_dir = out / "session";
+  fs::remove_all(session_dir, ec);
+  if (ec) throw Error("demo: cannot remove the previous session '" + session_dir.string() + "'");
+}
+
 void run_demo(const DemoArgs& a) {
   const auto t_start = Clock::now();
   const fs::path out = a.out;
-  fs::create_directories(out);
+  prepare_output_folder(out);
   const fs::path session_dir = out / "session";
-  if (fs::exists(session_dir)) fs::remove_all(session_dir);
 
   // Ground truth: a built-in Phong material seen by the simulated meter.
   const BrdfPtr truth_brdf = load_sim_material(a.material);
@@ -90,9 +115,9 @@ void run_demo(const DemoArgs& a) {
   sim.material_name = a.material;
   sim.seed = a.seed;
   RigDevices devices = make_simulated_rig(rig, sim);
-  ProgressReporter progress(stderr,
-                            a.quiet ? ProgressReporter::Style::Quiet : ProgressReporter::Style::Auto,
-                            std::chrono::seconds(2));
+  ProgressReporter progress(
+      stderr, a.quiet ? ProgressReporter::Style::Quiet : ProgressReporter::Style::Auto,
+      std::chrono::seconds(2));
   SessionOptions sopts;
   sopts.dir = session_dir;
   sopts.device_uri = "sim:material=" + a.material + ",seed=" + std::to_string(a.seed);
@@ -195,10 +220,10 @@ void run_demo(const DemoArgs& a) {
     }
     std::cout << compare_row("ns", t.ns_of(0), m.ns_of(0), fit.stddev_ns(0)) << "\n";
   }
-  std::cout << "acquisition: " << session.summary.measured << " samples, "
-            << session.summary.faults << " faults, rig time "
-            << std::fixed << std::setprecision(1) << session.summary.rig_seconds / 3600.0
-            << " h (simulated in " << session.summary.wall_seconds << " s)\n"
+  std::cout << "acquisition: " << session.summary.measured << " samples, " << session.summary.faults
+            << " faults, rig time " << std::fixed << std::setprecision(1)
+            << session.summary.rig_seconds / 3600.0 << " h (simulated in "
+            << session.summary.wall_seconds << " s)\n"
             << std::defaultfloat;
   std::cout << "files in " << out.string() << ":\n"
             << "  session/        the acquisition session (plan, rig, calibration, journal, log)\n"
@@ -206,7 +231,8 @@ void run_demo(const DemoArgs& a) {
             << "  fit.json        the fitted Phong material;  truth.json  the ground truth\n"
             << "  export/         mtl+obj, mitsuba, mitsuba3, pbrt, gltf, brdf-explorer, merl\n"
             << "  render.png/.exr, measured-vs-fit.png, box-flat.png   preview renders\n"
-            << "  plot.svg" << (have_png_plot ? ", plot.png" : "") << "   polar slices, measured against fitted\n"
+            << "  plot.svg" << (have_png_plot ? ", plot.png" : "")
+            << "   polar slices, measured against fitted\n"
             << "  report.html     everything on one page (opens offline)\n";
   std::cout << "demo finished in " << std::fixed << std::setprecision(1) << seconds_since(t_start)
             << " s\n";

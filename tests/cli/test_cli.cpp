@@ -294,3 +294,52 @@ TEST_F(Cli, StageOnAMissingSerialFailsClearly) {
 }
 
 }  // namespace
+
+TEST_F(Cli, DemoRefusesAFolderItDidNotWrite) {
+  fs::create_directories(path("lab/session"));
+  write("lab/session/notes.txt", "my notes\n");
+  const Result r = gonio({"demo", "-q", "--out", "lab"});
+  EXPECT_EQ(r.status, 1);
+  EXPECT_NE(r.err.find("did not write"), std::string::npos) << r.err;
+  EXPECT_EQ(slurp(path("lab/session/notes.txt")), "my notes\n");
+  write("afile", "x");
+  const Result f = gonio({"demo", "-q", "--out", "afile"});
+  EXPECT_EQ(f.status, 1);
+  EXPECT_NE(f.err.find("not a folder"), std::string::npos) << f.err;
+}
+
+TEST_F(Cli, TinyGridStepsAreRefusedBeforeListingDirections) {
+  // Each would list far more directions than memory holds; the size is estimated first.
+  for (const char* spec : {"grid:0.0001", "isogrid:0.001", "inplane:0.0001", "grid:1e-300"}) {
+    const Result r = gonio({"plan", spec, "-o", "p.json"});
+    EXPECT_EQ(r.status, 2) << spec << ": " << r.err;
+    EXPECT_NE(r.err.find("more than the limit"), std::string::npos) << r.err;
+    EXPECT_FALSE(fs::exists(path("p.json")));
+  }
+}
+
+TEST_F(Cli, SynthTakesAnAdaptivePlan) {
+  const Result r = gonio({"synth", "--material", source_file("data_synthetic/plastic.json"),
+                          "--plan", "adaptive:40", "-o", "a.csv"});
+  ASSERT_EQ(r.status, 0) << r.err;
+  const int rows = count_lines(slurp(path("a.csv")));
+  EXPECT_GT(rows, 10);
+  EXPECT_LE(rows, 40 + 5);  // at most N measurements, plus the header and comments
+}
+
+TEST_F(Cli, AFailedWriteLeavesTheEarlierFile) {
+  // The output's folder disappears under it: the old file stays, no partial file appears.
+  const Result a = gonio({"plan", "random:5", "-o", "p.json"});
+  ASSERT_EQ(a.status, 0) << a.err;
+  const std::string before = slurp(path("p.json"));
+  fs::create_directories(path("p2.json"));  // a folder where the file should go
+  const Result b = gonio({"plan", "random:7", "-o", "p2.json"});
+  EXPECT_EQ(b.status, 1);
+  EXPECT_NE(b.err.find("is a folder"), std::string::npos) << b.err;
+  const Result c = gonio({"convert", source_file("data_synthetic/plastic.csv"), "nodir/x.csv"});
+  EXPECT_EQ(c.status, 1);
+  EXPECT_NE(c.err.find("the folder 'nodir' does not exist"), std::string::npos) << c.err;
+  for (const auto& e : fs::directory_iterator(dir_))
+    EXPECT_EQ(e.path().filename().string().find(".partial-"), std::string::npos) << e.path();
+  EXPECT_EQ(slurp(path("p.json")), before);
+}
