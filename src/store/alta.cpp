@@ -3,6 +3,7 @@
 
 #include <bit>
 #include <cctype>
+#include <charconv>
 #include <cmath>
 #include <cstdlib>
 #include <fstream>
@@ -90,6 +91,47 @@ std::vector<Channel> output_channels(const std::string& p, int n_out, const std:
   return ch;
 }
 
+// "#ALTA END HEADER" (or HEADER END, with or without ALTA): the whole line, so a comment that
+// mentions the words does not end the header.
+bool is_header_end(std::string_view line) {
+  std::string_view t = trim(line.substr(1));
+  if (t.substr(0, 4) == "ALTA") t = trim(t.substr(4));
+  return t == "END HEADER" || t == "HEADER END";
+}
+
+// Refuses a row whose angles lie outside their ranges (radians): polar angles in [0, pi/2],
+// azimuths in [-2 pi, 2 pi], the projected view angle of ISOTROPIC_TL_TV_PROJ_DPHI within pi/2.
+void check_angles(const std::string& p, const double* x, const std::string& where) {
+  constexpr double kTol = 1e-6;
+  const auto polar = [&](double v, const char* name) {
+    if (!(v >= -kTol && v <= kPi / 2 + kTol))
+      throw Error(where + ": " + name + " = " + std::to_string(v) + " rad is outside [0, pi/2]");
+  };
+  const auto azimuth = [&](double v, const char* name) {
+    if (!(std::abs(v) <= 2 * kPi + kTol))
+      throw Error(where + ": " + name + " = " + std::to_string(v) +
+                  " rad is outside [-2 pi, 2 pi]");
+  };
+  if (p == "RUSIN_TH_TD_PD") {
+    polar(x[0], "theta_h");
+    polar(x[1], "theta_d");
+    azimuth(x[2], "phi_d");
+  } else if (p == "RUSIN_TH_PH_TD_PD") {
+    polar(x[0], "theta_h");
+    azimuth(x[1], "phi_h");
+    polar(x[2], "theta_d");
+    azimuth(x[3], "phi_d");
+  } else if (p == "ISOTROPIC_TL_TV_PROJ_DPHI") {
+    polar(x[0], "theta_l");
+    polar(std::hypot(x[1], x[2]), "theta_v (from its projections)");
+  } else if (p == "SPHERICAL_TL_PL_TV_PV") {
+    polar(x[0], "theta_l");
+    azimuth(x[1], "phi_l");
+    polar(x[2], "theta_v");
+    azimuth(x[3], "phi_v");
+  }
+}
+
 class RowSink {
  public:
   RowSink(const Header& h, const std::string& source)
@@ -111,6 +153,7 @@ class RowSink {
   void add(const double* x, const std::string& where) {
     for (int k = 0; k < row_width(); ++k)
       if (!std::isfinite(x[k])) throw Error(where + ": value is not a finite number");
+    check_angles(h_.param_in, x, where);
     Vec3 wi, wo;
     if (!directions(h_.param_in, x, wi, wo)) {
       ++below_horizon_;
@@ -121,12 +164,23 @@ class RowSink {
     for (int c = 0; c < h_.n_out; ++c) {
       double v = o[0];
       if (h_.param_out == "INV_STERADIAN_COSINE_FACTOR") v /= cos_l;
+      if (!std::isfinite(v))
+        throw Error(where + ": value over the cosine factor is not a finite number");
       values_[c] = v;
       if (!sigma_.empty()) {
         double s = 0;
-        if (h_.vs[c] == 1) s = std::abs(o[1]);
-        if (h_.vs[c] == 2) s = std::abs(o[2] - o[1]) / 2;
+        if (h_.vs[c] == 1) {
+          if (o[1] < 0) throw Error(where + ": the confidence radius (#VS 1) is negative");
+          s = o[1];
+        }
+        if (h_.vs[c] == 2) {
+          if (o[2] < o[1])
+            throw Error(where + ": the confidence interval (#VS 2) ends below its start");
+          s = (o[2] - o[1]) / 2;
+        }
         if (h_.param_out == "INV_STERADIAN_COSINE_FACTOR") s /= cos_l;
+        if (!std::isfinite(s))
+          throw Error(where + ": confidence over the cosine factor is not a finite number");
         sigma_[c] = s;
       }
       o += 1 + h_.vs[c];
@@ -235,8 +289,7 @@ SampleSet parse_alta(std::span<const uint8_t> bytes, const std::string& source) 
       --line_no;  // the data loop counts this line again
       break;
     }
-    if (line.find("END HEADER") != std::string_view::npos ||
-        line.find("HEADER END") != std::string_view::npos) {
+    if (is_header_end(line)) {
       header_done = true;
       data_start = next;
       pos = next;
@@ -297,9 +350,12 @@ SampleSet parse_alta(std::span<const uint8_t> bytes, const std::string& source) 
       if (k >= width)
         throw Error(where + ": more than the " + std::to_string(width) +
                     " columns the header declares");
-      char* e = nullptr;
-      row[k] = std::strtod(c, &e);
-      if (e == c) throw Error(where + ": field " + std::to_string(k + 1) + " is not a number");
+      // Decimal numbers only (from_chars: no hexadecimal, no locale); a leading '+' is allowed.
+      const char* first = *c == '+' && c[1] != '-' ? c + 1 : c;
+      const char* line_end = text.c_str() + text.size();
+      const auto [e, ec] = std::from_chars(first, line_end, row[k]);
+      if (ec != std::errc() || (*e && *e != ' ' && *e != '\t' && *e != ','))
+        throw Error(where + ": field " + std::to_string(k + 1) + " is not a number");
       c = e;
       ++k;
     }

@@ -136,3 +136,48 @@ TEST(Alta, VerticalSegmentsZeroOneTwoAndXyz) {
   EXPECT_THROW(parse("#DIM 3 2\n#PARAM_IN RUSIN_TH_TD_PD\n#PARAM_OUT XYZ_COLOR\n0 0 0 1 1\n"),
                Error);
 }
+
+namespace {
+// Expects parse to throw an Error naming `where` and containing `what`.
+void expect_refused(const std::string& text, const char* where, const char* what) {
+  try {
+    parse(text);
+    FAIL() << "accepted:\n" << text;
+  } catch (const Error& e) {
+    const std::string msg = e.what();
+    EXPECT_NE(msg.find(where), std::string::npos) << msg;
+    EXPECT_NE(msg.find(what), std::string::npos) << msg;
+  }
+}
+}  // namespace
+
+TEST(Alta, RowsOutsideTheirRangesAreRefusedWithTheLine) {
+  const std::string rusin = "#DIM 3 1\n#PARAM_IN RUSIN_TH_TD_PD\n#PARAM_OUT INV_STERADIAN\n";
+  expect_refused(rusin + "0.1 0.2 0.3 1\n5 0.2 0.3 1\n", "t.alta:5", "theta_h");
+  expect_refused(rusin + "-0.3 0.2 0.3 1\n", "t.alta:4", "outside [0, pi/2]");
+  expect_refused(rusin + "0.1 0.2 9 1\n", "t.alta:4", "phi_d");
+  expect_refused("#DIM 4 1\n#PARAM_IN SPHERICAL_TL_PL_TV_PV\n0.2 0 1.7 3 1\n", "t.alta:3",
+                 "theta_v");
+  expect_refused("#DIM 3 1\n#PARAM_IN ISOTROPIC_TL_TV_PROJ_DPHI\n0.2 1.5 1.5 1\n", "t.alta:3",
+                 "theta_v");
+  // A value that the cosine factor makes infinite.
+  expect_refused(
+      "#DIM 6 1\n#PARAM_IN CARTESIAN\n#PARAM_OUT INV_STERADIAN_COSINE_FACTOR\n1 0 1e-300 0 0 1 "
+      "1e10\n",
+      "t.alta:4", "not a finite number");
+  // Confidence radii and intervals the wrong way round.
+  expect_refused(rusin + "#VS 1\n0.1 0.2 0.3 1 -0.1\n", "t.alta:5", "negative");
+  expect_refused(rusin + "#VS 2\n0.1 0.2 0.3 1 1.2 0.8\n", "t.alta:5", "ends below its start");
+  // Hexadecimal is not a decimal number.
+  expect_refused(rusin + "0.1 0.2 0.3 0x10\n", "t.alta:4", "field 4 is not a number");
+}
+
+TEST(Alta, OnlyAnEndHeaderLineEndsTheHeader) {
+  // A comment that mentions the words leaves the header open: the #PARAM_OUT after it counts.
+  const SampleSet s = parse(
+      "#DIM 3 1\n# this comment says END HEADER but is not the end\n#PARAM_IN RUSIN_TH_TD_PD\n"
+      "#PARAM_OUT INV_STERADIAN_COSINE_FACTOR\n#ALTA END HEADER\n0.1 0.2 0.3 +0.5\n");
+  ASSERT_EQ(s.size(), 1u);
+  const Vec3 wi = s.direction(0).wi();
+  EXPECT_NEAR(s.value(0)[0], 0.5 / wi.z(), 1e-12);
+}
