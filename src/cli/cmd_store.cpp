@@ -72,9 +72,14 @@ nlohmann::json describe(const std::filesystem::path& path) {
   auto table_info = [&](const char* kind, const std::vector<Channel>& ch,
                         const std::vector<std::vector<double>>& values, nlohmann::json dims) {
     nlohmann::json t{{"kind", kind}, {"dims", dims}, {"channels", channel_list(ch)}};
+    // Cells valid in every channel.
     std::size_t valid = 0;
     if (!values.empty())
-      for (double v : values[0]) valid += cell_valid(v);
+      for (std::size_t i = 0; i < values[0].size(); ++i) {
+        bool all = true;
+        for (const auto& v : values) all = all && cell_valid(v[i]);
+        valid += all;
+      }
     t["cells"] = values.empty() ? 0 : values[0].size();
     t["valid_cells"] = valid;
     nlohmann::json ranges = nlohmann::json::object();
@@ -177,17 +182,21 @@ void register_store_commands(CLI::App& app) {
   c->add_option("IN", conv->in, "input file")->required();
   c->add_option("OUT", conv->out, "output file (.exr, .csv or .binary)")->required();
   c->add_option("--precision", conv->precision,
-                "maximum relative error kept where the data has no sigma (default 1e-4)");
+                "maximum relative error kept where the data has no sigma, in [1e-7, 0.5] "
+                "(default 1e-4)");
   c->callback([conv] {
-    if (conv->precision && !(*conv->precision > 0.0 && *conv->precision <= 0.5))
-      throw UsageError("--precision must be in (0, 0.5]");
-    const std::string ext = std::filesystem::path(conv->out).extension().string();
+    if (conv->precision && !(*conv->precision >= 1e-7 && *conv->precision <= 0.5))
+      throw UsageError("--precision must be in [1e-7, 0.5]");
+    const std::string ext = lower_extension(conv->out);
     if (ext != ".exr" && ext != ".csv" && ext != ".binary")
       throw UsageError("cannot write '" + ext + "' files: OUT must end in .exr, .csv or .binary");
     const Dataset d = read_dataset(conv->in);
     WriteOptions opts;
     opts.precision = conv->precision;
+    std::vector<std::string> notes;
+    opts.notes = &notes;
     write_dataset(conv->out, d, opts);
+    for (const auto& n : notes) std::cerr << "gonio convert: note: " << n << "\n";
     std::cerr << "gonio convert: " << conv->in << " (" << to_string(d.format) << ") -> "
               << conv->out << " (" << std::filesystem::file_size(conv->out) << " bytes)\n";
   });

@@ -37,7 +37,11 @@ void run_synth(const SynthArgs& a) {
   if (a.floor >= 0) opts.floor = a.floor;
   opts.seed = a.seed;
   const SampleSet samples = synthesize(*brdf, plan.points, opts);
-  write_samples(a.output, samples);
+  WriteOptions wopts;
+  std::vector<std::string> notes;
+  wopts.notes = &notes;
+  write_samples(a.output, samples, wopts);
+  for (const auto& n : notes) std::cerr << "gonio synth: note: " << n << "\n";
   std::cerr << "gonio synth: wrote " << samples.size() << " samples of " << brdf->name() << " ("
             << samples.channel_count() << " channel(s)) to " << a.output << "\n";
 }

@@ -2279,7 +2279,8 @@ std::vector<uint8_t> encode_samples(const SampleSet& s, const EncodeOptions& opt
     (*info)["angle_step_rad"] = opts.angle_step;
     if (s.has_sigma()) {
       (*info)["sigma_step_fraction"] = kSigmaStepFraction;
-      (*info)["sigma_relative_precision"] = kSigmaLogPrecision;
+      // The kept sigma is floored on the grid: up to a whole grid step, (1 + p)^2, below sigma.
+      (*info)["sigma_relative_precision"] = std::expm1(ls);
     } else {
       (*info)["value_max_relative_error"] = std::expm1(vstep / 2);
       (*info)["declared_precision"] = opts.precision;

@@ -1,6 +1,7 @@
 // Format detection and dispatch for sample files.
 #include "gonio/store/io.hpp"
 
+#include <cctype>
 #include <cstdint>
 #include <cstring>
 #include <fstream>
@@ -107,8 +108,15 @@ void with_path(const std::filesystem::path& path, F&& f) {
 }
 }  // namespace
 
+// The extension in lower case: OUT.EXR is a store as OUT.exr is.
+std::string lower_extension(const std::filesystem::path& path) {
+  std::string ext = path.extension().string();
+  for (char& ch : ext) ch = static_cast<char>(std::tolower(static_cast<unsigned char>(ch)));
+  return ext;
+}
+
 void write_dataset(const std::filesystem::path& path, const Dataset& d, const WriteOptions& opts) {
-  const std::string ext = path.extension().string();
+  const std::string ext = lower_extension(path);
   with_path(path, [&] {
     if (ext == ".exr") {
       StoreContents sc;
@@ -118,10 +126,25 @@ void write_dataset(const std::filesystem::path& path, const Dataset& d, const Wr
       sc.metadata = d.metadata;
       write_store(path, sc, encode_options(opts));
     } else if (ext == ".binary") {
-      if (d.isotropic && d.isotropic->is_merl_layout())
+      if (d.isotropic && d.isotropic->is_merl_layout()) {
         write_merl(path, *d.isotropic);
-      else
-        write_merl(path, bin_to_merl(d.to_samples()));
+      } else {
+        const SampleSet samples = d.to_samples();
+        if (samples.size() == 0)
+          throw Error("no samples to tabulate: a MERL file of them would hold no valid cell");
+        const IsotropicTable t = bin_to_merl(samples);
+        if (opts.notes) {
+          std::size_t cells = 0;
+          for (double v : t.values[0]) cells += cell_valid(v);
+          opts.notes->push_back(std::to_string(samples.size()) +
+                                " scattered samples averaged into " + std::to_string(cells) +
+                                " MERL cells (read back at the cell centres)");
+          if (samples.channel_count() == 1)
+            opts.notes->push_back("channel " + samples.channels()[0].name +
+                                  " written as R, G and B (MERL files hold RGB)");
+        }
+        write_merl(path, t);
+      }
     } else if (ext == ".csv") {
       write_csv(path, d.to_samples());
     } else {

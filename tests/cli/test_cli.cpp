@@ -343,3 +343,27 @@ TEST_F(Cli, AFailedWriteLeavesTheEarlierFile) {
     EXPECT_EQ(e.path().filename().string().find(".partial-"), std::string::npos) << e.path();
   EXPECT_EQ(slurp(path("p.json")), before);
 }
+
+TEST_F(Cli, ConvertToMerlSaysWhatItChanged) {
+  write("one.csv", "theta_i,phi_i,theta_o,phi_o,P\n20,0,25,180,0.3\n30,0,35,180,0.2\n");
+  const Result r = gonio({"convert", "one.csv", "one.binary"});
+  ASSERT_EQ(r.status, 0) << r.err;
+  EXPECT_NE(r.err.find("2 scattered samples averaged into 2 MERL cells"), std::string::npos)
+      << r.err;
+  EXPECT_NE(r.err.find("channel P written as R, G and B"), std::string::npos) << r.err;
+  write("none.csv", "theta_i,phi_i,theta_o,phi_o,P\n");
+  const Result n = gonio({"convert", "none.csv", "none.binary"});
+  EXPECT_EQ(n.status, 1);
+  EXPECT_NE(n.err.find("no samples to tabulate"), std::string::npos) << n.err;
+  EXPECT_FALSE(fs::exists(path("none.binary")));
+}
+
+TEST_F(Cli, ConvertTakesUpperCaseExtensionsAndChecksThePrecisionRange) {
+  write("a.csv", "theta_i,phi_i,theta_o,phi_o,P\n20,0,25,180,0.3\n");
+  const Result up = gonio({"convert", "a.csv", "A.EXR"});
+  ASSERT_EQ(up.status, 0) << up.err;
+  EXPECT_EQ(gonio({"info", "A.EXR"}).status, 0);
+  const Result fine = gonio({"convert", "a.csv", "b.exr", "--precision", "1e-9"});
+  EXPECT_EQ(fine.status, 2);
+  EXPECT_NE(fine.err.find("[1e-7, 0.5]"), std::string::npos) << fine.err;
+}

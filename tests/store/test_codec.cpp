@@ -122,8 +122,17 @@ TEST(Codec, SamplesRoundTripWithinPrecision) {
     }
     EncodeOptions o;
     o.angle_step = 1e-5;
-    const SampleSet b = decode_samples(encode_samples(s, o), "mem");
+    PrecisionInfo info;
+    const SampleSet b = decode_samples(encode_samples(s, o, &info), "mem");
     ASSERT_EQ(b.size(), s.size());
+    // The kept sigma lies within the reported precision of the input's, below it.
+    const double sp = with_sigma ? info["sigma_relative_precision"].get<double>() : 0.0;
+    for (std::size_t i = 0; i < s.size() && with_sigma; ++i)
+      for (int c = 0; c < 3; ++c) {
+        const double a = s.sigma(c)[i], k = b.sigma(c)[i];
+        EXPECT_LE(k, a) << i;
+        EXPECT_GE(k, a * (1 - sp)) << i;
+      }
     EXPECT_TRUE(b.allow_negative());
     EXPECT_EQ(b.has_sigma(), with_sigma);
     for (std::size_t i = 0; i < s.size(); ++i) {

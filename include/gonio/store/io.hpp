@@ -7,6 +7,7 @@
 #include <nlohmann/json.hpp>
 #include <optional>
 #include <string>
+#include <vector>
 
 #include "gonio/core/samples.hpp"
 #include "gonio/store/table.hpp"
@@ -25,6 +26,9 @@ struct WriteOptions {
   std::optional<double> precision;
   // Quantisation step of sample angles in radians (store encoding).
   std::optional<double> angle_step;
+  // When set, receives what the writer changed on the way (scattered samples averaged into MERL
+  // cells, a channel repeated as R, G and B) for the caller to show.
+  std::vector<std::string>* notes = nullptr;
 };
 
 SampleSet read_samples(const std::filesystem::path& path);
@@ -46,6 +50,8 @@ struct Dataset {
 Dataset read_dataset(const std::filesystem::path& path);
 // Writes by extension: .exr keeps every part, .binary needs (or bins into) a MERL table, .csv
 // writes samples.
+// A path's extension in lower case (the writers take OUT.EXR as OUT.exr).
+std::string lower_extension(const std::filesystem::path& path);
 void write_dataset(const std::filesystem::path& path, const Dataset& data,
                    const WriteOptions& opts = {});
 
