@@ -249,7 +249,7 @@ void register_demo(CLI::App& app) {
   demo->add_option("--out", args->out, "output folder (default demo-out)");
   demo->add_option("--material", args->material, "built-in material: plastic, glossy or matte");
   demo->add_option("--plan", args->plan, "plan SPEC (default isogrid:5)");
-  demo->add_option("--seed", args->seed, "simulation seed");
+  demo->add_option("--seed", args->seed, "simulation seed")->check(whole_number());
   demo->add_flag("-q,--quiet", args->quiet, "no progress bar");
   demo->callback([args] { run_demo(*args); });
 }

@@ -17,16 +17,17 @@ void register_device_commands(CLI::App& app) {
     list_devices(bus, std::cout, std::cerr);
   });
 
-  auto* stage = app.add_subcommand("stage", "Drive one APT motion stage: info|home|move DEG|status");
+  auto* stage =
+      app.add_subcommand("stage", "Drive one APT motion stage: info|home|move DEG|status");
   auto command = std::make_shared<StageCommand>();
   auto degrees = std::make_shared<std::vector<double>>();
   auto timeout_s = std::make_shared<double>(120);
-  stage->add_option("--serial", command->serial, "USB serial number of the controller")
-      ->required();
+  stage->add_option("--serial", command->serial, "USB serial number of the controller")->required();
   stage->add_option("--model", command->stage_model, "stage model (K10CR1, PRM1-Z8, NR360)")
       ->capture_default_str();
   stage->add_option("--timeout", *timeout_s, "seconds to wait for a move or homing")
-      ->capture_default_str();
+      ->capture_default_str()
+      ->check(finite_in(0.001, 86400, "a number of seconds from 0.001 to 86400"));
   stage->add_option("action", command->action, "info, home, move or status")->required();
   stage->add_option("degrees", *degrees, "target angle in degrees (move)");
   stage->callback([command, degrees, timeout_s] {

@@ -171,7 +171,9 @@ void register_fit(CLI::App& app) {
                   "FIT.json to write (with several DATA files: the output directory)");
   cmd->add_option("--out-dir", args->out_dir, "Output directory, one <stem>.fit.json per DATA");
   cmd->add_flag("--json", args->json, "Also print the result as JSON on stdout");
-  cmd->add_option("--threads", args->threads, "Threads (0: all cores)")->capture_default_str();
+  cmd->add_option("--threads", args->threads, "Threads (0: all cores)")
+      ->capture_default_str()
+      ->check(CLI::Range(0, 1024));
   cmd->callback([args] { run_fit(*args); });
 }
 

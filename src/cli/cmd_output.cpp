@@ -2,6 +2,7 @@
 // image), `plot` (slices of data against a fit) and `report` (one self-contained HTML page).
 #include <algorithm>
 #include <cctype>
+#include <cmath>
 #include <filesystem>
 #include <initializer_list>
 #include <iostream>
@@ -107,6 +108,12 @@ void register_render(CLI::App& app) {
   cmd->add_flag("--floor", a->floor, "put a grey floor under the object");
   cmd->callback([a] {
     if (a->size < 8 || a->size > 8192) throw UsageError("--size must be between 8 and 8192");
+    if (!(a->ambient >= 0 && std::isfinite(a->ambient)))
+      throw UsageError("--ambient must be a finite number >= 0");
+    if (!(a->exposure > 0 && std::isfinite(a->exposure)))
+      throw UsageError("--exposure must be a finite number > 0");
+    if (!std::isfinite(a->yaw) || !std::isfinite(a->pitch))
+      throw UsageError("--yaw and --pitch must be finite numbers of degrees");
     require_extension(a->out, {".png", ".exr"}, "image");
     RenderOptions o;
     o.width = o.height = a->size;
@@ -155,7 +162,12 @@ void register_plot(CLI::App& app) {
   cmd->add_option("-o,--output", a->out, "PLOT.svg or PLOT.png")->required();
   cmd->callback([a] {
     require_extension(a->out, {".svg", ".png"}, "plot");
+    if (a->angles.size() > kMaxPlotSlices)
+      throw UsageError("--theta-i: at most " + std::to_string(kMaxPlotSlices) + " slices");
+    for (double t : a->angles)
+      if (!(t >= 0 && t < 90)) throw UsageError("--theta-i: angles must lie in [0, 90) degrees");
     const SampleSet data = read_samples(a->data);
+    if (data.size() == 0) throw Error(a->data + ": no samples to plot");
     BrdfPtr fit;
     if (!a->fit.empty()) fit = make_brdf(read_material(a->fit));
     PlotOptions po;
@@ -198,13 +210,20 @@ void register_report(CLI::App& app) {
     ReportInputs in;
     fs::path data_path = a->input;
     if (fs::is_directory(data_path)) {
+      if (!fs::is_regular_file(data_path / "session.json"))
+        throw Error(data_path.string() +
+                    ": not a gonio session folder (no session.json); give a sample file instead");
       in.session = session_facts(data_path);
       in.title = "gonio report: session " + data_path.filename().string();
       const auto found = session_data(data_path);
-      if (found)
+      if (found) {
         data_path = *found;
-      else
+      } else {
+        std::cerr << "report: note: " << a->input
+                  << " holds no packed samples (run gonio pack on it): the page shows no "
+                     "measurements\n";
         data_path.clear();
+      }
     } else {
       in.title = "gonio report: " + data_path.filename().string();
     }

@@ -25,7 +25,7 @@ void register_sensor_command(CLI::App& app) {
                   "Channels of the meter (default: enough for --channel)")
       ->check(CLI::Range(1, 16));
   cmd->add_option("--wavelength", *wavelength, "Set the correction wavelength first, nm")
-      ->check(CLI::PositiveNumber);
+      ->check(finite_in(1, 1e6, "a wavelength in nm, from 1 to 1e6"));
   cmd->add_option("--count", options->count, "Readings to take for `read`")
       ->check(CLI::Range(1, 100000));
   cmd->add_option("--timeout-ms", *timeout_ms, "USB transfer timeout")

@@ -61,10 +61,11 @@ void register_synth(CLI::App& app) {
   cmd->add_option("-o,--output", args->output, "output sample file (.csv, ...)")->required();
   cmd->add_option("--noise", args->noise,
                   "relative Gaussian noise REL; sigma = sqrt((REL f_r)^2 + floor^2)")
-      ->check(CLI::NonNegativeNumber);
+      ->check(finite_in(0, 1e6, "a finite number >= 0"));
   cmd->add_option("--floor", args->floor, "additive noise floor in 1/sr (default 0.01 * REL)")
-      ->check(CLI::NonNegativeNumber);
-  cmd->add_option("--seed", args->seed, "seed of the noise and of random plans (default 0)");
+      ->check(finite_in(0, 1e30, "a finite number >= 0"));
+  cmd->add_option("--seed", args->seed, "seed of the noise and of random plans (default 0)")
+      ->check(whole_number());
   cmd->callback([args] { run_synth(*args); });
 }
 

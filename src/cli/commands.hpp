@@ -2,8 +2,40 @@
 #pragma once
 
 #include <CLI/CLI.hpp>
+#include <cmath>
+#include <string>
 
 namespace gonio::cli {
+
+// Option checks that CLI11's own leave open: NaN passes its number ranges (and their messages
+// print the largest double in full), and "-5" parses as a huge unsigned value.
+// A finite decimal number in [lo, hi]; `what` completes "must be ...".
+inline CLI::Validator finite_in(double lo, double hi, const std::string& what) {
+  return CLI::Validator(
+      [lo, hi, what](std::string& s) -> std::string {
+        double v = 0;
+        std::size_t used = 0;
+        try {
+          v = std::stod(s, &used);
+        } catch (const std::exception&) {
+          used = 0;
+        }
+        if (used == 0 || used != s.size() || !std::isfinite(v) || v < lo || v > hi)
+          return "must be " + what + ", got '" + s + "'";
+        return {};
+      },
+      "NUMBER");
+}
+// A whole number written with digits only (no sign).
+inline CLI::Validator whole_number() {
+  return CLI::Validator(
+      [](std::string& s) -> std::string {
+        if (s.empty() || s.find_first_not_of("0123456789") != std::string::npos)
+          return "must be a whole number >= 0, got '" + s + "'";
+        return {};
+      },
+      "UINT");
+}
 
 void register_synth(CLI::App& app);                 // cmd_synth.cpp: synth
 void register_fit(CLI::App& app);                   // cmd_fit.cpp: fit

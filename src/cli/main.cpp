@@ -2,7 +2,10 @@
 // codes (0 success, 1 a failure the user can act on, 2 bad usage).
 #include <CLI/CLI.hpp>
 #include <exception>
+#include <filesystem>
 #include <iostream>
+#include <new>
+#include <string>
 
 #include "commands.hpp"
 #include "gonio/core/error.hpp"
@@ -24,6 +27,16 @@ int main(int argc, char** argv) {
   register_output_commands(app);
   register_demo(app);
 
+  // A first word that names no sub-command is reported as such (CLI11 would only say that one is
+  // required).
+  if (argc > 1 && argv[1][0] != '-') {
+    bool known = false;
+    for (const CLI::App* sub : app.get_subcommands({})) known = known || sub->check_name(argv[1]);
+    if (!known) {
+      std::cerr << "gonio: unknown command '" << argv[1] << "' (gonio --help lists them)\n";
+      return 2;
+    }
+  }
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
@@ -34,6 +47,12 @@ int main(int argc, char** argv) {
     return 2;
   } catch (const gonio::Error& e) {
     std::cerr << "gonio: " << e.what() << "\n";
+    return 1;
+  } catch (const std::filesystem::filesystem_error& e) {
+    std::cerr << "gonio: " << e.what() << "\n";  // names the path and the system's reason
+    return 1;
+  } catch (const std::bad_alloc&) {
+    std::cerr << "gonio: out of memory\n";
     return 1;
   } catch (const std::exception& e) {
     std::cerr << "gonio: internal error: " << e.what() << "\n";

@@ -24,19 +24,23 @@ std::string channel_colour(const Channel& c, std::size_t i) {
   if (c.name == "R") return "#d62728";
   if (c.name == "G") return "#2ca02c";
   if (c.name == "B") return "#1f77b4";
-  static const char* palette[] = {"#444444", "#9467bd", "#ff7f0e", "#8c564b", "#e377c2",
-                                  "#17becf"};
+  static const char* palette[] = {"#444444", "#9467bd", "#ff7f0e", "#8c564b", "#e377c2", "#17becf"};
   return palette[i % 6];
 }
 
 std::string escape(std::string_view s) {
   std::string o;
   for (char c : s) {
-    if (c == '<') o += "&lt;";
-    else if (c == '>') o += "&gt;";
-    else if (c == '&') o += "&amp;";
-    else if (c == '"') o += "&quot;";
-    else o += c;
+    if (c == '<')
+      o += "&lt;";
+    else if (c == '>')
+      o += "&gt;";
+    else if (c == '&')
+      o += "&amp;";
+    else if (c == '"')
+      o += "&quot;";
+    else
+      o += c;
   }
   return o;
 }
@@ -69,8 +73,8 @@ std::array<std::uint8_t, 3> ramp(double t) {
   const double f = t - i;
   std::array<std::uint8_t, 3> c;
   for (int k = 0; k < 3; ++k)
-    c[static_cast<std::size_t>(k)] = static_cast<std::uint8_t>(
-        std::lround(stops[i][k] * (1 - f) + stops[i + 1][k] * f));
+    c[static_cast<std::size_t>(k)] =
+        static_cast<std::uint8_t>(std::lround(stops[i][k] * (1 - f) + stops[i + 1][k] * f));
   return c;
 }
 
@@ -114,7 +118,7 @@ std::string plot_svg(const SampleSet& data, const Brdf* fit, const PlotOptions& 
     if (angles.empty()) angles = {0, 30, 45, 60};
     std::sort(angles.begin(), angles.end());
   }
-  if (angles.size() > 6) angles.resize(6);
+  if (angles.size() > kMaxPlotSlices) angles.resize(kMaxPlotSlices);
   sum.incidence_deg = angles;
 
   // Slices of the data.
@@ -177,8 +181,7 @@ std::string plot_svg(const SampleSet& data, const Brdf* fit, const PlotOptions& 
   const int H = heat_top + heat + 90;
   std::ostringstream os;
   os << "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"" << W << "\" height=\"" << H
-     << "\" viewBox=\"0 0 " << W << ' ' << H
-     << "\" font-family=\"sans-serif\" font-size=\"12\">\n";
+     << "\" viewBox=\"0 0 " << W << ' ' << H << "\" font-family=\"sans-serif\" font-size=\"12\">\n";
   os << "<rect width=\"" << W << "\" height=\"" << H << "\" fill=\"#ffffff\"/>\n";
   os << "<text x=\"20\" y=\"28\" font-size=\"18\">" << escape(opts.title)
      << ": in-plane slices (radius log10 f_r, 1/sr)</text>\n";
@@ -220,8 +223,8 @@ std::string plot_svg(const SampleSet& data, const Brdf* fit, const PlotOptions& 
        << f2(cy - (R + 12) * std::cos(ti)) << "\" x2=\"" << f2(cx - (R - 10) * std::sin(ti))
        << "\" y2=\"" << f2(cy - (R - 10) * std::cos(ti))
        << "\" stroke=\"#000\" stroke-width=\"2\"/>\n";
-    os << "<text x=\"" << f2(cx - 40) << "\" y=\"" << f2(cy + 16) << "\">theta_i = "
-       << angles[s] << "&#176; (" << slices[s].size() << " pts)</text>\n";
+    os << "<text x=\"" << f2(cx - 40) << "\" y=\"" << f2(cy + 16) << "\">theta_i = " << angles[s]
+       << "&#176; (" << slices[s].size() << " pts)</text>\n";
     // Fitted curves.
     if (fit)
       for (std::size_t c = 0; c < nc; ++c) {
@@ -245,13 +248,13 @@ std::string plot_svg(const SampleSet& data, const Brdf* fit, const PlotOptions& 
         if (data.has_sigma()) {
           const double sg = data.sigma(c)[p.index];
           const double r0 = radius(v - sg), r1 = radius(v + sg);
-          os << "<line class=\"sigma\" x1=\"" << f2(cx + r0 * sa) << "\" y1=\""
-             << f2(cy - r0 * ca) << "\" x2=\"" << f2(cx + r1 * sa) << "\" y2=\""
-             << f2(cy - r1 * ca) << "\" stroke=\"" << col << "\" stroke-opacity=\"0.6\"/>";
+          os << "<line class=\"sigma\" x1=\"" << f2(cx + r0 * sa) << "\" y1=\"" << f2(cy - r0 * ca)
+             << "\" x2=\"" << f2(cx + r1 * sa) << "\" y2=\"" << f2(cy - r1 * ca) << "\" stroke=\""
+             << col << "\" stroke-opacity=\"0.6\"/>";
         }
         const double r = radius(v);
-        os << "<circle class=\"measured\" cx=\"" << f2(cx + r * sa) << "\" cy=\""
-           << f2(cy - r * ca) << "\" r=\"2\" fill=\"" << col << "\"/>";
+        os << "<circle class=\"measured\" cx=\"" << f2(cx + r * sa) << "\" cy=\"" << f2(cy - r * ca)
+           << "\" r=\"2\" fill=\"" << col << "\"/>";
       }
       os << "\n";
     }
@@ -280,7 +283,8 @@ std::string plot_svg(const SampleSet& data, const Brdf* fit, const PlotOptions& 
       const double val = value_of(k);
       std::array<std::uint8_t, 3> c = {235, 235, 235};
       if (val > 0) c = ramp((std::log10(val) - lmin) / (lmax - lmin));
-      for (int j = 0; j < 3; ++j) px[static_cast<std::size_t>(3 * k + j)] = c[static_cast<std::size_t>(j)];
+      for (int j = 0; j < 3; ++j)
+        px[static_cast<std::size_t>(3 * k + j)] = c[static_cast<std::size_t>(j)];
     }
     return data_uri("image/png", encode_png_rgb8(NB, NB, px));
   };
@@ -322,7 +326,8 @@ std::string plot_svg(const SampleSet& data, const Brdf* fit, const PlotOptions& 
     }
     os << "<text x=\"" << x0 + heat / 2 - 40 << "\" y=\"" << heat_top + heat + 30
        << "\">theta_h (deg)</text>";
-    os << "<text x=\"" << x0 - 40 << "\" y=\"" << heat_top - 22 << "\" font-size=\"10\">theta_d</text>\n";
+    os << "<text x=\"" << x0 - 40 << "\" y=\"" << heat_top - 22
+       << "\" font-size=\"10\">theta_d</text>\n";
     os << "</g>\n";
   }
   // Colour bar.
@@ -334,8 +339,7 @@ std::string plot_svg(const SampleSet& data, const Brdf* fit, const PlotOptions& 
        << ")\"/>";
   }
   os << "<text x=\"" << bx + 24 << "\" y=\"" << heat_top + 10 << "\">1e" << f2(lmax) << "</text>";
-  os << "<text x=\"" << bx + 24 << "\" y=\"" << heat_top + heat << "\">1e" << f2(lmin)
-     << "</text>";
+  os << "<text x=\"" << bx + 24 << "\" y=\"" << heat_top + heat << "\">1e" << f2(lmin) << "</text>";
   os << "<text x=\"" << bx << "\" y=\"" << heat_top + heat + 30 << "\">f_r (1/sr)</text>\n";
   os << "</svg>\n";
   if (summary) *summary = sum;

@@ -38,6 +38,13 @@ std::string to_string(Shading s) {
   return "unknown";
 }
 
+namespace {
+// A light gives light: a negative intensity is a typing error, not a light.
+void check_intensity(double intensity, const std::string& text) {
+  if (!(intensity >= 0)) throw UsageError("light '" + text + "': the intensity must be >= 0");
+}
+}  // namespace
+
 Light parse_light(std::string_view text) {
   const std::string t(text);
   const auto colon = t.find(':');
@@ -68,6 +75,7 @@ Light parse_light(std::string_view text) {
     PointLight p;
     p.position = Vec3(v[0], v[1], v[2]);
     p.intensity = v.size() > 3 ? v[3] : p.position.squaredNorm();
+    check_intensity(p.intensity, t);
     return p;
   }
   if (kind == "dir") {
@@ -76,6 +84,7 @@ Light parse_light(std::string_view text) {
     d.towards = Vec3(v[0], v[1], v[2]);
     if (!(d.towards.norm() > 0)) throw UsageError("light '" + t + "': zero direction");
     d.intensity = v.size() > 3 ? v[3] : 1.0;
+    check_intensity(d.intensity, t);
     return d;
   }
   if (kind == "area") {
@@ -86,6 +95,7 @@ Light parse_light(std::string_view text) {
     if (!(size > 0) || n < 1 || n > 32 || !(c.norm() > 0))
       throw UsageError("light '" + t + "': needs SIZE > 0, 1 <= N <= 32, a centre off the origin");
     const double intensity = v.size() > 5 ? v[5] : c.squaredNorm();
+    check_intensity(intensity, t);
     // A square facing the origin.
     const Vec3 w = -c.normalized();
     const Vec3 helper = std::abs(w.y()) < 0.9 ? Vec3::UnitY() : Vec3::UnitX();

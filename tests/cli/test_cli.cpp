@@ -367,3 +367,36 @@ TEST_F(Cli, ConvertTakesUpperCaseExtensionsAndChecksThePrecisionRange) {
   EXPECT_EQ(fine.status, 2);
   EXPECT_NE(fine.err.find("[1e-7, 0.5]"), std::string::npos) << fine.err;
 }
+
+TEST_F(Cli, NumbersThatMeanNothingAreUsageErrors) {
+  const std::string m = source_file("data_synthetic/plastic.json");
+  const std::string d = source_file("data_synthetic/plastic.csv");
+  const std::vector<std::vector<std::string>> bad = {
+      {"synth", "--material", m, "--plan", "random:5", "-o", "x.csv", "--noise", "nan"},
+      {"synth", "--material", m, "--plan", "random:5", "-o", "x.csv", "--floor", "nan"},
+      {"synth", "--material", m, "--plan", "random:5", "-o", "x.csv", "--seed", "-5"},
+      {"render", m, "-o", "x.png", "--exposure", "nan"},
+      {"render", m, "-o", "x.png", "--ambient", "-1"},
+      {"render", m, "-o", "x.png", "--yaw", "nan"},
+      {"render", m, "-o", "x.png", "--light", "point:1,1,1,-5"},
+      {"plot", d, "-o", "x.svg", "--theta-i", "100"},
+      {"plot", d, "-o", "x.svg", "--theta-i", "0,10,20,30,40,50,60"},
+      {"fit", d, "--model", "phong", "-o", "f.json", "--threads", "-1"},
+      {"bogus"},
+  };
+  for (const auto& args : bad) {
+    const Result r = gonio(args);
+    EXPECT_EQ(r.status, 2) << args[0] << " " << args.back() << ": " << r.err;
+  }
+  EXPECT_NE(gonio({"bogus"}).err.find("unknown command 'bogus'"), std::string::npos);
+  EXPECT_FALSE(fs::exists(path("x.csv")));
+  EXPECT_FALSE(fs::exists(path("x.png")));
+}
+
+TEST_F(Cli, ReportRefusesAFolderThatIsNoSession) {
+  fs::create_directories(path("empty"));
+  const Result r = gonio({"report", "empty", "-o", "r.html"});
+  EXPECT_EQ(r.status, 1);
+  EXPECT_NE(r.err.find("not a gonio session folder"), std::string::npos) << r.err;
+  EXPECT_FALSE(fs::exists(path("r.html")));
+}

@@ -13,6 +13,9 @@
 
 namespace gonio::output {
 
+// The most incidence slices a plot draws.
+inline constexpr std::size_t kMaxPlotSlices = 6;
+
 struct PlotOptions {
   // Incidence angles of the slices (degrees); empty: up to four chosen from the data.
   std::vector<double> incidence_deg;
