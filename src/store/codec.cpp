@@ -2244,18 +2244,20 @@ std::vector<uint8_t> encode_samples(const SampleSet& s, const EncodeOptions& opt
       if (s.has_sigma()) {
         const double sg = s.sigma(c)[i];
         if (!(sg >= 0.0) || !std::isfinite(sg)) throw Error("sample sigma negative or not finite");
-        if (sg == 0.0 || !(sg > 1e-300)) {
+        const int64_t sq =
+            sg > 1e-300 ? static_cast<int64_t>(std::floor(std::log(sg) / ls)) : int64_t{0};
+        const double step = std::exp(static_cast<double>(sq) * ls) * kSigmaStepFraction;
+        const double x = v / step;
+        // A sigma of 0, or one below the value's own double resolution: the value exactly (its
+        // sigma then reads back as 0).
+        if (sg == 0.0 || !(sg > 1e-300) || !(std::abs(x) < 9e15)) {
           enc.put(4, kExact);
           enc.put(4 + 4, std::bit_cast<uint64_t>(v));
           continue;
         }
         enc.put(4, kPositive);
-        const int64_t sq = static_cast<int64_t>(std::floor(std::log(sg) / ls));
         enc.put_signed(5, sq - prev_sq[c]);
         prev_sq[c] = sq;
-        const double step = std::exp(static_cast<double>(sq) * ls) * kSigmaStepFraction;
-        const double x = v / step;
-        if (!(std::abs(x) < 9e15)) throw Error("sample value too large for its sigma");
         enc.put_signed(6, std::llround(x));
         continue;
       }
@@ -2327,6 +2329,15 @@ SampleSet decode_samples(std::span<const uint8_t> data, const std::string& sourc
         prev_angle[a] = add(prev_angle[a], dec.get_signed(a));
         ang[a] = static_cast<double>(prev_angle[a]) * astep;
       }
+      // Polar angles were in [0, pi/2] before rounding to the step, azimuths in [-2 pi, 2 pi].
+      for (int a : {0, 2}) {
+        if (!(ang[a] >= -astep && ang[a] <= kPi / 2 + astep))
+          throw CorruptData("sample polar angle out of range");
+        ang[a] = std::clamp(ang[a], 0.0, kPi / 2);
+      }
+      for (int a : {1, 3})
+        if (!(std::abs(ang[a]) <= 2 * kPi + astep))
+          throw CorruptData("sample azimuth out of range");
       s.set_direction(i, {ang[0], ang[1], ang[2], ang[3]});
       int64_t q_prev_channel = 0;
       for (std::size_t c = 0; c < nc; ++c) {

@@ -29,6 +29,10 @@ std::string to_string(SampleFormat f) {
 }
 
 SampleFormat detect_format(const std::filesystem::path& path) {
+  // A folder, a pipe or a device is no data file (reading a pipe would wait for a writer).
+  std::error_code ec;
+  if (std::filesystem::exists(path, ec) && !std::filesystem::is_regular_file(path, ec))
+    throw Error(path.string() + ": not a regular file");
   std::ifstream in(path, std::ios::binary);
   if (!in) throw Error(path.string() + ": cannot open file");
   std::vector<uint8_t> head(4096);

@@ -193,6 +193,19 @@ void expect_corruption_handled(const std::vector<uint8_t>& good, const Isotropic
 
 }  // namespace
 
+TEST(Codec, ASigmaBelowTheValuesResolutionKeepsTheValueExactly) {
+  SampleSet s(rgb_channels(), true);
+  const std::vector<double> v = {0.5, 0.25, 1e300}, sg = {1e-20, 0.01, 1e-10};
+  s.push_back({0.3, 0.0, 0.4, kPi}, v, sg);
+  const SampleSet b = decode_samples(encode_samples(s, {}), "mem");
+  ASSERT_EQ(b.size(), 1u);
+  EXPECT_EQ(b.value(0)[0], 0.5);  // exact, its sigma below what a double resolves
+  EXPECT_EQ(b.sigma(0)[0], 0.0);
+  EXPECT_EQ(b.value(2)[0], 1e300);
+  EXPECT_LE(std::abs(b.value(1)[0] - 0.25), 0.01 / 8);
+  EXPECT_GT(b.sigma(1)[0], 0.0);
+}
+
 TEST(Codec, CorruptPayloadsGiveErrorsNotCrashes) {
   const IsotropicTable t = test::glossy_table(6, 8, 12);
   const auto good = encode_table(t, {});
