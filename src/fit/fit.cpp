@@ -28,6 +28,9 @@ namespace {
 
 constexpr std::size_t kSubsampleSize = 16384;
 constexpr double kInf = std::numeric_limits<double>::infinity();
+// A reduced chi-square above this says the model misses the data: for the sample counts of a
+// measurement (hundreds and more) one that fits stays within a few tenths of 1.
+constexpr double kPoorFitChi2 = 3.0;
 
 std::string fmt(double v) {
   std::ostringstream os;
@@ -334,6 +337,17 @@ FitResult fit_phong(const SampleSet& data, const FitOptions& opts) {
   if (m <= P)
     warnings.push_back("only " + std::to_string(m) + " residual(s) for " + std::to_string(P) +
                        " parameters: the fit is underdetermined and its uncertainty unknown");
+  // Residuals in units of sigma (the plain sigma-weighted loss): their mean square should be
+  // near 1 when the model describes the data; far above it, the model misses the material.
+  double reduced_chi2 = std::numeric_limits<double>::quiet_NaN();
+  if (sigma_weighted && !opts.robust && m > P) {
+    reduced_chi2 = 2.0 * ne.cost / static_cast<double>(m - P);
+    if (reduced_chi2 > kPoorFitChi2)
+      warnings.push_back("the model misses the data by more than its sigma (reduced chi-square " +
+                         fmt(reduced_chi2) +
+                         ", about 1 expected): it does not describe this material well, and the "
+                         "uncertainties, which assume it does, are too small");
+  }
   // Losses that do not weight by sigma (log, cbrt) on data with sigma: the sandwich covariance
   // with the noise each residual inherits from sigma, since that noise varies from sample to
   // sample and a single residual variance would misstate it.
@@ -422,6 +436,7 @@ FitResult fit_phong(const SampleSet& data, const FitOptions& opts) {
   r.info.extra["max_theta_deg"] = opts.max_theta_deg;
   r.info.extra["robust"] = opts.robust ? nlohmann::json(to_string(*opts.robust)) : nlohmann::json();
   r.info.extra["sigma_weighted"] = sigma_weighted;
+  if (std::isfinite(reduced_chi2)) r.info.extra["reduced_chi_square"] = reduced_chi2;
   r.info.extra["stddev_from"] = sigma_weighted ? "sigma"
                                 : meat         ? "sigma propagated through the loss"
                                                : "residual variance";

@@ -93,3 +93,34 @@ TEST(FitUncertainty, CorrelationMatrixIsValid) {
 
 }  // namespace
 }  // namespace gonio
+
+namespace gonio {
+namespace {
+
+// The fit's reduced chi-square: near 1 on data the model describes; far above it, and a
+// warning, when the data come from another variant of the model.
+TEST(FitUncertainty, ReducedChiSquareFlagsAModelThatMissesTheData) {
+  const PhongModel truth = test::phong(PhongVariant::Normalized, {0.0, 0.0, 0.0},
+                                       {0.05, 0.04, 0.03}, {0.6, 0.5, 0.4}, {200});
+  const SampleSet data =
+      test::phong_samples(test::random_plan(test::scaled(2000), 5), truth, 0.01, 17, true);
+  FitOptions o;
+  o.print_warnings = false;
+  o.threads = 1;
+  const auto has_warning = [](const FitResult& r) {
+    for (const auto& w : r.info.warnings)
+      if (w.find("reduced chi-square") != std::string::npos) return true;
+    return false;
+  };
+  o.variant = PhongVariant::Normalized;
+  const FitResult right = fit_phong(data, o);
+  EXPECT_NEAR(right.info.extra["reduced_chi_square"].get<double>(), 1.0, 0.15);
+  EXPECT_FALSE(has_warning(right));
+  o.variant = PhongVariant::Classic;
+  const FitResult wrong = fit_phong(data, o);
+  EXPECT_GT(wrong.info.extra["reduced_chi_square"].get<double>(), 3.0);
+  EXPECT_TRUE(has_warning(wrong));
+}
+
+}  // namespace
+}  // namespace gonio
