@@ -110,6 +110,16 @@ Calibration measure_calibration(Radiometer& meter, int channel_count, Calibratio
   if (channel_count < 1) throw Error("calibration needs at least one meter channel");
   if (opts.dark_readings < 2 || opts.reference_readings < 2)
     throw Error("calibration needs at least two dark and two reference readings");
+  if (opts.method == CalibrationMethod::Relative &&
+      !(opts.reference_reflectance > 0 && opts.reference_reflectance <= 1))
+    throw Error("calibration: the reference reflectance must be in (0, 1] (got " +
+                std::to_string(opts.reference_reflectance) + ")");
+  // Checked before every reading: a reading takes tens of milliseconds on hardware, the whole
+  // procedure about half a minute.
+  auto check_stop = [&](const char* phase) {
+    if (opts.stop_requested && opts.stop_requested())
+      throw CalibrationInterrupted(std::string("calibration interrupted during the ") + phase);
+  };
   Calibration cal;
   cal.method = opts.method;
   cal.solid_angle_sr = opts.solid_angle_sr;
@@ -118,13 +128,16 @@ Calibration measure_calibration(Radiometer& meter, int channel_count, Calibratio
   cal.dark_drift_rel = opts.dark_drift_rel;
   cal.channels.resize(static_cast<std::size_t>(channel_count));
   std::uint64_t count = 0;
+  const char* phase = "dark readings";
   auto reading = [&](int channel) {
+    check_stop(phase);
     if (opts.before_reading) opts.before_reading(count);
     ++count;
     return meter.read_power(channel);
   };
 
   // Darks, one per range the meter offers among the requested ones.
+  check_stop(phase);
   fixture.set_shutter(false);
   for (int c = 0; c < channel_count; ++c) {
     auto& ch = cal.channels[static_cast<std::size_t>(c)];
@@ -153,6 +166,9 @@ Calibration measure_calibration(Radiometer& meter, int channel_count, Calibratio
   // range starts there; a beam just above a range's nominal full scale (1 mW on the 1 mW range
   // plus the dark) is still read on that range when the meter does not report it over range,
   // with the range's read noise instead of ten times more on the next one.
+  phase = "reference readings";
+  check_stop(phase);
+  fixture.select_reference(opts.method, opts.reference_reflectance);
   fixture.set_target(CalibrationFixture::Target::Reference);
   fixture.set_shutter(true);
   for (int c = 0; c < channel_count; ++c) {

@@ -1,4 +1,5 @@
-// Parsing of device URIs (sim[:k=v,...], usb[:rig=RIG.json]) and of the simulated fault list.
+// Parsing of device URIs (sim[:k=v,...], usb[:rig=RIG.json]) with the accepted range of every
+// simulator option, and of the simulated fault list.
 #include <charconv>
 #include <cmath>
 #include <set>
@@ -20,7 +21,60 @@ std::uint64_t parse_count(const std::string& s, const std::string& what) {
   return v;
 }
 
+// The numeric options of a sim URI and what each accepts.
+struct SimNumberOption {
+  const char* key;
+  double min, max;
+  bool whole;
+  const char* range;  // as the message states it
+};
+
+// noise: a scale of the detector noise model, up to read noise of 20% of the range (beyond that
+// a reading is noise alone). drift: over a long session (10^4 s) at most the largest meter range
+// (10 mW). stray: a fraction of the source power.
+constexpr SimNumberOption kSimNumberOptions[] = {
+    {"noise", 0.0, 1000.0, false, "a number from 0 to 1000"},
+    {"seed", 0.0, 9.0e15, true, "a whole number from 0 to 9e15"},
+    {"drift", -1e-6, 1e-6, false, "a number of W/s from -1e-6 to 1e-6"},
+    {"stray", 0.0, 1.0, false, "a fraction from 0 to 1"},
+};
+
+const SimNumberOption* sim_number_option(const std::string& key) {
+  for (const auto& o : kSimNumberOptions)
+    if (key == o.key) return &o;
+  return nullptr;
+}
+
+double check_sim_number(const std::string& uri_text, const SimNumberOption& o,
+                        const std::string& value) {
+  double v = 0;
+  bool ok = false;
+  try {
+    std::size_t used = 0;
+    v = std::stod(value, &used);
+    ok = used == value.size() && std::isfinite(v);
+  } catch (const std::exception&) {
+    ok = false;
+  }
+  const std::string wanted = std::string(o.key) + " must be " + o.range;
+  if (!ok)
+    throw UsageError("device '" + uri_text + "': " + o.key + " '" + value +
+                     "' is not a finite number (" + wanted + ")");
+  if (v < o.min || v > o.max || (o.whole && v != std::floor(v)))
+    throw UsageError("device '" + uri_text + "': " + o.key + " '" + value + "' is out of range (" +
+                     wanted + ")");
+  return v;
+}
+
 }  // namespace
+
+double sim_uri_number(const DeviceUri& uri, const std::string& key, double fallback) {
+  const SimNumberOption* o = sim_number_option(key);
+  if (!o) throw Error("device '" + uri.text + "': '" + key + "' is not a numeric sim option");
+  const auto it = uri.params.find(key);
+  if (it == uri.params.end()) return fallback;
+  return check_sim_number(uri.text, *o, it->second);
+}
 
 DeviceUri parse_device_uri(const std::string& text) {
   DeviceUri uri;
@@ -50,7 +104,20 @@ DeviceUri parse_device_uri(const std::string& text) {
       throw UsageError("device '" + text + "': unknown key '" + key + "' (known: " + keys + ")");
     }
     if (uri.params.count(key)) throw UsageError("device '" + text + "': '" + key + "' given twice");
-    uri.params[key] = item.substr(eq + 1);
+    const std::string value = item.substr(eq + 1);
+    if (uri.scheme == "sim") {
+      // Every value is checked here, before anything is opened or created.
+      if (const SimNumberOption* o = sim_number_option(key)) {
+        (void)check_sim_number(text, *o, value);
+      } else if (key == "faults") {
+        try {
+          (void)parse_sim_faults(value);
+        } catch (const UsageError& e) {
+          throw UsageError("device '" + text + "': " + e.what());
+        }
+      }
+    }
+    uri.params[key] = value;
     if (comma == std::string::npos) break;
     pos = comma + 1;
   }

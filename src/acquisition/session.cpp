@@ -134,6 +134,12 @@ struct SessionStop {
   std::string message;
 };
 
+// Ends a run at a stop request before its first sample (homing, calibration); `phase` says where
+// ("during calibration").
+struct SetupInterrupted {
+  std::string phase;
+};
+
 bool is_saturation(const DeviceError& e) {
   return e.kind() == DeviceError::Kind::Other &&
          std::string(e.what()).find("saturat") != std::string::npos;
@@ -484,6 +490,7 @@ void Acquisition::open_devices() {
     const Axis axis = static_cast<Axis>(i);
     MotionStage* st = dev_.stages[static_cast<std::size_t>(i)].get();
     if (!st) continue;
+    if (stop_requested(1)) throw SetupInterrupted{"while homing the axes"};
     const AxisConfig& cfg = rig_.axis(axis);
     const std::string label = axis_label(axis);
     auto reopen = [this, st, axis] { reopen_stage(axis, *st); };
@@ -535,9 +542,15 @@ void Acquisition::calibrate_or_load() {
     if (dev_.before_reading) dev_.before_reading(kCalibrationSample, count);
     ++count;
   };
+  co.stop_requested = [this] { return stop_requested(1); };
   policy_->sample = kCalibrationSample;
-  const Calibration measured =
-      measure_calibration(*meter_, static_cast<int>(channels_.size()), *dev_.fixture, co);
+  Calibration measured;
+  try {
+    measured = measure_calibration(*meter_, static_cast<int>(channels_.size()), *dev_.fixture, co);
+  } catch (const CalibrationInterrupted&) {
+    meter_->before_reading = nullptr;
+    throw SetupInterrupted{"during calibration"};
+  }
   meter_->before_reading = nullptr;
   write_file_atomic(paths_.calibration(), to_json(measured).dump(1) + "\n");
   // Use the stored form, as a resumed session will.
@@ -903,6 +916,14 @@ SessionResult Acquisition::run() {
                        std::to_string(reachable) + " samples; continue with --resume";
       log_->write("interrupted", result.message);
     }
+  } catch (const SetupInterrupted& stop) {
+    if (writer_) writer_->sync();
+    result.outcome = SessionOutcome::Interrupted;
+    sum.outcome = "interrupted";
+    result.message = "interrupted " + stop.phase + ", before the first sample of this run; " +
+                     std::to_string(measured) + " of " + std::to_string(reachable) +
+                     " samples are in the journal; continue with --resume";
+    log_->write("interrupted", result.message);
   } catch (const DeviceError& e) {
     stop_all_axes();
     if (writer_) writer_->sync();

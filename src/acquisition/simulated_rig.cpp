@@ -91,19 +91,36 @@ class DiffuseReference final : public Brdf {
   double rho_;
 };
 
-// The bench's shutter and target, as the calibration procedure drives them.
+// The bench's shutter and target, as the calibration procedure drives them. The reference is
+// the one the procedure selects: the direct beam (absolute method, also when nothing was
+// selected) or a diffuse reference of the declared reflectance (relative method).
 class SimFixture final : public CalibrationFixture {
  public:
-  SimFixture(std::shared_ptr<OpticalBench> bench, BrdfPtr sample, BrdfPtr reference)
-      : bench_(std::move(bench)), sample_(std::move(sample)), reference_(std::move(reference)) {}
+  SimFixture(std::shared_ptr<OpticalBench> bench, BrdfPtr sample, double detector_solid_angle_sr)
+      : bench_(std::move(bench)),
+        sample_(std::move(sample)),
+        solid_angle_sr_(detector_solid_angle_sr),
+        reference_(std::make_shared<DirectBeam>(sample_->channels(), solid_angle_sr_)) {}
   void set_shutter(bool open) override { bench_->set_shutter_open(open); }
   void set_target(Target t) override {
     bench_->set_sample(t == Target::Reference ? reference_ : sample_);
   }
+  void select_reference(CalibrationMethod method, double reflectance) override {
+    if (method == CalibrationMethod::Absolute) {
+      reference_ = std::make_shared<DirectBeam>(sample_->channels(), solid_angle_sr_);
+      return;
+    }
+    if (!(reflectance > 0 && reflectance <= 1))
+      throw Error("simulated rig: the diffuse reference's reflectance must be in (0, 1] (got " +
+                  std::to_string(reflectance) + ")");
+    reference_ = std::make_shared<DiffuseReference>(sample_->channels(), reflectance);
+  }
 
  private:
   std::shared_ptr<OpticalBench> bench_;
-  BrdfPtr sample_, reference_;
+  BrdfPtr sample_;
+  double solid_angle_sr_;
+  BrdfPtr reference_;
 };
 
 // Decorates the simulated meter: after it dropped off the bus, the next transfer (from the
@@ -331,9 +348,7 @@ RigDevices make_simulated_rig(const Rig& rig, const SimulationConfig& config) {
   // The session retries (with back-off) and logs every fault itself.
   mo.read_retries = 0;
   dev.meter = Pm100Radiometer::open(*parts->bus, rig.radiometer.serial, mo, parts->clock);
-  const auto& channels = config.material->channels();
-  dev.fixture = std::make_unique<SimFixture>(parts->bench, config.material,
-                                             std::make_shared<DirectBeam>(channels, omega_d));
+  dev.fixture = std::make_unique<SimFixture>(parts->bench, config.material, omega_d);
   if (stall_axis >= 0) {
     auto hooks = std::make_shared<SimulatedRigHooks>(parts, stall_axis, faults.stall_from_sample);
     dev.before_reading = [hooks](std::uint64_t s, std::uint64_t r) { hooks->before_reading(s, r); };
@@ -353,19 +368,6 @@ Rig rig_for_uri(const DeviceUri& uri) {
 
 namespace {
 
-double number_param(const DeviceUri& uri, const char* key, double fallback) {
-  const auto it = uri.params.find(key);
-  if (it == uri.params.end()) return fallback;
-  try {
-    std::size_t used = 0;
-    const double v = std::stod(it->second, &used);
-    if (used != it->second.size() || !std::isfinite(v)) throw std::invalid_argument("");
-    return v;
-  } catch (const std::exception&) {
-    throw UsageError("device '" + uri.text + "': " + key + " '" + it->second + "' is not a number");
-  }
-}
-
 // The operator sets up the calibration on real hardware.
 class OperatorFixture final : public CalibrationFixture {
  public:
@@ -373,13 +375,25 @@ class OperatorFixture final : public CalibrationFixture {
     ask(open ? "Open the source shutter" : "Close the source shutter");
   }
   void set_target(Target t) override {
-    ask(t == Target::Reference
-            ? "Put the reference in place (absolute method: remove the sample and "
-              "turn the detector into the beam)"
-            : "Mount the sample and turn the detector back");
+    if (t == Target::Sample)
+      ask(method_ == CalibrationMethod::Absolute ? "Mount the sample and turn the detector back"
+                                                 : "Mount the sample in place of the reference");
+    else if (method_ == CalibrationMethod::Absolute)
+      ask("Remove the sample and turn the detector into the beam");
+    else
+      ask("Mount the diffuse reference (reflectance " + reflectance_ + ") in place of the sample");
+  }
+  void select_reference(CalibrationMethod method, double reflectance) override {
+    method_ = method;
+    char text[32];
+    std::snprintf(text, sizeof text, "%g", reflectance);
+    reflectance_ = text;
   }
 
  private:
+  CalibrationMethod method_ = CalibrationMethod::Absolute;
+  std::string reflectance_;
+
   static void ask(const std::string& what) {
     std::fprintf(stderr, "calibration: %s, then press Enter\n", what.c_str());
     std::string line;
@@ -398,15 +412,12 @@ RigDevices open_rig_devices(const DeviceUri& uri, const Rig& rig, bool realtime)
     };
     cfg.material_name = get("material", "plastic");
     cfg.material = load_sim_material(cfg.material_name);
-    cfg.noise = number_param(uri, "noise", 1.0);
-    if (cfg.noise < 0) throw UsageError("device '" + uri.text + "': noise must not be negative");
-    const double seed = number_param(uri, "seed", 1.0);
-    if (seed < 0 || seed != std::floor(seed) || seed > 9.0e15)
-      throw UsageError("device '" + uri.text + "': seed must be a whole number");
-    cfg.seed = static_cast<std::uint64_t>(seed);
+    // Range-checked (UsageError naming the option) as parse_device_uri does.
+    cfg.noise = sim_uri_number(uri, "noise", 1.0);
+    cfg.seed = static_cast<std::uint64_t>(sim_uri_number(uri, "seed", 1.0));
     cfg.faults = parse_sim_faults(get("faults", ""));
-    cfg.dark_drift_w_per_s = number_param(uri, "drift", 0.0);
-    cfg.stray_fraction = number_param(uri, "stray", 0.0);
+    cfg.dark_drift_w_per_s = sim_uri_number(uri, "drift", 0.0);
+    cfg.stray_fraction = sim_uri_number(uri, "stray", 0.0);
     cfg.realtime = realtime;
     return make_simulated_rig(rig, cfg);
   }

@@ -1,9 +1,12 @@
 // Radiometric calibration against hand-computed values: the aperture solid angle, f_r and its
-// sigma for both methods, and the measuring procedure on a scripted meter.
+// sigma for both methods, and the measuring procedure on a scripted meter (the reference it asks
+// the fixture for, and stop requests).
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstdint>
 #include <map>
+#include <optional>
 
 #include "gonio/acquisition/calibration.hpp"
 #include "gonio/core/error.hpp"
@@ -195,6 +198,98 @@ TEST(Calibration, ProcedureOnAScriptedMeter) {
   // A known coefficient is used as given.
   opts.shot_w = 3e-14;
   EXPECT_EQ(measure_calibration(meter, 1, fixture, opts).channels[0].shot_w, 3e-14);
+}
+
+// Records what the procedure asks of the fixture.
+class RecordingFixture final : public CalibrationFixture {
+ public:
+  explicit RecordingFixture(ScriptedMeter& m) : m_(m) {}
+  void set_shutter(bool open) override { m_.shutter_open = open; }
+  void set_target(Target t) override {
+    m_.reference = t == Target::Reference;
+    if (m_.reference) reference_method_at_target = selected_method;
+  }
+  void select_reference(CalibrationMethod method, double reflectance) override {
+    selected_method = method;
+    selected_reflectance = reflectance;
+    ++selections;
+  }
+  std::optional<CalibrationMethod> selected_method, reference_method_at_target;
+  double selected_reflectance = 0;
+  int selections = 0;
+
+ private:
+  ScriptedMeter& m_;
+};
+
+TEST(Calibration, ProcedureSelectsTheReferenceOfItsMethodBeforeUsingIt) {
+  for (const CalibrationMethod method :
+       {CalibrationMethod::Absolute, CalibrationMethod::Relative}) {
+    ScriptedMeter meter;
+    RecordingFixture fixture(meter);
+    CalibrationOptions opts;
+    opts.method = method;
+    opts.ranges_w = {1e-7, 1e-6, 1e-5};
+    opts.dark_readings = 4;
+    opts.reference_readings = 4;
+    opts.solid_angle_sr = 2e-4;
+    opts.reference_reflectance = 0.5;
+    const Calibration cal = measure_calibration(meter, 1, fixture, opts);
+    EXPECT_EQ(cal.method, method);
+    EXPECT_EQ(fixture.selections, 1);
+    EXPECT_EQ(fixture.reference_method_at_target, method);
+    EXPECT_EQ(fixture.selected_reflectance, 0.5);
+  }
+}
+
+TEST(Calibration, RelativeMethodRefusesAReflectanceOutsideZeroToOne) {
+  for (const double bad : {0.0, -0.5, 1.01, std::nan(""), HUGE_VAL}) {
+    ScriptedMeter meter;
+    RecordingFixture fixture(meter);
+    CalibrationOptions opts;
+    opts.method = CalibrationMethod::Relative;
+    opts.reference_reflectance = bad;
+    int readings = 0;
+    opts.before_reading = [&](std::uint64_t) { ++readings; };
+    EXPECT_THROW(measure_calibration(meter, 1, fixture, opts), Error) << bad;
+    EXPECT_EQ(readings, 0) << bad;
+  }
+}
+
+TEST(Calibration, StopRequestEndsTheProcedureAtTheNextReading) {
+  // Stop requested after reading 5 (darks) and after reading 3 * 4 + 3 (reference phase).
+  for (const std::uint64_t stop_after : {std::uint64_t{5}, std::uint64_t{15}}) {
+    ScriptedMeter meter;
+    RecordingFixture fixture(meter);
+    CalibrationOptions opts;
+    opts.ranges_w = {1e-7, 1e-6, 1e-5};
+    opts.dark_readings = 4;
+    opts.reference_readings = 20;
+    opts.solid_angle_sr = 2e-4;
+    std::uint64_t readings = 0;
+    opts.before_reading = [&](std::uint64_t) { ++readings; };
+    opts.stop_requested = [&] { return readings >= stop_after; };
+    try {
+      (void)measure_calibration(meter, 1, fixture, opts);
+      ADD_FAILURE() << "no CalibrationInterrupted after " << stop_after;
+    } catch (const CalibrationInterrupted& e) {
+      EXPECT_NE(std::string(e.what()).find("calibration interrupted"), std::string::npos);
+      EXPECT_NE(std::string(e.what()).find(stop_after < 12 ? "dark" : "reference"),
+                std::string::npos)
+          << e.what();
+    }
+    EXPECT_EQ(readings, stop_after);
+  }
+  // Without a request, the same procedure runs to the end.
+  ScriptedMeter meter;
+  RecordingFixture fixture(meter);
+  CalibrationOptions opts;
+  opts.ranges_w = {1e-7, 1e-6, 1e-5};
+  opts.dark_readings = 4;
+  opts.reference_readings = 20;
+  opts.solid_angle_sr = 2e-4;
+  opts.stop_requested = [] { return false; };
+  EXPECT_EQ(measure_calibration(meter, 1, fixture, opts).channels.size(), 1u);
 }
 
 }  // namespace

@@ -11,6 +11,7 @@
 #include <string>
 #include <vector>
 
+#include "gonio/core/error.hpp"
 #include "gonio/drivers/devices.hpp"
 
 namespace gonio {
@@ -91,6 +92,17 @@ class CalibrationFixture {
   // Reference is the incident beam (absolute method: sample removed, detector in the beam) or the
   // diffuse reference (relative method).
   virtual void set_target(Target t) = 0;
+  // Which reference set_target(Target::Reference) is to present: the incident beam (absolute
+  // method) or a diffuse reference of this reflectance (relative method). The procedure calls it
+  // before the reference readings; a fixture that presents nothing itself may ignore it.
+  virtual void select_reference(CalibrationMethod /*method*/, double /*reflectance*/) {}
+};
+
+// Thrown by measure_calibration when a stop was requested during the procedure (nothing of the
+// calibration is kept; it is measured again from the start).
+class CalibrationInterrupted : public Error {
+ public:
+  using Error::Error;
 };
 
 struct CalibrationOptions {
@@ -110,13 +122,18 @@ struct CalibrationOptions {
   std::optional<double> shot_w;
   // Called before each reading with a running count, so a simulated meter can key its noise.
   std::function<void(std::uint64_t)> before_reading;
+  // Asked before every reading and fixture step: true stops the procedure (Ctrl-C) with
+  // CalibrationInterrupted.
+  std::function<bool()> stop_requested;
 };
 
 // Runs the procedure: darks on every range with the shutter closed, then the reference readings
 // on the smallest range that holds the reference without saturating, then restores the sample
-// and opens the shutter. Meter channels are numbered
-// from 0, as in the Radiometer interface; the session passes a meter that retries and reopens on
-// faults.
+// and opens the shutter. Meter channels are numbered from 0, as in the Radiometer interface; the
+// session passes a meter that retries and reopens on faults. The relative method needs a
+// reference reflectance in (0, 1] (Error otherwise). A stop request ends the procedure at the next
+// reading with CalibrationInterrupted, leaving the fixture as it was (a new calibration sets it up
+// from the start).
 Calibration measure_calibration(Radiometer& meter, int channel_count, CalibrationFixture& fixture,
                                 const CalibrationOptions& opts);
 

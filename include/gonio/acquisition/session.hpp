@@ -59,7 +59,9 @@ struct SessionOptions {
   std::chrono::milliseconds move_timeout{120000};
   std::chrono::milliseconds home_timeout{300000};
   double initial_range_w = 1e-6;  // the first sample's meter range
-  // Stop requests (signal handlers set it): 1 finishes the current sample, 2 abandons it.
+  // Stop requests (signal handlers set it): 1 finishes the current sample, 2 abandons it. During
+  // the set-up, 1 stops after the axis being homed, or at the next calibration reading (the
+  // calibration is not kept and is measured again on resume); the outcome is Interrupted.
   const std::atomic<int>* stop = nullptr;
   ProgressReporter* progress = nullptr;
   // Called after each journal record is written (tests use it to stop at a given record).

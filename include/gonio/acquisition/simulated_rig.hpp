@@ -24,8 +24,17 @@ struct DeviceUri {
   std::map<std::string, std::string> params;  // key=value pairs, in any order
   std::string text;                           // as given
 };
-// Throws UsageError for an unknown scheme, a malformed pair or an unknown key.
+// Throws UsageError for an unknown scheme, a malformed pair, an unknown key, or a sim option out
+// of its range (the message names the option and the range):
+//   noise  0 to 1000 (scale of the detector noise; default 1)
+//   seed   a whole number from 0 to 9e15 (default 1)
+//   drift  -1e-6 to 1e-6 W/s (dark drift; default 0)
+//   stray  0 to 1 (fraction of the source power; default 0)
+//   faults a fault list (parse_sim_faults)
 DeviceUri parse_device_uri(const std::string& text);
+// The value of a numeric sim option (noise, seed, drift, stray), or `fallback` when the URI does
+// not give it; UsageError as parse_device_uri when it is out of range.
+double sim_uri_number(const DeviceUri& uri, const std::string& key, double fallback);
 
 // Faults the simulation injects, each at a deterministic point (counted in messages, transfers
 // or samples, never in time).
