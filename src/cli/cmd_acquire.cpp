@@ -1,12 +1,17 @@
 // `gonio acquire --device URI --plan PLAN --session DIR [--resume] [--realtime]` runs or continues
 // an acquisition session and packs it; `gonio pack SESSION -o OUT` writes a session's calibrated
-// samples. SIGINT / SIGTERM end the session after the current sample (a second one abandons it)
-// with the journal flushed, so --resume continues where it stopped.
+// samples. SIGINT / SIGTERM end the session after the current sample (a second one abandons it;
+// during homing or calibration the first stops at once) with the journal flushed, so --resume
+// continues where it stopped.
+#include <unistd.h>
+
 #include <atomic>
+#include <cmath>
 #include <cstdint>
 #include <filesystem>
 #include <iostream>
 #include <memory>
+#include <sstream>
 #include <string>
 
 #include "commands.hpp"
@@ -44,9 +49,53 @@ void print_scale(const PackReport& rep) {
               << 100.0 * rep.scale_rel_sigma[c] << "% (common to all samples; not in sigma)\n";
 }
 
+// The diffuse reference's reflectance: a fraction of the light, so in (0, 1].
+void check_reflectance(double reflectance) {
+  if (!(std::isfinite(reflectance) && reflectance > 0 && reflectance <= 1)) {
+    std::ostringstream given;
+    given << reflectance;
+    throw UsageError("--reflectance " + given.str() +
+                     ": the reference's reflectance must be a number in (0, 1]");
+  }
+}
+
+// The -o target, before anything is measured: not a folder (Error), a kind pack can write
+// (UsageError), in a folder that exists and is writable (Error). The session folder itself may not
+// exist yet: the session creates it.
+void check_output(const fs::path& out, const fs::path& session) {
+  std::error_code ec;
+  if (fs::is_directory(out, ec))
+    throw Error(out.string() + ": is a folder, not a file to pack the samples into");
+  const std::string ext = out.extension().string();
+  if (ext != ".csv" && ext != ".exr" && ext != ".binary")
+    throw UsageError(
+        "-o " + out.string() + ": " +
+        (ext.empty() ? std::string("has no extension") : "cannot write '" + ext + "' files") +
+        " (use .csv, .exr or .binary)");
+  const fs::path parent = out.parent_path().empty() ? fs::path(".") : out.parent_path();
+  if (fs::exists(parent, ec)) {
+    if (!fs::is_directory(parent, ec))
+      throw Error(out.string() + ": '" + parent.string() + "' is not a folder");
+    if (::access(parent.c_str(), W_OK) != 0)
+      throw Error(out.string() + ": the folder '" + parent.string() + "' is not writable");
+    return;
+  }
+  const bool in_new_session =
+      fs::absolute(parent, ec).lexically_normal() == fs::absolute(session, ec).lexically_normal();
+  if (!in_new_session)
+    throw Error(out.string() + ": the folder '" + parent.string() + "' does not exist");
+}
+
 void run_acquire(const AcquireArgs& a) {
+  // Everything the command line can get wrong is checked before a device is opened or the
+  // session folder is created.
+  check_reflectance(a.reflectance);
+  if (!a.output.empty()) check_output(a.output, a.session);
   const DeviceUri uri = parse_device_uri(a.device);
   const SessionPaths paths{a.session};
+  std::error_code ec;
+  if (a.resume && !fs::exists(paths.dir, ec))
+    throw Error(a.session + ": the session folder does not exist (nothing to resume)");
   const bool existing = fs::exists(paths.session());
   if (existing && !a.resume)
     throw UsageError(a.session +
@@ -54,6 +103,9 @@ void run_acquire(const AcquireArgs& a) {
   Plan plan;
   if (!a.plan.empty())
     plan = load_plan(a.plan, a.plan_seed);
+  else if (a.resume && !existing)
+    throw UsageError(a.session +
+                     ": holds no session to resume (no session.json); give --plan to start one");
   else if (!existing)
     throw UsageError("acquire: --plan is required for a new session");
   // A resumed session keeps its own rig; a new one takes it from the device URI.
@@ -133,7 +185,7 @@ void register_acquisition_commands(CLI::App& app) {
   acq->add_option("--calibration", args->calibration, "absolute (incident beam) or relative")
       ->check(CLI::IsMember({"absolute", "relative"}));
   acq->add_option("--reflectance", args->reflectance,
-                  "reflectance of the diffuse reference (relative calibration)");
+                  "reflectance of the diffuse reference (relative calibration), in (0, 1]");
   acq->callback([args] { run_acquire(*args); });
 
   auto pargs = std::make_shared<PackArgs>();

@@ -3,3 +3,8 @@
 gonio_add_test(gonio_cli_tests SOURCES test_cli.cpp LIBS gonio_core nlohmann_json::nlohmann_json)
 target_compile_definitions(gonio_cli_tests PRIVATE GONIO_EXE="$<TARGET_FILE:gonio>")
 add_dependencies(gonio_cli_tests gonio)
+
+# `gonio acquire` end to end: calibration methods, options refused up front, Ctrl-C.
+gonio_add_test(gonio_cli_acquire_tests SOURCES test_cli_acquire.cpp LIBS gonio_core)
+target_compile_definitions(gonio_cli_acquire_tests PRIVATE GONIO_EXE="$<TARGET_FILE:gonio>")
+add_dependencies(gonio_cli_acquire_tests gonio)
