@@ -15,6 +15,7 @@
 #include <string>
 
 #include "commands.hpp"
+#include "gonio/acquisition/planning.hpp"
 #include "gonio/acquisition/progress.hpp"
 #include "gonio/acquisition/session.hpp"
 #include "gonio/acquisition/simulated_rig.hpp"
@@ -100,16 +101,23 @@ void run_acquire(const AcquireArgs& a) {
   if (existing && !a.resume)
     throw UsageError(a.session +
                      ": already holds a session; continue it with --resume or pick a new folder");
+  // An adaptive plan is designed for the rig, so it is made once the rig is known.
+  const bool adaptive = a.plan.rfind("adaptive:", 0) == 0;
   Plan plan;
-  if (!a.plan.empty())
+  if (!a.plan.empty() && !adaptive)
     plan = load_plan(a.plan, a.plan_seed);
-  else if (a.resume && !existing)
+  else if (a.plan.empty() && a.resume && !existing)
     throw UsageError(a.session +
                      ": holds no session to resume (no session.json); give --plan to start one");
-  else if (!existing)
+  else if (a.plan.empty() && !existing)
     throw UsageError("acquire: --plan is required for a new session");
   // A resumed session keeps its own rig; a new one takes it from the device URI.
   const Rig rig = existing ? read_rig(paths.rig()) : rig_for_uri(uri);
+  if (adaptive) {
+    PlanningOptions popts;
+    popts.seed = a.plan_seed;
+    plan = make_rig_plan(a.plan, rig, popts).plan;
+  }
   if (existing) {
     const SessionContents stored = read_session(a.session);
     if (!stored.device_uri.empty() && stored.device_uri != a.device)

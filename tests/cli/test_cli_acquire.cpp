@@ -96,6 +96,15 @@ TEST_F(CliAcquire, RelativeCalibrationGivesTheSameFrAsAbsolute) {
   }
 }
 
+TEST_F(CliAcquire, AnAdaptivePlanIsMadeForTheDevicesRig) {
+  const Result r = gonio(
+      {"acquire", "--device", "sim:seed=4", "--plan", "adaptive:30", "--session", "ad", "-q"});
+  ASSERT_EQ(r.status, 0) << r.err;
+  const gonio::SampleSet s = gonio::read_csv(path("ad/samples.csv"));
+  EXPECT_GT(s.size(), 10u);
+  EXPECT_LE(s.size(), 30u);
+}
+
 TEST_F(CliAcquire, ReflectanceOutsideZeroToOneIsUsageErrorBeforeAnything) {
   for (const char* bad : {"-1", "0", "1.5", "nan", "inf"}) {
     SCOPED_TRACE(bad);
