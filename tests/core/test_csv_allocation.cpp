@@ -15,6 +15,12 @@ std::atomic<bool> g_watching{false};
 std::atomic<std::size_t> g_largest{0};
 }  // namespace
 
+// GCC sees the library's own new paired with these free calls once they are inlined; the pairing
+// is right here, since every operator new of the program is the one below.
+#if defined(__GNUC__) && !defined(__clang__)
+#pragma GCC diagnostic ignored "-Wmismatched-new-delete"
+#endif
+
 void* operator new(std::size_t n) {
   if (g_watching.load(std::memory_order_relaxed)) {
     std::size_t seen = g_largest.load(std::memory_order_relaxed);
