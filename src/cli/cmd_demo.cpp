@@ -16,6 +16,7 @@
 #include "gonio/acquisition/session.hpp"
 #include "gonio/acquisition/simulated_rig.hpp"
 #include "gonio/core/error.hpp"
+#include "gonio/core/json_file.hpp"
 #include "gonio/core/material.hpp"
 #include "gonio/core/phong.hpp"
 #include "gonio/fit/fit.hpp"
@@ -67,13 +68,41 @@ std::string compare_row(const std::string& name, double truth, double fitted, do
 // folder, and only there.
 constexpr const char* kDemoMarker = ".gonio-demo";
 
+// Whether the session folder `dir` (if any) was acquired by a demo: its device is the demo's
+// built-in simulation, "sim:material=...".
+bool demo_session(const fs::path& dir) {
+  std::error_code ec;
+  if (!fs::exists(dir, ec)) return true;
+  try {
+    const nlohmann::json j = read_json_file(dir / "session.json", "session file");
+    return j.value("device", std::string()).rfind("sim:material=", 0) == 0;
+  } catch (const Error&) {
+    return false;
+  }
+}
+
+// What a demo run writes into its folder: a folder holding nothing else, with a demo's session,
+// is a demo's too (one written before the marker existed).
+bool only_demo_outputs(const fs::path& out) {
+  static const char* const kNames[] = {
+      kDemoMarker,   "box-flat.png", "export",      "fit.json",   "measured-vs-fit.png",
+      "plan.json",   "plot.png",     "plot.svg",    "render.exr", "render.png",
+      "report.html", "samples.csv",  "samples.exr", "session",    "truth.json"};
+  std::error_code ec;
+  for (const auto& e : fs::directory_iterator(out, ec)) {
+    const std::string name = e.path().filename().string();
+    if (std::find(std::begin(kNames), std::end(kNames), name) == std::end(kNames)) return false;
+  }
+  return !ec && demo_session(out / "session");
+}
+
 // Makes `out` ready for a run: created when missing; emptied of a previous demo's session when it
 // holds one; refused when it holds anything the demo did not write.
 void prepare_output_folder(const fs::path& out) {
   std::error_code ec;
   if (fs::exists(out, ec) && !fs::is_directory(out, ec))
     throw Error("demo: '" + out.string() + "' exists and is not a folder");
-  if (fs::is_directory(out, ec) && !fs::is_empty(out, ec) && !fs::exists(out / kDemoMarker, ec))
+  if (fs::is_directory(out, ec) && !fs::exists(out / kDemoMarker, ec) && !only_demo_outputs(out))
     throw Error("demo: '" + out.string() +
                 "' holds files that gonio demo did not write; choose another --out or empty it");
   fs::create_directories(out, ec);
