@@ -42,7 +42,8 @@ std::string slurp(const std::filesystem::path& p) {
 int run_chromium(const std::vector<std::string>& args, std::string* out, std::string* err,
                  int timeout_seconds) {
   const std::filesystem::path exe = chromium_path();
-  if (exe.empty()) throw Error("Chromium not found (install Debian's chromium or set GONIO_CHROMIUM)");
+  if (exe.empty())
+    throw Error("Chromium not found (install Debian's chromium or set GONIO_CHROMIUM)");
   std::string tmpl = (std::filesystem::temp_directory_path() / "gonio-chromium-XXXXXX").string();
   if (!mkdtemp(tmpl.data())) throw Error("cannot create a temporary directory for Chromium");
   const std::filesystem::path dir = tmpl;
@@ -102,16 +103,16 @@ void svg_to_png(const std::string& svg, int width, int height, const std::filesy
   }
   const std::filesystem::path shot = dir / "shot.png";
   std::string out, err;
-  const int rc = run_chromium({"--hide-scrollbars", "--force-device-scale-factor=1",
-                               "--window-size=" + std::to_string(width) + "," +
-                                   std::to_string(height),
-                               "--screenshot=" + shot.string(), "file://" + page.string()},
-                              &out, &err);
+  const int rc =
+      run_chromium({"--hide-scrollbars", "--force-device-scale-factor=1",
+                    "--window-size=" + std::to_string(width) + "," + std::to_string(height),
+                    "--screenshot=" + shot.string(), "file://" + page.string()},
+                   &out, &err);
   std::error_code ec;
   if (rc != 0 || !std::filesystem::exists(shot)) {
     std::filesystem::remove_all(dir, ec);
-    throw Error(png.string() + ": Chromium could not render the plot (exit " +
-                std::to_string(rc) + ")");
+    throw Error(png.string() + ": Chromium could not render the plot (exit " + std::to_string(rc) +
+                ")");
   }
   std::filesystem::copy_file(shot, png, std::filesystem::copy_options::overwrite_existing, ec);
   std::filesystem::remove_all(dir);

@@ -277,8 +277,7 @@ PhongModel fit_phong_to(const Brdf& source, PhongVariant variant, bool shared_ns
   return m;
 }
 
-GgxModel fit_ggx_to(const Brdf& source, ConversionReport& report,
-                    const ConversionOptions& opts) {
+GgxModel fit_ggx_to(const Brdf& source, ConversionReport& report, const ConversionOptions& opts) {
   const auto t0 = std::chrono::steady_clock::now();
   const std::size_t nc = source.channels().size();
   const HemisphereSampling s = hemisphere_sampling(opts.n_theta_h, opts.n_theta_d, opts.n_phi_d);
@@ -355,7 +354,8 @@ GgxModel fit_ggx_to(const Brdf& source, ConversionReport& report,
   eval(best.params.data(), y_fit);
 
   report.source = describe(source);
-  report.target = schlick ? "ggx (Lambert + GGX, Schlick f0)" : "ggx (Lambert + GGX, constant Fresnel ks)";
+  report.target =
+      schlick ? "ggx (Lambert + GGX, Schlick f0)" : "ggx (Lambert + GGX, constant Fresnel ks)";
   report.exact = false;
   report.rms_relative = rms_relative_of(y_src, y_fit);
   report.samples = s.size();

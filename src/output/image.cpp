@@ -270,6 +270,23 @@ std::vector<std::uint8_t> base64_decode(std::string_view text) {
   return out;
 }
 
+std::string markup_escape(std::string_view s) {
+  std::string o;
+  for (char c : s) {
+    if (c == '<')
+      o += "&lt;";
+    else if (c == '>')
+      o += "&gt;";
+    else if (c == '&')
+      o += "&amp;";
+    else if (c == '"')
+      o += "&quot;";
+    else
+      o += c;
+  }
+  return o;
+}
+
 std::string data_uri(std::string_view mime, const std::vector<std::uint8_t>& bytes) {
   return "data:" + std::string(mime) + ";base64," + base64_encode(bytes);
 }

@@ -38,7 +38,8 @@ Mesh make_uv_sphere(int rings, int segments) {
     for (int s = 0; s <= segments; ++s) {
       const double u = static_cast<double>(s) / segments;
       const double phi = u * 2.0 * kPi;
-      const Vec3 p(std::sin(theta) * std::sin(phi), std::cos(theta), std::sin(theta) * std::cos(phi));
+      const Vec3 p(std::sin(theta) * std::sin(phi), std::cos(theta),
+                   std::sin(theta) * std::cos(phi));
       m.positions.push_back(p);
       m.normals.push_back(p);
       m.uvs.push_back({u, 1.0 - v});
@@ -58,9 +59,9 @@ Mesh make_box(double h) {
   Mesh m;
   // Each face: normal, and two in-plane axes (u, v) with u x v = normal.
   const Vec3 axes[6][3] = {
-      {Vec3::UnitX(), Vec3::UnitY(), Vec3::UnitZ()},   {-Vec3::UnitX(), Vec3::UnitZ(), Vec3::UnitY()},
-      {Vec3::UnitY(), Vec3::UnitZ(), Vec3::UnitX()},   {-Vec3::UnitY(), Vec3::UnitX(), Vec3::UnitZ()},
-      {Vec3::UnitZ(), Vec3::UnitX(), Vec3::UnitY()},   {-Vec3::UnitZ(), Vec3::UnitY(), Vec3::UnitX()},
+      {Vec3::UnitX(), Vec3::UnitY(), Vec3::UnitZ()}, {-Vec3::UnitX(), Vec3::UnitZ(), Vec3::UnitY()},
+      {Vec3::UnitY(), Vec3::UnitZ(), Vec3::UnitX()}, {-Vec3::UnitY(), Vec3::UnitX(), Vec3::UnitZ()},
+      {Vec3::UnitZ(), Vec3::UnitX(), Vec3::UnitY()}, {-Vec3::UnitZ(), Vec3::UnitY(), Vec3::UnitX()},
   };
   for (const auto& f : axes) {
     const Vec3& n = f[0];
@@ -135,8 +136,8 @@ Mesh read_obj(const std::filesystem::path& path) {
       (key == "v" ? pos : nrm).push_back(p);
     } else if (key == "vt") {
       if (toks.empty()) throw Error(where + ": 'vt' needs a number");
-      tex.push_back({parse_number(toks[0], where),
-                     toks.size() > 1 ? parse_number(toks[1], where) : 0.0});
+      tex.push_back(
+          {parse_number(toks[0], where), toks.size() > 1 ? parse_number(toks[1], where) : 0.0});
     } else if (key == "f") {
       if (toks.size() < 3) throw Error(where + ": a face needs at least three vertices");
       std::vector<int> face;

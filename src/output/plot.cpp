@@ -28,23 +28,6 @@ std::string channel_colour(const Channel& c, std::size_t i) {
   return palette[i % 6];
 }
 
-std::string escape(std::string_view s) {
-  std::string o;
-  for (char c : s) {
-    if (c == '<')
-      o += "&lt;";
-    else if (c == '>')
-      o += "&gt;";
-    else if (c == '&')
-      o += "&amp;";
-    else if (c == '"')
-      o += "&quot;";
-    else
-      o += c;
-  }
-  return o;
-}
-
 // A sample's place in an in-plane slice: signed theta_o (degrees; positive on the specular side).
 struct SlicePoint {
   double theta_o_signed;
@@ -183,7 +166,7 @@ std::string plot_svg(const SampleSet& data, const Brdf* fit, const PlotOptions& 
   os << "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"" << W << "\" height=\"" << H
      << "\" viewBox=\"0 0 " << W << ' ' << H << "\" font-family=\"sans-serif\" font-size=\"12\">\n";
   os << "<rect width=\"" << W << "\" height=\"" << H << "\" fill=\"#ffffff\"/>\n";
-  os << "<text x=\"20\" y=\"28\" font-size=\"18\">" << escape(opts.title)
+  os << "<text x=\"20\" y=\"28\" font-size=\"18\">" << markup_escape(opts.title)
      << ": in-plane slices (radius log10 f_r, 1/sr)</text>\n";
   // Legend.
   int lx = 20;
@@ -192,7 +175,8 @@ std::string plot_svg(const SampleSet& data, const Brdf* fit, const PlotOptions& 
     os << "<circle cx=\"" << lx + 5 << "\" cy=\"45\" r=\"3\" fill=\"" << col << "\"/>";
     os << "<line x1=\"" << lx + 12 << "\" y1=\"45\" x2=\"" << lx + 30 << "\" y2=\"45\" stroke=\""
        << col << "\" stroke-width=\"2\"/>";
-    os << "<text x=\"" << lx + 34 << "\" y=\"49\">" << escape(channels[c].name) << "</text>\n";
+    os << "<text x=\"" << lx + 34 << "\" y=\"49\">" << markup_escape(channels[c].name)
+       << "</text>\n";
     lx += 70;
   }
   os << "<text x=\"" << lx << "\" y=\"49\" fill=\"#555\">points: measured (bars 1 sigma); lines: "
@@ -311,7 +295,7 @@ std::string plot_svg(const SampleSet& data, const Brdf* fit, const PlotOptions& 
   for (std::size_t k = 0; k < heats.size(); ++k) {
     const int x0 = 60 + static_cast<int>(k) * (heat + 110);
     os << "<g class=\"table-image\">\n";
-    os << "<text x=\"" << x0 << "\" y=\"" << heat_top - 8 << "\">" << escape(heats[k].label)
+    os << "<text x=\"" << x0 << "\" y=\"" << heat_top - 8 << "\">" << markup_escape(heats[k].label)
        << "</text>\n";
     os << "<image x=\"" << x0 << "\" y=\"" << heat_top << "\" width=\"" << heat << "\" height=\""
        << heat << "\" preserveAspectRatio=\"none\" style=\"image-rendering:pixelated\" href=\""

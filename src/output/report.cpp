@@ -16,23 +16,6 @@ namespace gonio::output {
 
 namespace {
 
-std::string esc(std::string_view s) {
-  std::string o;
-  for (char c : s) {
-    if (c == '<')
-      o += "&lt;";
-    else if (c == '>')
-      o += "&gt;";
-    else if (c == '&')
-      o += "&amp;";
-    else if (c == '"')
-      o += "&quot;";
-    else
-      o += c;
-  }
-  return o;
-}
-
 std::string fmt(double v, int digits = 5) {
   if (!std::isfinite(v)) return v > 0 ? "&#8734;" : "n/a";
   std::ostringstream os;
@@ -50,10 +33,10 @@ std::string json_scalar(const nlohmann::json& j) {
 std::string fit_table(const MaterialDoc& doc) {
   std::ostringstream os;
   os << "<table class=\"fit\"><tr><th>parameter</th>";
-  for (const Channel& c : doc.channels) os << "<th>" << esc(c.name) << "</th>";
+  for (const Channel& c : doc.channels) os << "<th>" << markup_escape(c.name) << "</th>";
   os << "</tr>\n";
   for (auto it = doc.params.begin(); it != doc.params.end(); ++it) {
-    os << "<tr><td>" << esc(it.key()) << "</td>";
+    os << "<tr><td>" << markup_escape(it.key()) << "</td>";
     const nlohmann::json* sd = doc.stddev.is_object() && doc.stddev.contains(it.key())
                                    ? &doc.stddev.at(it.key())
                                    : nullptr;
@@ -64,7 +47,7 @@ std::string fit_table(const MaterialDoc& doc) {
         os << "<td class=\"shared\">(shared)</td>";
         continue;
       }
-      os << "<td>" << (v.is_number() ? fmt(v.get<double>()) : esc(v.dump()));
+      os << "<td>" << (v.is_number() ? fmt(v.get<double>()) : markup_escape(v.dump()));
       if (sd) {
         const nlohmann::json& s = sd->is_array() && c < sd->size() ? (*sd)[c] : *sd;
         if (s.is_number())
@@ -80,24 +63,26 @@ std::string fit_table(const MaterialDoc& doc) {
   if (doc.fit) {
     const FitInfo& f = *doc.fit;
     os << "<table class=\"facts\">";
-    os << "<tr><td>model</td><td>" << esc(doc.model) << " " << esc(doc.variant) << "</td></tr>";
-    os << "<tr><td>loss</td><td>" << esc(f.loss) << "</td></tr>";
+    os << "<tr><td>model</td><td>" << markup_escape(doc.model) << " " << markup_escape(doc.variant)
+       << "</td></tr>";
+    os << "<tr><td>loss</td><td>" << markup_escape(f.loss) << "</td></tr>";
     os << "<tr><td>cost</td><td>" << fmt(f.cost) << "</td></tr>";
     os << "<tr><td>RMSE of y</td><td>" << fmt(f.rmse_y) << "</td></tr>";
     os << "<tr><td>samples</td><td>" << f.samples << "</td></tr>";
     os << "<tr><td>iterations</td><td>" << f.iterations << "</td></tr>";
     os << "<tr><td>converged</td><td>" << (f.converged ? "yes" : "no") << "</td></tr>";
     os << "<tr><td>seconds</td><td>" << fmt(f.seconds, 3) << "</td></tr>";
-    for (const auto& w : f.warnings) os << "<tr><td>warning</td><td>" << esc(w) << "</td></tr>";
+    for (const auto& w : f.warnings)
+      os << "<tr><td>warning</td><td>" << markup_escape(w) << "</td></tr>";
     os << "</table>\n";
   }
   return os.str();
 }
 
 std::string img_tag(const Image& img, const std::string& alt) {
-  return "<figure><img alt=\"" + esc(alt) + "\" width=\"" + std::to_string(img.width()) +
+  return "<figure><img alt=\"" + markup_escape(alt) + "\" width=\"" + std::to_string(img.width()) +
          "\" height=\"" + std::to_string(img.height()) + "\" src=\"" +
-         data_uri("image/png", encode_png(img)) + "\"><figcaption>" + esc(alt) +
+         data_uri("image/png", encode_png(img)) + "\"><figcaption>" + markup_escape(alt) +
          "</figcaption></figure>\n";
 }
 
@@ -133,7 +118,7 @@ nlohmann::json session_facts(const std::filesystem::path& dir) {
 std::string report_html(const ReportInputs& in, const ReportOptions& opts) {
   std::ostringstream os;
   os << "<!DOCTYPE html>\n<html lang=\"en\">\n<head>\n<meta charset=\"utf-8\">\n";
-  os << "<title>" << esc(in.title) << "</title>\n";
+  os << "<title>" << markup_escape(in.title) << "</title>\n";
   // Error recording first, so that it sees everything after it.
   // Script errors, rejected promises, resources that fail to load and console.error calls all
   // count as errors.
@@ -161,7 +146,7 @@ std::string report_html(const ReportInputs& in, const ReportOptions& opts) {
         "th{background:#f2f2f2}td.shared{color:#999}\n"
         "figure{display:inline-block;margin:0 12px 12px 0}figcaption{font-size:12px;color:#555}\n"
         "svg{max-width:100%;height:auto}\n</style>\n</head>\n<body>\n";
-  os << "<h1>" << esc(in.title) << "</h1>\n";
+  os << "<h1>" << markup_escape(in.title) << "</h1>\n";
 
   if (!in.data.empty()) {
     const SampleSet& d = in.data;
@@ -171,11 +156,11 @@ std::string report_html(const ReportInputs& in, const ReportOptions& opts) {
       to_max = std::max(to_max, d.theta_o()[i]);
     }
     os << "<h2>Data</h2>\n<table class=\"facts\">";
-    os << "<tr><td>source</td><td>" << esc(in.data_name) << "</td></tr>";
+    os << "<tr><td>source</td><td>" << markup_escape(in.data_name) << "</td></tr>";
     os << "<tr><td>samples</td><td>" << d.size() << "</td></tr>";
     os << "<tr><td>channels</td><td>";
     for (const Channel& c : d.channels()) {
-      os << esc(c.name);
+      os << markup_escape(c.name);
       if (c.wavelength_nm) os << " (" << fmt(*c.wavelength_nm, 4) << " nm)";
       os << " ";
     }
@@ -224,14 +209,15 @@ std::string report_html(const ReportInputs& in, const ReportOptions& opts) {
     os << "<h2>Session</h2>\n<table class=\"facts\">";
     for (auto it = in.session.begin(); it != in.session.end(); ++it) {
       if (it.key() == "files" && it.value().is_object()) continue;
-      os << "<tr><td>" << esc(it.key()) << "</td><td>" << esc(json_scalar(it.value()))
-         << "</td></tr>";
+      os << "<tr><td>" << markup_escape(it.key()) << "</td><td>"
+         << markup_escape(json_scalar(it.value())) << "</td></tr>";
     }
     os << "</table>\n";
     if (in.session.contains("files") && in.session["files"].is_object()) {
       os << "<table class=\"files\"><tr><th>file</th><th>bytes</th></tr>";
       for (auto it = in.session["files"].begin(); it != in.session["files"].end(); ++it)
-        os << "<tr><td>" << esc(it.key()) << "</td><td>" << esc(it.value().dump()) << "</td></tr>";
+        os << "<tr><td>" << markup_escape(it.key()) << "</td><td>"
+           << markup_escape(it.value().dump()) << "</td></tr>";
       os << "</table>\n";
     }
   }

@@ -256,16 +256,22 @@ TEST(Calibration, RelativeMethodRefusesAReflectanceOutsideZeroToOne) {
   }
 }
 
+// Three ranges, 4 dark and 20 reference readings: a procedure short enough to count through.
+CalibrationOptions small_procedure() {
+  CalibrationOptions opts;
+  opts.ranges_w = {1e-7, 1e-6, 1e-5};
+  opts.dark_readings = 4;
+  opts.reference_readings = 20;
+  opts.solid_angle_sr = 2e-4;
+  return opts;
+}
+
 TEST(Calibration, StopRequestEndsTheProcedureAtTheNextReading) {
   // Stop requested after reading 5 (darks) and after reading 3 * 4 + 3 (reference phase).
   for (const std::uint64_t stop_after : {std::uint64_t{5}, std::uint64_t{15}}) {
     ScriptedMeter meter;
     RecordingFixture fixture(meter);
-    CalibrationOptions opts;
-    opts.ranges_w = {1e-7, 1e-6, 1e-5};
-    opts.dark_readings = 4;
-    opts.reference_readings = 20;
-    opts.solid_angle_sr = 2e-4;
+    CalibrationOptions opts = small_procedure();
     std::uint64_t readings = 0;
     opts.before_reading = [&](std::uint64_t) { ++readings; };
     opts.stop_requested = [&] { return readings >= stop_after; };
@@ -283,11 +289,7 @@ TEST(Calibration, StopRequestEndsTheProcedureAtTheNextReading) {
   // Without a request, the same procedure runs to the end.
   ScriptedMeter meter;
   RecordingFixture fixture(meter);
-  CalibrationOptions opts;
-  opts.ranges_w = {1e-7, 1e-6, 1e-5};
-  opts.dark_readings = 4;
-  opts.reference_readings = 20;
-  opts.solid_angle_sr = 2e-4;
+  CalibrationOptions opts = small_procedure();
   opts.stop_requested = [] { return false; };
   EXPECT_EQ(measure_calibration(meter, 1, fixture, opts).channels.size(), 1u);
 }

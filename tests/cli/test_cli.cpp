@@ -14,7 +14,7 @@
 #include <string>
 #include <vector>
 
-#include "../test_files.hpp"
+#include "cli_fixture.hpp"
 
 namespace {
 
@@ -22,67 +22,8 @@ using gonio::test::slurp;
 
 namespace fs = std::filesystem;
 
-struct Result {
-  int status = -1;
-  std::string out;
-  std::string err;
-};
-
-std::string quote(const std::string& s) {
-  std::string q = "'";
-  for (char c : s) {
-    if (c == '\'')
-      q += "'\\''";
-    else
-      q += c;
-  }
-  q += '\'';
-  return q;
-}
-
-// A fresh folder per test, removed afterwards.
-class Cli : public ::testing::Test {
- protected:
-  void SetUp() override {
-    const auto* info = ::testing::UnitTest::GetInstance()->current_test_info();
-    dir_ = fs::temp_directory_path() /
-           ("gonio-cli-" + std::to_string(::getpid()) + "-" + info->name());
-    fs::remove_all(dir_);
-    fs::create_directories(dir_);
-  }
-  void TearDown() override { fs::remove_all(dir_); }
-
-  fs::path path(const std::string& name) const { return dir_ / name; }
-
-  // Runs gonio with the arguments in the test folder; stdout and stderr are captured apart.
-  Result gonio(const std::vector<std::string>& args) const {
-    std::string cmd = "cd ";
-    cmd += quote(dir_.string());
-    cmd += " && ";
-    cmd += quote(GONIO_EXE);
-    for (const auto& a : args) {
-      cmd += ' ';
-      cmd += quote(a);
-    }
-    cmd += " >";
-    cmd += quote((dir_ / ".out").string());
-    cmd += " 2>";
-    cmd += quote((dir_ / ".err").string());
-    cmd += " </dev/null";
-    const int raw = std::system(cmd.c_str());
-    Result r;
-    r.status = WIFEXITED(raw) ? WEXITSTATUS(raw) : 128 + WTERMSIG(raw);
-    r.out = slurp(dir_ / ".out");
-    r.err = slurp(dir_ / ".err");
-    return r;
-  }
-
-  void write(const std::string& name, const std::string& text) const {
-    std::ofstream(dir_ / name, std::ios::binary) << text;
-  }
-
-  fs::path dir_;
-};
+using Result = gonio::test::CliResult;
+class Cli : public gonio::test::CliTest {};
 
 std::string source_file(const std::string& rel) {
   return std::string(GONIO_SOURCE_DIR) + "/" + rel;

@@ -14,7 +14,7 @@
 #include <thread>
 #include <vector>
 
-#include "../test_files.hpp"
+#include "cli_fixture.hpp"
 #include "gonio/core/csv.hpp"
 
 namespace {
@@ -22,47 +22,10 @@ namespace {
 namespace fs = std::filesystem;
 using gonio::test::slurp;
 
-struct Result {
-  int status = -1;
-  std::string err;
-};
+using Result = gonio::test::CliResult;
 
-std::string quote(const std::string& s) {
-  std::string q = "'";
-  for (char c : s) {
-    if (c == '\'')
-      q += "'\\''";
-    else
-      q += c;
-  }
-  return q + "'";
-}
-
-class CliAcquire : public ::testing::Test {
+class CliAcquire : public gonio::test::CliTest {
  protected:
-  void SetUp() override {
-    const auto* info = ::testing::UnitTest::GetInstance()->current_test_info();
-    dir_ = fs::temp_directory_path() /
-           ("gonio-cli-acquire-" + std::to_string(::getpid()) + "-" + info->name());
-    fs::remove_all(dir_);
-    fs::create_directories(dir_);
-  }
-  void TearDown() override { fs::remove_all(dir_); }
-
-  fs::path path(const std::string& name) const { return dir_ / name; }
-
-  // Runs gonio in the test folder; stderr is captured, stdout discarded.
-  Result gonio(const std::vector<std::string>& args) const {
-    std::string cmd = "cd " + quote(dir_.string()) + " && " + quote(GONIO_EXE);
-    for (const auto& a : args) cmd += ' ' + quote(a);
-    cmd += " >/dev/null 2>" + quote((dir_ / ".err").string()) + " </dev/null";
-    const int raw = std::system(cmd.c_str());
-    Result r;
-    r.status = WIFEXITED(raw) ? WEXITSTATUS(raw) : 128 + WTERMSIG(raw);
-    r.err = slurp(dir_ / ".err");
-    return r;
-  }
-
   // `gonio acquire` on the simulator with a small plan into folder `session`, plus `extra`.
   Result acquire(const std::string& device, const std::vector<std::string>& extra) const {
     std::vector<std::string> args = {"acquire",   "--device",  device,    "--plan",
@@ -70,8 +33,6 @@ class CliAcquire : public ::testing::Test {
     args.insert(args.end(), extra.begin(), extra.end());
     return gonio(args);
   }
-
-  fs::path dir_;
 };
 
 bool contains(const std::string& text, const std::string& part) {

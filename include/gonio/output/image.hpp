@@ -73,6 +73,8 @@ inline std::string base64_encode(const std::vector<std::uint8_t>& bytes) {
   return base64_encode(bytes.data(), bytes.size());
 }
 std::vector<std::uint8_t> base64_decode(std::string_view text);
+// Text for HTML or SVG: <, >, & and " as entities.
+std::string markup_escape(std::string_view s);
 // "data:<mime>;base64,<...>"
 std::string data_uri(std::string_view mime, const std::vector<std::uint8_t>& bytes);
 
