@@ -252,6 +252,14 @@ void header_line(Header& h, std::string_view line, const std::string& where) {
 
 bool looks_like_alta(std::span<const uint8_t> head) {
   const std::string_view s(reinterpret_cast<const char*>(head.data()), head.size());
+  // A header keyword as a whole word: "#DIM 3 1", not "#DIMENSIONS" or a comment.
+  const auto keyword = [](std::string_view line, std::string_view key) {
+    return line.substr(0, key.size()) == key &&
+           (line.size() == key.size() || line[key.size()] == ' ' || line[key.size()] == '\t');
+  };
+  // ALTA requires #DIM before the data: it decides. Other keywords count only when the head ends
+  // inside a long header.
+  bool other_keyword = false;
   std::size_t pos = 0;
   while (pos < s.size()) {
     const std::size_t end = std::min(s.find('\n', pos), s.size());
@@ -259,10 +267,11 @@ bool looks_like_alta(std::span<const uint8_t> head) {
     pos = end + 1;
     if (line.empty()) continue;
     if (line[0] != '#') return false;
-    for (std::string_view key : {"#DIM", "#PARAM_IN", "#PARAM_OUT", "#ALTA", "#FORMAT", "#VS"})
-      if (line.substr(0, key.size()) == key) return true;
+    if (keyword(line, "#DIM")) return true;
+    for (std::string_view key : {"#PARAM_IN", "#PARAM_OUT", "#ALTA", "#FORMAT", "#VS"})
+      other_keyword = other_keyword || keyword(line, key);
   }
-  return false;
+  return other_keyword;
 }
 
 SampleSet parse_alta(std::span<const uint8_t> bytes, const std::string& source) {

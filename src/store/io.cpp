@@ -35,7 +35,8 @@ SampleFormat detect_format(const std::filesystem::path& path) {
     throw Error(path.string() + ": not a regular file");
   std::ifstream in(path, std::ios::binary);
   if (!in) throw Error(path.string() + ": cannot open file");
-  std::vector<uint8_t> head(4096);
+  // Enough for an ALTA file's comments before its #DIM line.
+  std::vector<uint8_t> head(65536);
   in.read(reinterpret_cast<char*>(head.data()), static_cast<std::streamsize>(head.size()));
   head.resize(static_cast<std::size_t>(in.gcount()));
   if (looks_like_exr(head.data(), head.size())) return SampleFormat::Store;
@@ -49,6 +50,14 @@ SampleFormat detect_format(const std::filesystem::path& path) {
     if (dims) return SampleFormat::Merl;
   }
   if (looks_like_alta(head)) return SampleFormat::Alta;
+  // A JSON document (a material, fit or plan) is no sample file: say so rather than what a CSV
+  // reading of it would miss.
+  const auto first = std::find_if(head.begin(), head.end(), [](uint8_t c) {
+    return c != ' ' && c != '\t' && c != '\r' && c != '\n';
+  });
+  if (first != head.end() && (*first == '{' || *first == '['))
+    throw Error(path.string() + ": a JSON document (a material, fit or plan?), not a data file " +
+                "(a gonio store, MERL binary, ALTA or CSV file)");
   const bool binary = std::find(head.begin(), head.end(), uint8_t{0}) != head.end();
   if (binary || head.empty())
     throw Error(path.string() + ": unrecognised file format (not a gonio store, MERL binary, " +

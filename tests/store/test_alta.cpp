@@ -181,3 +181,16 @@ TEST(Alta, OnlyAnEndHeaderLineEndsTheHeader) {
   const Vec3 wi = s.direction(0).wi();
   EXPECT_NEAR(s.value(0)[0], 0.5 / wi.z(), 1e-12);
 }
+
+TEST(Alta, DetectionNeedsTheDimLineOrALongHeader) {
+  const auto bytes = [](const std::string& s) { return std::vector<uint8_t>(s.begin(), s.end()); };
+  // A CSV whose comment starts like an ALTA keyword is still a CSV.
+  EXPECT_FALSE(
+      looks_like_alta(bytes("#FORMAT of this file: CSV\ntheta_i,phi_i,theta_o,phi_o,Y\n")));
+  EXPECT_FALSE(looks_like_alta(bytes("#DIMENSIONS noted\ntheta_i,phi_i,theta_o,phi_o,Y\n")));
+  EXPECT_TRUE(
+      looks_like_alta(bytes("# measured in 2026\n#FORMAT ALTA\n#DIM 3 1\n0.1 0.2 0.3 1\n")));
+  // A head that ends inside a header of comments and keywords, before its #DIM line.
+  EXPECT_TRUE(looks_like_alta(
+      bytes("#ALTA HEADER BEGIN\n#PARAM_IN RUSIN_TH_TD_PD\n# " + std::string(100, 'c'))));
+}
