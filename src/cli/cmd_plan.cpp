@@ -39,7 +39,7 @@ void run_plan(const PlanArgs& a) {
   std::cerr << "wrote " << a.output << ": " << rp.plan.points.size() << " points ("
             << rp.unreachable.size()
             << " unreachable), order: " << rp.plan.extra.value("order", std::string()) << "\n";
-  if (a.estimate) {
+  if (a.estimate || a.json) {  // --json asks for the estimate as JSON
     if (a.json) {
       nlohmann::json j = to_json(rp.estimate);
       j["rig"] = rig.name;
@@ -71,8 +71,10 @@ void register_plan_command(CLI::App& app) {
   cmd->add_flag("--exact", args->exact,
                 "keep the requested 4D geometries of an isogrid plan (default: rotate about the "
                 "normal and hold phi, which an isotropic material allows)");
-  cmd->add_option("--seed", args->seed, "seed for random and adaptive plans");
-  cmd->add_flag("--json", args->json, "print the estimate as one JSON document");
+  cmd->add_option("--seed", args->seed, "seed for random and adaptive plans")
+      ->check(whole_number());
+  cmd->add_flag("--json", args->json,
+                "print the estimate as one JSON document (implies --estimate)");
   cmd->callback([args] { run_plan(*args); });
 }
 

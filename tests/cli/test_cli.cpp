@@ -341,3 +341,12 @@ TEST_F(Cli, ReportRefusesAFolderThatIsNoSession) {
   EXPECT_NE(r.err.find("not a gonio session folder"), std::string::npos) << r.err;
   EXPECT_FALSE(fs::exists(path("r.html")));
 }
+
+TEST_F(Cli, PlanJsonPrintsTheEstimate) {
+  const Result r = gonio({"plan", "random:5", "-o", "p.json", "--json"});
+  ASSERT_EQ(r.status, 0) << r.err;
+  const auto j = nlohmann::json::parse(r.out, nullptr, false);
+  ASSERT_TRUE(j.is_object()) << r.out;
+  EXPECT_EQ(j.value("rig", std::string()), "simulated") << r.out;
+  EXPECT_GT(j.value("motion_s", 0.0), 0.0) << r.out;
+}
