@@ -22,6 +22,7 @@
 #include "gonio/acquisition/stop_signals.hpp"
 #include "gonio/core/error.hpp"
 #include "gonio/core/plan.hpp"
+#include "gonio/store/io.hpp"
 
 namespace gonio::cli {
 
@@ -67,7 +68,7 @@ void check_output(const fs::path& out, const fs::path& session) {
   std::error_code ec;
   if (fs::is_directory(out, ec))
     throw Error(out.string() + ": is a folder, not a file to pack the samples into");
-  const std::string ext = out.extension().string();
+  const std::string ext = lower_extension(out);
   if (ext != ".csv" && ext != ".exr" && ext != ".binary")
     throw UsageError(
         "-o " + out.string() + ": " +

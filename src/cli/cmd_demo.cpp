@@ -6,7 +6,6 @@
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
-#include <fstream>
 #include <iomanip>
 #include <iostream>
 #include <sstream>
@@ -18,6 +17,7 @@
 #include "gonio/core/error.hpp"
 #include "gonio/core/json_file.hpp"
 #include "gonio/core/material.hpp"
+#include "gonio/core/output_file.hpp"
 #include "gonio/core/phong.hpp"
 #include "gonio/fit/fit.hpp"
 #include "gonio/output/export.hpp"
@@ -107,9 +107,9 @@ void prepare_output_folder(const fs::path& out) {
                 "' holds files that gonio demo did not write; choose another --out or empty it");
   fs::create_directories(out, ec);
   if (ec) throw Error("demo: cannot create the folder '" + out.string() + "': " + ec.message());
-  std::ofstream(out / kDemoMarker)
-      << "Written by gonio demo, which replaces this folder's contents "
-         "when run again with the same --out.\n";
+  write_output_file(out / kDemoMarker,
+                    "Written by gonio demo, which replaces this folder's contents when run again "
+                    "with the same --out.\n");
   const fs::path session_dir = out / "session";
   fs::remove_all(session_dir, ec);
   if (ec) throw Error("demo: cannot remove the previous session '" + session_dir.string() + "'");

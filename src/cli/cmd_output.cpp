@@ -1,8 +1,6 @@
 // Sub-commands of the output group: `export` (a material for renderers), `render` (a preview
 // image), `plot` (slices of data against a fit) and `report` (one self-contained HTML page).
 #include <algorithm>
-#include <cctype>
-#include <cmath>
 #include <filesystem>
 #include <initializer_list>
 #include <iostream>
@@ -33,9 +31,7 @@ using namespace gonio::output;
 // Checks the output file's type before any work is done: UsageError naming the file otherwise.
 void require_extension(const std::string& path, std::initializer_list<const char*> exts,
                        const char* what) {
-  std::string ext = fs::path(path).extension().string();
-  std::transform(ext.begin(), ext.end(), ext.begin(),
-                 [](unsigned char c) { return static_cast<char>(std::tolower(c)); });
+  const std::string ext = lower_extension(path);
   std::string known;
   for (const char* e : exts) {
     if (ext == e) return;
@@ -99,21 +95,19 @@ void register_render(CLI::App& app) {
   cmd->add_option("--size", a->size, "image width and height in pixels");
   cmd->add_option("--light", a->lights,
                   "point:X,Y,Z[,I] | dir:X,Y,Z[,I] | area:X,Y,Z,SIZE[,N[,I]] (repeatable)");
-  cmd->add_option("--ambient", a->ambient, "ambient light intensity");
-  cmd->add_option("--exposure", a->exposure, "PNG exposure multiplier");
-  cmd->add_option("--yaw", a->yaw, "object rotation about the vertical axis, degrees");
-  cmd->add_option("--pitch", a->pitch, "object rotation about the horizontal axis, degrees");
+  cmd->add_option("--ambient", a->ambient, "ambient light intensity")
+      ->check(finite_in(0, 1e30, "a finite number >= 0"));
+  cmd->add_option("--exposure", a->exposure, "PNG exposure multiplier")
+      ->check(finite_in(1e-30, 1e30, "a finite number > 0"));
+  cmd->add_option("--yaw", a->yaw, "object rotation about the vertical axis, degrees")
+      ->check(finite_in(-1e6, 1e6, "a finite number of degrees"));
+  cmd->add_option("--pitch", a->pitch, "object rotation about the horizontal axis, degrees")
+      ->check(finite_in(-1e6, 1e6, "a finite number of degrees"));
   cmd->add_option("--beside", a->beside, "a second material rendered to the right");
   cmd->add_flag("--no-shadows", a->no_shadows, "do not cast shadow rays");
   cmd->add_flag("--floor", a->floor, "put a grey floor under the object");
   cmd->callback([a] {
     if (a->size < 8 || a->size > 8192) throw UsageError("--size must be between 8 and 8192");
-    if (!(a->ambient >= 0 && std::isfinite(a->ambient)))
-      throw UsageError("--ambient must be a finite number >= 0");
-    if (!(a->exposure > 0 && std::isfinite(a->exposure)))
-      throw UsageError("--exposure must be a finite number > 0");
-    if (!std::isfinite(a->yaw) || !std::isfinite(a->pitch))
-      throw UsageError("--yaw and --pitch must be finite numbers of degrees");
     require_extension(a->out, {".png", ".exr"}, "image");
     RenderOptions o;
     o.width = o.height = a->size;

@@ -205,7 +205,7 @@ Plan make_plan(std::string_view spec, std::uint64_t seed) {
   } else if (kind == "grid") {
     expect_args(1, "grid:STEP (degrees)");
     const double step = parse_positive(parts.positional[0], spec, "STEP");
-    const double theta_n = axis_values(std::min(max_theta, 90.0), step);
+    const double theta_n = axis_values(max_theta, step);
     const double dirs_n = theta_n * axis_values(360.0, step);
     check_estimate({dirs_n, dirs_n}, spec);
     const auto dirs = hemisphere_grid(step, max_theta, 360.0, false);
@@ -218,7 +218,7 @@ Plan make_plan(std::string_view spec, std::uint64_t seed) {
     // phi_i = 0 and phi_o in [0, 180] cover every distinct geometry of the grid.
     expect_args(1, "isogrid:STEP (degrees)");
     const double step = parse_positive(parts.positional[0], spec, "STEP");
-    const double theta_n = axis_values(std::min(max_theta, 90.0), step);
+    const double theta_n = axis_values(max_theta, step);
     check_estimate({theta_n, theta_n, axis_values(180.0, step)}, spec);
     const auto thetas = theta_values(step, max_theta);
     const auto outs = hemisphere_grid(step, max_theta, 180.0, true);
@@ -229,7 +229,7 @@ Plan make_plan(std::string_view spec, std::uint64_t seed) {
     // The plane of incidence on the forward side: phi_i = 0, phi_o = 180.
     expect_args(1, "inplane:STEP (degrees)");
     const double step = parse_positive(parts.positional[0], spec, "STEP");
-    const double theta_n = axis_values(std::min(max_theta, 90.0), step);
+    const double theta_n = axis_values(max_theta, step);
     check_estimate({theta_n, theta_n}, spec);
     const auto thetas = theta_values(step, max_theta);
     check_size(thetas.size() * thetas.size(), spec);

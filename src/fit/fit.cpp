@@ -339,9 +339,9 @@ FitResult fit_phong(const SampleSet& data, const FitOptions& opts) {
                        " parameters: the fit is underdetermined and its uncertainty unknown");
   // Residuals in units of sigma (the plain sigma-weighted loss): their mean square should be
   // near 1 when the model describes the data; far above it, the model misses the material.
-  double reduced_chi2 = std::numeric_limits<double>::quiet_NaN();
   if (sigma_weighted && !opts.robust && m > P) {
-    reduced_chi2 = 2.0 * ne.cost / static_cast<double>(m - P);
+    const double reduced_chi2 = 2.0 * ne.cost / static_cast<double>(m - P);
+    r.info.extra["reduced_chi_square"] = reduced_chi2;
     if (reduced_chi2 > kPoorFitChi2)
       warnings.push_back("the model misses the data by more than its sigma (reduced chi-square " +
                          fmt(reduced_chi2) +
@@ -436,7 +436,6 @@ FitResult fit_phong(const SampleSet& data, const FitOptions& opts) {
   r.info.extra["max_theta_deg"] = opts.max_theta_deg;
   r.info.extra["robust"] = opts.robust ? nlohmann::json(to_string(*opts.robust)) : nlohmann::json();
   r.info.extra["sigma_weighted"] = sigma_weighted;
-  if (std::isfinite(reduced_chi2)) r.info.extra["reduced_chi_square"] = reduced_chi2;
   r.info.extra["stddev_from"] = sigma_weighted ? "sigma"
                                 : meat         ? "sigma propagated through the loss"
                                                : "residual variance";

@@ -2250,7 +2250,7 @@ std::vector<uint8_t> encode_samples(const SampleSet& s, const EncodeOptions& opt
         const double x = v / step;
         // A sigma of 0, or one below the value's own double resolution: the value exactly (its
         // sigma then reads back as 0).
-        if (sg == 0.0 || !(sg > 1e-300) || !(std::abs(x) < 9e15)) {
+        if (!(sg > 1e-300) || !(std::abs(x) < 9e15)) {
           enc.put(4, kExact);
           enc.put(4 + 4, std::bit_cast<uint64_t>(v));
           continue;
