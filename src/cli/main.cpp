@@ -9,6 +9,7 @@
 
 #include "commands.hpp"
 #include "gonio/core/error.hpp"
+#include "option_flags.hpp"
 
 int main(int argc, char** argv) {
   CLI::App app{"gonio: measure, store, fit and export BRDFs", "gonio"};
@@ -42,6 +43,9 @@ int main(int argc, char** argv) {
   } catch (const CLI::ParseError& e) {
     const int code = app.exit(e);
     return code == 0 ? 0 : 2;
+  } catch (const gonio::InvalidOption& e) {
+    std::cerr << "gonio: " << flag_for_field(e.field()) << " " << e.detail() << "\n";
+    return 2;
   } catch (const gonio::UsageError& e) {
     std::cerr << "gonio: " << e.what() << "\n";
     return 2;
