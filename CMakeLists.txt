@@ -17,6 +17,7 @@ option(GONIO_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitize
 
 list(APPEND CMAKE_MODULE_PATH ${CMAKE_CURRENT_SOURCE_DIR}/cmake)
 include(GonioWarnings)
+include(GonioLayers)
 
 find_package(Threads REQUIRED)
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
@@ -37,7 +38,7 @@ if(GONIO_BUILD_FUZZ)
   add_link_options(-fsanitize=address,undefined)
 endif()
 
-# Libraries, one per layer; data flows drivers -> acquisition -> store -> fit -> output.
+# Libraries, one per layer, each after the layers it uses (cmake/GonioLayers.cmake).
 add_subdirectory(src/core)
 add_subdirectory(drivers)
 add_subdirectory(src/fit)

@@ -6,6 +6,8 @@ foreach(src ${bench_sources})
   get_filename_component(name ${src} NAME_WE)
   add_executable(${name} ${src})
   target_link_libraries(${name} PRIVATE gonio_all benchmark::benchmark)
+  # Some benchmarks time Ceres and OpenEXR themselves as their baselines.
+  target_link_libraries(${name} PRIVATE Ceres::ceres OpenEXR::OpenEXR)
   target_compile_definitions(${name} PRIVATE GONIO_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
   gonio_set_warnings(${name})
 endforeach()

@@ -3,18 +3,6 @@ function(gonio_set_warnings target)
   target_compile_options(${target} PRIVATE -Wall -Wextra -Wpedantic -Werror)
 endfunction()
 
-# gonio_add_library(<name> <folder>): a static library from every .cpp in <folder>.
-function(gonio_add_library name folder)
-  file(GLOB_RECURSE sources CONFIGURE_DEPENDS ${folder}/*.cpp)
-  add_library(${name} STATIC ${sources})
-  target_include_directories(${name} PUBLIC
-    $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}/include>
-    $<INSTALL_INTERFACE:include>)
-  target_compile_features(${name} PUBLIC cxx_std_20)
-  set_target_properties(${name} PROPERTIES POSITION_INDEPENDENT_CODE ON)
-  gonio_set_warnings(${name})
-endfunction()
-
 # gonio_add_test(<name> SOURCES ... LIBS ...): a GoogleTest executable registered with ctest.
 function(gonio_add_test name)
   cmake_parse_arguments(ARG "" "" "SOURCES;LIBS" ${ARGN})

@@ -1,3 +1,3 @@
-# gonio_fit: Ceres fitting of the Phong model.
-gonio_add_library(gonio_fit ${CMAKE_CURRENT_SOURCE_DIR})
-target_link_libraries(gonio_fit PUBLIC gonio_core Ceres::ceres Threads::Threads)
+# gonio_fit: Ceres fitting of the Phong model. Ceres stays behind the layer's public headers.
+gonio_add_library(gonio_fit fit FOLDER ${CMAKE_CURRENT_SOURCE_DIR})
+target_link_libraries(gonio_fit PRIVATE Ceres::ceres PUBLIC Threads::Threads)

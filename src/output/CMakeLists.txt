@@ -1,5 +1,5 @@
-# gonio_output: export to renderers, preview rendering, plots and the HTML report.
+# gonio_output: export to renderers, preview rendering, plots and the HTML report. Ceres (the
+# model conversions), OpenEXR and zlib stay behind the layer's public headers.
 find_package(ZLIB REQUIRED)
-gonio_add_library(gonio_output ${CMAKE_CURRENT_SOURCE_DIR})
-target_link_libraries(gonio_output PUBLIC gonio_core gonio_store gonio_fit Ceres::ceres
-                                          OpenEXR::OpenEXR ZLIB::ZLIB)
+gonio_add_library(gonio_output output FOLDER ${CMAKE_CURRENT_SOURCE_DIR})
+target_link_libraries(gonio_output PRIVATE Ceres::ceres OpenEXR::OpenEXR ZLIB::ZLIB)

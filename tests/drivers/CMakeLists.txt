@@ -8,7 +8,7 @@ if(umockdev_test_sources)
 endif()
 
 if(driver_test_sources)
-  gonio_add_test(gonio_drivers_tests SOURCES ${driver_test_sources} LIBS gonio_drivers gonio_store)
+  gonio_add_test(gonio_drivers_tests SOURCES ${driver_test_sources} LIBS gonio_drivers gonio_store PkgConfig::LIBUSB)
 endif()
 
 if(umockdev_test_sources)

@@ -4,7 +4,7 @@ find_package(assimp REQUIRED)
 find_package(EXPAT REQUIRED)
 file(GLOB output_tests CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/test_*.cpp)
 gonio_add_test(gonio_output_tests SOURCES ${output_tests} LIBS gonio_output assimp::assimp
-               EXPAT::EXPAT)
+               EXPAT::EXPAT OpenEXR::OpenEXR)
 target_compile_definitions(gonio_output_tests PRIVATE
                            GONIO_JS_TOOLS="${PROJECT_SOURCE_DIR}/tools/js")
 # test_cli_output.cpp runs the gonio executable.
