@@ -18,6 +18,15 @@ set(GONIO_LAYER_USES_store core)
 set(GONIO_LAYER_USES_fit core)
 set(GONIO_LAYER_USES_acquisition core drivers store fit)
 set(GONIO_LAYER_USES_output core store fit)
+# Where each layer's sources live (a folder inside another layer's belongs to the inner layer).
+set(GONIO_LAYER_DIR_core src/core)
+set(GONIO_LAYER_DIR_drivers drivers)
+set(GONIO_LAYER_DIR_store src/store)
+set(GONIO_LAYER_DIR_fit src/fit)
+set(GONIO_LAYER_DIR_acquisition src/acquisition)
+set(GONIO_LAYER_DIR_output src/output)
+# Third-party headers no public header may include: those libraries are linked PRIVATE.
+set(GONIO_PRIVATE_INCLUDES ceres/ glog/ Imf Iex ImathBox OpenEXR/ libusb zlib.h png.h)
 
 # gonio_add_library(<name> <layer> SOURCES <files...> | FOLDER <folder> [EXCLUDE <subfolder...>]):
 # a static library of layer <layer>, from the given sources or every .cpp below <folder> (less the
@@ -64,12 +73,16 @@ function(gonio_add_library name layer)
   gonio_set_warnings(${name})
 endfunction()
 
-# The layer table for the layers.includes test (tests/layers/check_layers.cmake).
+# Writes the layer table as a CMake script, for the layer check (tests/layers/check_layers.cmake).
 function(gonio_write_layer_table file)
-  set(text "")
-  foreach(layer IN LISTS GONIO_LAYERS)
-    string(APPEND text "set(GONIO_LAYER_USES_${layer} \"${GONIO_LAYER_USES_${layer}}\")\n")
+  set(text "# The layer table of cmake/GonioLayers.cmake, written at configure time.\n")
+  foreach(var GONIO_LAYERS GONIO_PRIVATE_INCLUDES)
+    string(APPEND text "set(${var} \"${${var}}\")\n")
   endforeach()
-  string(APPEND text "set(GONIO_LAYERS \"${GONIO_LAYERS}\")\n")
+  foreach(layer IN LISTS GONIO_LAYERS)
+    foreach(var USES DIR)
+      string(APPEND text "set(GONIO_LAYER_${var}_${layer} \"${GONIO_LAYER_${var}_${layer}}\")\n")
+    endforeach()
+  endforeach()
   file(WRITE ${file} "${text}")
 endfunction()

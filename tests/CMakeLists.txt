@@ -1,8 +1,11 @@
-# The GoogleTest suite, one executable per layer, all run through ctest.
+# The test suite, all run through ctest: a GoogleTest executable per layer (tests/<layer>/), the
+# end-to-end tests of the gonio executable (tests/cli/), and checks of the tree itself (the layer
+# rule in tests/layers/, the set-up's requirements in tests/setup/).
 include(GoogleTest)
 find_package(GTest REQUIRED)
-foreach(layer core drivers fit store acquisition output cli)
-  if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${layer}/CMakeLists.txt)
-    add_subdirectory(${layer})
+file(GLOB test_folders LIST_DIRECTORIES true ${CMAKE_CURRENT_SOURCE_DIR}/*)
+foreach(folder IN LISTS test_folders)
+  if(EXISTS ${folder}/CMakeLists.txt)
+    add_subdirectory(${folder})
   endif()
 endforeach()
