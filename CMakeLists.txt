@@ -41,6 +41,7 @@ endif()
 # Libraries, one per layer, each after the layers it uses (cmake/GonioLayers.cmake).
 add_subdirectory(src/core)
 add_subdirectory(drivers)
+add_subdirectory(drivers/sim)
 add_subdirectory(src/fit)
 add_subdirectory(src/store)
 add_subdirectory(src/acquisition)

@@ -7,10 +7,10 @@
 #include <memory>
 
 #include "gonio/drivers/apt.hpp"
-#include "gonio/drivers/apt_sim.hpp"
 #include "gonio/drivers/apt_stage.hpp"
-#include "gonio/drivers/sim_bus.hpp"
-#include "gonio/drivers/virtual_clock.hpp"
+#include "gonio/sim/apt_controller.hpp"
+#include "gonio/sim/sim_bus.hpp"
+#include "gonio/sim/virtual_clock.hpp"
 
 namespace {
 
@@ -18,9 +18,9 @@ using Steady = std::chrono::steady_clock;
 constexpr double kTarget = 100000;
 
 double full_stack_rate(int iterations) {
-  auto clock = std::make_shared<gonio::VirtualClock>();
-  gonio::SimulatedBus bus(clock);
-  bus.add(std::make_shared<gonio::SimAptController>(gonio::SimAptConfig{}, clock));
+  auto clock = std::make_shared<gonio::sim::VirtualClock>();
+  gonio::sim::SimulatedBus bus(clock);
+  bus.add(std::make_shared<gonio::sim::SimAptController>(gonio::sim::SimAptConfig{}, clock));
   gonio::AptStage stage(bus, gonio::AptStageConfig::for_serial("55000001"), clock);
   std::int64_t sink = 0;
   for (int i = 0; i < 1000; ++i) sink += stage.raw_status().position;  // warm-up
@@ -45,9 +45,9 @@ double codec_rate(int iterations) {
     const Frame request = decode_frame(wire);
     wire.clear();
     const Status s{1, i, i, 0, 0x80002500u, true};
-    append_frame(data_frame(kMotGetStatusUpdate, encode_status_update(s), request.source,
-                            request.dest),
-                 wire);
+    append_frame(
+        data_frame(kMotGetStatusUpdate, encode_status_update(s), request.source, request.dest),
+        wire);
     splitter.feed(wire);
     if (splitter.next(frame, error) == FrameSplitter::Result::Frame)
       sink += decode_status(frame.id, frame.payload()).position;

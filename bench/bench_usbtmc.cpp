@@ -8,13 +8,14 @@
 #include <memory>
 
 #include "gonio/core/phong.hpp"
-#include "gonio/drivers/optical_bench.hpp"
 #include "gonio/drivers/pm100.hpp"
-#include "gonio/drivers/pm100_sim.hpp"
 #include "gonio/drivers/scpi.hpp"
-#include "gonio/drivers/sim_bus.hpp"
 #include "gonio/drivers/usbtmc.hpp"
-#include "gonio/drivers/virtual_clock.hpp"
+#include "gonio/drivers/usbtmc_device.hpp"
+#include "gonio/sim/optical_bench.hpp"
+#include "gonio/sim/pm100_device.hpp"
+#include "gonio/sim/sim_bus.hpp"
+#include "gonio/sim/virtual_clock.hpp"
 
 namespace {
 
@@ -39,6 +40,7 @@ double rate(F&& once, double min_seconds) {
 
 int main() {
   using namespace gonio;
+  using namespace gonio::sim;
   auto clock = std::make_shared<VirtualClock>();
   PhongModel model(PhongVariant::Normalized, 1, true);
   model.kd = {0.5};

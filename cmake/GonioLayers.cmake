@@ -11,12 +11,13 @@
 # How to add a layer: a GONIO_LAYER_USES_<layer> line here (the layers it uses, lower layers
 # first), a folder with a CMakeLists.txt calling gonio_add_library, an add_subdirectory in the
 # top-level CMakeLists.txt, and its row in docs/architecture.md.
-set(GONIO_LAYERS core drivers store fit acquisition output)
+set(GONIO_LAYERS core drivers sim store fit acquisition output)
 set(GONIO_LAYER_USES_core "")
 set(GONIO_LAYER_USES_drivers core)
+set(GONIO_LAYER_USES_sim core drivers)
 set(GONIO_LAYER_USES_store core)
 set(GONIO_LAYER_USES_fit core)
-set(GONIO_LAYER_USES_acquisition core drivers store fit)
+set(GONIO_LAYER_USES_acquisition core drivers sim store fit)
 set(GONIO_LAYER_USES_output core store fit)
 
 # gonio_add_library(<name> <layer> SOURCES <files...> | FOLDER <folder> [EXCLUDE <subfolder...>]):

@@ -1,11 +1,7 @@
-// Shared pieces of the device interfaces: the steady system clock and the identity text used in
-// every device error message.
+// The steady system clock of the device interfaces (devices.hpp).
 #include "gonio/drivers/devices.hpp"
 
-#include <cstdio>
 #include <thread>
-
-#include "gonio/drivers/usb.hpp"
 
 namespace gonio {
 
@@ -27,14 +23,6 @@ class SteadyClock final : public Clock {
 std::shared_ptr<Clock> system_clock() {
   static const std::shared_ptr<Clock> clock = std::make_shared<SteadyClock>();
   return clock;
-}
-
-std::string UsbIdentity::describe() const {
-  char ids[16];
-  std::snprintf(ids, sizeof ids, "%04x:%04x", vid, pid);
-  std::string text = ids;
-  if (!serial.empty()) text += " " + serial;
-  return text;
 }
 
 }  // namespace gonio

@@ -8,6 +8,7 @@ foreach(src ${fuzz_sources})
   add_executable(${name} ${src})
   target_compile_options(${name} PRIVATE -fsanitize=fuzzer,address,undefined)
   target_link_options(${name} PRIVATE -fsanitize=fuzzer,address,undefined)
-  # Readers and protocol decoders live in these layers; linking only them keeps the build short.
-  target_link_libraries(${name} PRIVATE gonio_core gonio_drivers gonio_store)
+  # Readers and protocol decoders (and the simulated devices some targets drive) live in these
+  # layers; linking only them keeps the build short.
+  target_link_libraries(${name} PRIVATE gonio_core gonio_drivers gonio_sim gonio_store)
 endforeach()

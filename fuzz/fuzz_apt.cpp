@@ -8,9 +8,9 @@
 #include <vector>
 
 #include "gonio/drivers/apt.hpp"
-#include "gonio/drivers/apt_sim.hpp"
 #include "gonio/drivers/ftdi.hpp"
-#include "gonio/drivers/virtual_clock.hpp"
+#include "gonio/sim/apt_controller.hpp"
+#include "gonio/sim/virtual_clock.hpp"
 
 namespace {
 
@@ -50,6 +50,7 @@ void decode_payloads(const gonio::apt::Frame& f) {
 
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
   using namespace gonio;
+  using namespace gonio::sim;
   if (size == 0) return 0;
   const std::span<const std::uint8_t> input(data, size);
 

@@ -12,11 +12,12 @@
 #include <vector>
 
 #include "gonio/core/brdf.hpp"
-#include "gonio/drivers/optical_bench.hpp"
-#include "gonio/drivers/pm100_sim.hpp"
 #include "gonio/drivers/scpi.hpp"
 #include "gonio/drivers/usbtmc.hpp"
-#include "gonio/drivers/virtual_clock.hpp"
+#include "gonio/drivers/usbtmc_device.hpp"
+#include "gonio/sim/optical_bench.hpp"
+#include "gonio/sim/pm100_device.hpp"
+#include "gonio/sim/virtual_clock.hpp"
 
 namespace {
 
@@ -124,14 +125,14 @@ void fuzz_scpi(const std::uint8_t* data, std::size_t size) {
 }
 
 void fuzz_simulated_meter(const std::uint8_t* data, std::size_t size) {
-  static auto clock = std::make_shared<gonio::VirtualClock>();
-  auto bench = std::make_shared<gonio::OpticalBench>(gonio::OpticalBenchConfig{},
-                                                     std::make_shared<FlatBrdf>(), [] {
-                                                       return gonio::DirectionPair{0.5, 0, 0.6, 3};
-                                                     });
-  gonio::Pm100SimConfig config;
+  static auto clock = std::make_shared<gonio::sim::VirtualClock>();
+  auto bench = std::make_shared<gonio::sim::OpticalBench>(
+      gonio::sim::OpticalBenchConfig{}, std::make_shared<FlatBrdf>(), [] {
+        return gonio::DirectionPair{0.5, 0, 0.6, 3};
+      });
+  gonio::sim::Pm100SimConfig config;
   config.channels = 3;
-  gonio::SimulatedPm100 meter(config, bench, clock);
+  gonio::sim::SimulatedPm100 meter(config, bench, clock);
   for (auto& chunk : chunks_of(data, size)) {
     try {
       meter.bulk_out(0x02, chunk);

@@ -5,10 +5,10 @@
 #include <cmath>
 #include <limits>
 
-#include "gonio/drivers/apt_sim.hpp"
 #include "gonio/drivers/ftdi.hpp"
+#include "gonio/sim/apt_controller.hpp"
 
-namespace gonio {
+namespace gonio::sim {
 
 namespace {
 
@@ -575,4 +575,4 @@ void SimAptController::set_faults(const FaultPlan& faults) {
   config_.faults = faults;
 }
 
-}  // namespace gonio
+}  // namespace gonio::sim

@@ -1,6 +1,6 @@
 // The virtual optical bench: detector power P_i f_r cos(theta_o) Omega_d from the ground-truth
 // BRDF at the geometry the rig reports, plus stray and ambient light.
-#include "gonio/drivers/optical_bench.hpp"
+#include "gonio/sim/optical_bench.hpp"
 
 #include <array>
 #include <cmath>
@@ -8,7 +8,7 @@
 #include "gonio/core/error.hpp"
 #include "gonio/core/random.hpp"
 
-namespace gonio {
+namespace gonio::sim {
 
 OpticalBench::OpticalBench(OpticalBenchConfig config, BrdfPtr sample, GeometryFn geometry)
     : config_(std::move(config)) {
@@ -92,4 +92,4 @@ std::uint64_t OpticalBench::geometry_key() const {
   return key;
 }
 
-}  // namespace gonio
+}  // namespace gonio::sim

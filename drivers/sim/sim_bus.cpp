@@ -1,11 +1,11 @@
 // The in-process simulated USB bus: transports that call simulated device models directly, with
 // unplug / replug and the error behaviour of the libusb backend.
-#include "gonio/drivers/sim_bus.hpp"
+#include "gonio/sim/sim_bus.hpp"
 
 #include <algorithm>
 #include <cstring>
 
-namespace gonio {
+namespace gonio::sim {
 
 struct SimulatedBus::Slot {
   std::shared_ptr<UsbDeviceModel> model;
@@ -48,11 +48,35 @@ class SimulatedTransport final : public UsbTransport {
     return std::min(*n, data.size());
   }
 
+  // As the libusb backend: a transfer the model takes only in part costs the timeout and the rest
+  // goes in further transfers while each makes progress.
   void bulk_write(std::uint8_t endpoint, std::span<const std::uint8_t> data,
-                  std::chrono::milliseconds /*timeout*/) override {
-    std::lock_guard lock(slot_->mutex);
-    check_connected();
-    guarded([&] { slot_->model->bulk_out(endpoint, data); });
+                  std::chrono::milliseconds timeout) override {
+    std::size_t sent = 0;
+    do {
+      const std::span<const std::uint8_t> rest = data.subspan(sent);
+      std::size_t accepted = 0;
+      {
+        std::lock_guard lock(slot_->mutex);
+        check_connected();
+        guarded([&] {
+          accepted = std::min(slot_->model->bulk_out_accepted(endpoint, rest), rest.size());
+          if (accepted > 0 || rest.empty()) slot_->model->bulk_out(endpoint, rest.first(accepted));
+        });
+      }
+      sent += accepted;
+      if (sent == data.size()) return;
+      clock_->sleep_for(timeout);
+      if (accepted == 0) {
+        const std::string what = "USB device " + slot_->identity.describe() +
+                                 " took no data within " + std::to_string(timeout.count()) + " ms";
+        if (sent == 0) throw DeviceError(DeviceError::Kind::Timeout, what);
+        throw PartialWriteError(DeviceError::Kind::Timeout,
+                                what + " after " + std::to_string(sent) + " of " +
+                                    std::to_string(data.size()) + " bytes were sent",
+                                sent, data.size());
+      }
+    } while (true);
   }
 
   std::size_t bulk_read(std::uint8_t endpoint, std::span<std::uint8_t> buffer,
@@ -191,4 +215,4 @@ std::unique_ptr<UsbTransport> SimulatedBus::open(std::uint16_t vid, std::uint16_
                     "USB device " + wanted.describe() + " not found on the simulated bus");
 }
 
-}  // namespace gonio
+}  // namespace gonio::sim

@@ -1,32 +1,40 @@
-// The simulated gonioreflectometer: simulated APT controllers and a simulated PM100 meter with
-// its optical bench on an in-process USB bus, opened through the real protocol stack; built-in
-// ground-truth materials; and opening the devices a URI names (simulation or libusb hardware).
+// The simulated gonioreflectometer (simulated_rig.hpp): simulated APT controllers and a simulated
+// PM100 meter with its optical bench on an in-process USB bus, opened through the real protocol
+// stack, the rig-level faults translated into each device's fault plan, and the built-in
+// ground-truth materials.
 #include "gonio/acquisition/simulated_rig.hpp"
 
 #include <array>
 #include <cmath>
-#include <cstdio>
 #include <filesystem>
-#include <iostream>
-#include <mutex>
-#include <stdexcept>
 
 #include "gonio/acquisition/kinematics.hpp"
 #include "gonio/core/error.hpp"
 #include "gonio/core/material.hpp"
 #include "gonio/core/random.hpp"
-#include "gonio/drivers/apt_sim.hpp"
 #include "gonio/drivers/apt_stage.hpp"
-#include "gonio/drivers/faults.hpp"
-#include "gonio/drivers/libusb.hpp"
-#include "gonio/drivers/optical_bench.hpp"
 #include "gonio/drivers/pm100.hpp"
-#include "gonio/drivers/pm100_sim.hpp"
-#include "gonio/drivers/sim_bus.hpp"
-#include "gonio/drivers/virtual_clock.hpp"
+#include "gonio/sim/apt_controller.hpp"
+#include "gonio/sim/faults.hpp"
+#include "gonio/sim/optical_bench.hpp"
+#include "gonio/sim/pm100_device.hpp"
+#include "gonio/sim/sim_bus.hpp"
+#include "gonio/sim/virtual_clock.hpp"
 #include "gonio/store/material_file.hpp"
 
 namespace gonio {
+
+using sim::FaultPlan;
+using sim::OpticalBench;
+using sim::OpticalBenchConfig;
+using sim::Pm100SimConfig;
+using sim::Pm100SimFaults;
+using sim::ReplyFault;
+using sim::SimAptConfig;
+using sim::SimAptController;
+using sim::SimulatedBus;
+using sim::SimulatedPm100;
+using sim::VirtualClock;
 
 namespace {
 
@@ -189,8 +197,9 @@ BrdfPtr load_sim_material(const std::string& name_or_path) {
     return make_brdf(parse_material(builtin, "built-in material " + name_or_path));
   std::error_code ec;
   if (!std::filesystem::exists(name_or_path, ec))
-    throw UsageError("material '" + name_or_path +
-                     "' is neither a built-in material (plastic, glossy, matte) nor a file");
+    throw InvalidOption("material", "'" + name_or_path +
+                                        "' is neither a built-in material (plastic, glossy, "
+                                        "matte) nor a file");
   // A material JSON (analytic model), or a measured MERL .binary / store file (tabulated).
   return open_material(name_or_path);
 }
@@ -240,12 +249,16 @@ class SimulatedRigHooks {
 
 }  // namespace
 
+void SimulationConfig::validate() const {
+  if (!material) throw Error("simulated rig: no material");
+  if (!(noise >= 0) || !std::isfinite(noise))
+    throw InvalidOption("noise", "must be a finite number >= 0, got " + std::to_string(noise));
+}
+
 RigDevices make_simulated_rig(const Rig& rig, const SimulationConfig& config) {
-  if (!config.material) throw Error("simulated rig: no material");
+  config.validate();
   if (rig.axes.size() != static_cast<std::size_t>(kAxisCount))
     throw Error("simulated rig: the rig needs 4 axes");
-  if (!(config.noise >= 0) || !std::isfinite(config.noise))
-    throw UsageError("simulated rig: noise must be a non-negative number");
   auto parts = std::make_shared<SimulatedRigParts>();
   parts->clock = config.realtime ? system_clock() : std::make_shared<VirtualClock>();
   parts->bus = std::make_shared<SimulatedBus>(parts->clock);
@@ -356,89 +369,6 @@ RigDevices make_simulated_rig(const Rig& rig, const SimulationConfig& config) {
   // The simulated detector's data sheet: its shot-noise coefficient.
   dev.shot_noise_w = meter_cfg.shot_noise_w / averaging;
   dev.keep_alive = parts;
-  return dev;
-}
-
-Rig rig_for_uri(const DeviceUri& uri) {
-  const auto it = uri.params.find("rig");
-  if (it != uri.params.end()) return read_rig(it->second);
-  if (uri.scheme == "usb") throw UsageError("device 'usb' needs the rig file: usb:rig=RIG.json");
-  return default_sim_rig();
-}
-
-namespace {
-
-// The operator sets up the calibration on real hardware.
-class OperatorFixture final : public CalibrationFixture {
- public:
-  void set_shutter(bool open) override {
-    ask(open ? "Open the source shutter" : "Close the source shutter");
-  }
-  void set_target(Target t) override {
-    if (t == Target::Sample)
-      ask(method_ == CalibrationMethod::Absolute ? "Mount the sample and turn the detector back"
-                                                 : "Mount the sample in place of the reference");
-    else if (method_ == CalibrationMethod::Absolute)
-      ask("Remove the sample and turn the detector into the beam");
-    else
-      ask("Mount the diffuse reference (reflectance " + reflectance_ + ") in place of the sample");
-  }
-  void select_reference(CalibrationMethod method, double reflectance) override {
-    method_ = method;
-    char text[32];
-    std::snprintf(text, sizeof text, "%g", reflectance);
-    reflectance_ = text;
-  }
-
- private:
-  CalibrationMethod method_ = CalibrationMethod::Absolute;
-  std::string reflectance_;
-
-  static void ask(const std::string& what) {
-    std::fprintf(stderr, "calibration: %s, then press Enter\n", what.c_str());
-    std::string line;
-    if (!std::getline(std::cin, line)) throw Error("calibration: no operator input (stdin closed)");
-  }
-};
-
-}  // namespace
-
-RigDevices open_rig_devices(const DeviceUri& uri, const Rig& rig, bool realtime) {
-  if (uri.scheme == "sim") {
-    SimulationConfig cfg;
-    const auto get = [&](const char* k, const std::string& d) {
-      const auto it = uri.params.find(k);
-      return it == uri.params.end() ? d : it->second;
-    };
-    cfg.material_name = get("material", "plastic");
-    cfg.material = load_sim_material(cfg.material_name);
-    // Range-checked (UsageError naming the option) as parse_device_uri does.
-    cfg.noise = sim_uri_number(uri, "noise", 1.0);
-    cfg.seed = static_cast<std::uint64_t>(sim_uri_number(uri, "seed", 1.0));
-    cfg.faults = parse_sim_faults(get("faults", ""));
-    cfg.dark_drift_w_per_s = sim_uri_number(uri, "drift", 0.0);
-    cfg.stray_fraction = sim_uri_number(uri, "stray", 0.0);
-    cfg.realtime = realtime;
-    return make_simulated_rig(rig, cfg);
-  }
-  // Real hardware: every axis and the meter by serial through libusb.
-  auto bus = std::make_shared<LibusbBus>();
-  RigDevices dev;
-  dev.clock = system_clock();
-  for (int i = 0; i < kAxisCount; ++i) {
-    const AxisConfig& a = rig.axes[static_cast<std::size_t>(i)];
-    AptStageConfig sc;
-    sc.serial = a.serial;
-    sc.stage_model = a.stage_model;
-    sc.counts_per_degree = a.counts_per_degree;
-    dev.stages[static_cast<std::size_t>(i)] = std::make_unique<AptStage>(*bus, sc, dev.clock);
-  }
-  pm100::Options mo;
-  mo.channels = static_cast<int>(rig.radiometer.channels.size());
-  mo.read_retries = 0;
-  dev.meter = Pm100Radiometer::open(*bus, rig.radiometer.serial, mo, dev.clock);
-  dev.fixture = std::make_unique<OperatorFixture>();
-  dev.keep_alive = bus;
   return dev;
 }
 

@@ -15,10 +15,11 @@
 #include <string>
 
 #include "commands.hpp"
+#include "gonio/acquisition/device_uri.hpp"
 #include "gonio/acquisition/planning.hpp"
 #include "gonio/acquisition/progress.hpp"
+#include "gonio/acquisition/rig_devices.hpp"
 #include "gonio/acquisition/session.hpp"
-#include "gonio/acquisition/simulated_rig.hpp"
 #include "gonio/acquisition/stop_signals.hpp"
 #include "gonio/core/error.hpp"
 #include "gonio/core/plan.hpp"

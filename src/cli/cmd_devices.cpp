@@ -1,11 +1,11 @@
 // `gonio devices` (the supported USB devices libusb finds) and `gonio stage` (drive one APT
-// motion stage directly). The logic lives in gonio/drivers/device_commands.hpp.
+// motion stage directly). The logic lives in device_commands.hpp.
 #include <iostream>
 
 #include "commands.hpp"
+#include "device_commands.hpp"
 #include "gonio/core/error.hpp"
 #include "gonio/drivers/apt_stage.hpp"
-#include "gonio/drivers/device_commands.hpp"
 #include "gonio/drivers/libusb.hpp"
 
 namespace gonio::cli {

@@ -1,16 +1,16 @@
 // `gonio sensor --serial S info|read|zero`: drive one PM100-class power meter directly over
-// libusb. The work is done by gonio::pm100::run_sensor_command, which takes any UsbBus.
+// libusb. The work is done by run_sensor_command (sensor_command.hpp), which takes any UsbBus.
 #include <iostream>
 #include <map>
 
 #include "commands.hpp"
 #include "gonio/drivers/libusb.hpp"
-#include "gonio/drivers/pm100.hpp"
+#include "sensor_command.hpp"
 
 namespace gonio::cli {
 
 void register_sensor_command(CLI::App& app) {
-  auto options = std::make_shared<pm100::SensorCommandOptions>();
+  auto options = std::make_shared<SensorCommandOptions>();
   auto action = std::make_shared<std::string>();
   auto wavelength = std::make_shared<double>(0);
   auto timeout_ms = std::make_shared<int>(2000);
@@ -33,15 +33,13 @@ void register_sensor_command(CLI::App& app) {
   cmd->add_flag("--json", options->json, "Print one JSON document");
 
   cmd->callback([options, action, wavelength, timeout_ms] {
-    static const std::map<std::string, pm100::SensorAction> actions = {
-        {"info", pm100::SensorAction::Info},
-        {"read", pm100::SensorAction::Read},
-        {"zero", pm100::SensorAction::Zero}};
+    static const std::map<std::string, SensorAction> actions = {
+        {"info", SensorAction::Info}, {"read", SensorAction::Read}, {"zero", SensorAction::Zero}};
     options->action = actions.at(*action);
     if (*wavelength > 0) options->wavelength_nm = *wavelength;
     options->meter.usbtmc.timeout = std::chrono::milliseconds(*timeout_ms);
     LibusbBus bus;
-    pm100::run_sensor_command(bus, *options, std::cout);
+    run_sensor_command(bus, *options, std::cout);
   });
 }
 

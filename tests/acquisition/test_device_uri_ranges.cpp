@@ -1,21 +1,32 @@
 // The simulator's URI options are range-checked when the URI is parsed, before anything is
-// opened: a value out of range is a usage error naming the option and the range it accepts.
+// opened: a value out of range is an InvalidOption naming the option (as the URI writes it,
+// "sim:noise") and the range it accepts; the defaults come from the option table.
 #include <gtest/gtest.h>
 
 #include <string>
 
-#include "gonio/acquisition/simulated_rig.hpp"
+#include "gonio/acquisition/device_uri.hpp"
 #include "gonio/core/error.hpp"
 
 namespace gonio {
 namespace {
 
-// The message of the UsageError parsing `uri` throws ("" when it throws none).
+// The message of the InvalidOption parsing `uri` throws ("" when it throws none).
 std::string usage_error(const std::string& uri) {
   try {
     (void)parse_device_uri(uri);
-  } catch (const UsageError& e) {
+  } catch (const InvalidOption& e) {
     return e.what();
+  }
+  return "";
+}
+
+// The field of the InvalidOption parsing `uri` throws ("" when it throws none).
+std::string error_field(const std::string& uri) {
+  try {
+    (void)parse_device_uri(uri);
+  } catch (const InvalidOption& e) {
+    return e.field();
   }
   return "";
 }
@@ -27,14 +38,14 @@ TEST(DeviceUriRanges, ValuesInRangeAreAccepted) {
         "sim:stray=1e-5", "sim:faults=timeout:20+saturate", "sim:faults=none"})
     EXPECT_EQ(usage_error(ok), "") << ok;
   const DeviceUri uri = parse_device_uri("sim:noise=0.5,seed=3,drift=2e-10,stray=0.01");
-  EXPECT_DOUBLE_EQ(sim_uri_number(uri, "noise", 1), 0.5);
-  EXPECT_DOUBLE_EQ(sim_uri_number(uri, "seed", 1), 3);
-  EXPECT_DOUBLE_EQ(sim_uri_number(uri, "drift", 0), 2e-10);
-  EXPECT_DOUBLE_EQ(sim_uri_number(uri, "stray", 0), 0.01);
+  EXPECT_DOUBLE_EQ(sim_uri_number(uri, "noise"), 0.5);
+  EXPECT_DOUBLE_EQ(sim_uri_number(uri, "seed"), 3);
+  EXPECT_DOUBLE_EQ(sim_uri_number(uri, "drift"), 2e-10);
+  EXPECT_DOUBLE_EQ(sim_uri_number(uri, "stray"), 0.01);
   // Defaults where the URI is silent.
   const DeviceUri bare = parse_device_uri("sim");
-  EXPECT_DOUBLE_EQ(sim_uri_number(bare, "noise", 1), 1);
-  EXPECT_DOUBLE_EQ(sim_uri_number(bare, "stray", 0), 0);
+  EXPECT_DOUBLE_EQ(sim_uri_number(bare, "noise"), 1);
+  EXPECT_DOUBLE_EQ(sim_uri_number(bare, "stray"), 0);
 }
 
 TEST(DeviceUriRanges, OutOfRangeValuesNameTheOptionAndItsRange) {
@@ -58,7 +69,29 @@ TEST(DeviceUriRanges, OutOfRangeValuesNameTheOptionAndItsRange) {
     EXPECT_NE(msg.find(c.uri), std::string::npos) << msg;
     EXPECT_NE(msg.find(std::string(c.option) + " must be"), std::string::npos) << msg;
     EXPECT_NE(msg.find(c.range), std::string::npos) << msg;
+    EXPECT_EQ(error_field(c.uri), "sim:" + std::string(c.option));
   }
+}
+
+TEST(DeviceUriRanges, EveryNumericOptionHasADefaultInItsRange) {
+  const DeviceUri bare = parse_device_uri("sim");
+  for (const auto& o : kSimUriOptions) {
+    if (!o.numeric) continue;
+    SCOPED_TRACE(std::string(o.name));
+    const double v = sim_uri_number(bare, o.name);
+    EXPECT_GE(v, o.min);
+    EXPECT_LE(v, o.max);
+  }
+  EXPECT_EQ(sim_uri_text(bare, "material"), "plastic");
+  EXPECT_THROW(sim_uri_number(bare, "material"), Error);
+}
+
+TEST(DeviceUriRanges, TheUriAsAWholeIsTheDeviceField) {
+  for (const char* bad :
+       {"serial:x", "sim:colour=red", "sim:seed", "sim:seed=1,seed=2", "usb:material=x"})
+    EXPECT_EQ(error_field(bad), "device") << bad;
+  EXPECT_NE(usage_error("sim:colour=red").find("known: material, noise, seed"), std::string::npos)
+      << usage_error("sim:colour=red");
 }
 
 TEST(DeviceUriRanges, FaultListsAreCheckedWithTheUri) {
@@ -66,6 +99,7 @@ TEST(DeviceUriRanges, FaultListsAreCheckedWithTheUri) {
   ASSERT_FALSE(msg.empty());
   EXPECT_NE(msg.find("sim:faults=explode"), std::string::npos) << msg;
   EXPECT_NE(msg.find("unknown fault 'explode'"), std::string::npos) << msg;
+  EXPECT_EQ(error_field("sim:faults=explode"), "sim:faults");
   EXPECT_FALSE(usage_error("sim:faults=timeout:1").empty());
 }
 

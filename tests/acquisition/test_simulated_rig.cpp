@@ -30,11 +30,11 @@ TEST(DeviceUri, ParsesSchemesAndPairs) {
   EXPECT_EQ(b.params.at("noise"), "0.5");
   EXPECT_EQ(b.params.at("faults"), "timeout:20+saturate");
   EXPECT_EQ(parse_device_uri("usb:rig=my.json").params.at("rig"), "my.json");
-  EXPECT_THROW(parse_device_uri("serial:x"), UsageError);
-  EXPECT_THROW(parse_device_uri("sim:colour=red"), UsageError);
-  EXPECT_THROW(parse_device_uri("sim:seed"), UsageError);
-  EXPECT_THROW(parse_device_uri("sim:seed=1,seed=2"), UsageError);
-  EXPECT_THROW(parse_device_uri("usb:material=x"), UsageError);
+  EXPECT_THROW(parse_device_uri("serial:x"), InvalidOption);
+  EXPECT_THROW(parse_device_uri("sim:colour=red"), InvalidOption);
+  EXPECT_THROW(parse_device_uri("sim:seed"), InvalidOption);
+  EXPECT_THROW(parse_device_uri("sim:seed=1,seed=2"), InvalidOption);
+  EXPECT_THROW(parse_device_uri("usb:material=x"), InvalidOption);
 }
 
 TEST(DeviceUri, ParsesFaultLists) {
@@ -50,13 +50,21 @@ TEST(DeviceUri, ParsesFaultLists) {
   EXPECT_EQ(parse_sim_faults("timeout").timeout_every, 50u);
   EXPECT_EQ(parse_sim_faults("").timeout_every, 0u);
   for (const char* bad : {"explode", "timeout:x", "timeout:1", "limit:zeta@3", "limit:tau",
-                          "stall:omega@-1", "saturate:3", "limit:tau@abc"})
-    EXPECT_THROW(parse_sim_faults(bad), UsageError) << bad;
+                          "stall:omega@-1", "saturate:3", "limit:tau@abc", "disconnect:0"})
+    EXPECT_THROW(parse_sim_faults(bad), InvalidOption) << bad;
+  // The unknown-kind message lists every kind of the table, as written.
+  try {
+    (void)parse_sim_faults("explode");
+  } catch (const InvalidOption& e) {
+    EXPECT_EQ(e.field(), "sim:faults");
+    for (const auto& kind : kSimFaultKinds)
+      EXPECT_NE(std::string(e.what()).find(std::string(kind.form)), std::string::npos) << e.what();
+  }
 }
 
 TEST(SimulatedMaterial, BuiltinsAndFiles) {
   for (const auto& name : builtin_material_names()) EXPECT_NE(load_sim_material(name), nullptr);
-  EXPECT_THROW(load_sim_material("no-such-material"), UsageError);
+  EXPECT_THROW(load_sim_material("no-such-material"), InvalidOption);
 }
 
 SampleSet acquire(const std::string& material, double noise, const fs::path& dir,

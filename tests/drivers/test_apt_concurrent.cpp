@@ -8,13 +8,15 @@
 #include <string>
 #include <vector>
 
-#include "gonio/drivers/apt_sim.hpp"
 #include "gonio/drivers/apt_stage.hpp"
-#include "gonio/drivers/sim_bus.hpp"
-#include "gonio/drivers/virtual_clock.hpp"
+#include "gonio/sim/apt_controller.hpp"
+#include "gonio/sim/sim_bus.hpp"
+#include "gonio/sim/virtual_clock.hpp"
 
 namespace gonio {
 namespace {
+
+using namespace gonio::sim;
 
 using namespace std::chrono_literals;
 

@@ -10,13 +10,16 @@
 #include <string>
 #include <vector>
 
-#include "gonio/drivers/apt_sim.hpp"
 #include "gonio/drivers/apt_stage.hpp"
-#include "gonio/drivers/sim_bus.hpp"
-#include "gonio/drivers/virtual_clock.hpp"
+#include "gonio/sim/apt_controller.hpp"
+#include "gonio/sim/sim_bus.hpp"
+#include "gonio/sim/virtual_clock.hpp"
+#include "partial_write_model.hpp"
 
 namespace gonio {
 namespace {
+
+using namespace gonio::sim;
 
 using namespace std::chrono_literals;
 
@@ -359,20 +362,43 @@ TEST(AptStage, UnknownMessagesAreSkippedAndLogged) {
   EXPECT_NEAR(stage.status().position_deg, 4, 1 / kCpd);
 }
 
-TEST(FaultPlan, ParsesAndPrints) {
-  const auto p =
-      FaultPlan::parse("disconnect@40,drop@3+corrupt@5,truncate@7,stall,limit@45.5,mute");
-  EXPECT_EQ(p.disconnect_at_transfer, 40u);
-  EXPECT_EQ(p.drop_reply_at, std::vector<std::uint64_t>{3});
-  EXPECT_TRUE(p.stalled);
-  EXPECT_TRUE(p.mute);
-  EXPECT_FALSE(p.silent);
-  EXPECT_DOUBLE_EQ(*p.limit_at_deg, 45.5);
-  EXPECT_EQ(p.to_string(), "disconnect@40,drop@3,corrupt@5,truncate@7,mute,stall,limit@45.5");
-  EXPECT_TRUE(FaultPlan::parse("").empty());
-  EXPECT_THROW(FaultPlan::parse("drop@0"), Error);
-  EXPECT_THROW(FaultPlan::parse("explode"), Error);
-  EXPECT_THROW(FaultPlan::parse("limit@x"), Error);
+TEST(FaultPlan, EmptyOnlyWithoutFaults) {
+  EXPECT_TRUE(FaultPlan{}.empty());
+  FaultPlan p;
+  p.drop_reply_at = {3};
+  EXPECT_FALSE(p.empty());
+  FaultPlan limit;
+  limit.limit_at_deg = 45.5;
+  EXPECT_FALSE(limit.empty());
+  FaultPlan stalled;
+  stalled.stalled = true;
+  EXPECT_FALSE(stalled.empty());
+}
+
+// The in-process bus takes part of a write as libusb does: the rest of the frame follows, or the
+// stage finishes the frame before it sends the next one.
+TEST(AptStage, AMoveFrameTakenInPartArrivesWholeAndOnce) {
+  for (const int refusals : {0, 1}) {
+    SCOPED_TRACE(refusals);
+    auto clock = std::make_shared<VirtualClock>();
+    SimulatedBus bus(clock);
+    auto sim = std::make_shared<SimAptController>(SimAptConfig{}, clock);
+    auto model =
+        std::make_shared<test::PartialWriteController>(sim, apt::kMotMoveAbsolute, 5, refusals);
+    bus.add(model);
+    AptStage stage(bus, AptStageConfig::for_serial("55000001"), clock);
+    if (refusals > 0) {
+      std::string message;
+      EXPECT_EQ(error_kind([&] { stage.move_absolute(7, 30s); }, &message),
+                DeviceError::Kind::Timeout);
+      EXPECT_NE(message.find("after 5 of 12 bytes were sent"), std::string::npos) << message;
+    }
+    EXPECT_NEAR(stage.move_absolute(7, 30s).position_deg, 7, 1 / kCpd);
+    EXPECT_TRUE(model->cut());
+    EXPECT_NEAR(sim->motor_deg(), 7, 1 / kCpd);
+    EXPECT_EQ(test::count_frames(model->received_frames(), apt::kMotMoveAbsolute),
+              static_cast<std::size_t>(1 + refusals));
+  }
 }
 
 }  // namespace

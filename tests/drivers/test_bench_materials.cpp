@@ -12,12 +12,14 @@
 #include "gonio/core/ggx.hpp"
 #include "gonio/core/phong.hpp"
 #include "gonio/drivers/pm100.hpp"
-#include "gonio/drivers/sim_bus.hpp"
+#include "gonio/sim/sim_bus.hpp"
 #include "gonio/store/tabulated.hpp"
 #include "test_pm100_rig.hpp"
 
 namespace gonio {
 namespace {
+
+using namespace gonio::sim;
 
 const std::vector<Channel> kY = {{"Y", 550.0}};
 

@@ -2,13 +2,15 @@
 // set-up as recorded by the simulated chip.
 #include <gtest/gtest.h>
 
-#include "gonio/drivers/apt_sim.hpp"
 #include "gonio/drivers/ftdi.hpp"
-#include "gonio/drivers/sim_bus.hpp"
-#include "gonio/drivers/virtual_clock.hpp"
+#include "gonio/sim/apt_controller.hpp"
+#include "gonio/sim/sim_bus.hpp"
+#include "gonio/sim/virtual_clock.hpp"
 
 namespace gonio {
 namespace {
+
+using namespace gonio::sim;
 
 using namespace std::chrono_literals;
 
@@ -21,16 +23,16 @@ struct BaudCase {
 // d = round(24e6 / baud) eighths; value = (d >> 3) | frac[d & 7] << 14, frac = 0,3,2,4,1,5,6,7.
 TEST(FtdiBaud, MatchesTheHandComputedTable) {
   const BaudCase table[] = {
-      {115200, 0x001A, 0, 115385},  // d = 208: 26, frac 0
-      {9600, 0x4138, 0, 9600},      // d = 2500: 312, 2500 & 7 = 4 -> frac 1
-      {19200, 0x809C, 0, 19200},    // d = 1250: 156, & 7 = 2 -> frac 2
-      {38400, 0xC04E, 0, 38400},    // d = 625: 78, & 7 = 1 -> frac 3
-      {57600, 0xC034, 0, 57554},    // d = 417: 52, & 7 = 1 -> frac 3
-      {230400, 0x000D, 0, 230769},  // d = 104: 13
-      {460800, 0x4006, 0, 461538},  // d = 52: 6, & 7 = 4 -> frac 1
-      {921600, 0x8003, 0, 923077},  // d = 26: 3, & 7 = 2 -> frac 2
+      {115200, 0x001A, 0, 115385},    // d = 208: 26, frac 0
+      {9600, 0x4138, 0, 9600},        // d = 2500: 312, 2500 & 7 = 4 -> frac 1
+      {19200, 0x809C, 0, 19200},      // d = 1250: 156, & 7 = 2 -> frac 2
+      {38400, 0xC04E, 0, 38400},      // d = 625: 78, & 7 = 1 -> frac 3
+      {57600, 0xC034, 0, 57554},      // d = 417: 52, & 7 = 1 -> frac 3
+      {230400, 0x000D, 0, 230769},    // d = 104: 13
+      {460800, 0x4006, 0, 461538},    // d = 52: 6, & 7 = 4 -> frac 1
+      {921600, 0x8003, 0, 923077},    // d = 26: 3, & 7 = 2 -> frac 2
       {1043478, 0xC002, 1, 1043478},  // d = 23: 2, & 7 = 7 -> frac 7: bit 16 goes to wIndex
-      {300, 0x2710, 0, 300},        // d = 80000: 10000
+      {300, 0x2710, 0, 300},          // d = 80000: 10000
       {3000000, 0x0000, 0, 3000000},  // special code 0
       {2000000, 0x0001, 0, 2000000},  // special code 1
   };
@@ -47,8 +49,8 @@ TEST(FtdiBaud, MatchesTheHandComputedTable) {
 
 TEST(FtdiStatus, StripsTwoBytesFromEveryPacket) {
   // Two full 8-byte packets and a short one: 6 + 6 + 1 data bytes.
-  const std::vector<std::uint8_t> transfer{0x11, 0x60, 1, 2, 3, 4, 5, 6, 0x11, 0x60, 7,
-                                           8,    9,    10, 11, 12, 0x31, 0x61, 13};
+  const std::vector<std::uint8_t> transfer{0x11, 0x60, 1, 2,  3,  4,  5,    6,    0x11, 0x60,
+                                           7,    8,    9, 10, 11, 12, 0x31, 0x61, 13};
   std::vector<std::uint8_t> out;
   std::uint8_t modem = 0, line = 0;
   EXPECT_EQ(ftdi::strip_status(transfer, 8, out, &modem, &line), 3u);
@@ -81,8 +83,8 @@ TEST(FtdiPort, AptSetUpSendsTheDocumentedRequests) {
     std::uint8_t request;
     std::uint16_t value, index;
   };
-  const R expected[] = {{3, 0x001A, 0},      {4, 0x0008, 1}, {0, 1, 1},      {0, 2, 1},
-                        {0, 0, 1},           {2, 0, 0x0101}, {1, 0x0202, 1}, {9, 2, 1}};
+  const R expected[] = {{3, 0x001A, 0}, {4, 0x0008, 1}, {0, 1, 1},      {0, 2, 1},
+                        {0, 0, 1},      {2, 0, 0x0101}, {1, 0x0202, 1}, {9, 2, 1}};
   ASSERT_EQ(reqs.size(), std::size(expected));
   for (std::size_t i = 0; i < reqs.size(); ++i) {
     EXPECT_EQ(reqs[i].request_type, 0x40) << i;

@@ -9,11 +9,13 @@
 
 #include "gonio/core/phong.hpp"
 #include "gonio/drivers/pm100.hpp"
-#include "gonio/drivers/sim_bus.hpp"
+#include "gonio/sim/sim_bus.hpp"
 #include "test_pm100_rig.hpp"
 
 namespace gonio {
 namespace {
+
+using namespace gonio::sim;
 
 using namespace std::chrono_literals;
 

@@ -8,11 +8,14 @@
 #include <sstream>
 
 #include "gonio/drivers/pm100.hpp"
-#include "gonio/drivers/sim_bus.hpp"
+#include "gonio/sim/sim_bus.hpp"
+#include "sensor_command.hpp"
 #include "test_pm100_rig.hpp"
 
 namespace gonio {
 namespace {
+
+using namespace gonio::sim;
 
 using namespace std::chrono_literals;
 
@@ -235,31 +238,31 @@ TEST(Pm100SensorCommand, InfoReadZeroAndMissingMeter) {
   test::MeterRig rig(test::meter_config("P0000001"));
   SimulatedBus bus(rig.clock);
   bus.add(rig.meter);
-  pm100::SensorCommandOptions o;
+  cli::SensorCommandOptions o;
   o.serial = "P0000001";
   o.clock = rig.clock;
   std::ostringstream info;
-  pm100::run_sensor_command(bus, o, info);
+  cli::run_sensor_command(bus, o, info);
   EXPECT_NE(info.str().find("model:        PM100USB"), std::string::npos) << info.str();
   EXPECT_NE(info.str().find("wavelength: 635 nm"), std::string::npos) << info.str();
-  o.action = pm100::SensorAction::Read;
+  o.action = cli::SensorAction::Read;
   o.count = 2;
   o.json = true;
   std::ostringstream read;
-  pm100::run_sensor_command(bus, o, read);
+  cli::run_sensor_command(bus, o, read);
   const auto j = nlohmann::json::parse(read.str());
   ASSERT_EQ(j["readings"].size(), 2u);
   EXPECT_NEAR(j["readings"][0].get<double>(), lambert_power(0.8, 40), 1e-16);
-  o.action = pm100::SensorAction::Zero;
+  o.action = cli::SensorAction::Zero;
   o.json = false;
   rig.bench->set_shutter_open(false);
   std::ostringstream zero;
-  pm100::run_sensor_command(bus, o, zero);
+  cli::run_sensor_command(bus, o, zero);
   EXPECT_NE(zero.str().find("dark zero of channel 1 done"), std::string::npos);
   o.serial = "NOPE";
   std::ostringstream none;
   try {
-    pm100::run_sensor_command(bus, o, none);
+    cli::run_sensor_command(bus, o, none);
     FAIL();
   } catch (const DeviceError& e) {
     EXPECT_EQ(e.kind(), DeviceError::Kind::NotFound);

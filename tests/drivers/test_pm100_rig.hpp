@@ -7,11 +7,13 @@
 #include <vector>
 
 #include "gonio/core/brdf.hpp"
-#include "gonio/drivers/optical_bench.hpp"
-#include "gonio/drivers/pm100_sim.hpp"
-#include "gonio/drivers/virtual_clock.hpp"
+#include "gonio/sim/optical_bench.hpp"
+#include "gonio/sim/pm100_device.hpp"
+#include "gonio/sim/virtual_clock.hpp"
 
 namespace gonio::test {
+
+using namespace gonio::sim;
 
 // f_r = albedo[c] / pi above the horizon.
 class LambertBrdf final : public Brdf {

@@ -6,11 +6,13 @@
 #include <limits>
 
 #include "gonio/drivers/scpi.hpp"
-#include "gonio/drivers/sim_bus.hpp"
+#include "gonio/sim/sim_bus.hpp"
 #include "test_pm100_rig.hpp"
 
 namespace gonio {
 namespace {
+
+using namespace gonio::sim;
 
 using scpi::try_parse_number;
 

@@ -2,12 +2,14 @@
 // on the virtual clock, busy devices, unplug / replug and model-side disconnects.
 #include <gtest/gtest.h>
 
-#include "gonio/drivers/sim_bus.hpp"
-#include "gonio/drivers/virtual_clock.hpp"
+#include "gonio/sim/sim_bus.hpp"
+#include "gonio/sim/virtual_clock.hpp"
 #include "loopback_model.hpp"
 
 namespace gonio {
 namespace {
+
+using namespace gonio::sim;
 
 using namespace std::chrono_literals;
 using test::LoopbackModel;

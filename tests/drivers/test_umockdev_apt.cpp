@@ -1,21 +1,25 @@
 // The APT stage through the real libusb backend against the simulated K10CR1 under umockdev:
 // finding it by serial, the FTDI set-up values on the wire, a GET_INFO reply split across two
 // 64-byte packets, moves and homing, read timeouts and their cancellation, a disconnect and
-// reconnect, and the `gonio stage` / `gonio devices` logic.
+// reconnect, a move frame the controller's bulk OUT endpoint takes only in part, and the
+// `gonio stage` / `gonio devices` logic (src/cli/device_commands.cpp, compiled in).
 #include <gtest/gtest.h>
 
 #include <cmath>
 #include <sstream>
 
-#include "gonio/drivers/apt_sim.hpp"
+#include "device_commands.hpp"
 #include "gonio/drivers/apt_stage.hpp"
-#include "gonio/drivers/device_commands.hpp"
 #include "gonio/drivers/libusb.hpp"
-#include "gonio/drivers/virtual_clock.hpp"
+#include "gonio/sim/apt_controller.hpp"
+#include "gonio/sim/virtual_clock.hpp"
+#include "partial_write_model.hpp"
 #include "umockdev_harness.hpp"
 
 namespace gonio {
 namespace {
+
+using namespace gonio::sim;
 
 using namespace std::chrono_literals;
 
@@ -127,21 +131,72 @@ TEST_F(UmockdevApt, DisconnectAndReconnect) {
   EXPECT_NEAR(stage.status().position_deg, 2, 1e-5);
 }
 
+// Runs a move as the session's fault policy does: a timeout or a malformed reply is retried.
+StageStatus move_with_retries(AptStage& stage, double deg, int* failures) {
+  for (int attempt = 0;; ++attempt) {
+    try {
+      return stage.move_absolute(deg, 30s);
+    } catch (const DeviceError& e) {
+      const bool retried =
+          e.kind() == DeviceError::Kind::Timeout || e.kind() == DeviceError::Kind::Protocol;
+      if (!retried || attempt == 3) throw;
+      ++*failures;
+    }
+  }
+}
+
+TEST_F(UmockdevApt, AMoveFrameTakenInPartIsFinishedNotResent) {
+  // The endpoint takes the first 3 of the 12 bytes of MOT_MOVE_ABSOLUTE, then times out; libusb
+  // reports LIBUSB_ERROR_TIMEOUT with 3 bytes transferred.
+  auto sim = std::make_shared<SimAptController>(SimAptConfig{}, clock);
+  auto model = std::make_shared<test::PartialWriteController>(sim, apt::kMotMoveAbsolute, 3);
+  bed().add_device(model);
+  LibusbBus bus;
+  AptStage stage(bus, AptStageConfig::for_serial("55000001"), clock);
+  int failures = 0;
+  const StageStatus st = move_with_retries(stage, 12, &failures);
+  EXPECT_TRUE(model->cut());
+  EXPECT_EQ(failures, 0);
+  EXPECT_NEAR(st.position_deg, 12, 1e-5);
+  EXPECT_NEAR(sim->motor_deg(), 12, 1e-5);
+  const auto frames = model->received_frames();
+  EXPECT_EQ(test::count_frames(frames, apt::kMotMoveAbsolute), 1u);
+}
+
+TEST_F(UmockdevApt, AWriteCutShortIsCompletedBeforeTheRetry) {
+  // As above, and the transfer with the other 9 bytes is refused too: the write fails after 3
+  // bytes. The retry must first finish that frame, never send its head again.
+  auto sim = std::make_shared<SimAptController>(SimAptConfig{}, clock);
+  auto model = std::make_shared<test::PartialWriteController>(sim, apt::kMotMoveAbsolute, 3, 1);
+  bed().add_device(model);
+  LibusbBus bus;
+  AptStage stage(bus, AptStageConfig::for_serial("55000001"), clock);
+  int failures = 0;
+  const StageStatus st = move_with_retries(stage, 12, &failures);
+  EXPECT_EQ(failures, 1);
+  EXPECT_NEAR(st.position_deg, 12, 1e-5);
+  EXPECT_NEAR(sim->motor_deg(), 12, 1e-5);
+  // The interrupted frame (completed) and the retry's, both whole.
+  const auto frames = model->received_frames();
+  EXPECT_EQ(test::count_frames(frames, apt::kMotMoveAbsolute), 2u);
+}
+
 TEST_F(UmockdevApt, StageAndDevicesCommands) {
   add();
   LibusbBus bus;
   std::ostringstream out, err;
-  EXPECT_EQ(list_devices(bus, out, err), 1);
+  EXPECT_EQ(cli::list_devices(bus, out, err), 1);
   EXPECT_EQ(out.str(), "motion\t0403:faf0\t55000001\tThorlabs APT controller (FTDI) K10CR1\n");
   std::ostringstream info;
-  run_stage_command(bus, {.serial = "55000001", .action = "info"}, info, clock);
+  cli::run_stage_command(bus, {.serial = "55000001", .action = "info"}, info, clock);
   EXPECT_NE(info.str().find("model: K10CR1\n"), std::string::npos) << info.str();
   std::ostringstream moved;
-  run_stage_command(bus, {.serial = "55000001", .action = "move", .degrees = 1.5}, moved, clock);
+  cli::run_stage_command(bus, {.serial = "55000001", .action = "move", .degrees = 1.5}, moved,
+                         clock);
   EXPECT_NE(moved.str().find("position: 1.5000 deg\n"), std::string::npos) << moved.str();
   std::ostringstream missing;
   try {
-    run_stage_command(bus, {.serial = "55999999", .action = "status"}, missing, clock);
+    cli::run_stage_command(bus, {.serial = "55999999", .action = "status"}, missing, clock);
     FAIL();
   } catch (const DeviceError& e) {
     EXPECT_EQ(e.kind(), DeviceError::Kind::NotFound);

@@ -19,7 +19,7 @@
 #include <string>
 #include <vector>
 
-#include "gonio/drivers/apt_sim.hpp"
+#include "gonio/sim/apt_controller.hpp"
 #include "test_pm100_rig.hpp"
 #include "umockdev_harness.hpp"
 
@@ -30,6 +30,8 @@ extern char** environ;
 #ifdef GONIO_EXE
 namespace gonio {
 namespace {
+
+using namespace gonio::sim;
 
 using gonio::test::slurp;
 

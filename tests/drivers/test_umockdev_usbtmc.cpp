@@ -8,11 +8,14 @@
 
 #include "gonio/drivers/libusb.hpp"
 #include "gonio/drivers/pm100.hpp"
+#include "sensor_command.hpp"
 #include "test_pm100_rig.hpp"
 #include "umockdev_harness.hpp"
 
 namespace gonio {
 namespace {
+
+using namespace gonio::sim;
 
 using namespace std::chrono_literals;
 
@@ -131,28 +134,28 @@ TEST_F(UmockdevUsbtmc, SensorCommandEndToEnd) {
   test::MeterRig rig(config);
   bed().add_device(rig.meter);
   LibusbBus bus;
-  pm100::SensorCommandOptions o;
+  cli::SensorCommandOptions o;
   o.serial = "P0000001";
   o.meter = fast_options();
   o.clock = rig.clock;
   std::ostringstream info;
-  pm100::run_sensor_command(bus, o, info);
+  cli::run_sensor_command(bus, o, info);
   EXPECT_NE(info.str().find("serial:       P0000001"), std::string::npos) << info.str();
-  o.action = pm100::SensorAction::Read;
+  o.action = cli::SensorAction::Read;
   o.wavelength_nm = 465;
   std::ostringstream read;
-  pm100::run_sensor_command(bus, o, read);
+  cli::run_sensor_command(bus, o, read);
   char expected[48];
   std::snprintf(expected, sizeof expected, "%.9g W\n",
                 1e-3 * 0.2 / kPi * std::cos(deg_to_rad(40)) * 1e-3);
   EXPECT_EQ(read.str(), expected);
-  o.action = pm100::SensorAction::Zero;
+  o.action = cli::SensorAction::Zero;
   std::ostringstream zero;
-  pm100::run_sensor_command(bus, o, zero);
+  cli::run_sensor_command(bus, o, zero);
   EXPECT_NE(zero.str().find("done"), std::string::npos);
   EXPECT_GT(rig.meter->zero_offset(0), 0.0);  // zeroed with the source on: it took the signal
   o.serial = "P7777777";
-  EXPECT_THROW(pm100::run_sensor_command(bus, o, zero), DeviceError);
+  EXPECT_THROW(cli::run_sensor_command(bus, o, zero), DeviceError);
 }
 
 }  // namespace

@@ -6,12 +6,15 @@
 
 #include <deque>
 
-#include "gonio/drivers/sim_bus.hpp"
 #include "gonio/drivers/usbtmc.hpp"
+#include "gonio/drivers/usbtmc_device.hpp"
+#include "gonio/sim/sim_bus.hpp"
 #include "test_pm100_rig.hpp"
 
 namespace gonio {
 namespace {
+
+using namespace gonio::sim;
 
 using namespace usbtmc;
 using Bytes = std::vector<std::uint8_t>;

@@ -27,6 +27,9 @@ struct Urb {
   std::size_t offset = 0;           // where the reply goes (8 for control: after the setup)
   std::vector<std::uint8_t> reply;  // IN data to copy at reap time
   std::size_t actual_length = 0;
+  // An OUT transfer the model took only in part: it stays pending (the device NAKs the rest)
+  // until libusb discards it at its timeout, and then reports the bytes that went.
+  bool out_stalled = false;
 };
 
 void release(Urb& u) {
@@ -204,8 +207,15 @@ bool run_urb(Node& n, Urb& u) {
     return true;
   }
   if ((urb->endpoint & 0x80) == 0) {  // bulk / interrupt OUT
-    n.model->bulk_out(urb->endpoint, std::span<const std::uint8_t>(buf, length));
-    u.actual_length = length;
+    if (u.out_stalled) return false;
+    const std::span<const std::uint8_t> data(buf, length);
+    const std::size_t accepted = std::min(n.model->bulk_out_accepted(urb->endpoint, data), length);
+    if (accepted > 0 || length == 0) n.model->bulk_out(urb->endpoint, data.first(accepted));
+    u.actual_length = accepted;
+    if (accepted < length) {
+      u.out_stalled = true;
+      return false;
+    }
     return true;
   }
   auto reply = n.model->bulk_in(urb->endpoint, length);
@@ -375,7 +385,7 @@ gboolean UmockdevBed::Impl::on_ioctl(UMockdevIoctlBase* /*handler*/, UMockdevIoc
       for (auto it = n.pending.begin(); it != n.pending.end(); ++it) {
         if (it->urb->client_addr == addr) {
           it->status = -ENOENT;
-          it->actual_length = 0;
+          if (!it->out_stalled) it->actual_length = 0;  // an OUT keeps the bytes that went
           n.discarded.push_back(*it);
           n.pending.erase(it);
           ++n.bed->discarded_total;

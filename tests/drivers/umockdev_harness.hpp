@@ -14,7 +14,9 @@
 // handler answers usbdevfs (capabilities, claim / release, GETDRIVER -> ENODATA, SUBMITURB for
 // control and bulk, REAPURB[NDELAY], DISCARDURB, CLEAR_HALT, ...) by calling the model under one
 // lock; it runs on umockdev's own thread. A bulk IN the model answers with std::nullopt stays
-// pending until the model has data or libusb cancels it at its timeout (DISCARDURB). A model
+// pending until the model has data or libusb cancels it at its timeout (DISCARDURB); so does a
+// bulk OUT the model takes only in part (bulk_out_accepted), which then reports the bytes that
+// went, as a device that NAKs the rest of a transfer makes the kernel report. A model
 // that throws DeviceError(Disconnected) makes its device node answer ENODEV from then on; call
 // replug() to make it reappear (at a new device number, as a re-enumeration does).
 // The test binary must be linked with libumockdev-preload (tests/drivers/CMakeLists.txt does it

@@ -94,7 +94,11 @@ class AptStage final : public MotionStage {
 
  private:
   void open();
+  // Sends one frame whole, after the rest of any frame an earlier write cut short.
   void send(const apt::Frame& frame);
+  // Writes bytes of one frame; when only a head of them goes out (PartialWriteError), keeps the
+  // rest in unsent_ and throws DeviceError of the write's kind.
+  void write_frame_bytes(std::span<const std::uint8_t> bytes);
   // The next frame within the deadline, or nullopt; throws DeviceError Protocol for a malformed
   // or truncated frame.
   std::optional<apt::Frame> receive(Clock::Duration deadline);
@@ -118,6 +122,11 @@ class AptStage final : public MotionStage {
   apt::FrameSplitter splitter_;
   std::vector<std::uint8_t> bytes_;
   std::vector<std::uint8_t> out_;
+  // The tail of a frame whose head reached the controller when its write was cut short. The
+  // controller's parser waits for exactly these bytes, so they go out before any other frame
+  // (resending the whole frame would put its head in the stream twice). Kept across reopen():
+  // the controller keeps its state when the USB side is reopened.
+  std::vector<std::uint8_t> unsent_;
   bool updates_on_ = false;
   Clock::Duration last_ack_{};
   std::uint64_t keepalives_sent_ = 0, responses_seen_ = 0;

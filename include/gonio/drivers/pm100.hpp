@@ -1,11 +1,9 @@
 // Thorlabs PM100-class optical power meters (USBTMC + SCPI) as a gonio::Radiometer, opened by
-// serial through any UsbBus (libusb, the in-process simulation, or libusb under umockdev), and the
-// logic of `gonio sensor --serial S info|read|zero`.
+// serial through any UsbBus (libusb, the in-process simulation, or libusb under umockdev).
 #pragma once
 
 #include <chrono>
 #include <cstdint>
-#include <iosfwd>
 #include <memory>
 #include <optional>
 #include <span>
@@ -15,7 +13,7 @@
 #include "gonio/drivers/devices.hpp"
 #include "gonio/drivers/scpi.hpp"
 #include "gonio/drivers/usb.hpp"
-#include "gonio/drivers/usbtmc.hpp"
+#include "gonio/drivers/usbtmc_device.hpp"
 
 namespace gonio::pm100 {
 
@@ -102,26 +100,5 @@ class Pm100Radiometer final : public Radiometer {
   std::vector<std::optional<double>> fixed_range_;
   std::string command_;
 };
-
-namespace pm100 {
-
-enum class SensorAction { Info, Read, Zero };
-
-struct SensorCommandOptions {
-  std::string serial;
-  SensorAction action = SensorAction::Info;
-  int channel = 1;   // 1-based, as on the command line
-  int channels = 0;  // 0: max(1, channel)
-  std::optional<double> wavelength_nm;
-  int count = 1;  // readings for `read`
-  bool json = false;
-  Options meter;
-  std::shared_ptr<Clock> clock;  // null: the system clock
-};
-
-// `gonio sensor`: prints to `out`; throws DeviceError / Error (the CLI turns them into exit 1).
-void run_sensor_command(UsbBus& bus, const SensorCommandOptions& options, std::ostream& out);
-
-}  // namespace pm100
 
 }  // namespace gonio

@@ -7,7 +7,7 @@
 #include <string_view>
 #include <vector>
 
-#include "gonio/drivers/usbtmc.hpp"
+#include "gonio/drivers/usbtmc_device.hpp"
 
 namespace gonio::scpi {
 

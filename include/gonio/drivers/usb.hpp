@@ -1,7 +1,7 @@
 // The USB layer: a host-side transport interface (what protocol code talks to), a bus that finds
 // and opens devices by VID/PID/serial, and the device-side model a simulated device implements.
-// The libusb backend (drivers/usb/) and the in-process simulation (drivers/sim/) both provide
-// UsbBus; under umockdev the libusb backend talks to the same device models.
+// The libusb backend (libusb.hpp) and the simulator's in-process bus (gonio/sim/sim_bus.hpp) both
+// provide UsbBus; under umockdev the libusb backend talks to the same device models.
 #pragma once
 
 #include <chrono>
@@ -34,6 +34,22 @@ struct UsbEndpoints {
   std::uint16_t max_packet = 64;
 };
 
+// A bulk OUT write that ended after only its first bytes_sent() of bytes_total() bytes went out
+// (the device stopped accepting the rest and the host gave up). The device has received a head
+// of the message: a protocol must bring its stream back in step before it sends anything else
+// (resending the whole message would deliver that head twice). kind() says why it ended.
+class PartialWriteError : public DeviceError {
+ public:
+  PartialWriteError(Kind kind, const std::string& message, std::size_t bytes_sent,
+                    std::size_t bytes_total)
+      : DeviceError(kind, message), bytes_sent_(bytes_sent), bytes_total_(bytes_total) {}
+  std::size_t bytes_sent() const { return bytes_sent_; }
+  std::size_t bytes_total() const { return bytes_total_; }
+
+ private:
+  std::size_t bytes_sent_, bytes_total_;
+};
+
 // Host side of one opened device.
 class UsbTransport {
  public:
@@ -45,6 +61,9 @@ class UsbTransport {
   virtual std::size_t control(std::uint8_t request_type, std::uint8_t request, std::uint16_t value,
                               std::uint16_t index, std::span<std::uint8_t> data,
                               std::chrono::milliseconds timeout) = 0;
+  // Sends all of `data`. When the device accepts only part of a transfer, the rest is sent in
+  // further transfers for as long as each one makes progress (each waiting up to `timeout`).
+  // Throws DeviceError when nothing went out, PartialWriteError when only a head did.
   virtual void bulk_write(std::uint8_t endpoint, std::span<const std::uint8_t> data,
                           std::chrono::milliseconds timeout) = 0;
   // One bulk IN transfer of at most buffer.size() bytes; returns the bytes received. Throws
@@ -83,6 +102,13 @@ class UsbDeviceModel {
                                              std::uint16_t value, std::uint16_t index,
                                              std::span<std::uint8_t> data) = 0;
   virtual void bulk_out(std::uint8_t endpoint, std::span<const std::uint8_t> data) = 0;
+  // How many leading bytes of this bulk OUT transfer the device takes (it then NAKs the rest
+  // until the host gives up; only those bytes reach bulk_out()). All of them unless a model
+  // says otherwise, as a test of partial writes does.
+  virtual std::size_t bulk_out_accepted(std::uint8_t /*endpoint*/,
+                                        std::span<const std::uint8_t> data) {
+    return data.size();
+  }
   // Bytes for one IN transfer of at most max_length, or std::nullopt when the device has nothing
   // to send (the host then waits until its timeout).
   virtual std::optional<std::vector<std::uint8_t>> bulk_in(std::uint8_t endpoint,

@@ -4,7 +4,7 @@
 #include <algorithm>
 #include <thread>
 
-#include "gonio/drivers/usbtmc.hpp"
+#include "gonio/drivers/usbtmc_device.hpp"
 
 namespace gonio {
 

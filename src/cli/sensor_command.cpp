@@ -1,13 +1,15 @@
-// The logic of `gonio sensor --serial S info|read|zero`, over any UsbBus so that it runs the same
-// against real hardware, the in-process simulation and libusb under umockdev.
+// What `gonio sensor --serial S info|read|zero` does (sensor_command.hpp): opens the meter by
+// serial on the given UsbBus, runs the action and prints its result as text or JSON.
+#include "sensor_command.hpp"
+
 #include <cmath>
 #include <cstdio>
 #include <nlohmann/json.hpp>
 #include <ostream>
 
-#include "gonio/drivers/pm100.hpp"
+#include "gonio/core/error.hpp"
 
-namespace gonio::pm100 {
+namespace gonio::cli {
 namespace {
 
 std::string watts_text(double w) {
@@ -22,7 +24,7 @@ void run_sensor_command(UsbBus& bus, const SensorCommandOptions& options, std::o
   if (options.channel < 1) throw UsageError("--channel starts at 1");
   if (options.count < 1 || options.count > 100000)
     throw UsageError("--count must be between 1 and 100000");
-  Options meter = options.meter;
+  pm100::Options meter = options.meter;
   meter.channels = options.channels > 0 ? options.channels : std::max(1, options.channel);
   if (options.channel > meter.channels)
     throw UsageError("--channel " + std::to_string(options.channel) + " but the meter has " +
@@ -88,4 +90,4 @@ void run_sensor_command(UsbBus& bus, const SensorCommandOptions& options, std::o
   }
 }
 
-}  // namespace gonio::pm100
+}  // namespace gonio::cli

@@ -212,17 +212,26 @@ class LibusbTransport final : public UsbTransport {
                   std::chrono::milliseconds timeout) override {
     if (data.size() > INT_MAX)
       throw DeviceError(DeviceError::Kind::Other, "bulk write too long for " + name_);
-    int transferred = 0;
-    // libusb takes a non-const buffer for both directions; an OUT transfer only reads it.
-    auto* bytes = const_cast<unsigned char*>(data.data());
-    const int r = libusb_bulk_transfer(handle_, endpoint, bytes, static_cast<int>(data.size()),
-                                       &transferred, to_timeout_ms(timeout));
-    if (r < 0) throw libusb_device_error(r, name_, "bulk write");
-    if (static_cast<std::size_t>(transferred) != data.size())
-      throw DeviceError(DeviceError::Kind::Timeout, "bulk write on USB device " + name_ +
-                                                        ": only " + std::to_string(transferred) +
-                                                        " of " + std::to_string(data.size()) +
-                                                        " bytes were sent");
+    // A device may take only part of a transfer before the timeout (libusb then reports
+    // LIBUSB_ERROR_TIMEOUT with transferred > 0): the rest goes in further transfers, so the
+    // message arrives whole and once. Each transfer makes progress or ends the write.
+    std::size_t sent = 0;
+    while (sent < data.size()) {
+      int transferred = 0;
+      // libusb takes a non-const buffer for both directions; an OUT transfer only reads it.
+      auto* bytes = const_cast<unsigned char*>(data.data() + sent);
+      const int r =
+          libusb_bulk_transfer(handle_, endpoint, bytes, static_cast<int>(data.size() - sent),
+                               &transferred, to_timeout_ms(timeout));
+      sent += static_cast<std::size_t>(std::max(transferred, 0));
+      if (r == 0 || (r == LIBUSB_ERROR_TIMEOUT && transferred > 0)) continue;
+      if (sent == 0) throw libusb_device_error(r, name_, "bulk write");
+      const DeviceError cause = libusb_device_error(r, name_, "bulk write");
+      throw PartialWriteError(cause.kind(),
+                              std::string(cause.what()) + " after " + std::to_string(sent) +
+                                  " of " + std::to_string(data.size()) + " bytes were sent",
+                              sent, data.size());
+    }
   }
 
   std::size_t bulk_read(std::uint8_t endpoint, std::span<std::uint8_t> buffer,

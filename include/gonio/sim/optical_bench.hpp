@@ -19,7 +19,7 @@
 #include "gonio/core/brdf.hpp"
 #include "gonio/core/geometry.hpp"
 
-namespace gonio {
+namespace gonio::sim {
 
 struct OpticalBenchConfig {
   // Source power per BRDF channel in watts; one entry applies to every channel.
@@ -70,4 +70,4 @@ class OpticalBench {
   bool shutter_open_ = true;
 };
 
-}  // namespace gonio
+}  // namespace gonio::sim

@@ -3,7 +3,7 @@
 // accounting the time a real rig would take. Thread-safe: under umockdev the device models run
 // on umockdev's own thread while the host side sleeps on the same clock.
 //
-//   auto clock = std::make_shared<gonio::VirtualClock>();
+//   auto clock = std::make_shared<gonio::sim::VirtualClock>();
 //   clock->sleep_for(std::chrono::milliseconds(50));  // returns at once; now() is 50 ms later
 #pragma once
 
@@ -12,19 +12,18 @@
 
 #include "gonio/drivers/devices.hpp"
 
-namespace gonio {
+namespace gonio::sim {
 
 class VirtualClock final : public Clock {
  public:
-  explicit VirtualClock(Duration start = Duration::zero()) : ns_(start.count()) {}
-  Duration now() const override { return Duration(ns_.load(std::memory_order_acquire)); }
-  void sleep_for(Duration d) override {
-    if (d.count() > 0) ns_.fetch_add(d.count(), std::memory_order_acq_rel);
-  }
+  explicit VirtualClock(Duration start = Duration::zero());
+  Duration now() const override;
+  // Moves the time on by `d` (nothing for a zero or negative `d`) and returns at once.
+  void sleep_for(Duration d) override;
   void advance(Duration d) { sleep_for(d); }
 
  private:
   std::atomic<std::int64_t> ns_;
 };
 
-}  // namespace gonio
+}  // namespace gonio::sim

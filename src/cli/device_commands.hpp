@@ -7,9 +7,10 @@
 #include <ostream>
 #include <string>
 
+#include "gonio/drivers/devices.hpp"
 #include "gonio/drivers/usb.hpp"
 
-namespace gonio {
+namespace gonio::cli {
 
 // One line per supported device: kind, VID:PID, serial, product. Returns how many were listed.
 // A device whose serial cannot be read (no permission) is listed with "?" and the udev hint
@@ -29,4 +30,4 @@ struct StageCommand {
 void run_stage_command(UsbBus& bus, const StageCommand& command, std::ostream& out,
                        std::shared_ptr<Clock> clock = nullptr);
 
-}  // namespace gonio
+}  // namespace gonio::cli

@@ -1,6 +1,6 @@
-// `gonio devices` and `gonio stage`: listing the supported USB devices and driving one APT
-// stage directly.
-#include "gonio/drivers/device_commands.hpp"
+// What `gonio devices` and `gonio stage` do (device_commands.hpp): listing the supported USB
+// devices a bus sees and driving one APT stage directly.
+#include "device_commands.hpp"
 
 #include <cstdio>
 
@@ -8,7 +8,7 @@
 #include "gonio/drivers/libusb.hpp"
 #include "gonio/drivers/usb_catalog.hpp"
 
-namespace gonio {
+namespace gonio::cli {
 
 namespace {
 
@@ -88,4 +88,4 @@ void run_stage_command(UsbBus& bus, const StageCommand& command, std::ostream& o
   }
 }
 
-}  // namespace gonio
+}  // namespace gonio::cli

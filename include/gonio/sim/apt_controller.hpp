@@ -22,10 +22,10 @@
 
 #include "gonio/drivers/apt.hpp"
 #include "gonio/drivers/apt_stage.hpp"
-#include "gonio/drivers/faults.hpp"
 #include "gonio/drivers/usb.hpp"
+#include "gonio/sim/faults.hpp"
 
-namespace gonio {
+namespace gonio::sim {
 
 struct SimAptConfig {
   std::string serial = "55000001";
@@ -131,4 +131,4 @@ class SimAptController final : public UsbDeviceModel {
   std::uint64_t keepalives_ = 0, updates_sent_ = 0, messages_ = 0, identifies_ = 0;
 };
 
-}  // namespace gonio
+}  // namespace gonio::sim

@@ -102,9 +102,29 @@ void AptStage::fail(DeviceError::Kind kind, const std::string& what) const {
 
 void AptStage::send(const apt::Frame& frame) {
   if (!port_) fail(DeviceError::Kind::Disconnected, "not open");
+  if (!unsent_.empty()) {
+    // Bring the controller's stream back in step: it gets the interrupted frame whole, once.
+    const std::vector<std::uint8_t> tail = std::move(unsent_);
+    unsent_.clear();
+    write_frame_bytes(tail);
+    if (config_.log)
+      config_.log(name_ + ": sent the last " + std::to_string(tail.size()) +
+                  " bytes of a frame cut short earlier");
+  }
   out_.clear();
   apt::append_frame(frame, out_);
-  port_->write(out_);
+  write_frame_bytes(out_);
+}
+
+void AptStage::write_frame_bytes(std::span<const std::uint8_t> bytes) {
+  try {
+    port_->write(bytes);
+  } catch (const PartialWriteError& e) {
+    const std::size_t sent = std::min(e.bytes_sent(), bytes.size());
+    unsent_.assign(bytes.begin() + static_cast<std::ptrdiff_t>(sent), bytes.end());
+    fail(e.kind(), std::string(e.what()) + "; the other " + std::to_string(unsent_.size()) +
+                       " bytes of the frame go out before the next frame");
+  }
 }
 
 void AptStage::keep_alive() {
