@@ -22,6 +22,7 @@ set(GONIO_LAYER_USES_output core store fit)
 # Where each layer's sources live (a folder inside another layer's belongs to the inner layer).
 set(GONIO_LAYER_DIR_core src/core)
 set(GONIO_LAYER_DIR_drivers drivers)
+set(GONIO_LAYER_DIR_sim drivers/sim)
 set(GONIO_LAYER_DIR_store src/store)
 set(GONIO_LAYER_DIR_fit src/fit)
 set(GONIO_LAYER_DIR_acquisition src/acquisition)
