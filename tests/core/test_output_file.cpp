@@ -1,5 +1,6 @@
 // Output files written whole or not at all: a failing writer leaves the earlier file and no
-// temporary one; folders and missing folders are refused by name.
+// temporary one; folders and missing folders are refused by name; a durable write (synced to the
+// disk) gives the same file and refuses a temporary file it cannot sync.
 #include <gtest/gtest.h>
 
 #include <unistd.h>
@@ -73,6 +74,43 @@ TEST_F(OutputFile, FoldersAndMissingFoldersAreRefusedByName) {
     EXPECT_NE(std::string(e.what()).find("missing' does not exist"), std::string::npos) << e.what();
   }
   EXPECT_FALSE(fs::exists(dir_ / "missing"));
+}
+
+// The sync itself cannot be seen from here; what can: a durable write leaves the whole file and
+// nothing else, in a named folder and in the current one (whose path has no folder part).
+TEST_F(OutputFile, ADurableWriteLeavesTheWholeFileAndNoTemporary) {
+  const fs::path p = dir_ / "session.json";
+  write_output_file(p, "first", OutputSync::Durable);
+  EXPECT_EQ(read_all(p), "first");
+  const std::string longer(100000, 'x');
+  write_output_file(p, longer, OutputSync::Durable);
+  EXPECT_EQ(read_all(p), longer);
+  EXPECT_EQ(entries(), 1u);
+
+  const fs::path before = fs::current_path();
+  fs::current_path(dir_);
+  write_output_file("here.json", "{}\n", OutputSync::Durable);
+  fs::current_path(before);
+  EXPECT_EQ(read_all(dir_ / "here.json"), "{}\n");
+  EXPECT_EQ(entries(), 2u);
+}
+
+// The durable path syncs the temporary file before the rename: a writer that made none fails
+// there, naming the target, and the earlier file stays.
+TEST_F(OutputFile, ADurableWriteRefusesATemporaryItCannotSync) {
+  const fs::path p = dir_ / "calibration.json";
+  write_output_file(p, "earlier", OutputSync::Durable);
+  try {
+    write_output_via(
+        p, [](const fs::path&) {}, OutputSync::Durable);
+    FAIL();
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find(p.string() + ": cannot sync to the disk"),
+              std::string::npos)
+        << e.what();
+  }
+  EXPECT_EQ(read_all(p), "earlier");
+  EXPECT_EQ(entries(), 1u);
 }
 
 }  // namespace
