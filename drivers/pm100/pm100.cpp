@@ -193,7 +193,7 @@ double Pm100Radiometer::read_power(int channel) {
   }
   if (std::fabs(watts) >= kOverRange)
     throw DeviceError(
-        DeviceError::Kind::Other,
+        DeviceError::Kind::OverRange,
         name() + ": channel " + std::to_string(channel + 1) + " saturated (reading over range)");
   if (options_.check_errors_after_read) scpi_.check_errors(command_);
   return watts;

@@ -4,7 +4,9 @@
 
 #include <algorithm>
 #include <cmath>
+#include <initializer_list>
 #include <sstream>
+#include <string_view>
 
 #include "gonio/core/error.hpp"
 #include "gonio/core/geometry.hpp"
@@ -105,15 +107,49 @@ Stats stats(const std::vector<double>& v) {
 
 }  // namespace
 
+namespace {
+
+// A value as an error message shows it ("0.5", "1e-09", "nan").
+std::string number_text(double v) {
+  std::ostringstream out;
+  out << v;
+  return out.str();
+}
+
+}  // namespace
+
+void CalibrationOptions::validate() const {
+  if (ranges_w.empty()) throw InvalidOption("ranges_w", "must list at least one meter range");
+  for (double r : ranges_w)
+    if (!(std::isfinite(r) && r > 0))
+      throw InvalidOption("ranges_w", "must hold positive ranges in watts, got " + number_text(r));
+  if (dark_readings < 2)
+    throw InvalidOption("dark_readings",
+                        "must be at least 2, got " + std::to_string(dark_readings));
+  if (reference_readings < 2)
+    throw InvalidOption("reference_readings",
+                        "must be at least 2, got " + std::to_string(reference_readings));
+  if (method == CalibrationMethod::Relative &&
+      !(reference_reflectance > 0 && reference_reflectance <= 1))
+    throw InvalidOption("reference_reflectance", "must be in (0, 1] for the relative method, got " +
+                                                     number_text(reference_reflectance));
+  if (!(reference_cos_theta_o > 0 && reference_cos_theta_o <= 1))
+    throw InvalidOption("reference_cos_theta_o",
+                        "must be in (0, 1], got " + number_text(reference_cos_theta_o));
+  if (!(std::isfinite(dark_drift_rel) && dark_drift_rel >= 0))
+    throw InvalidOption("dark_drift_rel",
+                        "must not be negative, got " + number_text(dark_drift_rel));
+  if (!(std::isfinite(solid_angle_sr) && solid_angle_sr >= 0))
+    throw InvalidOption("solid_angle_sr", "must not be negative (0 takes it from the rig), got " +
+                                              number_text(solid_angle_sr));
+  if (shot_w && !(std::isfinite(*shot_w) && *shot_w >= 0))
+    throw InvalidOption("shot_w", "must not be negative, got " + number_text(*shot_w));
+}
+
 Calibration measure_calibration(Radiometer& meter, int channel_count, CalibrationFixture& fixture,
                                 const CalibrationOptions& opts) {
+  opts.validate();
   if (channel_count < 1) throw Error("calibration needs at least one meter channel");
-  if (opts.dark_readings < 2 || opts.reference_readings < 2)
-    throw Error("calibration needs at least two dark and two reference readings");
-  if (opts.method == CalibrationMethod::Relative &&
-      !(opts.reference_reflectance > 0 && opts.reference_reflectance <= 1))
-    throw Error("calibration: the reference reflectance must be in (0, 1] (got " +
-                std::to_string(opts.reference_reflectance) + ")");
   // Checked before every reading: a reading takes tens of milliseconds on hardware, the whole
   // procedure about half a minute.
   auto check_stop = [&](const char* phase) {
@@ -184,9 +220,7 @@ Calibration measure_calibration(Radiometer& meter, int channel_count, Calibratio
       try {
         (void)reading(c);
       } catch (const DeviceError& e) {
-        if (e.kind() != DeviceError::Kind::Other ||
-            std::string(e.what()).find("saturat") == std::string::npos)
-          throw;
+        if (e.kind() != DeviceError::Kind::OverRange) throw;
         break;
       }
       range = meter.range(c);
@@ -256,6 +290,14 @@ double number(const nlohmann::json& j, const char* key, const std::string& where
   return it->get<double>();
 }
 
+// A key the reader does not know is refused: a misspelt key would otherwise read as its default.
+void refuse_unknown_keys(const nlohmann::json& j, std::initializer_list<std::string_view> known,
+                         const std::string& where) {
+  for (const auto& item : j.items())
+    if (std::find(known.begin(), known.end(), item.key()) == known.end())
+      throw Error(where + ": unknown key \"" + item.key() + "\"");
+}
+
 }  // namespace
 
 Calibration calibration_from_json(const nlohmann::json& j, const std::string& source) {
@@ -263,6 +305,10 @@ Calibration calibration_from_json(const nlohmann::json& j, const std::string& so
   Calibration cal;
   if (!j.contains("method") || !j["method"].is_string())
     throw Error(source + ": 'method' is missing");
+  refuse_unknown_keys(j,
+                      {"method", "solid_angle_sr", "reference_reflectance", "reference_cos_theta_o",
+                       "dark_drift_rel", "channels"},
+                      source);
   try {
     cal.method = parse_calibration_method(j["method"].get<std::string>());
   } catch (const Error& e) {
@@ -279,9 +325,14 @@ Calibration calibration_from_json(const nlohmann::json& j, const std::string& so
     const std::string where = source + ": channel " + std::to_string(c);
     if (!jc.is_object() || !jc.contains("darks") || !jc["darks"].is_array())
       throw Error(where + ": 'darks' is missing");
+    refuse_unknown_keys(
+        jc, {"darks", "reference_range_w", "reference_w", "reference_variance_w2", "shot_w"},
+        where);
     ChannelCalibration ch;
     for (const auto& jd : jc["darks"]) {
       if (!jd.is_object()) throw Error(where + ": a dark level is not an object");
+      refuse_unknown_keys(jd, {"range_w", "mean_w", "read_sigma_w", "readings"},
+                          where + ": a dark level");
       DarkLevel d;
       d.range_w = number(jd, "range_w", where);
       d.mean_w = number(jd, "mean_w", where);

@@ -9,6 +9,9 @@
 #include <cmath>
 #include <limits>
 #include <numeric>
+#include <string>
+
+#include "gonio/core/error.hpp"
 
 namespace gonio {
 
@@ -387,8 +390,14 @@ std::vector<AxisAngles> best_solutions_for_order(
   return out;
 }
 
+void OrderOptions::validate() const {
+  if (neighbours < 1 || neighbours > 32)
+    throw InvalidOption("neighbours", "must be in [1, 32], got " + std::to_string(neighbours));
+}
+
 OrderResult order_for_time(const Rig& rig, const std::vector<std::vector<AxisAngles>>& choices,
                            const AxisAngles& start, const OrderOptions& options) {
+  options.validate();
   const std::size_t n = choices.size();
   OrderResult result;
   result.method = "nearest neighbour, then 2-opt and Or-opt on move time";
@@ -415,7 +424,7 @@ OrderResult order_for_time(const Rig& rig, const std::vector<std::vector<AxisAng
     at = next;
   }
 
-  const int k = std::clamp(options.neighbours, 1, 32);
+  const int k = options.neighbours;
   std::vector<std::vector<std::size_t>> nb(n + 1);
   for (std::size_t i = 0; i <= n; ++i) nb[i] = tree.knn(i, k);
 

@@ -144,12 +144,19 @@ void run_acquire(const AcquireArgs& a) {
     opts.sync.interval = std::chrono::milliseconds(500);
   }
   SessionResult result;
-  {
+  try {
     StopSignals signals;
     result = run_session(plan, rig, devices, opts);
+  } catch (const SessionExists& e) {
+    throw UsageError(std::string(e.what()) + "; continue it with --resume or pick a new folder");
+  } catch (const PlanMismatch& e) {
+    throw UsageError(std::string(e.what()) + "; resume without --plan or with the same plan");
   }
-  if (result.outcome == SessionOutcome::Stopped) throw Error(result.message);
-  if (result.outcome == SessionOutcome::Interrupted) throw Error(result.message);
+  // Both leave a session that --resume continues.
+  if (result.outcome == SessionOutcome::Stopped)
+    throw Error(result.message + " (continue with --resume)");
+  if (result.outcome == SessionOutcome::Interrupted)
+    throw Error(result.message + "; continue with --resume");
   if (a.no_pack) return;
   const fs::path out = a.output.empty() ? fs::path(a.session) / "samples.csv" : fs::path(a.output);
   const PackReport rep = pack_session(a.session, out);

@@ -1,5 +1,5 @@
 // Rig files: the default simulated rig, JSON round trips, the shipped rigs/sim-rig.json, and
-// clear errors for bad files.
+// clear errors for bad files (unknown keys among them).
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -127,6 +127,13 @@ TEST(Rig, ErrorsNameTheFileAndTheProblem) {
   EXPECT_NE(e.find("must be a number"), std::string::npos) << e;
   e = with([](nlohmann::json& j) { j["axes"][0]["velocity"] = 3; });
   EXPECT_NE(e.find("unknown key \"velocity\""), std::string::npos) << e;
+  // A misspelt key is refused by name, wherever it is, rather than read as a default.
+  e = with([](nlohmann::json& j) { j["omegaa"] = 1; });
+  EXPECT_NE(e.find("rig file bad.json: unknown key \"omegaa\" in the rig"), std::string::npos) << e;
+  e = with([](nlohmann::json& j) { j["detector"]["distance"] = 200; });
+  EXPECT_NE(e.find("unknown key \"distance\" in detector"), std::string::npos) << e;
+  e = with([](nlohmann::json& j) { j["radiometer"]["channels"][0]["wavelength"] = 550; });
+  EXPECT_NE(e.find("unknown key \"wavelength\" in radiometer channels[0]"), std::string::npos) << e;
   e = with([](nlohmann::json& j) { j["detector"]["aperture_radius_mm"] = 0; });
   EXPECT_NE(e.find("aperture"), std::string::npos) << e;
   e = with([](nlohmann::json& j) { j.erase("detector"); });

@@ -111,16 +111,114 @@ TEST(Session, ResumeOfACompleteSessionMeasuresNothing) {
   const Plan plan = small_plan();
   ASSERT_EQ(run(plan, dir, false).outcome, SessionOutcome::Complete);
   const std::string journal = slurp(SessionPaths{dir}.journal());
-  // Starting again in the same folder without --resume is refused.
-  EXPECT_THROW(run(plan, dir, false), UsageError);
+  // Starting again in the same folder without resume is refused.
+  EXPECT_THROW(run(plan, dir, false), SessionExists);
   // A different plan is refused on resume.
-  EXPECT_THROW(run(make_plan("random:41", 11), dir, true), UsageError);
+  EXPECT_THROW(run(make_plan("random:41", 11), dir, true), PlanMismatch);
   const SessionResult r = run(plan, dir, true);
   EXPECT_EQ(r.outcome, SessionOutcome::Complete);
   EXPECT_EQ(r.summary.measured_this_run, 0u);
   EXPECT_EQ(slurp(SessionPaths{dir}.journal()), journal);
   // Resuming without a plan uses the stored one.
   EXPECT_EQ(run(Plan{}, dir, true).outcome, SessionOutcome::Complete);
+  fs::remove_all(dir);
+}
+
+// The message of the Error reading the session in `dir` throws ("" when it throws none).
+std::string read_error(const fs::path& dir) {
+  try {
+    read_session(dir);
+  } catch (const Error& e) {
+    return e.what();
+  }
+  return "";
+}
+
+// Every file the session wrote reads back; a key the reader does not know, in session.json or in
+// calibration.json, is refused with its name and the file, and a resume refuses it too.
+TEST(Session, UnknownKeysInTheFolderAreRefusedByName) {
+  const fs::path dir = fresh_dir("keys");
+  const Plan plan = small_plan();
+  ASSERT_EQ(run(plan, dir, false).outcome, SessionOutcome::Complete);
+  const SessionPaths paths{dir};
+  EXPECT_EQ(read_error(dir), "");
+  const std::string session = slurp(paths.session());
+  const std::string calibration = slurp(paths.calibration());
+
+  nlohmann::json meta = nlohmann::json::parse(session);
+  meta["plan_pointz"] = 3;
+  test::spill(paths.session(), meta.dump(1) + "\n");
+  std::string e = read_error(dir);
+  EXPECT_NE(e.find(paths.session().string() + ": unknown key \"plan_pointz\""), std::string::npos)
+      << e;
+  EXPECT_THROW(run(plan, dir, true), Error);
+  meta = nlohmann::json::parse(session);
+  meta["channels"][0]["wavelength"] = 550;
+  test::spill(paths.session(), meta.dump(1) + "\n");
+  e = read_error(dir);
+  EXPECT_NE(e.find(paths.session().string() + ": unknown key \"wavelength\" in a channel"),
+            std::string::npos)
+      << e;
+  test::spill(paths.session(), session);
+
+  nlohmann::json cal = nlohmann::json::parse(calibration);
+  cal["dark_drift"] = 0.1;
+  test::spill(paths.calibration(), cal.dump(1) + "\n");
+  e = read_error(dir);
+  EXPECT_NE(e.find(paths.calibration().string() + ": unknown key \"dark_drift\""),
+            std::string::npos)
+      << e;
+  cal = nlohmann::json::parse(calibration);
+  cal["channels"][0]["darks"][1]["sigma_w"] = 0;
+  test::spill(paths.calibration(), cal.dump(1) + "\n");
+  e = read_error(dir);
+  EXPECT_NE(e.find(": channel 0: a dark level: unknown key \"sigma_w\""), std::string::npos) << e;
+  cal = nlohmann::json::parse(calibration);
+  cal["channels"][0]["shot"] = 0;
+  test::spill(paths.calibration(), cal.dump(1) + "\n");
+  e = read_error(dir);
+  EXPECT_NE(e.find(": channel 0: unknown key \"shot\""), std::string::npos) << e;
+
+  test::spill(paths.calibration(), calibration);
+  EXPECT_EQ(read_error(dir), "");
+  EXPECT_EQ(run(plan, dir, true).outcome, SessionOutcome::Complete);
+  fs::remove_all(dir);
+}
+
+// The options are checked before the folder is touched; the error names the field.
+TEST(Session, OptionsOutOfTheirDomainNameTheField) {
+  const fs::path dir = fresh_dir("options");
+  auto field_of = [&](std::function<void(SessionOptions&)> tweak) -> std::string {
+    try {
+      run(small_plan(), dir, false, tweak);
+    } catch (const InvalidOption& e) {
+      return e.field();
+    }
+    return "";
+  };
+  EXPECT_EQ(field_of([](SessionOptions& o) { o.max_retries = -1; }), "max_retries");
+  EXPECT_EQ(field_of([](SessionOptions& o) { o.max_retries = 31; }), "max_retries");
+  EXPECT_EQ(field_of([](SessionOptions& o) { o.first_backoff = std::chrono::milliseconds(-1); }),
+            "first_backoff");
+  EXPECT_EQ(field_of([](SessionOptions& o) { o.max_reopens = 0; }), "max_reopens");
+  EXPECT_EQ(field_of([](SessionOptions& o) { o.move_timeout = {}; }), "move_timeout");
+  EXPECT_EQ(field_of([](SessionOptions& o) { o.home_timeout = {}; }), "home_timeout");
+  EXPECT_EQ(field_of([](SessionOptions& o) { o.initial_range_w = 0; }), "initial_range_w");
+  EXPECT_EQ(field_of([](SessionOptions& o) { o.dir.clear(); }), "dir");
+  EXPECT_EQ(field_of([](SessionOptions& o) { o.calibration.dark_readings = 1; }), "dark_readings");
+  EXPECT_EQ(field_of([](SessionOptions& o) {
+              o.calibration.method = CalibrationMethod::Relative;
+              o.calibration.reference_reflectance = 1.5;
+            }),
+            "reference_reflectance");
+  EXPECT_FALSE(fs::exists(dir));
+  // An empty plan for a new session is an argument out of its domain too.
+  try {
+    run(Plan{}, dir, false);
+    ADD_FAILURE() << "an empty plan was taken";
+  } catch (const InvalidOption& e) {
+    EXPECT_EQ(std::string(e.what()), "plan has no points");
+  }
   fs::remove_all(dir);
 }
 
@@ -139,7 +237,7 @@ TEST(Session, StopRequestFinishesTheSampleAndResumeMatchesAnUninterruptedRun) {
     };
   });
   EXPECT_EQ(r.outcome, SessionOutcome::Interrupted);
-  EXPECT_NE(r.message.find("--resume"), std::string::npos);
+  EXPECT_NE(r.message.find("interrupted after 9 of "), std::string::npos) << r.message;
   EXPECT_EQ(scan_journal(SessionPaths{dir}.journal(), 1).records.size(), 9u);
   EXPECT_EQ(count_events(dir, "interrupted"), 1u);
 

@@ -60,7 +60,9 @@ TEST(SessionCalibrationStop, AStopRequestEndsTheCalibrationAtTheNextReading) {
 
   EXPECT_EQ(r.outcome, SessionOutcome::Interrupted) << r.message;
   EXPECT_NE(r.message.find("during calibration"), std::string::npos) << r.message;
-  EXPECT_NE(r.message.find("--resume"), std::string::npos) << r.message;
+  EXPECT_NE(r.message.find("before the first sample of this run; 0 of "), std::string::npos)
+      << r.message;
+  EXPECT_NE(r.message.find(" samples are in the journal"), std::string::npos) << r.message;
   // The reading that raised the request was taken; no other one after it.
   EXPECT_EQ(counts.calibration, 10u);
   EXPECT_EQ(counts.samples, 0u);

@@ -136,7 +136,7 @@ TEST(SessionFaults, TimeoutsBeyondTheRetryLimitStopNamingTheDevice) {
   EXPECT_TRUE(r.message.find("radiometer P5000001") != std::string::npos ||
               r.message.find("(stage 5500000") != std::string::npos)
       << r.message;
-  EXPECT_NE(r.message.find("--resume"), std::string::npos) << r.message;
+  EXPECT_NE(r.message.find("samples are in the journal"), std::string::npos) << r.message;
   EXPECT_EQ(count(events(dir), "stopped"), 1u);
   expect_consistent(dir, r);
   fs::remove_all(dir);

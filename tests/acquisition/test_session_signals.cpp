@@ -131,7 +131,7 @@ TEST(SessionSignals, SigintFinishesTheSampleSigtermTwiceAbandonsIt) {
               };
             });
         if (r.outcome == SessionOutcome::Interrupted &&
-            r.message.find("--resume") != std::string::npos)
+            r.message.find("interrupted after ") != std::string::npos)
           code = kInterrupted;
       } catch (...) {
       }

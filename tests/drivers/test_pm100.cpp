@@ -110,7 +110,7 @@ TEST_F(Pm100OnSim, AveragingAndRanges) {
     meter->read_power(0);
     FAIL();
   } catch (const DeviceError& e) {
-    EXPECT_EQ(e.kind(), DeviceError::Kind::Other);
+    EXPECT_EQ(e.kind(), DeviceError::Kind::OverRange);
     EXPECT_NE(std::string(e.what()).find("saturated"), std::string::npos);
     EXPECT_NE(std::string(e.what()).find("serial P0000001"), std::string::npos);
   }

@@ -125,15 +125,19 @@ struct CalibrationOptions {
   // Asked before every reading and fixture step: true stops the procedure (Ctrl-C) with
   // CalibrationInterrupted.
   std::function<bool()> stop_requested;
+
+  // Throws InvalidOption naming the first field out of its domain ("dark_readings must be at
+  // least 2, got 1"). measure_calibration calls it.
+  void validate() const;
 };
 
 // Runs the procedure: darks on every range with the shutter closed, then the reference readings
 // on the smallest range that holds the reference without saturating, then restores the sample
 // and opens the shutter. Meter channels are numbered from 0, as in the Radiometer interface; the
-// session passes a meter that retries and reopens on faults. The relative method needs a
-// reference reflectance in (0, 1] (Error otherwise). A stop request ends the procedure at the next
-// reading with CalibrationInterrupted, leaving the fixture as it was (a new calibration sets it up
-// from the start).
+// session passes a meter that retries and reopens on faults. The options are validated first
+// (InvalidOption); the relative method needs a reference reflectance in (0, 1]. A stop request ends
+// the procedure at the next reading with CalibrationInterrupted, leaving the fixture as it was (a
+// new calibration sets it up from the start).
 Calibration measure_calibration(Radiometer& meter, int channel_count, CalibrationFixture& fixture,
                                 const CalibrationOptions& opts);
 

@@ -52,7 +52,7 @@ double setup_time(const Rig& rig, std::size_t ranges, int dark_readings, int ref
 nlohmann::json to_json(const TimeEstimate& e);
 // "2 h 05 min 13 s", "41.3 s".
 std::string format_duration(double seconds);
-// One line per component, for `gonio plan --estimate`.
+// One line per component, as the command line prints an estimate.
 std::string format_estimate(const TimeEstimate& e, const Rig& rig);
 
 }  // namespace gonio

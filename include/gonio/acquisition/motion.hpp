@@ -19,6 +19,10 @@ struct OrderOptions {
   // Upper bound on elementary steps (cost evaluations and array moves) of the local search;
   // 0 picks one from the number of targets.
   std::size_t work_budget = 0;
+
+  // Throws InvalidOption naming the field out of its domain (neighbours in [1, 32]).
+  // order_for_time calls it.
+  void validate() const;
 };
 
 struct OrderResult {

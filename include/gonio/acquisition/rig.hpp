@@ -63,7 +63,7 @@ struct Rig {
   const AxisConfig& axis(Axis a) const { return axes.at(static_cast<int>(a)); }
 };
 
-// The simulated rig gonio acquire --device sim uses by default (also in rigs/sim-rig.json).
+// The simulated rig a "sim" device uses by default (also in rigs/sim-rig.json).
 Rig default_sim_rig();
 // Reads and validates a rig file; every error names the file and the offending field.
 Rig read_rig(const std::filesystem::path& path);

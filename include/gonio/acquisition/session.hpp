@@ -1,8 +1,10 @@
 // Crash-safe, resumable acquisition sessions (docs/sessions.md). A session folder holds the plan,
 // the rig, the calibration, a log of events and faults, and the append-only journal of raw
 // readings; running a session again with resume measures only what the journal does not hold yet.
-// Faults are handled here: retries with back-off on timeouts, reopening a device by serial after
-// a disconnect, range changes on saturation, and a clean stop naming the axis on a limit or stall.
+// A session handles faults itself: retries with back-off on timeouts, reopening a device by serial
+// after a disconnect, range changes on saturation, and a clean stop naming the axis on a limit or
+// stall. What went wrong is said in the library's words (SessionExists, PlanMismatch, the
+// result's message); which flag mends it is for the command line to add.
 #pragma once
 
 #include <array>
@@ -20,6 +22,7 @@
 #include "gonio/acquisition/journal.hpp"
 #include "gonio/acquisition/progress.hpp"
 #include "gonio/acquisition/rig.hpp"
+#include "gonio/core/error.hpp"
 #include "gonio/core/plan.hpp"
 #include "gonio/core/samples.hpp"
 #include "gonio/drivers/devices.hpp"
@@ -48,7 +51,7 @@ inline constexpr std::uint64_t kCalibrationSample = ~std::uint64_t{0};
 enum class SessionOutcome { Complete, Interrupted, Stopped };
 
 struct SessionOptions {
-  std::filesystem::path dir;
+  std::filesystem::path dir;  // the session folder
   bool resume = false;
   std::string device_uri;  // recorded in session.json
   CalibrationOptions calibration;
@@ -66,16 +69,35 @@ struct SessionOptions {
   ProgressReporter* progress = nullptr;
   // Called after each journal record is written (tests use it to stop at a given record).
   std::function<void(std::size_t records_this_run)> after_record;
+
+  // Throws InvalidOption naming the first field out of its domain (calibration's fields through
+  // CalibrationOptions::validate). run_session calls it.
+  void validate() const;
 };
 
 struct SessionResult {
   SessionOutcome outcome = SessionOutcome::Complete;
   SessionSummary summary;
-  std::string message;  // why it stopped, naming the axis or device
+  // Interrupted: where, and how many samples the journal holds; Stopped: why, naming the axis or
+  // device, and how many samples the journal holds. Either way the session can be resumed.
+  std::string message;
+};
+
+// The folder already holds a session and the options do not ask to resume it.
+class SessionExists : public Error {
+ public:
+  using Error::Error;
+};
+
+// Resuming with a plan whose points differ from those the session stored.
+class PlanMismatch : public Error {
+ public:
+  using Error::Error;
 };
 
 // Runs (or, with opts.resume, continues) the session in opts.dir. A new session stores `plan`
-// and `rig`; a resumed one uses the stored ones (a different plan given here is an error).
+// and `rig`; a resumed one uses the stored ones (`plan` may be empty; one with other points
+// throws PlanMismatch). A folder holding a session without opts.resume throws SessionExists.
 // Device errors that retries and reopens cannot mend end the session with outcome Stopped and the
 // reason in `message`; the journal stays consistent in every case.
 SessionResult run_session(const Plan& plan, const Rig& rig, RigDevices& devices,

@@ -14,7 +14,8 @@
 namespace gonio {
 
 // A device failure; the message names the device (kind and serial). `kind` lets callers decide
-// whether to retry (Timeout), reopen (Disconnected) or stop (everything else).
+// whether to retry (Timeout), reopen (Disconnected), change the meter range (OverRange) or stop
+// (everything else).
 class DeviceError : public Error {
  public:
   enum class Kind {
@@ -26,6 +27,7 @@ class DeviceError : public Error {
     Protocol,
     Limit,
     Stalled,
+    OverRange,  // a radiometer reading beyond its range (saturated)
     Other
   };
   DeviceError(Kind kind, const std::string& message) : Error(message), kind_(kind) {}
@@ -34,6 +36,33 @@ class DeviceError : public Error {
  private:
   Kind kind_;
 };
+
+// The kind in a word or two, as the session's event log records it ("timeout", "disconnect").
+inline const char* kind_name(DeviceError::Kind kind) {
+  switch (kind) {
+    case DeviceError::Kind::Timeout:
+      return "timeout";
+    case DeviceError::Kind::Disconnected:
+      return "disconnect";
+    case DeviceError::Kind::Busy:
+      return "busy";
+    case DeviceError::Kind::AccessDenied:
+      return "access denied";
+    case DeviceError::Kind::NotFound:
+      return "not found";
+    case DeviceError::Kind::Protocol:
+      return "protocol";
+    case DeviceError::Kind::Limit:
+      return "limit";
+    case DeviceError::Kind::Stalled:
+      return "stall";
+    case DeviceError::Kind::OverRange:
+      return "saturation";
+    case DeviceError::Kind::Other:
+      return "device error";
+  }
+  return "device error";
+}
 
 // Time source for waits. Real devices use the steady clock; the simulation uses a virtual clock
 // that advances instantly on sleep, so a simulated session runs faster than real time while still
@@ -113,8 +142,8 @@ class Radiometer {
   virtual double range(int channel) = 0;
   // Dark zero with the source blocked; waits for completion.
   virtual void zero(int channel) = 0;
-  // One power reading in watts. Throws DeviceError (Kind::Other, "saturated") when the reading
-  // is over range.
+  // One power reading in watts. Throws DeviceError Kind::OverRange ("saturated") when the
+  // reading is over range.
   virtual double read_power(int channel) = 0;
   virtual void reopen() = 0;
   virtual std::string serial() const = 0;

@@ -1,26 +1,19 @@
-// Acquisition sessions: the session folder, the measurement loop over the plan, fault handling
-// (retry, reopen, range changes, clean stops), resume from the journal, and packing.
-#include "gonio/acquisition/session.hpp"
-
-#include <fcntl.h>
-#include <unistd.h>
-
+// The acquisition loop of a session: homing and configuring the devices, the calibration (measured
+// or re-applied), the moves to each plan point, the readings with their range changes on
+// saturation, stop requests, resume from the journal, and the session's outcome. Faults go through
+// the fault policy (fault_policy.hpp), the folder's files through session_folder.hpp.
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
-#include <ctime>
-#include <fstream>
-#include <set>
 #include <span>
-#include <sstream>
-#include <type_traits>
 #include <utility>
 
+#include "fault_policy.hpp"
 #include "gonio/acquisition/kinematics.hpp"
 #include "gonio/acquisition/planning.hpp"
+#include "gonio/acquisition/session.hpp"
 #include "gonio/core/error.hpp"
-#include "gonio/core/json_file.hpp"
-#include "gonio/store/io.hpp"
+#include "session_folder.hpp"
 
 namespace gonio {
 
@@ -29,319 +22,17 @@ namespace {
 namespace fs = std::filesystem;
 using json = nlohmann::json;
 
-void fsync_path(const fs::path& p, bool directory) {
-  const int fd = ::open(p.c_str(), (directory ? O_RDONLY | O_DIRECTORY : O_RDONLY) | O_CLOEXEC);
-  if (fd >= 0) {
-    ::fsync(fd);
-    ::close(fd);
-  }
-}
-
-// Writes through a temporary file, fsync and rename, so a crash leaves the old file or the new
-// one, never half of one.
-void write_file_atomic(const fs::path& path, const std::string& text) {
-  const fs::path tmp = path.string() + ".tmp";
-  {
-    std::ofstream out(tmp, std::ios::binary | std::ios::trunc);
-    if (!out) throw Error(tmp.string() + ": cannot write");
-    out << text;
-    out.flush();
-    if (!out) throw Error(tmp.string() + ": write failed");
-  }
-  fsync_path(tmp, false);
-  std::error_code ec;
-  fs::rename(tmp, path, ec);
-  if (ec) throw Error(path.string() + ": cannot rename into place: " + ec.message());
-  fsync_path(path.parent_path(), true);
-}
-
-std::string utc_now() {
-  const std::time_t t = std::time(nullptr);
-  std::tm tm{};
-  gmtime_r(&t, &tm);
-  char buf[32];
-  std::strftime(buf, sizeof buf, "%Y-%m-%dT%H:%M:%SZ", &tm);
-  return buf;
-}
-
-json channels_json(const std::vector<Channel>& channels) {
-  json a = json::array();
-  for (const auto& c : channels) {
-    json jc = {{"name", c.name}};
-    if (c.wavelength_nm) jc["wavelength_nm"] = *c.wavelength_nm;
-    a.push_back(jc);
-  }
-  return a;
-}
-
-std::vector<Channel> channels_from_json(const json& a, const std::string& source) {
-  if (!a.is_array() || a.empty()) throw Error(source + ": 'channels' is missing or empty");
-  std::vector<Channel> out;
-  for (const auto& jc : a) {
-    if (!jc.is_object() || !jc.contains("name") || !jc["name"].is_string())
-      throw Error(source + ": a channel has no name");
-    Channel c{jc["name"].get<std::string>(), std::nullopt};
-    if (jc.contains("wavelength_nm") && jc["wavelength_nm"].is_number())
-      c.wavelength_nm = jc["wavelength_nm"].get<double>();
-    out.push_back(c);
-  }
-  return out;
-}
-
-// The events and faults of a session, one JSON object per line, appended and flushed at once.
-class EventLog {
- public:
-  EventLog(const fs::path& path, const Clock& clock, std::int64_t rig_base_ns)
-      : clock_(clock), start_(clock.now()), rig_base_ns_(rig_base_ns) {
-    file_ = std::fopen(path.c_str(), "ae");
-    if (!file_) throw Error(path.string() + ": cannot open the event log");
-  }
-  ~EventLog() {
-    if (file_) {
-      std::fflush(file_);
-      ::fsync(::fileno(file_));
-      std::fclose(file_);
-    }
-  }
-  EventLog(const EventLog&) = delete;
-  EventLog& operator=(const EventLog&) = delete;
-
-  std::int64_t rig_ns() const {
-    return rig_base_ns_ +
-           std::chrono::duration_cast<std::chrono::nanoseconds>(clock_.now() - start_).count();
-  }
-  void set_rig_base(std::int64_t ns) { rig_base_ns_ = ns; }
-
-  void write(const std::string& event, const std::string& message, json extra = json::object()) {
-    extra["utc"] = utc_now();
-    extra["rig_s"] = static_cast<double>(rig_ns()) * 1e-9;
-    extra["event"] = event;
-    extra["message"] = message;
-    const std::string line = extra.dump() + "\n";
-    std::fputs(line.c_str(), file_);
-    std::fflush(file_);
-  }
-
- private:
-  std::FILE* file_ = nullptr;
-  const Clock& clock_;
-  Clock::Duration start_;
-  std::int64_t rig_base_ns_;
-};
-
-// Ends a session: the message names the axis or device; stop_axes asks for all axes to stop.
-struct SessionStop {
-  std::string message;
-};
-
 // Ends a run at a stop request before its first sample (homing, calibration); `phase` says where
 // ("during calibration").
 struct SetupInterrupted {
   std::string phase;
 };
 
-bool is_saturation(const DeviceError& e) {
-  return e.kind() == DeviceError::Kind::Other &&
-         std::string(e.what()).find("saturat") != std::string::npos;
-}
-
 // A power in watts, to three significant digits ("1e-07", "0.001").
 std::string watts(double w) {
   char buf[32];
   std::snprintf(buf, sizeof buf, "%.3g", w);
   return buf;
-}
-
-std::string kind_name(DeviceError::Kind k) {
-  switch (k) {
-    case DeviceError::Kind::Timeout:
-      return "timeout";
-    case DeviceError::Kind::Disconnected:
-      return "disconnect";
-    case DeviceError::Kind::Busy:
-      return "busy";
-    case DeviceError::Kind::AccessDenied:
-      return "access denied";
-    case DeviceError::Kind::NotFound:
-      return "not found";
-    case DeviceError::Kind::Protocol:
-      return "protocol";
-    case DeviceError::Kind::Limit:
-      return "limit";
-    case DeviceError::Kind::Stalled:
-      return "stall";
-    case DeviceError::Kind::Other:
-      return "device error";
-  }
-  return "device error";
-}
-
-struct Counters {
-  std::size_t faults = 0, retries = 0, reopens = 0, range_changes = 0;
-};
-
-// Runs device operations with the fault policy: timeouts are retried with doubling back-off,
-// disconnects reopen the device by serial and retry, everything else ends the session.
-class FaultPolicy {
- public:
-  FaultPolicy(const SessionOptions& opts, Clock& clock, EventLog& log, Counters& counters)
-      : opts_(opts), clock_(clock), log_(log), counters_(counters) {}
-
-  std::uint64_t sample = kCalibrationSample;
-
-  // `what_` names the operation: a string, or a function that makes one (only called when
-  // something went wrong, so the common path formats nothing).
-  template <class What, class F, class Reopen>
-  auto run(const std::string& device, const What& what_, F&& f, Reopen&& reopen) -> decltype(f()) {
-    int timeouts = 0;
-    for (;;) {
-      try {
-        return f();
-      } catch (const DeviceError& e) {
-        if (is_saturation(e)) throw;
-        std::string what;
-        if constexpr (std::is_invocable_v<const What&>)
-          what = what_();
-        else
-          what = what_;
-        ++counters_.faults;
-        const json where = {{"device", device},
-                            {"operation", what},
-                            {"kind", kind_name(e.kind())},
-                            {"sample", sample_json()}};
-        // A timeout or a malformed reply (corrupted or truncated frame; the drivers resynchronise
-        // their framing before reporting it) is retried: every operation the session repeats is
-        // idempotent (absolute moves, settings, readings).
-        if (e.kind() == DeviceError::Kind::Timeout || e.kind() == DeviceError::Kind::Protocol) {
-          if (++timeouts > opts_.max_retries) {
-            log_.write("fault", e.what(), where);
-            throw SessionStop{device + ": " + what +
-                              (e.kind() == DeviceError::Kind::Timeout ? " timed out "
-                                                                      : " got a malformed reply ") +
-                              std::to_string(timeouts) + " times in a row (" + e.what() + ")"};
-          }
-          const auto backoff = opts_.first_backoff * (1 << (timeouts - 1));
-          log_.write("fault",
-                     std::string(e.what()) + "; retry " + std::to_string(timeouts) + " after " +
-                         std::to_string(backoff.count()) + " ms",
-                     where);
-          ++counters_.retries;
-          clock_.sleep_for(backoff);
-          continue;
-        }
-        if (e.kind() == DeviceError::Kind::Disconnected) {
-          log_.write("fault", std::string(e.what()) + "; reopening by serial", where);
-          reopen_with_backoff(device, reopen);
-          continue;
-        }
-        log_.write("fault", e.what(), where);
-        if (e.kind() == DeviceError::Kind::Limit || e.kind() == DeviceError::Kind::Stalled)
-          throw SessionStop{
-              device + ": " +
-              (e.kind() == DeviceError::Kind::Limit ? "limit switch hit" : "stalled") + " during " +
-              what + " (" + e.what() + ")"};
-        throw SessionStop{device + ": " + what + " failed (" + e.what() + ")"};
-      }
-    }
-  }
-
- private:
-  json sample_json() const {
-    return sample == kCalibrationSample ? json("calibration") : json(sample);
-  }
-
-  template <class Reopen>
-  void reopen_with_backoff(const std::string& device, Reopen& reopen) {
-    for (int attempt = 1;; ++attempt) {
-      const auto backoff = opts_.first_backoff * (1 << std::min(attempt - 1, 10));
-      clock_.sleep_for(backoff);
-      try {
-        reopen();
-        ++counters_.reopens;
-        log_.write("reopen", device + " reopened after " + std::to_string(attempt) + " attempt(s)",
-                   {{"device", device}});
-        return;
-      } catch (const DeviceError& e) {
-        ++counters_.faults;
-        log_.write("fault", std::string("reopen failed: ") + e.what(),
-                   {{"device", device}, {"kind", kind_name(e.kind())}});
-        if (attempt >= opts_.max_reopens)
-          throw SessionStop{device + ": could not be reopened after a disconnect (" + e.what() +
-                            ")"};
-      }
-    }
-  }
-
-  const SessionOptions& opts_;
-  Clock& clock_;
-  EventLog& log_;
-  Counters& counters_;
-};
-
-// A Radiometer whose every call goes through the fault policy; the calibration procedure and the
-// measurement loop both use it.
-class GuardedMeter final : public Radiometer {
- public:
-  GuardedMeter(Radiometer& meter, FaultPolicy& policy, std::string label)
-      : meter_(meter), policy_(policy), label_(std::move(label)) {}
-  RadiometerInfo info() override {
-    return run("info", [&] { return meter_.info(); });
-  }
-  int channel_count() const override { return meter_.channel_count(); }
-  void set_wavelength(int c, double nm) override {
-    run("set wavelength", [&] { meter_.set_wavelength(c, nm); });
-  }
-  void set_averaging(int c, int n) override {
-    run("set averaging", [&] { meter_.set_averaging(c, n); });
-  }
-  void set_range(int c, double w) override {
-    run("set range", [&] { meter_.set_range(c, w); });
-  }
-  void set_auto_range(int c, bool on) override {
-    run("set auto range", [&] { meter_.set_auto_range(c, on); });
-  }
-  double range(int c) override {
-    return run("read range", [&] { return meter_.range(c); });
-  }
-  void zero(int c) override {
-    run("dark zero", [&] { meter_.zero(c); });
-  }
-  double read_power(int c) override {
-    return run("reading", [&] {
-      if (before_reading) before_reading();
-      return meter_.read_power(c);
-    });
-  }
-  void reopen() override { meter_.reopen(); }
-  std::string serial() const override { return meter_.serial(); }
-
-  std::function<void()> before_reading;
-  // Puts the settings back after a reopen (a meter that lost power starts from its defaults).
-  std::function<void(Radiometer&)> after_reopen;
-
- private:
-  template <class F>
-  auto run(const char* what, F&& f) -> decltype(f()) {
-    return policy_.run(label_, what, f, [&] {
-      meter_.reopen();
-      if (after_reopen) after_reopen(meter_);
-    });
-  }
-  Radiometer& meter_;
-  FaultPolicy& policy_;
-  std::string label_;
-};
-
-bool same_points(const Plan& a, const Plan& b) {
-  if (a.points.size() != b.points.size()) return false;
-  for (std::size_t i = 0; i < a.points.size(); ++i) {
-    const auto& p = a.points[i];
-    const auto& q = b.points[i];
-    if (std::abs(p.theta_i - q.theta_i) > 1e-9 || std::abs(p.phi_i - q.phi_i) > 1e-9 ||
-        std::abs(p.theta_o - q.theta_o) > 1e-9 || std::abs(p.phi_o - q.phi_o) > 1e-9)
-      return false;
-  }
-  return true;
 }
 
 // Ranges the meter offers on a channel, from the calibration's darks (ascending).
@@ -375,7 +66,6 @@ class Acquisition {
   SessionResult run();
 
  private:
-  void prepare_folder();
   void open_devices();
   void calibrate_or_load();
   void measure(std::size_t index, const AxisAngles& target);
@@ -408,7 +98,7 @@ class Acquisition {
   std::unique_ptr<FaultPolicy> policy_;
   std::unique_ptr<GuardedMeter> meter_;
   std::unique_ptr<JournalWriter> writer_;
-  Counters counters_;
+  FaultCounters counters_;
   std::uint64_t reading_number_ = 0;
   std::array<double, kAxisCount> stage_target_{};  // last commanded stage angle
   std::array<bool, kAxisCount> stage_known_{};     // a command or home has set it
@@ -425,63 +115,6 @@ class Acquisition {
   std::size_t records_this_run_ = 0;
   std::array<std::string, kAxisCount> axis_labels_;  // "axis omega (stage 55000001)"
 };
-
-}  // namespace
-
-SessionContents read_session(const fs::path& dir) {
-  const SessionPaths p{dir};
-  if (!fs::exists(p.session()))
-    throw Error(dir.string() + ": not a gonio session folder (no session.json)");
-  SessionContents s;
-  const json meta = read_json_file(p.session(), "session description");
-  if (!meta.is_object() || meta.value("format", "") != "gonio-session")
-    throw Error(p.session().string() + ": not a gonio session description");
-  s.channels = channels_from_json(meta.value("channels", json()), p.session().string());
-  s.device_uri = meta.value("device", "");
-  s.plan = read_plan(p.plan());
-  s.rig = read_rig(p.rig());
-  if (fs::exists(p.calibration())) s.calibration = read_calibration(p.calibration());
-  s.journal = scan_journal(p.journal(), s.channels.size());
-  return s;
-}
-
-namespace {
-
-void Acquisition::prepare_folder() {
-  std::error_code ec;
-  const bool exists = fs::exists(paths_.session(), ec);
-  if (exists && !opts_.resume)
-    throw UsageError(opts_.dir.string() +
-                     ": already holds a session; continue it with --resume or pick a new folder");
-  fs::create_directories(opts_.dir, ec);
-  if (ec) throw Error(opts_.dir.string() + ": cannot create the session folder: " + ec.message());
-  if (exists) {
-    const SessionContents stored = read_session(opts_.dir);
-    if (!plan_.points.empty() && !same_points(plan_, stored.plan))
-      throw UsageError(opts_.dir.string() +
-                       ": the plan given differs from the session's plan; resume without --plan or "
-                       "with the same plan");
-    plan_ = stored.plan;
-    rig_ = stored.rig;
-    channels_ = stored.channels;
-    return;
-  }
-  if (plan_.points.empty()) throw UsageError("the plan has no points");
-  // The plan and rig the session measures are the ones read back from the folder, so a run and
-  // its resumptions use bit-identical values.
-  write_file_atomic(paths_.plan(), to_json(plan_).dump(1) + "\n");
-  write_file_atomic(paths_.rig(), to_json(rig_).dump(1) + "\n");
-  plan_ = read_plan(paths_.plan());
-  rig_ = read_rig(paths_.rig());
-  channels_ = rig_.radiometer.channels;
-  const json meta = {{"format", "gonio-session"},
-                     {"version", 1},
-                     {"device", opts_.device_uri},
-                     {"created_utc", utc_now()},
-                     {"channels", channels_json(channels_)},
-                     {"plan_points", plan_.points.size()}};
-  write_file_atomic(paths_.session(), meta.dump(1) + "\n");
-}
 
 void Acquisition::open_devices() {
   for (int i = 0; i < kAxisCount; ++i)
@@ -552,7 +185,7 @@ void Acquisition::calibrate_or_load() {
     throw SetupInterrupted{"during calibration"};
   }
   meter_->before_reading = nullptr;
-  write_file_atomic(paths_.calibration(), to_json(measured).dump(1) + "\n");
+  write_session_file(paths_.calibration(), to_json(measured).dump(1) + "\n");
   // Use the stored form, as a resumed session will.
   cal_ = read_calibration(paths_.calibration());
   log_->write("calibration", "calibration measured (" + to_string(cal_.method) + " method, " +
@@ -749,7 +382,7 @@ void Acquisition::measure(std::size_t index, const AxisAngles& target) {
         range_index_[c] = next_range_index(ranges, range_index_[c], v);
         break;
       } catch (const DeviceError& e) {
-        if (!is_saturation(e)) throw;
+        if (e.kind() != DeviceError::Kind::OverRange) throw;
         ++counters_.faults;
         ++counters_.range_changes;
         if (range_index_[c] + 1 >= ranges.size()) {
@@ -780,10 +413,14 @@ SessionResult Acquisition::run() {
   SessionResult result;
   SessionSummary& sum = result.summary;
   const auto wall_start = std::chrono::steady_clock::now();
+  opts_.validate();
   if (!dev_.clock) throw Error("session: the devices have no clock");
   if (!dev_.meter) throw Error("session: no radiometer");
 
-  prepare_folder();
+  SessionSetup setup = prepare_session_folder(plan_, rig_, opts_);
+  plan_ = std::move(setup.plan);
+  rig_ = std::move(setup.rig);
+  channels_ = std::move(setup.channels);
   JournalScan scan = scan_journal(paths_.journal(), channels_.size());
   std::int64_t rig_base = 0;
   for (const auto& r : scan.records) rig_base = std::max(rig_base, r.rig_time_ns);
@@ -913,7 +550,7 @@ SessionResult Acquisition::run() {
       result.outcome = SessionOutcome::Interrupted;
       sum.outcome = "interrupted";
       result.message = "interrupted after " + std::to_string(measured) + " of " +
-                       std::to_string(reachable) + " samples; continue with --resume";
+                       std::to_string(reachable) + " samples";
       log_->write("interrupted", result.message);
     }
   } catch (const SetupInterrupted& stop) {
@@ -922,14 +559,14 @@ SessionResult Acquisition::run() {
     sum.outcome = "interrupted";
     result.message = "interrupted " + stop.phase + ", before the first sample of this run; " +
                      std::to_string(measured) + " of " + std::to_string(reachable) +
-                     " samples are in the journal; continue with --resume";
+                     " samples are in the journal";
     log_->write("interrupted", result.message);
   } catch (const DeviceError& e) {
     stop_all_axes();
     if (writer_) writer_->sync();
     result.outcome = SessionOutcome::Stopped;
     result.message = std::string(e.what()) + "; all axes stopped, " + std::to_string(measured) +
-                     " samples are in the journal (continue with --resume)";
+                     " samples are in the journal";
     sum.outcome = "stopped";
     log_->write("stopped", result.message);
   } catch (const SessionStop& stop) {
@@ -937,8 +574,7 @@ SessionResult Acquisition::run() {
     if (writer_) writer_->sync();
     result.outcome = SessionOutcome::Stopped;
     result.message = stop.message + "; all axes stopped, " + std::to_string(measured) + " of " +
-                     std::to_string(reachable) +
-                     " samples are in the journal (continue with --resume)";
+                     std::to_string(reachable) + " samples are in the journal";
     sum.outcome = "stopped";
     log_->write("stopped", result.message);
   }
@@ -962,61 +598,32 @@ SessionResult Acquisition::run() {
 
 }  // namespace
 
+void SessionOptions::validate() const {
+  if (dir.empty()) throw InvalidOption("dir", "must name the session folder");
+  // The back-off doubles on each retry: 30 doublings of a millisecond are already 12 days.
+  if (max_retries < 0 || max_retries > 30)
+    throw InvalidOption("max_retries", "must be in [0, 30], got " + std::to_string(max_retries));
+  if (first_backoff.count() < 0)
+    throw InvalidOption("first_backoff", "must not be negative, got " +
+                                             std::to_string(first_backoff.count()) + " ms");
+  if (max_reopens < 1)
+    throw InvalidOption("max_reopens", "must be at least 1, got " + std::to_string(max_reopens));
+  if (move_timeout.count() <= 0)
+    throw InvalidOption("move_timeout",
+                        "must be positive, got " + std::to_string(move_timeout.count()) + " ms");
+  if (home_timeout.count() <= 0)
+    throw InvalidOption("home_timeout",
+                        "must be positive, got " + std::to_string(home_timeout.count()) + " ms");
+  if (!(std::isfinite(initial_range_w) && initial_range_w > 0))
+    throw InvalidOption("initial_range_w",
+                        "must be a positive power in watts, got " + watts(initial_range_w));
+  calibration.validate();
+}
+
 SessionResult run_session(const Plan& plan, const Rig& rig, RigDevices& devices,
                           const SessionOptions& opts) {
   Acquisition acq(plan, rig, devices, opts);
   return acq.run();
-}
-
-SampleSet pack_session(const fs::path& dir, PackReport* report) {
-  const SessionContents s = read_session(dir);
-  if (!s.calibration)
-    throw Error(dir.string() + ": the session has no calibration yet (nothing was measured)");
-  PackReport rep;
-  rep.planned = s.plan.points.size();
-  for (const auto& ch : s.calibration->channels)
-    rep.scale_rel_sigma.push_back(
-        ch.reference_w > 0 ? std::sqrt(ch.reference_variance_w2) / ch.reference_w : 0.0);
-  for (const auto& p : s.journal.problems) rep.warnings.push_back("journal: " + p);
-  std::vector<const SampleRecord*> by_index(s.plan.points.size(), nullptr);
-  for (const auto& r : s.journal.records) {
-    if (r.index >= by_index.size()) {
-      rep.warnings.push_back("journal record for sample " + std::to_string(r.index) +
-                             " is outside the plan; ignored");
-      continue;
-    }
-    if (!by_index[r.index]) by_index[r.index] = &r;
-  }
-  SampleSet out(s.channels, true);
-  out.set_allow_negative(true);
-  std::vector<double> values(s.channels.size()), sigmas(s.channels.size());
-  for (const SampleRecord* r : by_index) {
-    if (!r) continue;
-    const DirectionPair d = forward_kinematics(r->encoder);
-    const double cos_o = std::cos(d.theta_o);
-    if (!(cos_o > 0)) {
-      ++rep.skipped;
-      rep.warnings.push_back("sample " + std::to_string(r->index) +
-                             ": detector at or below the horizon; not packed");
-      continue;
-    }
-    for (std::size_t c = 0; c < s.channels.size(); ++c) {
-      const CalibratedValue v = calibrate(*s.calibration, c, r->reading_w[c], r->range_w[c], cos_o);
-      values[c] = v.fr;
-      sigmas[c] = v.sigma;
-    }
-    out.push_back(d, values, sigmas);
-  }
-  rep.samples = out.size();
-  if (report) *report = rep;
-  return out;
-}
-
-PackReport pack_session(const fs::path& dir, const fs::path& out) {
-  PackReport rep;
-  const SampleSet samples = pack_session(dir, &rep);
-  write_samples(out, samples);
-  return rep;
 }
 
 }  // namespace gonio
