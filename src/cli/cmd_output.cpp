@@ -1,8 +1,9 @@
 // Sub-commands of the output group: `export` (a material for renderers), `render` (a preview
-// image), `plot` (slices of data against a fit) and `report` (one self-contained HTML page).
+// image), `plot` (slices of data against a fit) and `report` (one self-contained HTML page). The
+// formats, file types, shading modes, lights and meshes they offer, and their help, come from the
+// output layer's tables; its InvalidOption errors are reported under the flags (option_flags.cpp).
 #include <algorithm>
 #include <filesystem>
-#include <initializer_list>
 #include <iostream>
 #include <memory>
 #include <optional>
@@ -28,16 +29,30 @@ namespace {
 namespace fs = std::filesystem;
 using namespace gonio::output;
 
-// Checks the output file's type before any work is done: UsageError naming the file otherwise.
-void require_extension(const std::string& path, std::initializer_list<const char*> exts,
-                       const char* what) {
-  const std::string ext = lower_extension(path);
-  std::string known;
-  for (const char* e : exts) {
-    if (ext == e) return;
-    known += known.empty() ? e : std::string(" or ") + e;
+// "a | b | c" of the names of a table's rows, for help text.
+template <class Rows, class Name>
+std::string choices(const Rows& rows, Name name, const char* separator = " | ") {
+  std::string text;
+  for (const auto& row : rows) {
+    if (!text.empty()) text += separator;
+    text += name(row);
   }
-  throw UsageError(path + ": unknown " + what + " type '" + ext + "' (use " + known + ")");
+  return text;
+}
+
+// The export formats, one per line, for the help of `gonio export`.
+std::string export_formats_help() {
+  std::string text = "Formats (--to):\n";
+  for (const ExportFormatInfo& f : export_formats()) {
+    std::string exts(f.extension);
+    if (!f.other_extensions.empty()) exts += " " + std::string(f.other_extensions);
+    std::string line = "  " + std::string(f.name);
+    line.resize(std::max<std::size_t>(line.size() + 1, 17), ' ');
+    line += exts;
+    line.resize(std::max<std::size_t>(line.size() + 1, 31), ' ');
+    text += line + std::string(f.description) + "; " + std::string(f.model) + "\n";
+  }
+  return text;
 }
 
 void register_export(CLI::App& app) {
@@ -48,22 +63,25 @@ void register_export(CLI::App& app) {
   };
   auto a = std::make_shared<Args>();
   cmd->add_option("FIT", a->input, "material or fit JSON")->required();
-  cmd->add_option("--to", a->format,
-                  "mtl | mitsuba | mitsuba3 | pbrt | gltf | brdf-explorer | merl")
+  cmd->add_option(
+         "--to", a->format,
+         choices(export_formats(), [](const ExportFormatInfo& f) { return std::string(f.name); }))
       ->required();
   cmd->add_option("-o,--output", a->out,
-                  "output file (gltf: .gltf or .glb), or a folder to write the format's default "
+                  "output file (extensions below), or a folder to write the format's default "
                   "file name in")
       ->required();
   cmd->add_option("--obj", a->obj, "mtl: also write a sphere OBJ using the material");
   cmd->add_option("--name", a->name, "material name in the output");
   cmd->add_flag("--json", a->json, "print the export report as JSON");
+  cmd->footer(export_formats_help());
   cmd->callback([a] {
     const ExportFormat f = parse_export_format(a->format);
-    const MaterialDoc doc = read_material(a->input);
     ExportOptions opts;
     opts.material_name = a->name;
     if (!a->obj.empty()) opts.obj = fs::path(a->obj);
+    opts.validate(f);
+    const MaterialDoc doc = read_material(a->input);
     fs::path out = a->out;
     if (fs::is_directory(out)) out /= default_file_name(f);
     const ExportReport rep = export_material(doc, f, out, opts);
@@ -88,27 +106,35 @@ void register_render(CLI::App& app) {
   };
   auto a = std::make_shared<Args>();
   cmd->add_option("INPUT", a->input, "material/fit JSON, MERL .binary or store file")->required();
-  cmd->add_option("--shading", a->shading, "flat | gouraud | phong");
-  cmd->add_option("--mesh", a->mesh, "sphere | box | FILE.obj");
-  cmd->add_option("-o,--output", a->out, "IMG.png (tonemapped sRGB) or IMG.exr (linear)")
+  cmd->add_option("--shading", a->shading,
+                  choices(shadings(), [](const ShadingInfo& s) { return std::string(s.name); }));
+  cmd->add_option("--mesh", a->mesh, choices(builtin_meshes(), [](const BuiltinMesh& m) {
+                                       return std::string(m.name);
+                                     }) + " | FILE.obj");
+  cmd->add_option("-o,--output", a->out,
+                  choices(
+                      image_file_types(),
+                      [](const ImageFileTypeInfo& t) {
+                        return "IMG" + std::string(t.extension) + " (" +
+                               std::string(t.description) + ")";
+                      },
+                      " or "))
       ->required();
   cmd->add_option("--size", a->size, "image width and height in pixels");
-  cmd->add_option("--light", a->lights,
-                  "point:X,Y,Z[,I] | dir:X,Y,Z[,I] | area:X,Y,Z,SIZE[,N[,I]] (repeatable)");
-  cmd->add_option("--ambient", a->ambient, "ambient light intensity")
-      ->check(finite_in(0, 1e30, "a finite number >= 0"));
-  cmd->add_option("--exposure", a->exposure, "PNG exposure multiplier")
-      ->check(finite_in(1e-30, 1e30, "a finite number > 0"));
-  cmd->add_option("--yaw", a->yaw, "object rotation about the vertical axis, degrees")
-      ->check(finite_in(-1e6, 1e6, "a finite number of degrees"));
-  cmd->add_option("--pitch", a->pitch, "object rotation about the horizontal axis, degrees")
-      ->check(finite_in(-1e6, 1e6, "a finite number of degrees"));
+  cmd->add_option("--light", a->lights, choices(light_kinds(), [](const LightKindInfo& k) {
+                                          return std::string(k.syntax);
+                                        }) + " (repeatable)");
+  cmd->add_option("--ambient", a->ambient, "ambient light intensity");
+  cmd->add_option("--exposure", a->exposure, "PNG exposure multiplier");
+  cmd->add_option("--yaw", a->yaw, "object rotation about the vertical axis, degrees");
+  cmd->add_option("--pitch", a->pitch, "object rotation about the horizontal axis, degrees");
   cmd->add_option("--beside", a->beside, "a second material rendered to the right");
   cmd->add_flag("--no-shadows", a->no_shadows, "do not cast shadow rays");
   cmd->add_flag("--floor", a->floor, "put a grey floor under the object");
   cmd->callback([a] {
-    if (a->size < 8 || a->size > 8192) throw UsageError("--size must be between 8 and 8192");
-    require_extension(a->out, {".png", ".exr"}, "image");
+    if (a->size < 8 || a->size > kMaxRenderSize)
+      throw UsageError("--size must be between 8 and " + std::to_string(kMaxRenderSize));
+    image_file_type(a->out);  // the file type is checked before any work
     RenderOptions o;
     o.width = o.height = a->size;
     o.shading = parse_shading(a->shading);
@@ -121,18 +147,21 @@ void register_render(CLI::App& app) {
     o.floor = a->floor;
     o.yaw_deg = a->yaw;
     o.pitch_deg = a->pitch;
-    if (a->mesh == "box" && a->yaw == 0 && a->pitch == 0) {
-      o.yaw_deg = 35;
-      o.pitch_deg = 25;
+    const BuiltinMesh* builtin = find_builtin_mesh(a->mesh);
+    if (builtin && a->yaw == 0 && a->pitch == 0) {
+      o.yaw_deg = builtin->view_yaw_deg;
+      o.pitch_deg = builtin->view_pitch_deg;
     }
+    PngOptions png;
+    png.exposure = static_cast<float>(a->exposure);
+    o.validate();
+    png.validate();
     const Mesh mesh = make_mesh(a->mesh);
     std::vector<BrdfPtr> brdfs = {open_material(a->input)};
     if (!a->beside.empty()) brdfs.push_back(open_material(a->beside));
     RenderStats st;
     const Image img = brdfs.size() == 1 ? render_image(mesh, *brdfs[0], o, &st)
                                         : render_side_by_side(mesh, brdfs, o);
-    PngOptions png;
-    png.exposure = static_cast<float>(a->exposure);
     write_image(a->out, img, png);
     std::cout << a->out << "\n";
     if (brdfs.size() == 1)
@@ -153,20 +182,25 @@ void register_plot(CLI::App& app) {
   cmd->add_option("--fit", a->fit, "fit JSON drawn as curves");
   cmd->add_option("--theta-i", a->angles, "incidence angles of the slices, degrees")
       ->delimiter(',');
-  cmd->add_option("-o,--output", a->out, "PLOT.svg or PLOT.png")->required();
+  cmd->add_option("-o,--output", a->out,
+                  choices(
+                      plot_file_types(),
+                      [](const PlotFileTypeInfo& t) {
+                        return "PLOT" + std::string(t.extension) + " (" +
+                               std::string(t.description) + ")";
+                      },
+                      " or "))
+      ->required();
   cmd->callback([a] {
-    require_extension(a->out, {".svg", ".png"}, "plot");
-    if (a->angles.size() > kMaxPlotSlices)
-      throw UsageError("--theta-i: at most " + std::to_string(kMaxPlotSlices) + " slices");
-    for (double t : a->angles)
-      if (!(t >= 0 && t < 90)) throw UsageError("--theta-i: angles must lie in [0, 90) degrees");
+    plot_file_type(a->out);  // the file type is checked before any work
+    PlotOptions po;
+    po.incidence_deg = a->angles;
+    po.title = fs::path(a->data).filename().string();
+    po.validate();
     const SampleSet data = read_samples(a->data);
     if (data.size() == 0) throw Error(a->data + ": no samples to plot");
     BrdfPtr fit;
     if (!a->fit.empty()) fit = make_brdf(read_material(a->fit));
-    PlotOptions po;
-    po.incidence_deg = a->angles;
-    po.title = fs::path(a->data).filename().string();
     const PlotSummary s = write_plot(a->out, data, fit.get(), po);
     std::cout << a->out << "\n";
     std::cerr << "plot: " << s.incidence_deg.size() << " slices,";
@@ -198,9 +232,13 @@ void register_report(CLI::App& app) {
   cmd->add_option("--fit", a->fit, "fit JSON");
   cmd->add_option("--measured", a->measured,
                   "a measured material (MERL .binary or store) rendered beside the fit");
-  cmd->add_option("-o,--output", a->out, "REPORT.html")->required();
+  cmd->add_option("-o,--output", a->out,
+                  choices(
+                      kReportExtensions,
+                      [](std::string_view e) { return "REPORT" + std::string(e); }, " or "))
+      ->required();
   cmd->callback([a] {
-    require_extension(a->out, {".html", ".htm"}, "report");
+    check_report_path(a->out);
     ReportInputs in;
     fs::path data_path = a->input;
     if (fs::is_directory(data_path)) {

@@ -11,6 +11,11 @@ namespace {
 constexpr std::pair<std::string_view, std::string_view> kFlagExceptions[] = {
     {"format", "--to"},
     {"output", "-o"},
+    {"material_name", "--name"},
+    {"lights", "--light"},
+    {"yaw_deg", "--yaw"},
+    {"pitch_deg", "--pitch"},
+    {"incidence_deg", "--theta-i"},
 };
 
 bool is_identifier(std::string_view s) {

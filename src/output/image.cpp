@@ -1,4 +1,5 @@
-// Image container and encoders: PNG (zlib deflate, CRC from zlib), OpenEXR RGBA, base64.
+// Image container and encoders: PNG (zlib deflate, CRC from zlib), OpenEXR RGBA, base64; the
+// table of image file types.
 #include "gonio/output/image.hpp"
 
 #include <ImfArray.h>
@@ -14,6 +15,8 @@
 
 #include "gonio/core/error.hpp"
 #include "gonio/core/output_file.hpp"
+#include "gonio/store/io.hpp"
+#include "option_text.hpp"
 
 namespace gonio::output {
 
@@ -103,7 +106,13 @@ std::vector<std::uint8_t> encode_png_raw(int width, int height, int channels,
 
 }  // namespace
 
+void PngOptions::validate() const {
+  if (!(std::isfinite(exposure) && exposure > 0))
+    throw InvalidOption("exposure", "must be a finite number > 0, got " + value_text(exposure));
+}
+
 std::vector<std::uint8_t> encode_png(const Image& image, const PngOptions& opts) {
+  opts.validate();
   const int ch = opts.with_alpha ? 4 : 3;
   std::vector<std::uint8_t> px;
   px.reserve(static_cast<std::size_t>(image.width()) * static_cast<std::size_t>(image.height()) *
@@ -209,13 +218,40 @@ Image read_exr(const std::filesystem::path& path) {
   }
 }
 
+namespace {
+
+// The image file types. How to add one: an enumerator in ImageFileType, a row here and its
+// case in write_image; the messages and the command line's help follow from the row.
+constexpr ImageFileTypeInfo kImageFileTypes[] = {
+    {ImageFileType::Png, ".png", "tonemapped 8-bit sRGB"},
+    {ImageFileType::Exr, ".exr", "linear OpenEXR, half floats"},
+};
+
+}  // namespace
+
+std::span<const ImageFileTypeInfo> image_file_types() {
+  return kImageFileTypes;
+}
+
+ImageFileType image_file_type(const std::filesystem::path& path) {
+  const std::string ext = lower_extension(path);
+  for (const ImageFileTypeInfo& t : kImageFileTypes)
+    if (t.extension == ext) return t.type;
+  throw InvalidOption("output", path.string() + ": unknown image type '" + ext + "' (use " +
+                                    join_names(kImageFileTypes,
+                                               [](const ImageFileTypeInfo& t) {
+                                                 return std::string(t.extension);
+                                               }) +
+                                    ")");
+}
+
 void write_image(const std::filesystem::path& path, const Image& image, const PngOptions& png) {
-  std::string ext = path.extension().string();
-  std::transform(ext.begin(), ext.end(), ext.begin(),
-                 [](unsigned char c) { return static_cast<char>(std::tolower(c)); });
-  if (ext == ".png") return write_file(path, encode_png(image, png));
-  if (ext == ".exr") return write_exr(path, image);
-  throw UsageError(path.string() + ": unknown image type '" + ext + "' (use .png or .exr)");
+  switch (image_file_type(path)) {
+    case ImageFileType::Png:
+      return write_file(path, encode_png(image, png));
+    case ImageFileType::Exr:
+      return write_exr(path, image);
+  }
 }
 
 std::string base64_encode(const std::uint8_t* data, std::size_t size) {
@@ -268,23 +304,6 @@ std::vector<std::uint8_t> base64_decode(std::string_view text) {
     }
   }
   return out;
-}
-
-std::string markup_escape(std::string_view s) {
-  std::string o;
-  for (char c : s) {
-    if (c == '<')
-      o += "&lt;";
-    else if (c == '>')
-      o += "&gt;";
-    else if (c == '&')
-      o += "&amp;";
-    else if (c == '"')
-      o += "&quot;";
-    else
-      o += c;
-  }
-  return o;
 }
 
 std::string data_uri(std::string_view mime, const std::vector<std::uint8_t>& bytes) {

@@ -1,4 +1,5 @@
-// Mesh generators (UV sphere, box with per-face normals) and the Wavefront OBJ reader/writer.
+// Mesh generators (UV sphere, box with per-face normals), the table of built-in meshes, and the
+// Wavefront OBJ reader/writer.
 #include "gonio/output/mesh.hpp"
 
 #include <charconv>
@@ -81,9 +82,29 @@ Mesh make_box(double h) {
   return m;
 }
 
+namespace {
+
+// The meshes make_mesh knows by name. How to add one: a row here with its generator; the
+// command line's --mesh help follows from the row.
+constexpr BuiltinMesh kBuiltinMeshes[] = {
+    {"sphere", "a UV sphere with smooth normals", [] { return make_uv_sphere(); }, 0, 0},
+    {"box", "a cube with per-face normals", [] { return make_box(); }, 35, 25},
+};
+
+}  // namespace
+
+std::span<const BuiltinMesh> builtin_meshes() {
+  return kBuiltinMeshes;
+}
+
+const BuiltinMesh* find_builtin_mesh(std::string_view name) {
+  for (const BuiltinMesh& m : kBuiltinMeshes)
+    if (m.name == name) return &m;
+  return nullptr;
+}
+
 Mesh make_mesh(const std::string& name_or_path) {
-  if (name_or_path == "sphere") return make_uv_sphere();
-  if (name_or_path == "box") return make_box();
+  if (const BuiltinMesh* m = find_builtin_mesh(name_or_path)) return m->make();
   return read_obj(name_or_path);
 }
 

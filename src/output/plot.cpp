@@ -1,4 +1,5 @@
-// Polar slice plots and theta_h x theta_d images as SVG.
+// Polar slice plots and theta_h x theta_d images as SVG; the plot options' checks and the table
+// of plot file types.
 #include "gonio/output/plot.hpp"
 
 #include <algorithm>
@@ -9,8 +10,59 @@
 
 #include "gonio/core/error.hpp"
 #include "gonio/output/image.hpp"
+#include "gonio/output/markup.hpp"
+#include "gonio/store/io.hpp"
+#include "option_text.hpp"
 
 namespace gonio::output {
+
+void PlotOptions::validate() const {
+  if (incidence_deg.size() > kMaxPlotSlices)
+    throw InvalidOption("incidence_deg", "holds " + std::to_string(incidence_deg.size()) +
+                                             " angles; a plot has at most " +
+                                             std::to_string(kMaxPlotSlices) + " slices");
+  for (double t : incidence_deg)
+    if (!(t >= 0 && t < 90))
+      throw InvalidOption("incidence_deg",
+                          "angles must lie in [0, 90) degrees, got " + value_text(t));
+  if (!(theta_tolerance_deg >= 0 && std::isfinite(theta_tolerance_deg)))
+    throw InvalidOption("theta_tolerance_deg",
+                        "must be a finite number >= 0, got " + value_text(theta_tolerance_deg));
+  if (!(plane_tolerance_deg >= 0 && std::isfinite(plane_tolerance_deg)))
+    throw InvalidOption("plane_tolerance_deg",
+                        "must be a finite number >= 0, got " + value_text(plane_tolerance_deg));
+  if (!(decades > 0 && std::isfinite(decades)))
+    throw InvalidOption("decades", "must be a finite number > 0, got " + value_text(decades));
+  if (max_points_per_slice < 1)
+    throw InvalidOption("max_points_per_slice",
+                        "must be at least 1, got " + std::to_string(max_points_per_slice));
+}
+
+namespace {
+
+// The plot file types. How to add one: an enumerator in PlotFileType, a row here and its case in
+// write_plot; the messages and the command line's help follow from the row.
+constexpr PlotFileTypeInfo kPlotFileTypes[] = {
+    {PlotFileType::Svg, ".svg", "SVG drawing"},
+    {PlotFileType::Png, ".png", "PNG image, the SVG rendered by headless Chromium"},
+};
+
+}  // namespace
+
+std::span<const PlotFileTypeInfo> plot_file_types() {
+  return kPlotFileTypes;
+}
+
+PlotFileType plot_file_type(const std::filesystem::path& path) {
+  const std::string ext = lower_extension(path);
+  for (const PlotFileTypeInfo& t : kPlotFileTypes)
+    if (t.extension == ext) return t.type;
+  throw InvalidOption(
+      "output", path.string() + ": unknown plot type '" + ext + "' (use " +
+                    join_names(kPlotFileTypes,
+                               [](const PlotFileTypeInfo& t) { return std::string(t.extension); }) +
+                    ")");
+}
 
 namespace {
 
@@ -71,6 +123,7 @@ double mean_channels(const std::vector<double>& v) {
 
 std::string plot_svg(const SampleSet& data, const Brdf* fit, const PlotOptions& opts,
                      PlotSummary* summary) {
+  opts.validate();
   const std::vector<Channel> channels = fit ? fit->channels() : data.channels();
   if (channels.empty()) throw Error("nothing to plot: no data and no fit");
   if (fit && !data.empty() && data.channel_count() != fit->channels().size())
@@ -101,7 +154,6 @@ std::string plot_svg(const SampleSet& data, const Brdf* fit, const PlotOptions& 
     if (angles.empty()) angles = {0, 30, 45, 60};
     std::sort(angles.begin(), angles.end());
   }
-  if (angles.size() > kMaxPlotSlices) angles.resize(kMaxPlotSlices);
   sum.incidence_deg = angles;
 
   // Slices of the data.
@@ -332,20 +384,20 @@ std::string plot_svg(const SampleSet& data, const Brdf* fit, const PlotOptions& 
 
 PlotSummary write_plot(const std::filesystem::path& path, const SampleSet& data, const Brdf* fit,
                        const PlotOptions& opts) {
+  const PlotFileType type = plot_file_type(path);
   PlotSummary sum;
   const std::string svg = plot_svg(data, fit, opts, &sum);
-  std::string ext = path.extension().string();
-  std::transform(ext.begin(), ext.end(), ext.begin(),
-                 [](unsigned char c) { return static_cast<char>(std::tolower(c)); });
-  if (ext == ".svg") {
-    write_file(path, svg);
-  } else if (ext == ".png") {
-    // The SVG's own size.
-    const auto wpos = svg.find("width=\""), hpos = svg.find("height=\"");
-    const int w = std::stoi(svg.substr(wpos + 7)), h = std::stoi(svg.substr(hpos + 8));
-    svg_to_png(svg, w, h, path);
-  } else {
-    throw UsageError(path.string() + ": unknown plot type '" + ext + "' (use .svg or .png)");
+  switch (type) {
+    case PlotFileType::Svg:
+      write_file(path, svg);
+      break;
+    case PlotFileType::Png: {
+      // The SVG's own size.
+      const auto wpos = svg.find("width=\""), hpos = svg.find("height=\"");
+      const int w = std::stoi(svg.substr(wpos + 7)), h = std::stoi(svg.substr(hpos + 8));
+      svg_to_png(svg, w, h, path);
+      break;
+    }
   }
   return sum;
 }

@@ -1,6 +1,6 @@
 // The preview renderer: rasterise to a visibility buffer (triangle id and perspective-correct
 // barycentrics per pixel, z-buffered), then shade once per pixel, vertex or face according to
-// the shading mode.
+// the shading mode; the tables of shading modes and light kinds, and the options' checks.
 #include "gonio/output/render.hpp"
 
 #include <algorithm>
@@ -16,41 +16,112 @@
 #include "gonio/core/error.hpp"
 #include "gonio/core/memory.hpp"
 #include "gonio/output/export.hpp"
+#include "option_text.hpp"
 
 namespace gonio::output {
 
+namespace {
+
+// The shading modes, in the order of Shading. How to add one: an enumerator in Shading, a row
+// here and its case in render_image's shade_row; names and messages follow from the row.
+constexpr ShadingInfo kShadings[] = {
+    {Shading::Flat, "flat", "one normal per face, illuminated at the face centroid"},
+    {Shading::Gouraud, "gouraud", "illuminated at the vertices, colours interpolated"},
+    {Shading::Phong, "phong", "normals interpolated, illuminated at every pixel"},
+};
+
+constexpr bool shadings_follow_enumeration() {
+  for (std::size_t i = 0; i < std::size(kShadings); ++i)
+    if (kShadings[i].shading != static_cast<Shading>(i)) return false;
+  return true;
+}
+static_assert(shadings_follow_enumeration(), "one row per Shading, in enumeration order");
+
+// A light gives light: a negative intensity is a typing error, not a light.
+void check_intensity(double intensity, const std::string& text) {
+  if (!(intensity >= 0))
+    throw InvalidOption("lights", "'" + text + "': the intensity must be >= 0");
+}
+
+Light make_point_light(const std::vector<double>& v, const std::string& text) {
+  PointLight p;
+  p.position = Vec3(v[0], v[1], v[2]);
+  p.intensity = v.size() > 3 ? v[3] : p.position.squaredNorm();
+  check_intensity(p.intensity, text);
+  return p;
+}
+
+Light make_directional_light(const std::vector<double>& v, const std::string& text) {
+  DirectionalLight d;
+  d.towards = Vec3(v[0], v[1], v[2]);
+  if (!(d.towards.norm() > 0)) throw InvalidOption("lights", "'" + text + "': zero direction");
+  d.intensity = v.size() > 3 ? v[3] : 1.0;
+  check_intensity(d.intensity, text);
+  return d;
+}
+
+Light make_area_light(const std::vector<double>& v, const std::string& text) {
+  const Vec3 c(v[0], v[1], v[2]);
+  const double size = v[3];
+  const int n = v.size() > 4 ? static_cast<int>(v[4]) : 4;
+  if (!(size > 0) || n < 1 || n > 32 || !(c.norm() > 0))
+    throw InvalidOption("lights",
+                        "'" + text + "': needs SIZE > 0, 1 <= N <= 32, a centre off the origin");
+  const double intensity = v.size() > 5 ? v[5] : c.squaredNorm();
+  check_intensity(intensity, text);
+  // A square facing the origin.
+  const Vec3 w = -c.normalized();
+  const Vec3 helper = std::abs(w.y()) < 0.9 ? Vec3::UnitY() : Vec3::UnitX();
+  const Vec3 u = helper.cross(w).normalized() * size;
+  const Vec3 vv = w.cross(u.normalized()) * size;
+  AreaLight a = AreaLight::rectangle(c, u, vv, n, n, intensity);
+  if (a.normal.dot(w) < 0) a.normal = -a.normal;
+  return a;
+}
+
+// The kinds of light parse_light reads. How to add one: a row here with its maker (the light
+// type itself lives in core/lights.hpp); the syntax in messages and help follows from the row.
+constexpr LightKindInfo kLightKinds[] = {
+    {"point", "point:X,Y,Z[,I]", "a point light at X,Y,Z (I: intensity, default |X,Y,Z|^2)", 3, 4,
+     make_point_light},
+    {"dir", "dir:X,Y,Z[,I]", "a directional light from direction X,Y,Z (I default 1)", 3, 4,
+     make_directional_light},
+    {"area", "area:X,Y,Z,SIZE[,N[,I]]",
+     "a SIZE x SIZE square at X,Y,Z facing the origin, N x N samples (default 4)", 4, 6,
+     make_area_light},
+};
+
+}  // namespace
+
+std::span<const ShadingInfo> shadings() {
+  return kShadings;
+}
+
 Shading parse_shading(std::string_view s) {
-  if (s == "flat") return Shading::Flat;
-  if (s == "gouraud") return Shading::Gouraud;
-  if (s == "phong") return Shading::Phong;
-  throw UsageError("unknown shading '" + std::string(s) + "' (expected flat, gouraud or phong)");
+  for (const ShadingInfo& info : kShadings)
+    if (info.name == s) return info.shading;
+  throw InvalidOption(
+      "shading",
+      "names an unknown shading '" + std::string(s) + "' (known: " +
+          join_names(kShadings, [](const ShadingInfo& i) { return std::string(i.name); }) + ")");
 }
 
 std::string to_string(Shading s) {
-  switch (s) {
-    case Shading::Flat:
-      return "flat";
-    case Shading::Gouraud:
-      return "gouraud";
-    case Shading::Phong:
-      return "phong";
-  }
-  return "unknown";
+  return std::string(kShadings[static_cast<std::size_t>(s)].name);
 }
 
-namespace {
-// A light gives light: a negative intensity is a typing error, not a light.
-void check_intensity(double intensity, const std::string& text) {
-  if (!(intensity >= 0)) throw UsageError("light '" + text + "': the intensity must be >= 0");
+std::span<const LightKindInfo> light_kinds() {
+  return kLightKinds;
 }
-}  // namespace
 
 Light parse_light(std::string_view text) {
   const std::string t(text);
   const auto colon = t.find(':');
   if (colon == std::string::npos)
-    throw UsageError("light '" + t + "': expected point:X,Y,Z[,I], dir:X,Y,Z[,I] or " +
-                     "area:X,Y,Z,SIZE[,N[,I]]");
+    throw InvalidOption(
+        "lights", "'" + t + "': expected " + join_names(kLightKinds, [](const LightKindInfo& k) {
+                    return std::string(k.syntax);
+                  }));
   const std::string kind = t.substr(0, colon);
   std::vector<double> v;
   std::stringstream ss(t.substr(colon + 1));
@@ -63,49 +134,65 @@ Light parse_light(std::string_view text) {
       used = 0;
     }
     if (used == 0 || used != item.size() || !std::isfinite(x))
-      throw UsageError("light '" + t + "': '" + item + "' is not a number");
+      throw InvalidOption("lights", "'" + t + "': '" + item + "' is not a number");
     v.push_back(x);
   }
-  auto need = [&](std::size_t lo, std::size_t hi) {
-    if (v.size() < lo || v.size() > hi)
-      throw UsageError("light '" + t + "': wrong number of values");
+  for (const LightKindInfo& k : kLightKinds) {
+    if (k.name != kind) continue;
+    if (v.size() < k.min_values || v.size() > k.max_values)
+      throw InvalidOption("lights",
+                          "'" + t + "': wrong number of values (" + std::string(k.syntax) + ")");
+    return k.make(v, t);
+  }
+  throw InvalidOption(
+      "lights",
+      "'" + t + "': unknown kind '" + kind + "' (" +
+          join_names(kLightKinds, [](const LightKindInfo& k) { return std::string(k.name); }) +
+          ")");
+}
+
+void RenderOptions::validate() const {
+  auto size_ok = [](int v) { return v >= 1 && v <= kMaxRenderSize; };
+  if (!size_ok(width))
+    throw InvalidOption("width", "must be between 1 and " + std::to_string(kMaxRenderSize) +
+                                     " pixels, got " + std::to_string(width));
+  if (!size_ok(height))
+    throw InvalidOption("height", "must be between 1 and " + std::to_string(kMaxRenderSize) +
+                                      " pixels, got " + std::to_string(height));
+  if (static_cast<std::size_t>(shading) >= std::size(kShadings))
+    throw InvalidOption("shading", "is not a shading mode");
+  auto check_light_intensity = [](double intensity) {
+    if (!(intensity >= 0 && std::isfinite(intensity)))
+      throw InvalidOption("lights",
+                          "intensities must be finite and >= 0, got " + value_text(intensity));
   };
-  if (kind == "point") {
-    need(3, 4);
-    PointLight p;
-    p.position = Vec3(v[0], v[1], v[2]);
-    p.intensity = v.size() > 3 ? v[3] : p.position.squaredNorm();
-    check_intensity(p.intensity, t);
-    return p;
+  for (const Light& light : lights) {
+    if (const auto* point = std::get_if<PointLight>(&light)) {
+      check_light_intensity(point->intensity);
+    } else if (const auto* dir = std::get_if<DirectionalLight>(&light)) {
+      check_light_intensity(dir->intensity);
+    } else {
+      for (const PointLight& p : std::get<AreaLight>(light).points)
+        check_light_intensity(p.intensity);
+    }
   }
-  if (kind == "dir") {
-    need(3, 4);
-    DirectionalLight d;
-    d.towards = Vec3(v[0], v[1], v[2]);
-    if (!(d.towards.norm() > 0)) throw UsageError("light '" + t + "': zero direction");
-    d.intensity = v.size() > 3 ? v[3] : 1.0;
-    check_intensity(d.intensity, t);
-    return d;
-  }
-  if (kind == "area") {
-    need(4, 6);
-    const Vec3 c(v[0], v[1], v[2]);
-    const double size = v[3];
-    const int n = v.size() > 4 ? static_cast<int>(v[4]) : 4;
-    if (!(size > 0) || n < 1 || n > 32 || !(c.norm() > 0))
-      throw UsageError("light '" + t + "': needs SIZE > 0, 1 <= N <= 32, a centre off the origin");
-    const double intensity = v.size() > 5 ? v[5] : c.squaredNorm();
-    check_intensity(intensity, t);
-    // A square facing the origin.
-    const Vec3 w = -c.normalized();
-    const Vec3 helper = std::abs(w.y()) < 0.9 ? Vec3::UnitY() : Vec3::UnitX();
-    const Vec3 u = helper.cross(w).normalized() * size;
-    const Vec3 vv = w.cross(u.normalized()) * size;
-    AreaLight a = AreaLight::rectangle(c, u, vv, n, n, intensity);
-    if (a.normal.dot(w) < 0) a.normal = -a.normal;
-    return a;
-  }
-  throw UsageError("light '" + t + "': unknown kind '" + kind + "' (point, dir or area)");
+  if (!(ambient >= 0 && std::isfinite(ambient)))
+    throw InvalidOption("ambient", "must be a finite number >= 0, got " + value_text(ambient));
+  if (!(floor_albedo >= 0 && floor_albedo <= 1))
+    throw InvalidOption("floor_albedo", "must lie in [0, 1], got " + value_text(floor_albedo));
+  if (!(std::abs(yaw_deg) <= 1e6))
+    throw InvalidOption(
+        "yaw_deg", "must be a finite number of degrees within +-1e6, got " + value_text(yaw_deg));
+  if (!(std::abs(pitch_deg) <= 1e6))
+    throw InvalidOption("pitch_deg", "must be a finite number of degrees within +-1e6, got " +
+                                         value_text(pitch_deg));
+  if (!(fov_deg > 1 && fov_deg < 170))
+    throw InvalidOption("fov_deg", "must lie in (1, 170) degrees, got " + value_text(fov_deg));
+  if (!(fill > 0 && fill <= 1))
+    throw InvalidOption("fill", "must lie in (0, 1], got " + value_text(fill));
+  if (threads < 0)
+    throw InvalidOption(
+        "threads", "must be >= 0 (0: one per hardware thread), got " + std::to_string(threads));
 }
 
 std::vector<Light> default_lights() {
@@ -256,10 +343,8 @@ Vec3 rotate(const Vec3& p, double yaw, double pitch) {
 Image render_image(const Mesh& mesh_in, const Brdf& brdf, const RenderOptions& opts,
                    RenderStats* stats) {
   const auto t0 = std::chrono::steady_clock::now();
+  opts.validate();
   mesh_in.validate();
-  if (opts.width < 1 || opts.height < 1 || opts.width > 8192 || opts.height > 8192)
-    throw UsageError("render size must be between 1 and 8192 pixels");
-  if (!(opts.fov_deg > 1 && opts.fov_deg < 170)) throw UsageError("field of view out of range");
   RenderStats st;
 
   // World-space mesh: centred on its bounds, scaled to a unit bounding sphere, oriented.
@@ -499,7 +584,8 @@ Image render_image(const Mesh& mesh_in, const Brdf& brdf, const RenderOptions& o
 
 Image render_side_by_side(const Mesh& mesh, const std::vector<BrdfPtr>& brdfs,
                           const RenderOptions& opts) {
-  if (brdfs.empty()) throw UsageError("nothing to render");
+  if (brdfs.empty()) throw InvalidOption("brdfs", "is empty: no material to render");
+  opts.validate();
   Image out(opts.width * static_cast<int>(brdfs.size()), opts.height, opts.background, 0.0f);
   for (std::size_t k = 0; k < brdfs.size(); ++k)
     out.blit(render_image(mesh, *brdfs[k], opts), opts.width * static_cast<int>(k), 0);

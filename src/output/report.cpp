@@ -1,4 +1,4 @@
-// The HTML report: plain HTML and CSS with inline SVG and data: URI images.
+// The HTML report: plain HTML and CSS with inline SVG and data: URI images; its options' checks.
 #include "gonio/output/report.hpp"
 
 #include <cmath>
@@ -8,9 +8,12 @@
 
 #include "gonio/core/error.hpp"
 #include "gonio/output/image.hpp"
+#include "gonio/output/markup.hpp"
 #include "gonio/output/mesh.hpp"
 #include "gonio/output/plot.hpp"
 #include "gonio/output/render.hpp"
+#include "gonio/store/io.hpp"
+#include "option_text.hpp"
 
 namespace gonio::output {
 
@@ -88,6 +91,22 @@ std::string img_tag(const Image& img, const std::string& alt) {
 
 }  // namespace
 
+void ReportOptions::validate() const {
+  if (preview_size < 1 || preview_size > kMaxRenderSize)
+    throw InvalidOption("preview_size", "must be between 1 and " + std::to_string(kMaxRenderSize) +
+                                            " pixels, got " + std::to_string(preview_size));
+}
+
+void check_report_path(const std::filesystem::path& path) {
+  const std::string ext = lower_extension(path);
+  for (std::string_view known : kReportExtensions)
+    if (known == ext) return;
+  throw InvalidOption(
+      "output",
+      path.string() + ": unknown report type '" + ext + "' (use " +
+          join_names(kReportExtensions, [](std::string_view e) { return std::string(e); }) + ")");
+}
+
 nlohmann::json session_facts(const std::filesystem::path& dir) {
   if (!std::filesystem::is_directory(dir)) throw Error(dir.string() + ": not a session directory");
   nlohmann::json facts = nlohmann::json::object();
@@ -116,6 +135,7 @@ nlohmann::json session_facts(const std::filesystem::path& dir) {
 }
 
 std::string report_html(const ReportInputs& in, const ReportOptions& opts) {
+  opts.validate();
   std::ostringstream os;
   os << "<!DOCTYPE html>\n<html lang=\"en\">\n<head>\n<meta charset=\"utf-8\">\n";
   os << "<title>" << markup_escape(in.title) << "</title>\n";
@@ -246,6 +266,7 @@ std::string report_html(const ReportInputs& in, const ReportOptions& opts) {
 
 void write_report(const std::filesystem::path& path, const ReportInputs& in,
                   const ReportOptions& opts) {
+  check_report_path(path);
   write_file(path, report_html(in, opts));
 }
 

@@ -478,17 +478,17 @@ TEST(ExportMerl, TableReadsBackThroughTheStore) {
 
 TEST(Export, RejectsBadRequests) {
   const auto dir = temp_dir();
-  EXPECT_THROW(parse_export_format("obj"), UsageError);
+  EXPECT_THROW(parse_export_format("obj"), InvalidOption);
   ExportOptions o;
   o.obj = dir / "x.obj";
   EXPECT_THROW(
       export_material(phong_doc(PhongVariant::Classic), ExportFormat::Mitsuba, dir / "x.xml", o),
-      UsageError);
+      InvalidOption);
   ExportOptions bad;
   bad.material_name = "a b";
   EXPECT_THROW(
       export_material(phong_doc(PhongVariant::Classic), ExportFormat::Mtl, dir / "x.mtl", bad),
-      UsageError);
+      InvalidOption);
   EXPECT_THROW(export_material(phong_doc(PhongVariant::Classic), ExportFormat::Mtl,
                                dir / "no" / "such" / "dir.mtl"),
                Error);

@@ -103,7 +103,7 @@ TEST(Plot, WritesSvgAndPngAndRejectsOtherTypes) {
   const SampleSet data = inplane_data(*fit);
   write_plot(dir / "p.svg", data, fit.get());
   EXPECT_EQ(slurp(dir / "p.svg").rfind("<svg", 0), 0u);
-  EXPECT_THROW(write_plot(dir / "p.pdf", data, fit.get()), UsageError);
+  EXPECT_THROW(write_plot(dir / "p.pdf", data, fit.get()), InvalidOption);
   if (chromium_path().empty()) GTEST_SKIP() << "chromium is not installed";
   write_plot(dir / "p.png", data, fit.get());
   const std::string png = slurp(dir / "p.png");

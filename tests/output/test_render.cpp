@@ -218,7 +218,7 @@ TEST(Render, WritesExrAndPng) {
       EXPECT_EQ(back.alpha(x, y), img.alpha(x, y));
     }
   EXPECT_GT(std::filesystem::file_size(dir / "r.png"), 100u);
-  EXPECT_THROW(write_image(dir / "r.bmp", img), gonio::UsageError);
+  EXPECT_THROW(write_image(dir / "r.bmp", img), gonio::InvalidOption);
 }
 
 TEST(Render, ParsesLights) {
@@ -229,10 +229,10 @@ TEST(Render, ParsesLights) {
   EXPECT_EQ(std::get<AreaLight>(a).points.size(), 9u);
   // Faces the origin.
   EXPECT_LT(std::get<AreaLight>(a).normal.y(), -0.99);
-  EXPECT_THROW(parse_light("spot:1,2,3"), gonio::UsageError);
-  EXPECT_THROW(parse_light("point:1,x,3"), gonio::UsageError);
-  EXPECT_THROW(parse_light("point:1,2"), gonio::UsageError);
-  EXPECT_THROW(parse_shading("smooth"), gonio::UsageError);
+  EXPECT_THROW(parse_light("spot:1,2,3"), gonio::InvalidOption);
+  EXPECT_THROW(parse_light("point:1,x,3"), gonio::InvalidOption);
+  EXPECT_THROW(parse_light("point:1,2"), gonio::InvalidOption);
+  EXPECT_THROW(parse_shading("smooth"), gonio::InvalidOption);
 }
 
 TEST(Render, MeasuredTableByLookupBesideItsFit) {

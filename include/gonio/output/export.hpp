@@ -3,12 +3,17 @@
 // glTF 2.0 (metallic-roughness + KHR_materials_specular / KHR_materials_ior), Disney BRDF
 // Explorer .brdf, and a tabulated MERL .binary. Conversions between models are fitted over the
 // hemisphere (conversion.hpp) and their error is recorded in the output.
+//
+// The formats are one table (export_formats(), defined in src/output/export.cpp): their names,
+// extensions, descriptions and writers, from which every name, list and message is derived.
 #pragma once
 
 #include <array>
+#include <cstddef>
 #include <filesystem>
 #include <nlohmann/json.hpp>
 #include <optional>
+#include <span>
 #include <string>
 #include <string_view>
 #include <vector>
@@ -20,11 +25,58 @@ namespace gonio::output {
 
 enum class ExportFormat { Mtl, Mitsuba, Mitsuba3, Pbrt, Gltf, BrdfExplorer, Merl };
 
-inline constexpr ExportFormat kAllExportFormats[] = {
-    ExportFormat::Mtl,  ExportFormat::Mitsuba,      ExportFormat::Mitsuba3, ExportFormat::Pbrt,
-    ExportFormat::Gltf, ExportFormat::BrdfExplorer, ExportFormat::Merl};
+// How many formats there are: Merl is the last enumerator.
+inline constexpr std::size_t kExportFormatCount = static_cast<std::size_t>(ExportFormat::Merl) + 1;
 
-// "mtl", "mitsuba", "mitsuba3", "pbrt", "gltf", "brdf-explorer", "merl"; UsageError otherwise.
+// Every format, in the order of the enumeration (and of the format table).
+inline constexpr std::array<ExportFormat, kExportFormatCount> kAllExportFormats = [] {
+  std::array<ExportFormat, kExportFormatCount> all{};
+  for (std::size_t i = 0; i < all.size(); ++i) all[i] = static_cast<ExportFormat>(i);
+  return all;
+}();
+
+struct ExportOptions {
+  // mtl only: also write a UV-sphere OBJ here that uses the material (mtllib + usemtl).
+  std::optional<std::filesystem::path> obj;
+  // The material's name in the output: non-empty, without white space, quotes or <, >, &.
+  std::string material_name = "gonio_material";
+  ConversionOptions conversion;
+
+  // Throws InvalidOption naming the field that `format` cannot take (material_name, obj).
+  void validate(ExportFormat format) const;
+};
+
+struct ExportReport {
+  ExportFormat format = ExportFormat::Mtl;
+  std::vector<std::filesystem::path> files;  // every file written
+  std::optional<ConversionReport> conversion;
+  std::vector<std::string> notes;  // what was approximated or dropped
+  nlohmann::json to_json() const;
+};
+
+// A format's writer: writes `doc` to `out` (options already validated) and records the files
+// written, the conversion and its notes in the report.
+using ExportWriter = void (*)(const MaterialDoc& doc, const std::filesystem::path& out,
+                              const ExportOptions& opts, ExportReport& report);
+
+// One row of the format table.
+struct ExportFormatInfo {
+  ExportFormat format;
+  std::string_view name;              // as parse_export_format takes it and to_string gives it
+  std::string_view extension;         // the usual file extension, with the dot
+  std::string_view other_extensions;  // further extensions it writes (space-separated), or ""
+  std::string_view description;       // one line: the target and what it holds
+  std::string_view model;             // the reflectance model written
+  ExportWriter write;
+};
+
+// The format table, in the order of the enumeration.
+std::span<const ExportFormatInfo> export_formats();
+const ExportFormatInfo& export_format_info(ExportFormat f);
+// The format names joined by `separator`: "mtl, mitsuba, mitsuba3, ...".
+std::string export_format_names(std::string_view separator = ", ");
+
+// A format by its name; InvalidOption on field "format" for any other name, listing the names.
 ExportFormat parse_export_format(std::string_view name);
 std::string to_string(ExportFormat f);
 // The usual file extension, with the dot: ".mtl", ".xml", ".xml", ".pbrt", ".gltf", ".brdf",
@@ -36,23 +88,9 @@ std::string default_extension(ExportFormat f);
 // ("material-mitsuba.xml", "material-mitsuba3.xml").
 std::string default_file_name(ExportFormat f, std::string_view stem = "material");
 
-struct ExportOptions {
-  // mtl only: also write a UV-sphere OBJ here that uses the material (mtllib + usemtl).
-  std::optional<std::filesystem::path> obj;
-  std::string material_name = "gonio_material";
-  ConversionOptions conversion;
-};
-
-struct ExportReport {
-  ExportFormat format = ExportFormat::Mtl;
-  std::vector<std::filesystem::path> files;  // every file written
-  std::optional<ConversionReport> conversion;
-  std::vector<std::string> notes;  // what was approximated or dropped
-  nlohmann::json to_json() const;
-};
-
 // Writes `doc` in `format` to `out` (for gltf, a ".glb" extension selects the binary container).
-// Throws Error naming the file for I/O failures and for materials the target cannot hold.
+// Throws InvalidOption for options the format cannot take (ExportOptions::validate), Error
+// naming the file for I/O failures and for materials the target cannot hold.
 ExportReport export_material(const MaterialDoc& doc, ExportFormat format,
                              const std::filesystem::path& out, const ExportOptions& opts = {});
 

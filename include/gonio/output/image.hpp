@@ -1,10 +1,12 @@
 // Linear-light RGB images and their encodings: OpenEXR (RGBA half or float), PNG (tonemapped to
-// 8-bit sRGB, deflate via zlib) and base64 data URIs for embedding in SVG and HTML.
+// 8-bit sRGB, deflate via zlib) and base64 data URIs for embedding in SVG and HTML. The image
+// file types write_image writes are one table (image_file_types()).
 #pragma once
 
 #include <cstddef>
 #include <cstdint>
 #include <filesystem>
+#include <span>
 #include <string>
 #include <string_view>
 #include <vector>
@@ -47,8 +49,11 @@ class Image {
 std::uint8_t linear_to_srgb8(float v, float exposure = 1.0f);
 
 struct PngOptions {
-  float exposure = 1.0f;
+  float exposure = 1.0f;    // multiplies the linear values before tonemapping: finite, > 0
   bool with_alpha = false;  // RGBA instead of RGB
+
+  // Throws InvalidOption naming the field out of its domain (exposure).
+  void validate() const;
 };
 
 // PNG file bytes of the tonemapped image.
@@ -65,7 +70,19 @@ void write_exr(const std::filesystem::path& path, const Image& image,
 // Reads an RGBA OpenEXR file back (for checks and comparisons).
 Image read_exr(const std::filesystem::path& path);
 
-// Writes PNG or EXR chosen by the extension (.png, .exr); throws UsageError for others.
+// The image file types write_image writes, chosen by the file's extension.
+enum class ImageFileType { Png, Exr };
+struct ImageFileTypeInfo {
+  ImageFileType type;
+  std::string_view extension;    // lower case, with the dot
+  std::string_view description;  // one line
+};
+std::span<const ImageFileTypeInfo> image_file_types();
+// The type of `path` from its extension in any case; InvalidOption on field "output" (the file
+// to write) for another extension, listing the known ones.
+ImageFileType image_file_type(const std::filesystem::path& path);
+
+// Writes PNG or EXR chosen by the extension (image_file_type).
 void write_image(const std::filesystem::path& path, const Image& image, const PngOptions& png = {});
 
 std::string base64_encode(const std::uint8_t* data, std::size_t size);
@@ -73,8 +90,6 @@ inline std::string base64_encode(const std::vector<std::uint8_t>& bytes) {
   return base64_encode(bytes.data(), bytes.size());
 }
 std::vector<std::uint8_t> base64_decode(std::string_view text);
-// Text for HTML or SVG: <, >, & and " as entities.
-std::string markup_escape(std::string_view s);
 // "data:<mime>;base64,<...>"
 std::string data_uri(std::string_view mime, const std::vector<std::uint8_t>& bytes);
 

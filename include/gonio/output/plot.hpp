@@ -1,11 +1,14 @@
 // Plots of measured samples against a fitted material: polar plots of in-plane slices at several
 // incidence angles (measured points with 1-sigma bars, the fitted curve per channel, radius
 // log10 f_r) and theta_h x theta_d images of the data and of the fit (phi_d averaged). Written
-// as SVG directly; PNG by rendering that SVG in headless Chromium.
+// as SVG directly; PNG by rendering that SVG in headless Chromium. The plot file types are one
+// table (plot_file_types()).
 #pragma once
 
 #include <filesystem>
+#include <span>
 #include <string>
+#include <string_view>
 #include <vector>
 
 #include "gonio/core/brdf.hpp"
@@ -17,13 +20,17 @@ namespace gonio::output {
 inline constexpr std::size_t kMaxPlotSlices = 6;
 
 struct PlotOptions {
-  // Incidence angles of the slices (degrees); empty: up to four chosen from the data.
+  // Incidence angles of the slices (degrees, each in [0, 90), at most kMaxPlotSlices); empty: up
+  // to four chosen from the data.
   std::vector<double> incidence_deg;
-  double theta_tolerance_deg = 2.5;  // |theta_i - slice angle| for a sample to count
-  double plane_tolerance_deg = 3.0;  // distance of dphi from 0 or 180 degrees
-  double decades = 3.0;              // radial range below the largest value
-  int max_points_per_slice = 400;    // evenly thinned beyond this
+  double theta_tolerance_deg = 2.5;  // |theta_i - slice angle| for a sample to count; >= 0
+  double plane_tolerance_deg = 3.0;  // distance of dphi from 0 or 180 degrees; >= 0
+  double decades = 3.0;              // radial range below the largest value; > 0
+  int max_points_per_slice = 400;    // evenly thinned beyond this; >= 1
   std::string title = "gonio";
+
+  // Throws InvalidOption naming the first field out of its domain.
+  void validate() const;
 };
 
 // What went into a plot (for tests and the report).
@@ -33,12 +40,25 @@ struct PlotSummary {
   std::size_t curves = 0;  // fitted polylines drawn
 };
 
-// The SVG document. `fit` may be null (measured points only); `data` may be empty (curves only).
+// The plot file types write_plot writes, chosen by the file's extension.
+enum class PlotFileType { Svg, Png };
+struct PlotFileTypeInfo {
+  PlotFileType type;
+  std::string_view extension;    // lower case, with the dot
+  std::string_view description;  // one line
+};
+std::span<const PlotFileTypeInfo> plot_file_types();
+// The type of `path` from its extension in any case; InvalidOption on field "output" (the file
+// to write) for another extension, listing the known ones.
+PlotFileType plot_file_type(const std::filesystem::path& path);
+
+// The SVG document (options validated first). `fit` may be null (measured points only); `data` may
+// be empty (curves only).
 std::string plot_svg(const SampleSet& data, const Brdf* fit, const PlotOptions& opts = {},
                      PlotSummary* summary = nullptr);
 
-// Writes .svg, or .png through Chromium (/usr/bin/chromium, or $GONIO_CHROMIUM); UsageError for
-// other extensions, Error when Chromium is missing or fails.
+// Writes .svg, or .png through Chromium (/usr/bin/chromium, or $GONIO_CHROMIUM), as
+// plot_file_type chooses; Error when Chromium is missing or fails.
 PlotSummary write_plot(const std::filesystem::path& path, const SampleSet& data, const Brdf* fit,
                        const PlotOptions& opts = {});
 

@@ -8,6 +8,7 @@
 #include <nlohmann/json.hpp>
 #include <optional>
 #include <string>
+#include <string_view>
 
 #include "gonio/core/brdf.hpp"
 #include "gonio/core/material.hpp"
@@ -25,16 +26,27 @@ struct ReportInputs {
 };
 
 struct ReportOptions {
-  int preview_size = 200;
+  int preview_size = 200;  // width and height of each preview render, 1 to kMaxRenderSize
   bool previews = true;
+
+  // Throws InvalidOption naming the field out of its domain (preview_size).
+  void validate() const;
 };
+
+// The extensions a report file may have (lower case, with the dot).
+inline constexpr std::string_view kReportExtensions[] = {".html", ".htm"};
+// Throws InvalidOption on field "output" (the file to write) unless `path` has one of
+// kReportExtensions in any case, listing them.
+void check_report_path(const std::filesystem::path& path);
 
 // Facts of a session directory: the scalar fields of its top-level JSON files (name -> value,
 // prefixed with the file's stem), the files and their sizes. Throws Error if it is not a
 // directory.
 nlohmann::json session_facts(const std::filesystem::path& dir);
 
+// The page (options validated first).
 std::string report_html(const ReportInputs& in, const ReportOptions& opts = {});
+// Writes report_html to `path` (check_report_path first).
 void write_report(const std::filesystem::path& path, const ReportInputs& in,
                   const ReportOptions& opts = {});
 
