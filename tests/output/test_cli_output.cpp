@@ -11,6 +11,7 @@
 #include <fstream>
 #include <sstream>
 #include <string>
+#include <vector>
 
 #include "gonio/core/material.hpp"
 #include "gonio/store/material_file.hpp"
@@ -216,4 +217,37 @@ TEST(CliOutput, PlotAndReportRejectBadInput) {
   expect_one_line_error(r, "x.pdf");
   EXPECT_FALSE(fs::exists(dir / "x.html"));
   EXPECT_FALSE(fs::exists(dir / "x.pdf"));
+}
+
+TEST(CliOutput, OptionErrorsOfTheLibraryAreReportedUnderTheirFlags) {
+  // The output layer names its options' fields; the command line prints the flag that sets each.
+  const auto dir = temp_dir() / "flags";
+  fs::create_directories(dir);
+  struct Case {
+    std::string args, flag, detail;
+  };
+  const std::string fit = q(fit_file()), data = q(data_file());
+  for (const Case& c : std::vector<Case>{
+           {"export " + fit + " --to pbrt --obj " + q(dir / "s.obj") + " -o " + q(dir / "x.pbrt"),
+            "--obj", "only meaningful for the mtl format"},
+           {"export " + fit + " --to mtl --name 'a b' -o " + q(dir / "x.mtl"), "--name", "'a b'"},
+           {"export " + fit + " --to obj -o " + q(dir / "x.obj"), "--to", "known: mtl,"},
+           {"render " + fit + " --light spot:1,2,3 -o " + q(dir / "x.png"), "--light", "spot"},
+           {"render " + fit + " --shading smooth -o " + q(dir / "x.png"), "--shading", "gouraud"},
+           {"render " + fit + " --ambient -1 -o " + q(dir / "x.png"), "--ambient", "got -1"},
+           {"render " + fit + " --exposure 0 -o " + q(dir / "x.png"), "--exposure", "> 0"},
+           {"render " + fit + " --yaw nan -o " + q(dir / "x.png"), "--yaw", "got nan"},
+           {"render " + fit + " --pitch inf -o " + q(dir / "x.png"), "--pitch", "got inf"},
+           {"render " + fit + " -o " + q(dir / "x.bmp"), "-o", "(use .png or .exr)"},
+           {"plot " + data + " --theta-i 100 -o " + q(dir / "x.svg"), "--theta-i", "[0, 90)"},
+           {"plot " + data + " -o " + q(dir / "x.pdf"), "-o", "(use .svg or .png)"},
+           {"report " + data + " -o " + q(dir / "x.pdf"), "-o", "(use .html or .htm)"},
+       }) {
+    SCOPED_TRACE(c.args);
+    const CmdResult r = run_gonio(c.args);
+    EXPECT_EQ(r.status, 2);
+    expect_one_line_error(r, "gonio: " + c.flag + " ");
+    EXPECT_NE(r.err.find(c.detail), std::string::npos) << r.err;
+  }
+  EXPECT_TRUE(fs::is_empty(dir));
 }
