@@ -55,6 +55,35 @@ std::string export_formats_help() {
   return text;
 }
 
+// Rows "  NAME  DESCRIPTION" under a heading, names padded to one column, for help footers.
+template <class Rows, class Name, class Description>
+std::string help_rows(const std::string& heading, const Rows& rows, Name name,
+                      Description description) {
+  std::size_t width = 0;
+  for (const auto& row : rows) width = std::max(width, std::string(name(row)).size());
+  std::string text = heading + ":\n";
+  for (const auto& row : rows) {
+    std::string line = "  " + std::string(name(row));
+    line.resize(2 + width + 2, ' ');
+    text += line + std::string(description(row)) + "\n";
+  }
+  return text;
+}
+
+// The shading modes, lights and meshes, for the help of `gonio render`.
+std::string render_choices_help() {
+  return help_rows(
+             "Shading (--shading)", shadings(), [](const ShadingInfo& s) { return s.name; },
+             [](const ShadingInfo& s) { return s.description; }) +
+         help_rows(
+             "Lights (--light)", light_kinds(), [](const LightKindInfo& k) { return k.syntax; },
+             [](const LightKindInfo& k) { return k.description; }) +
+         help_rows(
+             "Meshes (--mesh; or an OBJ file)", builtin_meshes(),
+             [](const BuiltinMesh& m) { return m.name; },
+             [](const BuiltinMesh& m) { return m.description; });
+}
+
 void register_export(CLI::App& app) {
   auto* cmd = app.add_subcommand("export", "write a fitted material for a renderer");
   struct Args {
@@ -131,6 +160,7 @@ void register_render(CLI::App& app) {
   cmd->add_option("--beside", a->beside, "a second material rendered to the right");
   cmd->add_flag("--no-shadows", a->no_shadows, "do not cast shadow rays");
   cmd->add_flag("--floor", a->floor, "put a grey floor under the object");
+  cmd->footer(render_choices_help());
   cmd->callback([a] {
     if (a->size < 8 || a->size > kMaxRenderSize)
       throw UsageError("--size must be between 8 and " + std::to_string(kMaxRenderSize));

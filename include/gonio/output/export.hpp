@@ -42,7 +42,8 @@ struct ExportOptions {
   std::string material_name = "gonio_material";
   ConversionOptions conversion;
 
-  // Throws InvalidOption naming the field that `format` cannot take (material_name, obj).
+  // Throws InvalidOption naming the field out of its domain when writing `format`:
+  // material_name (every format), obj (mtl only).
   void validate(ExportFormat format) const;
 };
 
