@@ -112,6 +112,7 @@ void goodness_block(const PreparedData& d, const ChannelParams& p, bool classic,
   double* a0 = acc;
   if constexpr (NC > 0) a0 = sums;
   const bool shared = p.shared_ns;
+  const PhongVariant variant = classic ? PhongVariant::Classic : PhongVariant::Normalized;
   for (std::size_t k = b; k < e; ++k) {
     const bool kept = keep >= 1.0 || rng.uniform(k) < keep;
     if (!Sums && !kept) continue;
@@ -122,8 +123,8 @@ void goodness_block(const PreparedData& d, const ChannelParams& p, bool classic,
     double lobe = shared ? lobe_of(nsv[0], lc) : 0.0;
     for (std::size_t c = 0; c < C; ++c) {
       if (!shared) lobe = lobe_of(nsv[c], lc);
-      const double basis = classic ? lobe : 0.5 * (nsv[c] + 2.0) * ci * lobe;
-      const double ym = ka[c] + kd[c] * ci + ks[c] * basis;
+      const double basis = phong_lobe_term(variant, nsv[c], ci, lobe);
+      const double ym = phong_value(ka[c], kd[c], ks[c], ci, basis);
       const double y = data_y(d, c, k), r = ym - y;
       if constexpr (Sums) {
         add_goodness(a0 + c * W, r, inv_pi_ci, lit, y, lc * nsv[c]);

@@ -126,11 +126,11 @@ void unweighted_profile_block(const PreparedData& d, double ns, std::size_t b, s
   for (std::size_t k = b; k < e; ++k) {
     const double ci = d.cos_i[k];
     const double lc = d.log_cr[k], lobe = lobe_of(ns, lc);
-    double B = lobe;
-    if constexpr (!Classic) B *= 0.5 * (ns + 2.0) * ci;
+    constexpr PhongVariant V = Classic ? PhongVariant::Classic : PhongVariant::Normalized;
+    const double B = phong_lobe_term<V>(ns, ci, lobe);
     [[maybe_unused]] double L = 0;
     if constexpr (NS) {
-      L = Classic ? lobe * lc : ci * 0.5 * lobe * (1.0 + (ns + 2.0) * lc);
+      L = phong_ns_term<V>(1.0, ns, ci, lobe, lc);  // per unit ks
       lsum[0] += L;
       lsum[1] += ci * L;
       lsum[2] += B * L;
@@ -191,8 +191,7 @@ ProfilePoint evaluate_profile(const PreparedData& d, PhongVariant variant, doubl
         }
         for (std::size_t k = b; k < e; ++k) {
           const double ci = d.cos_i[k];
-          double B = lobe_of(ns, d.log_cr[k]);
-          if (!classic) B *= 0.5 * (ns + 2.0) * ci;
+          const double B = phong_lobe_term(variant, ns, ci, lobe_of(ns, d.log_cr[k]));
           for (std::size_t c = 0; c < C; ++c) {
             const double w2 = lin_weight2(d, c, k, floor), y = d.y_of(c, k);
             double* a = acc + c * kSums;

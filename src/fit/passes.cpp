@@ -1,5 +1,6 @@
-// The fitter's hot loops: one pass over the prepared samples evaluating the model and
-// accumulating the cost, or the cost with its gradient and Gauss-Newton matrix.
+// The fitter's hot loops: one pass over the prepared samples evaluating the model (core's Phong
+// formula, gonio/core/phong.hpp, with the fast lobe of prepared.hpp) and accumulating the cost,
+// or the cost with its gradient and Gauss-Newton matrix.
 #include <cmath>
 
 #include "gonio/core/error.hpp"
@@ -80,15 +81,9 @@ void accumulate(const PreparedData& d, const ChannelParams& p, const Robust& rob
     for (std::size_t c = 0; c < C; ++c) {
       const double ns = nsv[c];
       if (!shared) lobe = lobe_of(ns, lc);
-      double dks, dns;
-      if constexpr (V == PhongVariant::Classic) {
-        dks = lobe;
-        dns = ks[c] * lobe * lc;
-      } else {
-        dks = 0.5 * (ns + 2.0) * ci * lobe;
-        dns = ks[c] * ci * 0.5 * lobe * (1.0 + (ns + 2.0) * lc);
-      }
-      const double ym = ka[c] + kd[c] * ci + ks[c] * dks;
+      const double dks = phong_lobe_term<V>(ns, ci, lobe);
+      const double dns = phong_ns_term<V>(ks[c], ns, ci, lobe, lc);
+      const double ym = phong_value(ka[c], kd[c], ks[c], ci, dks);
       double r, s;
       if constexpr (L == LossKind::Linear) {
         const double w = weighted ? d.weight[c][k] : 1.0;
@@ -164,14 +159,8 @@ void accumulate_shared_unweighted(const PreparedData& d, const ChannelParams& p,
   for (std::size_t k = begin; k < end; ++k) {
     const double ci = d.cos_i[k], lc = d.log_cr[k];
     const double lobe = lobe_of(ns, lc);
-    double b2, b3;
-    if constexpr (V == PhongVariant::Classic) {
-      b2 = lobe;
-      b3 = lobe * lc;
-    } else {
-      b2 = 0.5 * (ns + 2.0) * ci * lobe;
-      b3 = ci * 0.5 * lobe * (1.0 + (ns + 2.0) * lc);
-    }
+    const double b2 = phong_lobe_term<V>(ns, ci, lobe);
+    const double b3 = phong_ns_term<V>(1.0, ns, ci, lobe, lc);  // per unit ks
     S[0] += 1.0;
     S[1] += ci;
     S[2] += b2;
@@ -191,7 +180,7 @@ void accumulate_shared_unweighted(const PreparedData& d, const ChannelParams& p,
     }
     for (std::size_t c = 0; c < NC; ++c) {
       const double y = raw ? kPi * ci * src[c][k] : src[c][k];
-      const double r = ka[c] + kd[c] * ci + ks[c] * b2 - y;
+      const double r = phong_value(ka[c], kd[c], ks[c], ci, b2) - y;
       g[c][0] += r;
       g[c][1] += ci * r;
       g[c][2] += b2 * r;

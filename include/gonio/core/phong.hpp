@@ -38,8 +38,39 @@ struct PhongGradient {
   double dka = 0, dkd = 0, dks = 0, dns = 0;
 };
 
-// y for one channel and, when grad is non-null, its derivatives. The inner kernel of the model,
-// inline so the fitter's hot loop can use it directly.
+// The Phong formula, the one definition every evaluation uses (PhongModel and PhongBrdf here, and
+// the fitter's passes, initialisation and goodness of fit in src/fit, which compute the lobe
+// cos_r^ns with their own fast exponential from a stored log cos_r and call these for the rest).
+// With lobe = max(0, cos_r)^ns:
+//   phong_lobe_term: dy/dks, the specular term without ks (the lobe, times (ns + 2) / 2 cos_i
+//                    when normalized);
+//   phong_ns_term:   dy/dns = ks lobe log cos_r (classic), ks cos_i / 2 lobe (1 + (ns + 2) log
+//                    cos_r) (normalized); with ks = 1 the same per unit ks (exactly: x * 1 = x);
+//   phong_value:     y = ka + kd cos_i + ks phong_lobe_term.
+template <PhongVariant V>
+inline double phong_lobe_term(double ns, double cos_i, double lobe) {
+  if constexpr (V == PhongVariant::Classic)
+    return lobe;
+  else
+    return 0.5 * (ns + 2.0) * cos_i * lobe;
+}
+template <PhongVariant V>
+inline double phong_ns_term(double ks, double ns, double cos_i, double lobe, double log_cos_r) {
+  if constexpr (V == PhongVariant::Classic)
+    return ks * lobe * log_cos_r;
+  else
+    return ks * cos_i * 0.5 * lobe * (1.0 + (ns + 2.0) * log_cos_r);
+}
+inline double phong_lobe_term(PhongVariant v, double ns, double cos_i, double lobe) {
+  return v == PhongVariant::Classic ? phong_lobe_term<PhongVariant::Classic>(ns, cos_i, lobe)
+                                    : phong_lobe_term<PhongVariant::Normalized>(ns, cos_i, lobe);
+}
+inline double phong_value(double ka, double kd, double ks, double cos_i, double lobe_term) {
+  return ka + kd * cos_i + ks * lobe_term;
+}
+
+// y for one channel and, when grad is non-null, its derivatives, with the lobe from std::exp and
+// std::log (PhongModel::eval_y, the Brdf, the adaptive planner's Jacobian).
 inline double phong_y(PhongVariant variant, double ka, double kd, double ks, double ns,
                       const PhongGeometry& g, PhongGradient* grad = nullptr) {
   const double ci = g.cos_i > 0 ? g.cos_i : 0.0;
@@ -48,18 +79,16 @@ inline double phong_y(PhongVariant variant, double ka, double kd, double ks, dou
     log_c = std::log(g.cos_r);
     lobe = std::exp(ns * log_c);
   }
-  double y, dks, dns;
+  double dks, dns;
   if (variant == PhongVariant::Classic) {
-    dks = lobe;
-    dns = ks * lobe * log_c;
+    dks = phong_lobe_term<PhongVariant::Classic>(ns, ci, lobe);
+    dns = phong_ns_term<PhongVariant::Classic>(ks, ns, ci, lobe, log_c);
   } else {
-    const double norm = 0.5 * (ns + 2.0) * ci;
-    dks = norm * lobe;
-    dns = ks * ci * 0.5 * lobe * (1.0 + (ns + 2.0) * log_c);
+    dks = phong_lobe_term<PhongVariant::Normalized>(ns, ci, lobe);
+    dns = phong_ns_term<PhongVariant::Normalized>(ks, ns, ci, lobe, log_c);
   }
-  y = ka + kd * ci + ks * dks;
   if (grad) *grad = {1.0, ci, dks, dns};
-  return y;
+  return phong_value(ka, kd, ks, ci, dks);
 }
 
 // Bounds of a model parameter; the fitter uses them.

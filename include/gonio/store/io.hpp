@@ -48,10 +48,12 @@ struct Dataset {
 };
 
 Dataset read_dataset(const std::filesystem::path& path);
-// Writes by extension: .exr keeps every part, .binary needs (or bins into) a MERL table, .csv
-// writes samples.
+
 // A path's extension in lower case (the writers take OUT.EXR as OUT.exr).
 std::string lower_extension(const std::filesystem::path& path);
+
+// Writes by extension: .exr keeps every part, .binary needs (or bins into) a MERL table, .csv
+// writes samples.
 void write_dataset(const std::filesystem::path& path, const Dataset& data,
                    const WriteOptions& opts = {});
 
