@@ -11,6 +11,10 @@ namespace {
 constexpr std::pair<std::string_view, std::string_view> kFlagExceptions[] = {
     {"format", "--to"},
     {"output", "-o"},
+    {"max_theta_deg", "--max-theta"},
+    {"ns_min", "--ns-range"},
+    {"ns_max", "--ns-range"},
+    {"plan_spec", "plan SPEC"},  // a positional SPEC or --plan: the messages name the SPEC
 };
 
 bool is_identifier(std::string_view s) {

@@ -1,6 +1,8 @@
-// Material and fit JSON: parsing with validation, writing, and the typed model views.
+// Material and fit JSON: the table of analytic models, parsing with validation (unknown keys
+// refused), writing, and the typed model views.
 #include "gonio/core/material.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <fstream>
 #include <set>
@@ -37,6 +39,52 @@ double number_at(const json& v, const std::string& source, const std::string& wh
   if (!std::isfinite(x)) fail(source, what + " must be finite");
   return x;
 }
+
+// Refuses a key of `obj` that `known` does not list, naming it and where it is.
+void refuse_unknown_keys(const json& obj, std::span<const std::string_view> known,
+                         const std::string& source, const std::string& where) {
+  for (const auto& [key, v] : obj.items()) {
+    if (std::find(known.begin(), known.end(), key) != known.end()) continue;
+    std::string list;
+    for (std::string_view k : known) list += (list.empty() ? "" : ", ") + std::string(k);
+    fail(source, "unknown key '" + key + "' in " + where + " (known: " + list + ")");
+  }
+}
+
+constexpr std::string_view kTopLevelKeys[] = {"model",  "variant", "channels",
+                                              "params", "stddev",  "fit"};
+constexpr std::string_view kChannelKeys[] = {"name", "wavelength_nm"};
+constexpr std::string_view kFitTypedKeys[] = {"loss",       "cost",      "rmse_y",  "samples",
+                                              "iterations", "converged", "seconds", "warnings"};
+// How to add one: see fit_extra_keys() in gonio/core/material.hpp.
+constexpr std::string_view kFitExtraKeys[] = {
+    "parameters", "correlation",    "goodness",    "reduced_chi_square",
+    "variant",    "ns_mode",        "ns_range",    "max_theta_deg",
+    "robust",     "sigma_weighted", "stddev_from", "excluded_samples"};
+
+BrdfPtr make_phong_brdf(const MaterialDoc& doc) {
+  return std::make_shared<PhongBrdf>(phong_from_material(doc), doc.channels);
+}
+BrdfPtr make_ggx_brdf(const MaterialDoc& doc) {
+  return std::make_shared<GgxBrdf>(ggx_from_material(doc), doc.channels);
+}
+
+constexpr std::string_view kPhongVariants[] = {"classic", "normalized"};
+constexpr std::string_view kPhongParams[] = {"ka", "kd", "ks", "ns"};
+constexpr std::string_view kGgxParams[] = {"kd", "ks", "alpha", "f0", "eta"};
+
+// The analytic models. How to add one: see MaterialModel in gonio/core/material.hpp.
+constexpr MaterialModel kMaterialModels[] = {
+    {"phong", kPhongVariants, kPhongParams,
+     "Phong: ka + kd cos_i + ks lobe (classic, or energy-conserving normalized)", make_phong_brdf,
+     true},
+    {"ggx",
+     {},
+     kGgxParams,
+     "GGX microfacet specular (Schlick f0 or dielectric eta) over Lambert",
+     make_ggx_brdf,
+     false},
+};
 
 // A per-channel array of non-negative numbers.
 std::vector<double> channel_array(const json& params, const char* key, std::size_t n,
@@ -100,6 +148,7 @@ std::vector<Channel> parse_channels(const json& j, const std::string& source) {
     if (c.is_string()) {
       ch.name = c.get<std::string>();
     } else if (c.is_object()) {
+      refuse_unknown_keys(c, kChannelKeys, source, where);
       const json* name = find(c, "name");
       if (!name || !name->is_string()) fail(source, where + ".name must be a string");
       ch.name = name->get<std::string>();
@@ -144,8 +193,15 @@ FitInfo parse_fit(const json& f, const std::string& source) {
         if (!w.is_string()) fail(source, what + " must be an array of strings");
         info.warnings.push_back(w.get<std::string>());
       }
-    } else {
+    } else if (std::find(std::begin(kFitExtraKeys), std::end(kFitExtraKeys), key) !=
+               std::end(kFitExtraKeys)) {
       info.extra[key] = v;
+    } else {
+      std::string list;
+      for (auto keys : {std::span<const std::string_view>(kFitTypedKeys),
+                        std::span<const std::string_view>(kFitExtraKeys)})
+        for (std::string_view k : keys) list += (list.empty() ? "" : ", ") + std::string(k);
+      fail(source, "unknown key '" + key + "' in 'fit' (known: " + list + ")");
     }
   }
   return info;
@@ -153,23 +209,52 @@ FitInfo parse_fit(const json& f, const std::string& source) {
 
 }  // namespace
 
+std::span<const MaterialModel> material_models() {
+  return kMaterialModels;
+}
+
+const MaterialModel* find_material_model(std::string_view name) {
+  for (const MaterialModel& m : kMaterialModels)
+    if (m.name == name) return &m;
+  return nullptr;
+}
+
+std::string material_model_names(bool fittable_only) {
+  std::string out;
+  for (const MaterialModel& m : kMaterialModels)
+    if (m.fittable || !fittable_only) out += (out.empty() ? "" : ", ") + std::string(m.name);
+  return out;
+}
+
+std::span<const std::string_view> fit_extra_keys() {
+  return kFitExtraKeys;
+}
+
 MaterialDoc parse_material(const json& j, const std::string& source) {
   if (!j.is_object()) fail(source, "a material must be a JSON object");
+  refuse_unknown_keys(j, kTopLevelKeys, source, "the material");
   MaterialDoc doc;
   const json* model = find(j, "model");
   if (!model) fail(source, "'model' is missing");
   if (!model->is_string()) fail(source, "'model' must be a string");
   doc.model = model->get<std::string>();
-  if (doc.model != "phong" && doc.model != "ggx")
-    fail(source, "unknown model '" + doc.model + "' (known: phong, ggx)");
+  const MaterialModel* entry = find_material_model(doc.model);
+  if (!entry)
+    fail(source, "unknown model '" + doc.model + "' (known: " + material_model_names() + ")");
   if (const json* v = find(j, "variant"); v && !v->is_null()) {
     if (!v->is_string()) fail(source, "'variant' must be a string");
     doc.variant = v->get<std::string>();
   }
-  if (doc.model == "phong") {
-    if (doc.variant.empty()) doc.variant = "classic";
-    if (doc.variant != "classic" && doc.variant != "normalized")
-      fail(source, "unknown Phong variant '" + doc.variant + "' (expected classic or normalized)");
+  if (!entry->variants.empty()) {
+    if (doc.variant.empty()) doc.variant = std::string(entry->variants.front());
+    if (std::find(entry->variants.begin(), entry->variants.end(), doc.variant) ==
+        entry->variants.end()) {
+      std::string list;
+      for (std::string_view v : entry->variants)
+        list += (list.empty() ? "" : ", ") + std::string(v);
+      fail(source, "unknown variant '" + doc.variant + "' of model '" + doc.model +
+                       "' (known: " + list + ")");
+    }
   } else if (!doc.variant.empty()) {
     fail(source, "model '" + doc.model + "' has no variant (got '" + doc.variant + "')");
   }
@@ -177,25 +262,17 @@ MaterialDoc parse_material(const json& j, const std::string& source) {
   const json* params = find(j, "params");
   if (!params) fail(source, "'params' is missing");
   if (!params->is_object()) fail(source, "'params' must be an object");
+  refuse_unknown_keys(*params, entry->params, source, "'params' of model '" + doc.model + "'");
   doc.params = *params;
   if (const json* s = find(j, "stddev"); s && !s->is_null()) {
     if (!s->is_object()) fail(source, "'stddev' must be an object");
+    refuse_unknown_keys(*s, entry->params, source, "'stddev' of model '" + doc.model + "'");
     doc.stddev = *s;
   }
   if (const json* f = find(j, "fit"); f && !f->is_null()) doc.fit = parse_fit(*f, source);
-  for (const auto& [key, v] : j.items()) {
-    if (key == "model" || key == "variant" || key == "channels" || key == "params" ||
-        key == "stddev" || key == "fit")
-      continue;
-    doc.extra[key] = v;
-  }
   // Typed validation with the file named in the message.
   try {
-    MaterialDoc probe = doc;
-    if (doc.model == "phong")
-      (void)phong_from_material(probe);
-    else
-      (void)ggx_from_material(probe);
+    (void)entry->make_brdf(doc);
   } catch (const Error& e) {
     const std::string msg = e.what();
     // Messages from the typed views start with "material: "; name the file instead.
@@ -211,7 +288,7 @@ MaterialDoc read_material(const std::filesystem::path& path) {
 }
 
 json to_json(const MaterialDoc& doc) {
-  json j = doc.extra.is_object() ? doc.extra : json::object();
+  json j = json::object();
   j["model"] = doc.model;
   if (!doc.variant.empty()) j["variant"] = doc.variant;
   json chans = json::array();
@@ -323,10 +400,9 @@ MaterialDoc material_from_ggx(const GgxModel& model, const std::vector<Channel>&
 }
 
 BrdfPtr make_brdf(const MaterialDoc& doc) {
-  if (doc.model == "phong")
-    return std::make_shared<PhongBrdf>(phong_from_material(doc), doc.channels);
-  if (doc.model == "ggx") return std::make_shared<GgxBrdf>(ggx_from_material(doc), doc.channels);
-  throw Error("no analytic BRDF for model '" + doc.model + "' (known: phong, ggx)");
+  if (const MaterialModel* m = find_material_model(doc.model)) return m->make_brdf(doc);
+  throw Error("no analytic BRDF for model '" + doc.model + "' (known: " + material_model_names() +
+              ")");
 }
 
 }  // namespace gonio

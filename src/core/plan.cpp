@@ -1,4 +1,5 @@
-// Scan plans: geometric plan kinds from a SPEC, and the plan file (JSON, angles in degrees).
+// Scan plans: the table of geometric plan kinds made from a SPEC, and the plan file (JSON, angles
+// in degrees, unknown keys refused).
 #include "gonio/core/plan.hpp"
 
 #include <algorithm>
@@ -29,24 +30,27 @@ struct SpecParts {
   std::vector<std::pair<std::string, std::string>> options;
 };
 
+// A SPEC out of its grammar: InvalidOption on the field "plan_spec", detail "'SPEC'" + what
+// (what starts with ": " or " ").
+[[noreturn]] void bad_spec(std::string_view spec, const std::string& what) {
+  throw InvalidOption("plan_spec", "'" + std::string(spec) + "'" + what);
+}
+
 SpecParts split_spec(std::string_view spec) {
   const auto colon = spec.find(':');
   if (colon == std::string_view::npos || colon == 0)
-    throw UsageError("plan SPEC '" + std::string(spec) +
-                     "' is malformed (expected KIND:ARGS, e.g. random:500 or isogrid:5)");
+    bad_spec(spec, " is malformed (expected KIND:ARGS, e.g. random:500 or isogrid:5)");
   SpecParts parts;
   parts.kind = std::string(spec.substr(0, colon));
   std::string_view rest = spec.substr(colon + 1);
   while (true) {
     const auto comma = rest.find(',');
     const std::string_view item = rest.substr(0, comma);
-    if (item.empty())
-      throw UsageError("plan SPEC '" + std::string(spec) + "' has an empty argument");
+    if (item.empty()) bad_spec(spec, " has an empty argument");
     const auto eq = item.find('=');
     if (eq == std::string_view::npos) {
       if (!parts.options.empty())
-        throw UsageError("plan SPEC '" + std::string(spec) +
-                         "': positional arguments must come before key=value options");
+        bad_spec(spec, ": positional arguments must come before key=value options");
       parts.positional.emplace_back(item);
     } else {
       parts.options.emplace_back(std::string(item.substr(0, eq)), std::string(item.substr(eq + 1)));
@@ -61,8 +65,7 @@ double parse_positive(const std::string& text, std::string_view spec, const char
   double v = 0;
   const auto r = std::from_chars(text.data(), text.data() + text.size(), v);
   if (r.ec != std::errc() || r.ptr != text.data() + text.size() || !std::isfinite(v) || !(v > 0))
-    throw UsageError("plan SPEC '" + std::string(spec) + "': " + what +
-                     " must be a positive number, got '" + text + "'");
+    bad_spec(spec, ": " + std::string(what) + " must be a positive number, got '" + text + "'");
   return v;
 }
 
@@ -71,9 +74,8 @@ std::uint64_t parse_count(const std::string& text, std::string_view spec, const 
   std::uint64_t v = 0;
   const auto r = std::from_chars(text.data(), text.data() + text.size(), v);
   if (r.ec != std::errc() || r.ptr != text.data() + text.size() || v == 0 || v > max)
-    throw UsageError("plan SPEC '" + std::string(spec) + "': " + what +
-                     " must be a whole number in [1, " + std::to_string(max) + "], got '" + text +
-                     "'");
+    bad_spec(spec, ": " + std::string(what) + " must be a whole number in [1, " +
+                       std::to_string(max) + "], got '" + text + "'");
   return v;
 }
 
@@ -122,8 +124,8 @@ constexpr std::size_t kMaxPlanPoints = 50'000'000;
 
 void check_size(std::size_t n, std::string_view spec) {
   if (n > kMaxPlanPoints)
-    throw UsageError("plan SPEC '" + std::string(spec) + "' makes " + std::to_string(n) +
-                     " points, more than the limit of " + std::to_string(kMaxPlanPoints));
+    bad_spec(spec, " makes " + std::to_string(n) + " points, more than the limit of " +
+                       std::to_string(kMaxPlanPoints));
 }
 
 // Refuses a grid whose size, estimated from its step before any direction is listed, is well
@@ -135,8 +137,8 @@ void check_estimate(std::initializer_list<double> axes, std::string_view spec) {
   if (n > 2.0 * static_cast<double>(kMaxPlanPoints)) {
     char buf[32];
     std::snprintf(buf, sizeof buf, "%.3g", std::min(n, DBL_MAX));
-    throw UsageError("plan SPEC '" + std::string(spec) + "' makes about " + buf +
-                     " points, more than the limit of " + std::to_string(kMaxPlanPoints));
+    bad_spec(spec, " makes about " + std::string(buf) + " points, more than the limit of " +
+                       std::to_string(kMaxPlanPoints));
   }
 }
 double axis_values(double range, double step) {
@@ -154,133 +156,204 @@ double nice_degrees(double rad) {
   return deg;
 }
 
-}  // namespace
-
-Plan make_plan(std::string_view spec, std::uint64_t seed) {
-  const SpecParts parts = split_spec(spec);
+// The parsed SPEC: its parts and the options every kind takes.
+struct SpecArgs {
+  std::string_view spec;
+  SpecParts parts;
   double max_theta = 90.0;
-  for (const auto& [key, value] : parts.options) {
+  std::uint64_t seed = 0;
+
+  void expect_args(std::size_t n, const char* usage) const {
+    if (parts.positional.size() != n) bad_spec(spec, ": expected " + std::string(usage));
+  }
+};
+
+SpecArgs parse_args(std::string_view spec, std::uint64_t seed) {
+  SpecArgs a;
+  a.spec = spec;
+  a.parts = split_spec(spec);
+  a.seed = seed;
+  for (const auto& [key, value] : a.parts.options) {
     if (key == "seed") {
       std::uint64_t s = 0;
       const auto r = std::from_chars(value.data(), value.data() + value.size(), s);
       if (r.ec != std::errc() || r.ptr != value.data() + value.size())
-        throw UsageError("plan SPEC '" + std::string(spec) + "': seed must be a whole number");
-      seed = s;
+        bad_spec(spec, ": seed must be a whole number");
+      a.seed = s;
     } else if (key == "max_theta") {
-      max_theta = parse_positive(value, spec, "max_theta");
-      if (max_theta > 90.0)
-        throw UsageError("plan SPEC '" + std::string(spec) + "': max_theta must be <= 90");
+      a.max_theta = parse_positive(value, spec, "max_theta");
+      if (a.max_theta > 90.0) bad_spec(spec, ": max_theta must be <= 90");
     } else {
-      throw UsageError("plan SPEC '" + std::string(spec) + "': unknown option '" + key +
-                       "' (known: seed, max_theta)");
+      bad_spec(spec, ": unknown option '" + key + "' (known: seed, max_theta)");
     }
   }
-  auto expect_args = [&](std::size_t n, const char* usage) {
-    if (parts.positional.size() != n)
-      throw UsageError("plan SPEC '" + std::string(spec) + "': expected " + usage);
-  };
+  return a;
+}
 
+void random_plan(const SpecArgs& a, Plan& plan) {
+  a.expect_args(1, "random:N");
+  const std::uint64_t n = parse_count(a.parts.positional[0], a.spec, "N", kMaxPlanPoints);
+  // Uniform in solid angle: cos(theta) uniform on [cos(max_theta), 1], phi uniform.
+  const double cmin = std::cos(deg_to_rad(a.max_theta));
+  const CounterRng rng(a.seed, stream_id("plan.random"));
+  plan.points.reserve(n);
+  for (std::uint64_t k = 0; k < n; ++k) {
+    auto dir = [&](std::uint64_t lane, double& theta, double& phi) {
+      const double u = rng.uniform(k, lane);
+      theta = std::acos(1.0 - u * (1.0 - cmin));
+      phi = 2.0 * kPi * rng.uniform(k, lane + 1);
+    };
+    DirectionPair d;
+    dir(0, d.theta_i, d.phi_i);
+    dir(2, d.theta_o, d.phi_o);
+    plan.points.push_back(d);
+  }
+  plan.extra["seed"] = a.seed;
+}
+
+void grid_plan(const SpecArgs& a, Plan& plan) {
+  a.expect_args(1, "grid:STEP (degrees)");
+  const double step = parse_positive(a.parts.positional[0], a.spec, "STEP");
+  const double theta_n = axis_values(a.max_theta, step);
+  const double dirs_n = theta_n * axis_values(360.0, step);
+  check_estimate({dirs_n, dirs_n}, a.spec);
+  const auto dirs = hemisphere_grid(step, a.max_theta, 360.0, false);
+  check_size(dirs.size() * dirs.size(), a.spec);
+  plan.points.reserve(dirs.size() * dirs.size());
+  for (const auto& [ti, pi] : dirs)
+    for (const auto& [to, po] : dirs) plan.points.push_back(pair_deg(ti, pi, to, po));
+}
+
+void isogrid_plan(const SpecArgs& a, Plan& plan) {
+  // Isotropic materials depend on phi_o - phi_i only and are mirror-symmetric in it, so
+  // phi_i = 0 and phi_o in [0, 180] cover every distinct geometry of the grid.
+  a.expect_args(1, "isogrid:STEP (degrees)");
+  const double step = parse_positive(a.parts.positional[0], a.spec, "STEP");
+  const double theta_n = axis_values(a.max_theta, step);
+  check_estimate({theta_n, theta_n, axis_values(180.0, step)}, a.spec);
+  const auto thetas = theta_values(step, a.max_theta);
+  const auto outs = hemisphere_grid(step, a.max_theta, 180.0, true);
+  check_size(thetas.size() * outs.size(), a.spec);
+  for (double ti : thetas)
+    for (const auto& [to, po] : outs) plan.points.push_back(pair_deg(ti, 0.0, to, po));
+}
+
+void inplane_plan(const SpecArgs& a, Plan& plan) {
+  // The plane of incidence on the forward side: phi_i = 0, phi_o = 180.
+  a.expect_args(1, "inplane:STEP (degrees)");
+  const double step = parse_positive(a.parts.positional[0], a.spec, "STEP");
+  const double theta_n = axis_values(a.max_theta, step);
+  check_estimate({theta_n, theta_n}, a.spec);
+  const auto thetas = theta_values(step, a.max_theta);
+  check_size(thetas.size() * thetas.size(), a.spec);
+  for (double ti : thetas)
+    for (double to : thetas) plan.points.push_back(pair_deg(ti, 0.0, to, 180.0));
+}
+
+void rusinkiewicz_plan(const SpecArgs& a, Plan& plan) {
+  // Cell centres of an NH x ND x NP grid in (theta_h, theta_d, phi_d) over [0, 90] x [0, 90] x
+  // [0, 180) degrees with phi_h = 0; combinations below the horizon (or above a.max_theta) are
+  // not geometries and are left out, their number recorded as "skipped".
+  a.expect_args(3, "rusinkiewicz:NH,ND,NP");
+  const auto nh = parse_count(a.parts.positional[0], a.spec, "NH", 100000);
+  const auto nd = parse_count(a.parts.positional[1], a.spec, "ND", 100000);
+  const auto np = parse_count(a.parts.positional[2], a.spec, "NP", 100000);
+  check_size(nh * nd * np, a.spec);
+  const double lim = deg_to_rad(a.max_theta);
+  std::size_t skipped = 0;
+  for (std::uint64_t h = 0; h < nh; ++h)
+    for (std::uint64_t d = 0; d < nd; ++d)
+      for (std::uint64_t p = 0; p < np; ++p) {
+        HalfDiff hd;
+        hd.theta_h = (static_cast<double>(h) + 0.5) / static_cast<double>(nh) * (kPi / 2);
+        hd.theta_d = (static_cast<double>(d) + 0.5) / static_cast<double>(nd) * (kPi / 2);
+        hd.phi_d = (static_cast<double>(p) + 0.5) / static_cast<double>(np) * kPi;
+        Vec3 wi, wo;
+        from_half_diff(hd, wi, wo);
+        const DirectionPair dp = DirectionPair::from_vectors(wi, wo);
+        if (!(wi.z() > 1e-12) || !(wo.z() > 1e-12) || dp.theta_i > lim + 1e-12 ||
+            dp.theta_o > lim + 1e-12) {
+          ++skipped;
+          continue;
+        }
+        plan.points.push_back(dp);
+      }
+  plan.extra["skipped"] = skipped;
+}
+
+// A kind's factory: the SPEC parsed, its points made, the options recorded.
+template <void (*Make)(const SpecArgs&, Plan&)>
+Plan make_kind(std::string_view spec, std::uint64_t seed) {
+  const SpecArgs a = parse_args(spec, seed);
   Plan plan;
   plan.spec = std::string(spec);
-  const std::string& kind = parts.kind;
-  if (kind == "random") {
-    expect_args(1, "random:N");
-    const std::uint64_t n = parse_count(parts.positional[0], spec, "N", kMaxPlanPoints);
-    // Uniform in solid angle: cos(theta) uniform on [cos(max_theta), 1], phi uniform.
-    const double cmin = std::cos(deg_to_rad(max_theta));
-    const CounterRng rng(seed, stream_id("plan.random"));
-    plan.points.reserve(n);
-    for (std::uint64_t k = 0; k < n; ++k) {
-      auto dir = [&](std::uint64_t lane, double& theta, double& phi) {
-        const double u = rng.uniform(k, lane);
-        theta = std::acos(1.0 - u * (1.0 - cmin));
-        phi = 2.0 * kPi * rng.uniform(k, lane + 1);
-      };
-      DirectionPair d;
-      dir(0, d.theta_i, d.phi_i);
-      dir(2, d.theta_o, d.phi_o);
-      plan.points.push_back(d);
-    }
-    plan.extra["seed"] = seed;
-  } else if (kind == "grid") {
-    expect_args(1, "grid:STEP (degrees)");
-    const double step = parse_positive(parts.positional[0], spec, "STEP");
-    const double theta_n = axis_values(max_theta, step);
-    const double dirs_n = theta_n * axis_values(360.0, step);
-    check_estimate({dirs_n, dirs_n}, spec);
-    const auto dirs = hemisphere_grid(step, max_theta, 360.0, false);
-    check_size(dirs.size() * dirs.size(), spec);
-    plan.points.reserve(dirs.size() * dirs.size());
-    for (const auto& [ti, pi] : dirs)
-      for (const auto& [to, po] : dirs) plan.points.push_back(pair_deg(ti, pi, to, po));
-  } else if (kind == "isogrid") {
-    // Isotropic materials depend on phi_o - phi_i only and are mirror-symmetric in it, so
-    // phi_i = 0 and phi_o in [0, 180] cover every distinct geometry of the grid.
-    expect_args(1, "isogrid:STEP (degrees)");
-    const double step = parse_positive(parts.positional[0], spec, "STEP");
-    const double theta_n = axis_values(max_theta, step);
-    check_estimate({theta_n, theta_n, axis_values(180.0, step)}, spec);
-    const auto thetas = theta_values(step, max_theta);
-    const auto outs = hemisphere_grid(step, max_theta, 180.0, true);
-    check_size(thetas.size() * outs.size(), spec);
-    for (double ti : thetas)
-      for (const auto& [to, po] : outs) plan.points.push_back(pair_deg(ti, 0.0, to, po));
-  } else if (kind == "inplane") {
-    // The plane of incidence on the forward side: phi_i = 0, phi_o = 180.
-    expect_args(1, "inplane:STEP (degrees)");
-    const double step = parse_positive(parts.positional[0], spec, "STEP");
-    const double theta_n = axis_values(max_theta, step);
-    check_estimate({theta_n, theta_n}, spec);
-    const auto thetas = theta_values(step, max_theta);
-    check_size(thetas.size() * thetas.size(), spec);
-    for (double ti : thetas)
-      for (double to : thetas) plan.points.push_back(pair_deg(ti, 0.0, to, 180.0));
-  } else if (kind == "rusinkiewicz") {
-    // Cell centres of an NH x ND x NP grid in (theta_h, theta_d, phi_d) over [0, 90] x [0, 90] x
-    // [0, 180) degrees with phi_h = 0; combinations below the horizon (or above max_theta) are
-    // not geometries and are left out, their number recorded as "skipped".
-    expect_args(3, "rusinkiewicz:NH,ND,NP");
-    const auto nh = parse_count(parts.positional[0], spec, "NH", 100000);
-    const auto nd = parse_count(parts.positional[1], spec, "ND", 100000);
-    const auto np = parse_count(parts.positional[2], spec, "NP", 100000);
-    check_size(nh * nd * np, spec);
-    const double lim = deg_to_rad(max_theta);
-    std::size_t skipped = 0;
-    for (std::uint64_t h = 0; h < nh; ++h)
-      for (std::uint64_t d = 0; d < nd; ++d)
-        for (std::uint64_t p = 0; p < np; ++p) {
-          HalfDiff hd;
-          hd.theta_h = (static_cast<double>(h) + 0.5) / static_cast<double>(nh) * (kPi / 2);
-          hd.theta_d = (static_cast<double>(d) + 0.5) / static_cast<double>(nd) * (kPi / 2);
-          hd.phi_d = (static_cast<double>(p) + 0.5) / static_cast<double>(np) * kPi;
-          Vec3 wi, wo;
-          from_half_diff(hd, wi, wo);
-          const DirectionPair dp = DirectionPair::from_vectors(wi, wo);
-          if (!(wi.z() > 1e-12) || !(wo.z() > 1e-12) || dp.theta_i > lim + 1e-12 ||
-              dp.theta_o > lim + 1e-12) {
-            ++skipped;
-            continue;
-          }
-          plan.points.push_back(dp);
-        }
-    plan.extra["skipped"] = skipped;
-  } else if (kind == "adaptive") {
-    throw UsageError("plan SPEC '" + std::string(spec) +
-                     "': adaptive plans are made for a rig (by gonio plan, synth, acquire, demo), "
-                     "not here");
-  } else {
-    throw UsageError("plan SPEC '" + std::string(spec) + "': unknown kind '" + kind +
-                     "' (known: random, grid, isogrid, inplane, rusinkiewicz, adaptive)");
-  }
-  if (max_theta != 90.0) plan.extra["max_theta"] = max_theta;
+  Make(a, plan);
+  if (a.max_theta != 90.0) plan.extra["max_theta"] = a.max_theta;
   return plan;
+}
+
+// The geometric plan kinds. How to add one: see PlanKind in gonio/core/plan.hpp.
+constexpr PlanKind kPlanKinds[] = {
+    {"random", "random:N", "N geometries uniform in solid angle (both directions)",
+     make_kind<random_plan>},
+    {"grid", "grid:STEP", "every pair of directions of a STEP-degree grid over the hemisphere",
+     make_kind<grid_plan>},
+    {"isogrid", "isogrid:STEP",
+     "the grid for isotropic materials: phi_i = 0, phi_o in [0, 180] (rotated on the rig)",
+     make_kind<isogrid_plan>},
+    {"inplane", "inplane:STEP", "the plane of incidence: phi_i = 0, phi_o = 180",
+     make_kind<inplane_plan>},
+    {"rusinkiewicz", "rusinkiewicz:NH,ND,NP",
+     "cell centres of an NH x ND x NP grid in (theta_h, theta_d, phi_d)",
+     make_kind<rusinkiewicz_plan>},
+};
+
+}  // namespace
+
+std::span<const PlanKind> plan_kinds() {
+  return kPlanKinds;
+}
+
+const PlanKind* find_plan_kind(std::string_view name) {
+  for (const PlanKind& k : kPlanKinds)
+    if (k.name == name) return &k;
+  return nullptr;
+}
+
+Plan make_plan(std::string_view spec, std::uint64_t seed) {
+  const SpecArgs a = parse_args(spec, seed);  // malformed SPECs and options first
+  if (const PlanKind* kind = find_plan_kind(a.parts.kind)) return kind->make(spec, seed);
+  std::string known;
+  for (const PlanKind& k : kPlanKinds) known += (known.empty() ? "" : ", ") + std::string(k.name);
+  bad_spec(spec, ": unknown kind '" + a.parts.kind + "' (known: " + known + ")");
+}
+
+namespace {
+
+// How to add one: see plan_extra_keys() in gonio/core/plan.hpp.
+constexpr std::string_view kPlanExtraKeys[] = {"seed",       "max_theta", "skipped",  // plan kinds
+                                               "rig",        "requested", "unreachable", "order",
+                                               "isotropic",  "estimate",  // planning on a rig
+                                               "axes_order", "axes",      "adaptive"};
+constexpr std::string_view kPlanFileKeys[] = {"format", "version", "spec", "angles", "points"};
+
+bool listed(std::span<const std::string_view> keys, const std::string& key) {
+  return std::find(keys.begin(), keys.end(), key) != keys.end();
+}
+
+}  // namespace
+
+std::span<const std::string_view> plan_extra_keys() {
+  return kPlanExtraKeys;
 }
 
 json to_json(const Plan& plan) {
   json j = json::object();
   for (const auto& [key, v] : plan.extra.items()) {
-    if (key == "format" || key == "version" || key == "spec" || key == "angles" || key == "points")
+    if (listed(kPlanFileKeys, key))
       throw Error("plan extra key '" + key + "' clashes with a plan file field");
+    if (!listed(kPlanExtraKeys, key))
+      throw Error("plan extra key '" + key + "' is not a plan file field (kPlanExtraKeys)");
     j[key] = v;
   }
   j["format"] = "gonio-plan";
@@ -328,9 +401,17 @@ Plan plan_from_json(const json& j, const std::string& source) {
       fail(where + ": theta outside [0, 90] degrees");
     plan.points.push_back(pair_deg(v[0], v[1], v[2], v[3]));
   }
-  for (const auto& [key, v] : j.items())
-    if (key != "format" && key != "version" && key != "spec" && key != "angles" && key != "points")
-      plan.extra[key] = v;
+  for (const auto& [key, v] : j.items()) {
+    if (listed(kPlanFileKeys, key)) continue;
+    if (!listed(kPlanExtraKeys, key)) {
+      std::string known;
+      for (auto keys : {std::span<const std::string_view>(kPlanFileKeys),
+                        std::span<const std::string_view>(kPlanExtraKeys)})
+        for (std::string_view k : keys) known += (known.empty() ? "" : ", ") + std::string(k);
+      fail("unknown key '" + key + "' (known: " + known + ")");
+    }
+    plan.extra[key] = v;
+  }
   return plan;
 }
 
@@ -361,8 +442,9 @@ Plan load_plan(std::string_view path_or_spec, std::uint64_t seed) {
   std::error_code ec;
   if (std::filesystem::is_regular_file(p, ec)) return read_plan(p);
   if (path_or_spec.find(':') == std::string_view::npos)
-    throw UsageError("'" + std::string(path_or_spec) +
-                     "' is neither a plan file nor a plan SPEC (e.g. random:500, isogrid:5)");
+    throw InvalidOption("plan_spec", "'" + std::string(path_or_spec) +
+                                         "' is neither a plan file nor a SPEC (e.g. random:500, "
+                                         "isogrid:5)");
   return make_plan(path_or_spec, seed);
 }
 

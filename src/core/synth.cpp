@@ -9,11 +9,18 @@
 
 namespace gonio {
 
+void SynthOptions::validate() const {
+  if (!std::isfinite(noise) || noise < 0)
+    throw InvalidOption("noise", "must be finite and >= 0, got " + std::to_string(noise));
+  const double f = floor_value();
+  if (!std::isfinite(f) || f < 0)
+    throw InvalidOption("floor", "must be finite and >= 0, got " + std::to_string(f));
+}
+
 SampleSet synthesize(const Brdf& brdf, std::span<const DirectionPair> points,
                      const SynthOptions& opts) {
+  opts.validate();
   const double rel = opts.noise, floor = opts.floor_value();
-  if (!std::isfinite(rel) || rel < 0) throw Error("noise level must be finite and >= 0");
-  if (!std::isfinite(floor) || floor < 0) throw Error("noise floor must be finite and >= 0");
   const bool noisy = rel > 0 || floor > 0;
   const std::size_t nc = brdf.channels().size();
   SampleSet out(brdf.channels(), noisy);

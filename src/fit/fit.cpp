@@ -45,8 +45,8 @@ std::string channel_label(const std::vector<Channel>& ch, std::size_t c) {
 
 PhongModel starting_model(const PhongModel& given, const FitOptions& opts, std::size_t C) {
   if (given.channels() != C)
-    throw UsageError("initial model has " + std::to_string(given.channels()) +
-                     " channel(s), the data " + std::to_string(C));
+    throw InvalidOption("initial", "has " + std::to_string(given.channels()) +
+                                       " channel(s), the data " + std::to_string(C));
   given.validate();
   PhongModel m(opts.variant, C, opts.shared_ns);
   m.ka = given.ka;
@@ -451,7 +451,9 @@ double phong_cost(const SampleSet& data, const PhongModel& model, const FitOptio
   PrepareReport report;
   const int threads = resolve_threads(opts.threads);
   const PreparedData d = prepare(data, opts, threads, report);
-  if (model.channels() != d.channels) throw UsageError("model and data channel counts differ");
+  if (model.channels() != d.channels)
+    throw InvalidOption("model", "has " + std::to_string(model.channels()) +
+                                     " channel(s), the data " + std::to_string(d.channels));
   return evaluate_cost(d, ChannelParams::from(model), opts, threads);
 }
 
@@ -467,6 +469,7 @@ void fit_phong_batch(std::size_t count, const std::function<SampleSet(std::size_
                      const FitOptions& opts,
                      const std::function<void(std::size_t, FitResult*, const std::string&)>& done,
                      int threads) {
+  opts.validate();  // once, before any data set is loaded
   FitOptions one = opts;
   one.threads = 1;
   parallel_for(count, resolve_threads(threads), [&](std::size_t i) {

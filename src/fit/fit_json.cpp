@@ -18,12 +18,11 @@ RobustLoss parse_robust_loss(std::string_view text) {
   } else if (kind == "cauchy") {
     r.kind = RobustLoss::Kind::Cauchy;
   } else {
-    throw UsageError("unknown robust loss '" + std::string(text) +
-                     "' (expected huber:S or cauchy:S)");
+    throw InvalidOption("robust", "must be huber:S or cauchy:S, got '" + std::string(text) + "'");
   }
   if (colon == std::string_view::npos)
-    throw UsageError("robust loss '" + std::string(text) + "' needs a scale, e.g. " +
-                     std::string(kind) + ":0.01");
+    throw InvalidOption(
+        "robust", "'" + std::string(text) + "' needs a scale, e.g. " + std::string(kind) + ":0.01");
   const std::string scale(text.substr(colon + 1));
   double s = 0;
   std::size_t used = 0;
@@ -33,7 +32,7 @@ RobustLoss parse_robust_loss(std::string_view text) {
     used = 0;
   }
   if (used != scale.size() || scale.empty() || !(s > 0) || !std::isfinite(s))
-    throw UsageError("robust loss scale '" + scale + "' must be a positive number");
+    throw InvalidOption("robust", "scale '" + scale + "' must be a positive number");
   r.scale = s;
   return r;
 }

@@ -18,6 +18,49 @@
 #include "gonio/core/random.hpp"
 #include "parallel.hpp"
 
+namespace gonio {
+
+namespace {
+// The fitter's losses. How to add one: see fit_losses() in gonio/fit/fit.hpp.
+constexpr FitLoss kFitLosses[] = {
+    {"linear", FitLossKind::Linear,
+     "r = y_model - y, weighted by 1 / sigma_y when the data has sigma"},
+    {"log", FitLossKind::Log, "r = log(1 + y_model) - log(1 + y): relative errors of bright lobes"},
+    {"cbrt", FitLossKind::Cbrt, "r = cbrt(y_model) - cbrt(y): between linear and log"},
+};
+}  // namespace
+
+std::span<const FitLoss> fit_losses() {
+  return kFitLosses;
+}
+
+const FitLoss* find_fit_loss(std::string_view name) {
+  for (const FitLoss& loss : kFitLosses)
+    if (loss.name == name) return &loss;
+  return nullptr;
+}
+
+std::string fit_loss_names() {
+  std::string out;
+  for (const FitLoss& loss : kFitLosses) out += (out.empty() ? "" : ", ") + std::string(loss.name);
+  return out;
+}
+
+void FitOptions::validate() const {
+  if (!(max_theta_deg > 0 && max_theta_deg <= 90))
+    throw InvalidOption("max_theta_deg",
+                        "must be in (0, 90] degrees, got " + std::to_string(max_theta_deg));
+  if (!std::isfinite(ns_max)) throw InvalidOption("ns_max", "must be finite");
+  if (!(ns_min > 0 && ns_min <= ns_max))
+    throw InvalidOption("ns_min", "must be > 0 and at most ns_max, got " + std::to_string(ns_min) +
+                                      " with ns_max " + std::to_string(ns_max));
+  (void)fit_detail::parse_loss(loss);
+  if (robust && !(robust->scale > 0 && std::isfinite(robust->scale)))
+    throw InvalidOption("robust", "scale must be positive and finite");
+}
+
+}  // namespace gonio
+
 namespace gonio::fit_detail {
 
 void* allocate_large(std::size_t bytes) {
@@ -36,10 +79,8 @@ void free_large(void* p) noexcept {
 }
 
 LossKind parse_loss(const std::string& name) {
-  if (name == "linear") return LossKind::Linear;
-  if (name == "log") return LossKind::Log;
-  if (name == "cbrt") return LossKind::Cbrt;
-  throw UsageError("unknown loss '" + name + "' (expected linear, log or cbrt)");
+  if (const FitLoss* loss = find_fit_loss(name)) return loss->kind;
+  throw InvalidOption("loss", "must be one of " + fit_loss_names() + ", got '" + name + "'");
 }
 
 double PreparedData::total_weight() const {
@@ -130,22 +171,11 @@ inline double log_of(double x) {
   return dk * kLn2Hi - ((hfsq - (s * (hfsq + R) + dk * kLn2Lo)) - f);
 }
 
-void check_options(const FitOptions& o) {
-  if (!(o.max_theta_deg > 0 && o.max_theta_deg <= 90))
-    throw UsageError("--max-theta must be in (0, 90] degrees, got " +
-                     std::to_string(o.max_theta_deg));
-  if (!(o.ns_min > 0 && std::isfinite(o.ns_max) && o.ns_min <= o.ns_max))
-    throw UsageError("ns range must satisfy 0 < MIN <= MAX, got " + std::to_string(o.ns_min) + "," +
-                     std::to_string(o.ns_max));
-  if (o.robust && !(o.robust->scale > 0 && std::isfinite(o.robust->scale)))
-    throw UsageError("robust loss scale must be positive and finite");
-}
-
 }  // namespace
 
 PreparedData prepare(const SampleSet& data, const FitOptions& opts, int threads,
                      PrepareReport& report) {
-  check_options(opts);
+  opts.validate();
   PreparedData d;
   d.loss = parse_loss(opts.loss);
   d.channels = data.channel_count();

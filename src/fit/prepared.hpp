@@ -19,7 +19,8 @@
 
 namespace gonio::fit_detail {
 
-enum class LossKind { Linear, Log, Cbrt };
+using LossKind = FitLossKind;
+// The kind of a loss of the table (fit_losses()); throws InvalidOption for an unknown name.
 LossKind parse_loss(const std::string& name);
 
 // log cos_r for samples whose mirror cosine is <= 0 (no lobe).

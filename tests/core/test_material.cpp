@@ -20,8 +20,7 @@ json phong_json() {
     "params": {"ka": [0.01, 0.01, 0.01], "kd": [0.5, 0.3, 0.2], "ks": [0.4, 0.4, 0.4], "ns": 40.0},
     "stddev": {"ka": [0.0001, 0.0001, 0.0001], "kd": [0.001, 0.001, 0.001], "ks": [0.002, 0.002, 0.002], "ns": 0.3},
     "fit": {"loss": "linear", "cost": 1.5, "rmse_y": 0.01, "samples": 10, "iterations": 7,
-            "converged": true, "seconds": 0.25, "warnings": ["w"], "robust": "huber:1"},
-    "note": "kept"
+            "converged": true, "seconds": 0.25, "warnings": ["w"], "robust": "huber:1"}
   })");
 }
 
@@ -47,7 +46,6 @@ TEST(Material, ParsesTheConventionsExample) {
   EXPECT_EQ(doc.fit->samples, 10u);
   EXPECT_EQ(doc.fit->warnings, std::vector<std::string>{"w"});
   EXPECT_EQ(doc.fit->extra["robust"], "huber:1");
-  EXPECT_EQ(doc.extra["note"], "kept");
   const PhongModel m = phong_from_material(doc);
   EXPECT_EQ(m.variant, PhongVariant::Classic);
   EXPECT_TRUE(m.shared_ns());
@@ -74,6 +72,50 @@ TEST(Material, VariantDefaultsToClassicAndNormalizedParses) {
   EXPECT_EQ(phong_from_material(parse_material(j, "m")).variant, PhongVariant::Normalized);
   j["variant"] = "blinn";
   expect_rejected(j, {"variant", "blinn"});
+}
+
+// A misspelt key is an error naming the key and the file, never a silent default.
+TEST(Material, UnknownKeysAreRefused) {
+  json j = phong_json();
+  j["params"]["Ks"] = j["params"]["ks"];
+  expect_rejected(j, {"unknown key 'Ks'", "params"});
+  j = phong_json();
+  j["note"] = "kept?";
+  expect_rejected(j, {"unknown key 'note'"});
+  j = phong_json();
+  j["stddev"]["alpha"] = 0.1;
+  expect_rejected(j, {"unknown key 'alpha'", "stddev"});
+  j = phong_json();
+  j["channels"][0]["wavelength"] = 630;
+  expect_rejected(j, {"unknown key 'wavelength'", "channels[0]"});
+  j = phong_json();
+  j["fit"]["iteration"] = 3;
+  expect_rejected(j, {"unknown key 'iteration'", "'fit'"});
+  j = json::parse(R"({"model": "ggx", "channels": ["Y"], "params": {"kd": [0.1], "alpha": 0.2,
+                      "ns": 10}})");
+  expect_rejected(j, {"unknown key 'ns'", "ggx"});
+}
+
+// Every key the fitter writes into a fit block reads back.
+TEST(Material, FitBlockExtraKeysReadBack) {
+  for (std::string_view key : fit_extra_keys()) {
+    json j = phong_json();
+    j["fit"][std::string(key)] = 1;
+    EXPECT_EQ(parse_material(j, "m.json").fit->extra.at(std::string(key)), 1) << key;
+  }
+}
+
+// The model table drives parsing and the Brdf factory.
+TEST(Material, EveryModelOfTheTableMakesABrdf) {
+  EXPECT_EQ(material_model_names(), "phong, ggx");
+  EXPECT_EQ(material_model_names(true), "phong");
+  for (const MaterialModel& m : material_models()) {
+    EXPECT_EQ(find_material_model(m.name), &m);
+    EXPECT_FALSE(m.description.empty());
+  }
+  const MaterialDoc doc = parse_material(phong_json(), "m.json");
+  EXPECT_EQ(make_brdf(doc)->name(), "phong");
+  EXPECT_EQ(find_material_model("cook-torrance"), nullptr);
 }
 
 TEST(Material, UnknownModel) {

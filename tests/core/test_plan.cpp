@@ -80,11 +80,20 @@ TEST(Plan, RusinkiewiczRecoversItsCoordinates) {
   }
 }
 
-TEST(Plan, MalformedSpecsAreUsageErrors) {
+TEST(Plan, MalformedSpecsAreInvalidOptions) {
   for (const char* spec : {"random", "random:", "random:0", "random:-3", "random:abc", "grid:0",
                            "grid:x", "rusinkiewicz:3,3", "spiral:4", "grid:10,colour=red",
                            "grid:10,max_theta=95", "random:10,seed=x", "grid:10,,seed=1"})
-    EXPECT_THROW(make_plan(spec), UsageError) << spec;
+    EXPECT_THROW(make_plan(spec), InvalidOption) << spec;
+  try {
+    (void)make_plan("spiral:4");
+    FAIL();
+  } catch (const InvalidOption& e) {
+    EXPECT_EQ(e.field(), "plan_spec");
+    EXPECT_EQ(std::string(e.what()),
+              "plan_spec 'spiral:4': unknown kind 'spiral' (known: random, grid, isogrid, "
+              "inplane, rusinkiewicz)");
+  }
 }
 
 TEST(Plan, FileRoundTrip) {
@@ -104,7 +113,7 @@ TEST(Plan, FileRoundTrip) {
   }
   EXPECT_EQ(load_plan(path.string()).points.size(), p.points.size());
   EXPECT_EQ(load_plan("inplane:30").points.size(), 9u);
-  EXPECT_THROW(load_plan("no-such-plan.json"), UsageError);
+  EXPECT_THROW(load_plan("no-such-plan.json"), InvalidOption);
 
   // Random plans survive to within a few ulp.
   const Plan r = make_plan("random:50", 3);
@@ -112,6 +121,47 @@ TEST(Plan, FileRoundTrip) {
   const Plan r2 = read_plan(path);
   for (std::size_t k = 0; k < r.points.size(); ++k)
     EXPECT_NEAR(r2.points[k].phi_o, r.points[k].phi_o, 1e-14);
+  std::filesystem::remove(path);
+}
+
+// Every kind of the table makes its plan from its own grammar with small arguments.
+TEST(Plan, EveryKindOfTheTableMakesAPlan) {
+  ASSERT_EQ(plan_kinds().size(), 5u);
+  for (const PlanKind& k : plan_kinds()) {
+    std::string spec(k.grammar);
+    for (const char* arg : {"NH", "ND", "NP", "STEP", "N"}) {
+      for (auto at = spec.find(arg); at != std::string::npos; at = spec.find(arg))
+        spec.replace(at, std::string_view(arg).size(),
+                     std::string_view(arg) == "STEP" ? "30" : "3");
+    }
+    EXPECT_EQ(spec.rfind(std::string(k.name) + ":", 0), 0u) << spec;
+    EXPECT_FALSE(make_plan(spec).points.empty()) << spec;
+    EXPECT_EQ(find_plan_kind(k.name), &k);
+    EXPECT_FALSE(k.description.empty());
+  }
+}
+
+// A misspelt key of a plan file is an error naming it and the file; every key gonio writes
+// reads back.
+TEST(Plan, UnknownPlanFileKeysAreRefused) {
+  const auto path = std::filesystem::temp_directory_path() / "gonio_test_plan_keys.json";
+  Plan p = make_plan("inplane:30");
+  for (std::string_view key : plan_extra_keys()) p.extra[std::string(key)] = 1;
+  write_plan(path, p);
+  EXPECT_EQ(read_plan(path).extra.size(), plan_extra_keys().size());
+  nlohmann::json j = to_json(make_plan("inplane:30"));
+  j["Spec"] = "inplane:30";
+  std::ofstream(path) << j.dump();
+  try {
+    (void)read_plan(path);
+    FAIL();
+  } catch (const Error& e) {
+    const std::string msg = e.what();
+    EXPECT_NE(msg.find(path.string()), std::string::npos) << msg;
+    EXPECT_NE(msg.find("unknown key 'Spec'"), std::string::npos) << msg;
+  }
+  p.extra["colour"] = "red";
+  EXPECT_THROW(to_json(p), Error);
   std::filesystem::remove(path);
 }
 

@@ -135,10 +135,10 @@ TEST(FitDegenerate, ClearErrors) {
   o = quiet();
   o.ns_min = 10;
   o.ns_max = 5;
-  EXPECT_THROW(fit_phong(data, o), UsageError);
+  EXPECT_THROW(fit_phong(data, o), InvalidOption);
   o = quiet();
   o.loss = "quadratic";
-  EXPECT_THROW(fit_phong(data, o), UsageError);
+  EXPECT_THROW(fit_phong(data, o), InvalidOption);
 
   SampleSet bad = data;
   bad.value(0)[3] = std::nan("");
@@ -182,6 +182,63 @@ TEST(FitDegenerate, MaxThetaExcludesGrazingSamples) {
   EXPECT_EQ(r.info.samples, expected);
   EXPECT_NEAR(r.model.kd[0], 0.4, 1e-6);
   EXPECT_NEAR(r.model.ns[0], 50, 1e-3);
+}
+
+// FitOptions::validate names the field out of its domain in the library's words, and every entry
+// point calls it before it touches the data.
+TEST(FitDegenerate, OptionsValidateThemselvesNamingTheField) {
+  auto field_of = [](const FitOptions& o) -> std::string {
+    try {
+      o.validate();
+    } catch (const InvalidOption& e) {
+      EXPECT_EQ(std::string(e.what()).find("--"), std::string::npos) << e.what();
+      return e.field();
+    }
+    return "";
+  };
+  FitOptions o = quiet();
+  EXPECT_EQ(field_of(o), "");
+  o.max_theta_deg = 95;
+  EXPECT_EQ(field_of(o), "max_theta_deg");
+  o = quiet();
+  o.ns_min = 0;
+  EXPECT_EQ(field_of(o), "ns_min");
+  o = quiet();
+  o.ns_max = HUGE_VAL;
+  EXPECT_EQ(field_of(o), "ns_max");
+  o = quiet();
+  o.loss = "Log";
+  EXPECT_EQ(field_of(o), "loss");
+  o = quiet();
+  o.robust = RobustLoss{RobustLoss::Kind::Cauchy, -1};
+  EXPECT_EQ(field_of(o), "robust");
+
+  o = quiet();
+  o.max_theta_deg = 0;
+  bool loaded = false;
+  EXPECT_THROW(fit_phong_batch(
+                   1,
+                   [&](std::size_t) {
+                     loaded = true;
+                     return SampleSet(rgb_channels(), false);
+                   },
+                   o, [](std::size_t, FitResult*, const std::string&) {}),
+               InvalidOption);
+  EXPECT_FALSE(loaded);
+}
+
+// The loss table is what the options accept.
+TEST(FitDegenerate, EveryLossOfTheTableIsAccepted) {
+  ASSERT_GE(fit_losses().size(), 3u);
+  for (const FitLoss& loss : fit_losses()) {
+    FitOptions o = quiet();
+    o.loss = std::string(loss.name);
+    EXPECT_NO_THROW(o.validate()) << loss.name;
+    EXPECT_EQ(find_fit_loss(loss.name), &loss);
+    EXPECT_FALSE(loss.description.empty());
+  }
+  EXPECT_EQ(fit_loss_names(), "linear, log, cbrt");
+  EXPECT_EQ(find_fit_loss("quadratic"), nullptr);
 }
 
 }  // namespace

@@ -135,7 +135,7 @@ TEST(FitOutput, RobustLossParsing) {
   EXPECT_DOUBLE_EQ(h.scale, 0.5);
   EXPECT_EQ(parse_robust_loss("cauchy:2").kind, RobustLoss::Kind::Cauchy);
   for (const char* bad : {"huber", "huber:", "huber:-1", "huber:x", "tukey:1", "cauchy:1e999"})
-    EXPECT_THROW(parse_robust_loss(bad), UsageError) << bad;
+    EXPECT_THROW(parse_robust_loss(bad), InvalidOption) << bad;
 }
 
 }  // namespace

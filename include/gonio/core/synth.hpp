@@ -13,7 +13,7 @@
 
 namespace gonio {
 
-// The default additive floor is this many 1/sr per unit of REL: with --noise 0.01 the floor is
+// The default additive floor is this many 1/sr per unit of REL: with noise 0.01 the floor is
 // 1e-4 1/sr, the noise of a 1 % measurement of a dark (albedo ~3 %) diffuse surface.
 inline constexpr double kNoiseFloorPerRelative = 0.01;
 
@@ -23,9 +23,11 @@ struct SynthOptions {
   std::uint64_t seed = 0;
 
   double floor_value() const { return floor ? *floor : kNoiseFloorPerRelative * noise; }
+  // Throws InvalidOption (noise or floor) for a negative or non-finite value; synthesize calls it.
+  void validate() const;
 };
 
-// One sample per direction pair (radians). Throws Error for negative or non-finite options.
+// One sample per direction pair (radians). Throws InvalidOption for invalid options.
 SampleSet synthesize(const Brdf& brdf, std::span<const DirectionPair> points,
                      const SynthOptions& opts = {});
 

@@ -6,6 +6,7 @@
 #include <cstddef>
 #include <functional>
 #include <optional>
+#include <span>
 #include <string>
 #include <string_view>
 #include <vector>
@@ -25,9 +26,27 @@ struct RobustLoss {
   double scale = 1.0;  // a > 0, in residual units
 };
 
-// "huber:S" or "cauchy:S"; throws UsageError otherwise.
+// "huber:S" or "cauchy:S"; throws InvalidOption (field "robust") otherwise.
 RobustLoss parse_robust_loss(std::string_view text);
 std::string to_string(const RobustLoss& loss);
+
+// The losses the fitter minimises (conventions.md "Losses"), in the residual r of each sample.
+enum class FitLossKind { Linear, Log, Cbrt };
+struct FitLoss {
+  std::string_view name;  // FitOptions::loss, the fit block's "loss", `gonio fit --loss`
+  FitLossKind kind;       // what the passes dispatch on (src/fit/prepared.hpp, passes.cpp)
+  std::string_view description;
+};
+// Every loss, in the order the command line lists them. How to add one: a FitLossKind, its
+// residual and Jacobian in src/fit/passes.cpp (accumulate), its target and noise propagation in
+// src/fit/prepared.cpp (prepare) and its weights in src/fit/initialise.cpp (lin_weight2), then a
+// line in kFitLosses (src/fit/prepared.cpp); FitOptions::validate, the fit block and `gonio fit
+// --loss` (its check and help) follow from the table.
+std::span<const FitLoss> fit_losses();
+// The loss named `name`, or nullptr.
+const FitLoss* find_fit_loss(std::string_view name);
+// "linear, log, cbrt".
+std::string fit_loss_names();
 
 struct FitOptions {
   PhongVariant variant = PhongVariant::Classic;
@@ -41,6 +60,11 @@ struct FitOptions {
   std::optional<PhongModel> initial;
   int max_iterations = 200;
   bool print_warnings = true;  // also write each warning to stderr
+
+  // Throws InvalidOption naming the field out of its domain (max_theta_deg in (0, 90], 0 <
+  // ns_min <= ns_max finite, a known loss, a positive finite robust scale). fit_phong,
+  // fit_phong_batch, initial_phong and phong_cost call it first.
+  void validate() const;
 };
 
 // Goodness of fit of one channel (or of all channels together), over the samples used.
