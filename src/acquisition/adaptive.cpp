@@ -27,9 +27,9 @@ std::size_t parse_size(const std::string& text, std::string_view spec, const cha
   std::size_t v = 0;
   const auto r = std::from_chars(text.data(), text.data() + text.size(), v);
   if (r.ec != std::errc() || r.ptr != text.data() + text.size() || v < lo || v > hi)
-    throw UsageError("plan SPEC '" + std::string(spec) + "': " + what +
-                     " must be a whole number in [" + std::to_string(lo) + ", " +
-                     std::to_string(hi) + "], got '" + text + "'");
+    throw InvalidOption("plan_spec", "'" + std::string(spec) + "': " + what +
+                                         " must be a whole number in [" + std::to_string(lo) +
+                                         ", " + std::to_string(hi) + "], got '" + text + "'");
   return v;
 }
 
@@ -146,22 +146,22 @@ AdaptiveOptions parse_adaptive_spec(std::string_view spec, std::uint64_t seed) {
   AdaptiveOptions o;
   o.seed = seed;
   if (spec.substr(0, 9) != "adaptive:")
-    throw UsageError("plan SPEC '" + std::string(spec) + "' is not adaptive:N");
+    throw InvalidOption("plan_spec", "'" + std::string(spec) + "' is not adaptive:N");
   std::string_view rest = spec.substr(9);
   bool first = true;
   while (true) {
     const auto comma = rest.find(',');
     const std::string item(rest.substr(0, comma));
     if (item.empty())
-      throw UsageError("plan SPEC '" + std::string(spec) + "' has an empty argument");
+      throw InvalidOption("plan_spec", "'" + std::string(spec) + "' has an empty argument");
     if (first) {
       o.budget = parse_size(item, spec, "N", 1, 1'000'000);
       first = false;
     } else {
       const auto eq = item.find('=');
       if (eq == std::string::npos)
-        throw UsageError("plan SPEC '" + std::string(spec) +
-                         "': expected key=value after N, got '" + item + "'");
+        throw InvalidOption("plan_spec", "'" + std::string(spec) +
+                                             "': expected key=value after N, got '" + item + "'");
       const std::string key = item.substr(0, eq), value = item.substr(eq + 1);
       if (key == "coarse") {
         o.coarse = parse_size(value, spec, "coarse", 1, 1'000'000);
@@ -175,31 +175,41 @@ AdaptiveOptions parse_adaptive_spec(std::string_view spec, std::uint64_t seed) {
         double v = 0;
         const auto r = std::from_chars(value.data(), value.data() + value.size(), v);
         if (r.ec != std::errc() || r.ptr != value.data() + value.size() || !(v > 5 && v <= 90))
-          throw UsageError("plan SPEC '" + std::string(spec) + "': max_theta must be in (5, 90]");
+          throw InvalidOption("plan_spec",
+                              "'" + std::string(spec) + "': max_theta must be in (5, 90]");
         o.max_theta_deg = v;
       } else if (key == "variant") {
         try {
           o.variant = parse_phong_variant(value);
         } catch (const Error&) {
-          throw UsageError("plan SPEC '" + std::string(spec) +
-                           "': variant must be classic or normalized");
+          throw InvalidOption("plan_spec",
+                              "'" + std::string(spec) + "': variant must be classic or normalized");
         }
       } else {
-        throw UsageError("plan SPEC '" + std::string(spec) + "': unknown option '" + key +
-                         "' (known: coarse, batch, candidates, seed, max_theta, variant)");
+        throw InvalidOption("plan_spec",
+                            "'" + std::string(spec) + "': unknown option '" + key +
+                                "' (known: coarse, batch, candidates, seed, max_theta, variant)");
       }
     }
     if (comma == std::string_view::npos) break;
     rest = rest.substr(comma + 1);
   }
   if (o.coarse > o.budget)
-    throw UsageError("plan SPEC '" + std::string(spec) + "': coarse must not exceed N");
+    throw InvalidOption("plan_spec", "'" + std::string(spec) + "': coarse must not exceed N");
   return o;
+}
+
+void AdaptiveOptions::validate() const {
+  if (budget == 0) throw InvalidOption("budget", "must be positive");
+  if (!(max_theta_deg > 5 && max_theta_deg <= 90))
+    throw InvalidOption("max_theta_deg", "must be in (5, 90] degrees");
+  if (!(specular_share >= 0 && specular_share <= 1))
+    throw InvalidOption("specular_share", "must be in [0, 1]");
 }
 
 AdaptivePlanner::AdaptivePlanner(Rig rig, AdaptiveOptions options)
     : rig_(std::move(rig)), options_(options) {
-  if (options_.budget == 0) throw Error("adaptive plan: the budget N must be positive");
+  options_.validate();
   if (options_.coarse == 0)
     options_.coarse = std::min(options_.budget, std::max<std::size_t>(12, options_.budget * 2 / 5));
   options_.coarse = std::min(options_.coarse, options_.budget);

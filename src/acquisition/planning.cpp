@@ -6,6 +6,7 @@
 #include <cctype>
 #include <cmath>
 #include <cstdio>
+#include <filesystem>
 #include <map>
 
 #include "gonio/acquisition/adaptive.hpp"
@@ -30,11 +31,84 @@ json deg_point(const DirectionPair& d) {
   return json::array({r(d.theta_i), r(d.phi_i), r(d.theta_o), r(d.phi_o)});
 }
 
-bool is_adaptive(std::string_view spec) {
-  return spec.substr(0, 9) == "adaptive:";
+Plan adaptive_plan(std::string_view spec, const Rig& rig, std::uint64_t seed) {
+  Plan p = make_adaptive_plan(parse_adaptive_spec(spec, seed), rig);
+  p.spec = std::string(spec);
+  return p;
+}
+
+// The plan kinds made for a rig. How to add one: see RigPlanKind in planning.hpp.
+constexpr RigPlanKind kRigPlanKinds[] = {
+    {"adaptive", "adaptive:N",
+     "at most N geometries placed where a Phong fit is least certain (coarse=, batch=, "
+     "candidates=, variant=)",
+     adaptive_plan},
+};
+
+const RigPlanKind* find_rig_plan_kind(std::string_view path_or_spec) {
+  const auto colon = path_or_spec.find(':');
+  if (colon == std::string_view::npos) return nullptr;
+  for (const RigPlanKind& k : kRigPlanKinds)
+    if (k.name == path_or_spec.substr(0, colon)) return &k;
+  return nullptr;
+}
+
+std::string joined(const std::vector<PlanKindInfo>& kinds, std::string_view PlanKindInfo::*field) {
+  std::string out;
+  for (const PlanKindInfo& k : kinds) out += (out.empty() ? "" : ", ") + std::string(k.*field);
+  return out;
+}
+
+// A SPEC (not a plan file) of no kind: InvalidOption naming every kind, those made for a rig too.
+void refuse_unknown_kind(std::string_view path_or_spec) {
+  const std::filesystem::path file{std::string(path_or_spec)};
+  std::error_code ec;
+  const auto colon = path_or_spec.find(':');
+  if (colon == std::string_view::npos || colon == 0 || std::filesystem::is_regular_file(file, ec) ||
+      find_plan_kind(path_or_spec.substr(0, colon)))
+    return;
+  std::string detail = "'";
+  detail.append(path_or_spec);
+  detail.append("': unknown kind '");
+  detail.append(path_or_spec.substr(0, colon));
+  detail.append("' (known: ");
+  detail.append(plan_kind_names());
+  detail.append(")");
+  throw InvalidOption("plan_spec", detail);
 }
 
 }  // namespace
+
+std::span<const RigPlanKind> rig_plan_kinds() {
+  return kRigPlanKinds;
+}
+
+std::vector<PlanKindInfo> all_plan_kinds() {
+  std::vector<PlanKindInfo> out;
+  for (const PlanKind& k : plan_kinds()) out.push_back({k.name, k.grammar, k.description, false});
+  for (const RigPlanKind& k : kRigPlanKinds)
+    out.push_back({k.name, k.grammar, k.description, true});
+  return out;
+}
+
+std::string plan_kind_names() {
+  return joined(all_plan_kinds(), &PlanKindInfo::name);
+}
+
+std::string plan_kind_grammars() {
+  return joined(all_plan_kinds(), &PlanKindInfo::grammar);
+}
+
+std::string plan_kinds_help() {
+  std::string out;
+  for (const PlanKindInfo& k : all_plan_kinds())
+    out += "  " + std::string(k.grammar) + "  " + std::string(k.description) + "\n";
+  return out;
+}
+
+bool plan_needs_rig(std::string_view path_or_spec) {
+  return find_rig_plan_kind(path_or_spec) != nullptr;
+}
 
 std::vector<AxisAngles> reachable_solutions(const Rig& rig, const DirectionPair& d,
                                             std::size_t max_choices) {
@@ -113,8 +187,8 @@ RigPlan plan_on_rig(const Plan& input, const Rig& rig_in, const PlanningOptions&
 
   out.plan.spec = input.spec;
   out.plan.extra = input.extra;
-  for (const char* key : {"rig", "requested", "unreachable", "order", "estimate", "axes", "axes_order",
-                          "isotropic"})
+  for (const char* key :
+       {"rig", "requested", "unreachable", "order", "estimate", "axes", "axes_order", "isotropic"})
     out.plan.extra.erase(key);
   out.plan.points.reserve(order.size());
   // The direction recorded is the target; forward kinematics of the chosen angles reproduces it
@@ -152,13 +226,17 @@ RigPlan plan_on_rig(const Plan& input, const Rig& rig_in, const PlanningOptions&
 
 RigPlan make_rig_plan(std::string_view path_or_spec, const Rig& rig,
                       const PlanningOptions& options) {
-  if (is_adaptive(path_or_spec)) {
-    const AdaptiveOptions a = parse_adaptive_spec(path_or_spec, options.seed);
-    Plan p = make_adaptive_plan(a, rig);
-    p.spec = std::string(path_or_spec);
-    return plan_on_rig(p, rig, options);
-  }
+  if (const RigPlanKind* kind = find_rig_plan_kind(path_or_spec))
+    return plan_on_rig(kind->make(path_or_spec, rig, options.seed), rig, options);
+  refuse_unknown_kind(path_or_spec);
   return plan_on_rig(load_plan(path_or_spec, options.seed), rig, options);
+}
+
+Plan load_plan_for_rig(std::string_view path_or_spec, const Rig& rig,
+                       const PlanningOptions& options) {
+  if (plan_needs_rig(path_or_spec)) return make_rig_plan(path_or_spec, rig, options).plan;
+  refuse_unknown_kind(path_or_spec);
+  return load_plan(path_or_spec, options.seed);
 }
 
 std::vector<std::optional<AxisAngles>> plan_axis_angles(const Plan& plan, const Rig& rig) {

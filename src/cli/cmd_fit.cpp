@@ -53,19 +53,17 @@ std::pair<double, double> parse_range(const std::string& text) {
 }
 
 FitOptions options_from(const FitArgs& a) {
-  if (a.model != "phong") throw UsageError("unknown model '" + a.model + "' (expected phong)");
+  if (const MaterialModel* m = find_material_model(a.model); !m || !m->fittable)
+    throw UsageError("unknown model '" + a.model + "' (expected " + material_model_names(true) +
+                     ")");
   FitOptions o;
   try {
     o.variant = parse_phong_variant(a.variant);
   } catch (const Error& e) {
     throw UsageError(e.what());
   }
-  if (a.loss != "linear" && a.loss != "log" && a.loss != "cbrt")
-    throw UsageError("unknown loss '" + a.loss + "' (expected linear, log or cbrt)");
   o.loss = a.loss;
   if (!a.robust.empty()) o.robust = parse_robust_loss(a.robust);
-  if (!(a.max_theta > 0 && a.max_theta <= 90))
-    throw UsageError("--max-theta must be in (0, 90] degrees");
   o.max_theta_deg = a.max_theta;
   if (a.ns_mode != "shared" && a.ns_mode != "per-channel")
     throw UsageError("--ns must be shared or per-channel, got '" + a.ns_mode + "'");
@@ -79,6 +77,7 @@ FitOptions options_from(const FitArgs& a) {
   }
   o.threads = a.threads;
   o.print_warnings = false;
+  o.validate();  // before any file is read, so a bad option is a usage error whatever the files
   return o;
 }
 
@@ -155,11 +154,20 @@ void register_fit(CLI::App& app) {
   auto args = std::make_shared<FitArgs>();
   CLI::App* cmd = app.add_subcommand("fit", "Fit the Phong model to sample files");
   cmd->add_option("DATA", args->data, "Sample files (store, CSV, MERL, ALTA)")->required();
-  cmd->add_option("--model", args->model, "Model to fit (phong)")->capture_default_str();
-  cmd->add_option("--variant", args->variant, "classic or normalized")->capture_default_str();
-  cmd->add_option("--loss", args->loss,
-                  "linear (sigma-weighted when the data has sigma), log or cbrt")
+  // Models, variants and losses come from their tables (core/material.hpp, fit/fit.hpp).
+  std::string variants, losses;
+  for (const MaterialModel& m : material_models())
+    if (m.fittable)
+      for (std::string_view v : m.variants)
+        variants += (variants.empty() ? "" : ", ") + std::string(v);
+  for (const FitLoss& l : fit_losses())
+    losses +=
+        (losses.empty() ? "" : "; ") + std::string(l.name) + ": " + std::string(l.description);
+  cmd->add_option("--model", args->model, "Model to fit (" + material_model_names(true) + ")")
       ->capture_default_str();
+  cmd->add_option("--variant", args->variant, "Variant of the model (" + variants + ")")
+      ->capture_default_str();
+  cmd->add_option("--loss", args->loss, "Loss, one of " + losses)->capture_default_str();
   cmd->add_option("--robust", args->robust,
                   "Robust loss huber:S or cauchy:S (S in residual units)");
   cmd->add_option("--max-theta", args->max_theta,

@@ -58,10 +58,10 @@ void run_plan(const PlanArgs& a) {
 
 void register_plan_command(CLI::App& app) {
   auto args = std::make_shared<PlanArgs>();
-  CLI::App* cmd = app.add_subcommand(
-      "plan",
-      "Make a scan plan for a rig: random:N, grid:STEP, isogrid:STEP, inplane:STEP, "
-      "rusinkiewicz:NH,ND,NP or adaptive:N (options after commas); a plan file is re-planned");
+  CLI::App* cmd =
+      app.add_subcommand("plan", "Make a scan plan for a rig: " + plan_kind_grammars() +
+                                     " (options after commas); a plan file is re-planned");
+  cmd->footer("Plan kinds:\n" + plan_kinds_help());
   cmd->add_option("SPEC", args->spec, "plan SPEC or plan file")->required();
   cmd->add_option("-o,--output", args->output, "plan file to write (JSON)")->required();
   cmd->add_option("--rig", args->rig_path, "rig file (default: the simulated rig)");

@@ -161,7 +161,7 @@ void register_store_commands(CLI::App& app) {
   auto* i = app.add_subcommand("info",
                                "Describe a data file: format, channels, samples, coverage, "
                                "value range, precision, size, metadata");
-  i->add_option("FILE", info->file, "store (.exr), MERL .binary, ALTA or CSV file")->required();
+  i->add_option("FILE", info->file, readable_formats() + " file")->required();
   i->add_flag("--json", info->json, "print one JSON document");
   i->callback([info] {
     const auto j = describe(info->file);
@@ -176,11 +176,17 @@ void register_store_commands(CLI::App& app) {
     std::optional<double> precision;
   };
   auto conv = std::make_shared<ConvertArgs>();
+  // The formats and their extensions come from the table of sample formats (store/io.hpp).
+  std::string written;
+  for (const SampleFormatInfo& f : sample_formats())
+    for (std::string_view e : f.write ? f.extensions : std::span<const std::string_view>{})
+      written += (written.empty() ? "" : ", ") + std::string(e) + " " + std::string(f.description);
   auto* c = app.add_subcommand("convert",
                                "Convert between formats: input detected by content, "
-                               "output by extension (.exr store, .csv, .binary MERL)");
-  c->add_option("IN", conv->in, "input file")->required();
-  c->add_option("OUT", conv->out, "output file (.exr, .csv or .binary)")->required();
+                               "output by extension (" +
+                                   written + ")");
+  c->add_option("IN", conv->in, "input file (" + readable_formats() + ")")->required();
+  c->add_option("OUT", conv->out, "output file (" + writable_extensions() + ")")->required();
   c->add_option("--precision", conv->precision,
                 "maximum relative error kept where the data has no sigma, in [1e-7, 0.5] "
                 "(default 1e-4)");
@@ -188,8 +194,9 @@ void register_store_commands(CLI::App& app) {
     if (conv->precision && !(*conv->precision >= 1e-7 && *conv->precision <= 0.5))
       throw UsageError("--precision must be in [1e-7, 0.5]");
     const std::string ext = lower_extension(conv->out);
-    if (ext != ".exr" && ext != ".csv" && ext != ".binary")
-      throw UsageError("cannot write '" + ext + "' files: OUT must end in .exr, .csv or .binary");
+    if (!format_for_extension(ext))
+      throw UsageError("cannot write '" + ext + "' files: OUT must end in " +
+                       writable_extensions());
     const Dataset d = read_dataset(conv->in);
     WriteOptions opts;
     opts.precision = conv->precision;

@@ -28,9 +28,7 @@ void run_synth(const SynthArgs& a) {
   // Adaptive plans are designed for a rig: the simulated one's, whose geometry synth imitates.
   PlanningOptions popts;
   popts.seed = a.seed;
-  const bool adaptive = a.plan.rfind("adaptive:", 0) == 0;
-  const Plan plan =
-      adaptive ? make_rig_plan(a.plan, default_sim_rig(), popts).plan : load_plan(a.plan, a.seed);
+  const Plan plan = load_plan_for_rig(a.plan, default_sim_rig(), popts);
   if (plan.points.empty()) throw Error("plan '" + a.plan + "' has no points");
   SynthOptions opts;
   opts.noise = a.noise;
@@ -52,11 +50,9 @@ void register_synth(CLI::App& app) {
   auto args = std::make_shared<SynthArgs>();
   CLI::App* cmd = app.add_subcommand("synth", "samples from a model, without device simulation");
   cmd->add_option("--material", args->material,
-                  "material JSON (phong or ggx), MERL .binary or store file")
+                  "material JSON (" + material_model_names() + "), MERL .binary or store file")
       ->required();
-  cmd->add_option("--plan", args->plan,
-                  "plan file or SPEC (random:N, grid:STEP, isogrid:STEP, "
-                  "inplane:STEP, rusinkiewicz:NH,ND,NP, adaptive:N)")
+  cmd->add_option("--plan", args->plan, "plan file or SPEC (" + plan_kind_grammars() + ")")
       ->required();
   cmd->add_option("-o,--output", args->output, "output sample file (.csv, ...)")->required();
   cmd->add_option("--noise", args->noise,

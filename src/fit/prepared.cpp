@@ -1,4 +1,5 @@
-// Building the fitter's compact view of a sample set, and its stratified subsample.
+// Building the fitter's compact view of a sample set and its stratified subsample; the table of
+// losses and FitOptions::validate.
 #include "prepared.hpp"
 
 #include <algorithm>

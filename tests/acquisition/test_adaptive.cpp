@@ -49,10 +49,26 @@ TEST(Adaptive, ParsesItsSpec) {
   EXPECT_EQ(o.batch, 9u);
   EXPECT_EQ(o.seed, 5u);
   EXPECT_DOUBLE_EQ(o.max_theta_deg, 70);
-  EXPECT_THROW(parse_adaptive_spec("adaptive:0"), UsageError);
-  EXPECT_THROW(parse_adaptive_spec("adaptive:50,coarse=60"), UsageError);
-  EXPECT_THROW(parse_adaptive_spec("adaptive:50,speed=3"), UsageError);
-  EXPECT_THROW(parse_adaptive_spec("adaptive:abc"), UsageError);
+  EXPECT_THROW(parse_adaptive_spec("adaptive:0"), InvalidOption);
+  EXPECT_THROW(parse_adaptive_spec("adaptive:50,coarse=60"), InvalidOption);
+  EXPECT_THROW(parse_adaptive_spec("adaptive:50,speed=3"), InvalidOption);
+  EXPECT_THROW(parse_adaptive_spec("adaptive:abc"), InvalidOption);
+  try {
+    (void)parse_adaptive_spec("adaptive:50,speed=3");
+  } catch (const InvalidOption& e) {
+    EXPECT_EQ(e.field(), "plan_spec");
+  }
+  AdaptiveOptions bad;
+  bad.specular_share = 1.5;
+  try {
+    bad.validate();
+    ADD_FAILURE() << "specular_share 1.5 accepted";
+  } catch (const InvalidOption& e) {
+    EXPECT_EQ(e.field(), "specular_share");
+  }
+  bad = AdaptiveOptions{};
+  bad.budget = 0;
+  EXPECT_THROW(AdaptivePlanner(default_sim_rig(), bad), InvalidOption);
 }
 
 TEST(Adaptive, OfflinePlanIsCoarsePassPlusStaticRefinement) {

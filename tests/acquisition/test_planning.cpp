@@ -11,6 +11,7 @@
 
 #include "gonio/acquisition/motion.hpp"
 #include "gonio/acquisition/planning.hpp"
+#include "gonio/core/error.hpp"
 #include "gonio/core/random.hpp"
 
 namespace gonio {
@@ -267,6 +268,29 @@ TEST(Planning, EveryCoreKindPlansOnTheRig) {
     EXPECT_FALSE(rp.plan.points.empty()) << spec;
     EXPECT_EQ(rp.plan.spec, spec);
     EXPECT_GT(rp.estimate.total_s(), 0) << spec;
+  }
+}
+
+// The merged table names every kind, core's and those made for a rig, and make_rig_plan makes a
+// plan of each (or names them all for a SPEC of no kind).
+TEST(Planning, EveryKindOfTheMergedTableIsPlanned) {
+  EXPECT_EQ(plan_kind_names(), "random, grid, isogrid, inplane, rusinkiewicz, adaptive");
+  EXPECT_EQ(plan_kind_grammars(),
+            "random:N, grid:STEP, isogrid:STEP, inplane:STEP, rusinkiewicz:NH,ND,NP, adaptive:N");
+  EXPECT_TRUE(plan_needs_rig("adaptive:20"));
+  EXPECT_FALSE(plan_needs_rig("random:20"));
+  EXPECT_FALSE(plan_needs_rig("adaptive.json"));
+  const Rig rig = default_sim_rig();
+  for (const char* spec :
+       {"random:20", "grid:45", "isogrid:30", "inplane:30", "rusinkiewicz:3,3,3", "adaptive:20"})
+    EXPECT_FALSE(make_rig_plan(spec, rig).plan.points.empty()) << spec;
+  try {
+    (void)make_rig_plan("spiral:4", rig);
+    FAIL();
+  } catch (const InvalidOption& e) {
+    EXPECT_EQ(e.field(), "plan_spec");
+    EXPECT_NE(std::string(e.what()).find("(known: " + plan_kind_names() + ")"), std::string::npos)
+        << e.what();
   }
 }
 

@@ -83,3 +83,32 @@ TEST(Io, MerlStoreMerlWithinDeclaredPrecision) {
   EXPECT_LE(s.size(), valid / 3);
   std::filesystem::remove_all(dir);
 }
+
+// The table of formats drives detection, the writers and the lists the command line shows.
+TEST(Io, TheFormatTableNamesEveryFormatAndItsExtensions) {
+  EXPECT_EQ(writable_extensions(), ".exr, .binary or .csv");
+  EXPECT_EQ(readable_formats(), "gonio store, MERL binary, ALTA or CSV");
+  ASSERT_EQ(sample_formats().size(), 4u);
+  for (const SampleFormatInfo& f : sample_formats()) {
+    EXPECT_EQ(to_string(f.format), f.name);
+    for (std::string_view e : f.extensions) EXPECT_EQ(format_for_extension(e), &f) << e;
+  }
+  EXPECT_EQ(format_for_extension(".png"), nullptr);
+  const auto dir = test::temp_dir("table");
+  const std::string json = "  {\"model\": \"phong\"}\n";
+  test::write_bytes(dir / "m.json", {json.begin(), json.end()});
+  try {
+    (void)detect_format(dir / "m.json");
+    FAIL();
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("a JSON document"), std::string::npos) << e.what();
+  }
+  try {
+    write_samples(dir / "x.png", SampleSet(std::vector<Channel>{{"Y", std::nullopt}}, false));
+    FAIL();
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("(use .exr, .binary or .csv)"), std::string::npos)
+        << e.what();
+  }
+  std::filesystem::remove_all(dir);
+}

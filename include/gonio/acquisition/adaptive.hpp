@@ -28,10 +28,14 @@ struct AdaptiveOptions {
   double specular_share = 0.3;    // share of each batch drawn from near the specular peak
   PhongVariant variant = PhongVariant::Classic;
   std::uint64_t seed = 0;
+
+  // Throws InvalidOption naming the field (budget > 0, max_theta_deg in (5, 90], specular_share
+  // in [0, 1]); the planner calls it.
+  void validate() const;
 };
 
 // "adaptive:N" with options coarse=, batch=, max_theta=, candidates=, seed=, variant=classic|
-// normalized. Throws UsageError for a malformed SPEC.
+// normalized. Throws InvalidOption (field "plan_spec") for a malformed SPEC.
 AdaptiveOptions parse_adaptive_spec(std::string_view spec, std::uint64_t seed = 0);
 
 // The callback-driven planner a session runs: ask for the next batch given every sample measured

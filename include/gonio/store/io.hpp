@@ -1,12 +1,15 @@
-// Reading and writing sample files of every supported format behind one call: the input format
-// is detected from content (OpenEXR store, MERL binary, ALTA text or binary, CSV), the output
-// format from the extension (.exr store, .binary MERL, .csv).
+// Reading and writing sample files of every supported format behind one call, from one table of
+// formats (sample_formats()): the input format is detected from content (OpenEXR store, MERL
+// binary, ALTA text or binary, CSV), the output format from the extension (.exr store, .binary
+// MERL, .csv).
 #pragma once
 
 #include <filesystem>
 #include <nlohmann/json.hpp>
 #include <optional>
+#include <span>
 #include <string>
+#include <string_view>
 #include <vector>
 
 #include "gonio/core/samples.hpp"
@@ -16,6 +19,32 @@ namespace gonio {
 
 enum class SampleFormat { Csv, Merl, Alta, Store };
 std::string to_string(SampleFormat f);
+
+struct Dataset;
+struct WriteOptions;
+
+// One sample file format. How to add one: a SampleFormat, its reader (and writer) in its own
+// file, then a line in kSampleFormats (src/store/io.cpp) at the place its content detection
+// must be tried; detect_format, read_dataset, write_dataset and the command line's lists of
+// formats and extensions follow from the table.
+struct SampleFormatInfo {
+  SampleFormat format;
+  std::string_view name;                         // to_string: "store", "merl", "alta", "csv"
+  std::string_view description;                  // "gonio store", "MERL binary", ...
+  std::span<const std::string_view> extensions;  // written for these (lower case); empty: none
+  // True when the first bytes of a file are of this format (tried in table order).
+  bool (*detect)(std::span<const uint8_t> head);
+  void (*read)(const std::filesystem::path& path, Dataset& into);
+  // nullptr: the format is read only.
+  void (*write)(const std::filesystem::path& path, const Dataset& data, const WriteOptions& opts);
+};
+std::span<const SampleFormatInfo> sample_formats();
+// The format written for a lower-case extension (".exr"), or nullptr.
+const SampleFormatInfo* format_for_extension(std::string_view extension);
+// ".exr, .binary or .csv": the extensions write_dataset takes.
+std::string writable_extensions();
+// "gonio store, MERL binary, ALTA or CSV": the formats read_dataset reads.
+std::string readable_formats();
 
 // Detects the format of an existing file from its first bytes; throws Error naming the file
 // when it is none of the supported formats.
