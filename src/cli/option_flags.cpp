@@ -16,6 +16,12 @@ constexpr std::pair<std::string_view, std::string_view> kFlagExceptions[] = {
     {"yaw_deg", "--yaw"},
     {"pitch_deg", "--pitch"},
     {"incidence_deg", "--theta-i"},
+    {"max_theta_deg", "--max-theta"},
+    {"ns_min", "--ns-range"},
+    {"ns_max", "--ns-range"},
+    {"plan_spec", "plan SPEC"},  // a positional SPEC or --plan: the messages name the SPEC
+    {"reference_reflectance", "--reflectance"},
+    {"dir", "--session"},
 };
 
 bool is_identifier(std::string_view s) {

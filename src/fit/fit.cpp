@@ -45,8 +45,8 @@ std::string channel_label(const std::vector<Channel>& ch, std::size_t c) {
 
 PhongModel starting_model(const PhongModel& given, const FitOptions& opts, std::size_t C) {
   if (given.channels() != C)
-    throw UsageError("initial model has " + std::to_string(given.channels()) +
-                     " channel(s), the data " + std::to_string(C));
+    throw InvalidOption("initial", "has " + std::to_string(given.channels()) +
+                                       " channel(s), the data " + std::to_string(C));
   given.validate();
   PhongModel m(opts.variant, C, opts.shared_ns);
   m.ka = given.ka;
@@ -112,6 +112,7 @@ void goodness_block(const PreparedData& d, const ChannelParams& p, bool classic,
   double* a0 = acc;
   if constexpr (NC > 0) a0 = sums;
   const bool shared = p.shared_ns;
+  const PhongVariant variant = classic ? PhongVariant::Classic : PhongVariant::Normalized;
   for (std::size_t k = b; k < e; ++k) {
     const bool kept = keep >= 1.0 || rng.uniform(k) < keep;
     if (!Sums && !kept) continue;
@@ -122,8 +123,8 @@ void goodness_block(const PreparedData& d, const ChannelParams& p, bool classic,
     double lobe = shared ? lobe_of(nsv[0], lc) : 0.0;
     for (std::size_t c = 0; c < C; ++c) {
       if (!shared) lobe = lobe_of(nsv[c], lc);
-      const double basis = classic ? lobe : 0.5 * (nsv[c] + 2.0) * ci * lobe;
-      const double ym = ka[c] + kd[c] * ci + ks[c] * basis;
+      const double basis = phong_lobe_term(variant, nsv[c], ci, lobe);
+      const double ym = phong_value(ka[c], kd[c], ks[c], ci, basis);
       const double y = data_y(d, c, k), r = ym - y;
       if constexpr (Sums) {
         add_goodness(a0 + c * W, r, inv_pi_ci, lit, y, lc * nsv[c]);
@@ -450,7 +451,9 @@ double phong_cost(const SampleSet& data, const PhongModel& model, const FitOptio
   PrepareReport report;
   const int threads = resolve_threads(opts.threads);
   const PreparedData d = prepare(data, opts, threads, report);
-  if (model.channels() != d.channels) throw UsageError("model and data channel counts differ");
+  if (model.channels() != d.channels)
+    throw InvalidOption("model", "has " + std::to_string(model.channels()) +
+                                     " channel(s), the data " + std::to_string(d.channels));
   return evaluate_cost(d, ChannelParams::from(model), opts, threads);
 }
 
@@ -466,6 +469,7 @@ void fit_phong_batch(std::size_t count, const std::function<SampleSet(std::size_
                      const FitOptions& opts,
                      const std::function<void(std::size_t, FitResult*, const std::string&)>& done,
                      int threads) {
+  opts.validate();  // once, before any data set is loaded
   FitOptions one = opts;
   one.threads = 1;
   parallel_for(count, resolve_threads(threads), [&](std::size_t i) {
