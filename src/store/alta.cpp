@@ -1,10 +1,15 @@
-// ALTA data file reader (text and binary variants).
+// ALTA data file reader (text and binary variants): the header, then each row checked against
+// its parametrization's ranges, turned into a direction pair and values (and sigma). Rows within
+// kAltaAngleTolerance of a range's end are brought onto it; rows below the horizon are skipped
+// and counted in the AltaReadReport, so no row disappears unaccounted for.
 #include "gonio/store/alta.hpp"
 
+#include <algorithm>
 #include <bit>
 #include <cctype>
 #include <charconv>
 #include <cmath>
+#include <cstdio>
 #include <cstdlib>
 #include <fstream>
 #include <map>
@@ -42,14 +47,50 @@ int input_dims(const std::string& p) {
   return -1;
 }
 
-// Directions from one row of inputs; false when the row is below the horizon.
-bool directions(const std::string& p, const double* x, Vec3& wi, Vec3& wo) {
+// Where a row's directions lie: above the horizon as given, brought onto it from within the
+// tolerance (or with a polar angle brought into [0, pi/2]), or below it.
+enum class Horizon { kAbove, kClamped, kBelow };
+
+// A polar angle that check_angles let through (within kAltaAngleTolerance of [0, pi/2]) clamped
+// into the range.
+double clamped_polar(double v, bool& clamped) {
+  if (v >= 0.0 && v <= kPi / 2) return v;
+  clamped = true;
+  return std::clamp(v, 0.0, kPi / 2);
+}
+
+// A unit direction within kAltaAngleTolerance below the horizon (rounding, as at theta = pi/2
+// computed from projections) is put on it, at theta = pi/2 exactly: cos(pi/2) rounds to
+// 6.1e-17, so it stays just above.
+Horizon onto_horizon(Vec3& w) {
+  if (w.z() > 0.0) return Horizon::kAbove;
+  if (!(w.z() > -std::sin(kAltaAngleTolerance))) return Horizon::kBelow;
+  w = spherical_to_cartesian(kPi / 2, std::atan2(w.y(), w.x()));
+  return Horizon::kClamped;
+}
+
+// Directions from one row of inputs (checked by check_angles).
+Horizon directions(const std::string& p, const double* in, Vec3& wi, Vec3& wo) {
+  bool clamped = false;
+  double x[6];
+  std::copy(in, in + input_dims(p), x);
+  if (p == "RUSIN_TH_TD_PD") {
+    x[0] = clamped_polar(x[0], clamped);
+    x[1] = clamped_polar(x[1], clamped);
+  } else if (p == "RUSIN_TH_PH_TD_PD") {
+    x[0] = clamped_polar(x[0], clamped);
+    x[2] = clamped_polar(x[2], clamped);
+  } else if (p == "ISOTROPIC_TL_TV_PROJ_DPHI" || p == "SPHERICAL_TL_PL_TV_PV") {
+    x[0] = clamped_polar(x[0], clamped);
+    if (p == "SPHERICAL_TL_PL_TV_PV") x[2] = clamped_polar(x[2], clamped);
+  }
   if (p == "RUSIN_TH_TD_PD") {
     from_half_diff({x[0], 0.0, x[1], x[2]}, wi, wo);
   } else if (p == "RUSIN_TH_PH_TD_PD") {
     from_half_diff({x[0], x[1], x[2], x[3]}, wi, wo);
   } else if (p == "ISOTROPIC_TL_TV_PROJ_DPHI") {
-    const double tv = std::hypot(x[1], x[2]);
+    // theta_v is the length of its projections, which rounds to just past pi/2 at the horizon.
+    const double tv = clamped_polar(std::hypot(x[1], x[2]), clamped);
     const double dphi = tv > 0 ? std::atan2(x[2], x[1]) : 0.0;
     wi = spherical_to_cartesian(x[0], 0.0);
     wo = spherical_to_cartesian(tv, dphi);
@@ -59,11 +100,14 @@ bool directions(const std::string& p, const double* x, Vec3& wi, Vec3& wo) {
   } else {  // CARTESIAN
     wi = Vec3(x[0], x[1], x[2]);
     wo = Vec3(x[3], x[4], x[5]);
-    if (!(wi.norm() > 0) || !(wo.norm() > 0)) return false;
+    if (!(wi.norm() > 0) || !(wo.norm() > 0)) return Horizon::kBelow;
     wi.normalize();
     wo.normalize();
   }
-  return wi.z() > 0.0 && wo.z() > 0.0;
+  const Horizon hi = onto_horizon(wi), ho = onto_horizon(wo);
+  if (hi == Horizon::kBelow || ho == Horizon::kBelow) return Horizon::kBelow;
+  return clamped || hi == Horizon::kClamped || ho == Horizon::kClamped ? Horizon::kClamped
+                                                                       : Horizon::kAbove;
 }
 
 std::vector<Channel> output_channels(const std::string& p, int n_out, const std::string& source) {
@@ -99,10 +143,11 @@ bool is_header_end(std::string_view line) {
   return t == "END HEADER" || t == "HEADER END";
 }
 
-// Refuses a row whose angles lie outside their ranges (radians): polar angles in [0, pi/2],
-// azimuths in [-2 pi, 2 pi], the projected view angle of ISOTROPIC_TL_TV_PROJ_DPHI within pi/2.
+// Refuses a row whose angles lie outside their ranges (radians) by more than
+// kAltaAngleTolerance: polar angles in [0, pi/2], azimuths in [-2 pi, 2 pi], the projected view
+// angle of ISOTROPIC_TL_TV_PROJ_DPHI within pi/2.
 void check_angles(const std::string& p, const double* x, const std::string& where) {
-  constexpr double kTol = 1e-6;
+  constexpr double kTol = kAltaAngleTolerance;
   const auto polar = [&](double v, const char* name) {
     if (!(v >= -kTol && v <= kPi / 2 + kTol))
       throw Error(where + ": " + name + " = " + std::to_string(v) + " rad is outside [0, pi/2]");
@@ -136,6 +181,7 @@ class RowSink {
  public:
   RowSink(const Header& h, const std::string& source)
       : h_(h), source_(source), samples_(output_channels(h.param_out, h.n_out, source), has_vs(h)) {
+    report_.source = source;
     samples_.set_allow_negative(true);
     values_.resize(h.n_out);
     sigma_.resize(has_vs(h) ? h.n_out : 0);
@@ -154,11 +200,14 @@ class RowSink {
     for (int k = 0; k < row_width(); ++k)
       if (!std::isfinite(x[k])) throw Error(where + ": value is not a finite number");
     check_angles(h_.param_in, x, where);
+    ++report_.rows;
     Vec3 wi, wo;
-    if (!directions(h_.param_in, x, wi, wo)) {
-      ++below_horizon_;
+    const Horizon horizon = directions(h_.param_in, x, wi, wo);
+    if (horizon == Horizon::kBelow) {
+      if (report_.below_horizon++ == 0) report_.first_below_horizon = where;
       return;
     }
+    if (horizon == Horizon::kClamped) ++report_.clamped;
     const double cos_l = wi.z();
     const double* o = x + h_.n_in;
     for (int c = 0; c < h_.n_out; ++c) {
@@ -187,14 +236,17 @@ class RowSink {
     }
     samples_.push_back(DirectionPair::from_vectors(wi, wo), values_, sigma_);
   }
-  SampleSet take() { return std::move(samples_); }
+  SampleSet take(AltaReadReport* report) {
+    if (report) *report = report_;
+    return std::move(samples_);
+  }
 
  private:
   const Header& h_;
   std::string source_;
   SampleSet samples_;
   std::vector<double> values_, sigma_;
-  std::size_t below_horizon_ = 0;
+  AltaReadReport report_;
 };
 
 void finish_header(Header& h, const std::string& source) {
@@ -250,6 +302,24 @@ void header_line(Header& h, std::string_view line, const std::string& where) {
 
 }  // namespace
 
+std::vector<std::string> AltaReadReport::notes() const {
+  std::vector<std::string> out;
+  const auto rows_word = [](std::size_t n) {
+    return std::to_string(n) + (n == 1 ? " row" : " rows");
+  };
+  if (below_horizon > 0)
+    out.push_back(source + ": " + rows_word(below_horizon) + " of " + std::to_string(rows) +
+                  " skipped: their directions lie below the horizon (the first at " +
+                  first_below_horizon + ")");
+  if (clamped > 0) {
+    char tol[32];
+    std::snprintf(tol, sizeof tol, "%g", kAltaAngleTolerance);
+    out.push_back(source + ": " + rows_word(clamped) + " within " + tol +
+                  " rad past the horizon (or past the end of a polar angle's range) kept, on it");
+  }
+  return out;
+}
+
 bool looks_like_alta(std::span<const uint8_t> head) {
   const std::string_view s(reinterpret_cast<const char*>(head.data()), head.size());
   // A header keyword as a whole word: "#DIM 3 1", not "#DIMENSIONS" or a comment.
@@ -274,7 +344,8 @@ bool looks_like_alta(std::span<const uint8_t> head) {
   return other_keyword;
 }
 
-SampleSet parse_alta(std::span<const uint8_t> bytes, const std::string& source) {
+SampleSet parse_alta(std::span<const uint8_t> bytes, const std::string& source,
+                     AltaReadReport* report) {
   const std::string_view s(reinterpret_cast<const char*>(bytes.data()), bytes.size());
   Header h;
   std::size_t pos = 0;
@@ -338,7 +409,7 @@ SampleSet parse_alta(std::span<const uint8_t> bytes, const std::string& source) 
       }
       sink.add(row.data(), source + ": sample " + std::to_string(i));
     }
-    return sink.take();
+    return sink.take(report);
   }
 
   std::vector<double> row(width);
@@ -373,16 +444,17 @@ SampleSet parse_alta(std::span<const uint8_t> bytes, const std::string& source) 
                   std::to_string(width));
     sink.add(row.data(), where);
   }
-  return sink.take();
+  return sink.take(report);
 }
 
-SampleSet read_alta(const std::filesystem::path& path) {
+SampleSet read_alta(const std::filesystem::path& path, AltaReadReport* report) {
   std::ifstream in(path, std::ios::binary);
   if (!in) throw Error(path.string() + ": cannot open file");
   std::ostringstream ss;
   ss << in.rdbuf();
   const std::string data = ss.str();
-  return parse_alta({reinterpret_cast<const uint8_t*>(data.data()), data.size()}, path.string());
+  return parse_alta({reinterpret_cast<const uint8_t*>(data.data()), data.size()}, path.string(),
+                    report);
 }
 
 }  // namespace gonio

@@ -1,8 +1,11 @@
 // ALTA data files: every supported parametrization, vertical segments, the binary variant,
-// and malformed headers.
+// malformed headers, and rows at or below the horizon (kept on it, or skipped and reported).
 #include <gtest/gtest.h>
 
+#include <cmath>
+#include <cstdio>
 #include <cstring>
+#include <string>
 
 #include "gonio/core/error.hpp"
 #include "gonio/store/alta.hpp"
@@ -193,4 +196,97 @@ TEST(Alta, DetectionNeedsTheDimLineOrALongHeader) {
   // A head that ends inside a header of comments and keywords, before its #DIM line.
   EXPECT_TRUE(looks_like_alta(
       bytes("#ALTA HEADER BEGIN\n#PARAM_IN RUSIN_TH_TD_PD\n# " + std::string(100, 'c'))));
+}
+
+namespace {
+std::string exact(double v) {
+  char b[40];
+  std::snprintf(b, sizeof b, "%.17g", v);
+  return b;
+}
+SampleSet parse_reported(const std::string& s, AltaReadReport& report) {
+  return parse_alta({reinterpret_cast<const uint8_t*>(s.data()), s.size()}, "t.alta", &report);
+}
+}  // namespace
+
+// Rows at the horizon, and just past it by rounding (theta_v from its projections rounds to a
+// little over pi/2), are kept on it; rows below the horizon are skipped, counted and named;
+// rows further past than the tolerance are refused with their line.
+TEST(Alta, RowsAtAndJustPastTheHorizonAreKeptAndSkippedRowsAreReported) {
+  const double h = kPi / 2;
+  {
+    // theta_l = 0.3; theta_v = pi/2 exactly, 1e-9 past it and 5e-7 past it, at dphi = 0, 0.7, pi/4.
+    std::string text = "#DIM 3 1\n#PARAM_IN ISOTROPIC_TL_TV_PROJ_DPHI\n";
+    text += "0.3 " + exact(h) + " 0 1.5\n";
+    text += "0.3 " + exact((h + 1e-9) * std::cos(0.7)) + " " + exact((h + 1e-9) * std::sin(0.7)) +
+            " 1.5\n";
+    text += "0.3 " + exact((h + 5e-7) * std::sqrt(0.5)) + " " + exact((h + 5e-7) * std::sqrt(0.5)) +
+            " 1.5\n";
+    text += "0.3 0.4 0.2 1.5\n";
+    AltaReadReport report;
+    const SampleSet s = parse_reported(text, report);
+    ASSERT_EQ(s.size(), 4u);
+    EXPECT_EQ(report.rows, 4u);
+    EXPECT_EQ(report.below_horizon, 0u);
+    EXPECT_GE(report.clamped, 2u);
+    for (std::size_t i = 0; i < 3; ++i) {
+      EXPECT_NEAR(s.theta_o()[i], h, 1e-12) << "row " << i;
+      EXPECT_LE(s.theta_o()[i], h) << "row " << i;
+      EXPECT_GE(s.direction(i).wo().z(), 0.0) << "row " << i;
+    }
+    EXPECT_NEAR(s.phi_o()[1] - s.phi_i()[1], 0.7, 1e-9);
+    EXPECT_NEAR(s.phi_o()[2] - s.phi_i()[2], kPi / 4, 1e-9);
+    const auto notes = report.notes();
+    ASSERT_EQ(notes.size(), 1u);
+    EXPECT_NE(notes[0].find("t.alta: "), std::string::npos) << notes[0];
+    EXPECT_NE(notes[0].find("past the horizon"), std::string::npos) << notes[0];
+  }
+  {
+    // Both polar angles at and just past pi/2 in spherical coordinates.
+    const std::string text = "#DIM 4 1\n#PARAM_IN SPHERICAL_TL_PL_TV_PV\n" + exact(h) + " 0 " +
+                             exact(h + 3e-7) + " 3 0.5\n0.2 0 1.5707964 1 0.5\n";
+    AltaReadReport report;
+    const SampleSet s = parse_reported(text, report);
+    ASSERT_EQ(s.size(), 2u);
+    EXPECT_NEAR(s.theta_i()[0], h, 1e-12);
+    EXPECT_NEAR(s.theta_o()[0], h, 1e-12);
+    EXPECT_NEAR(s.theta_o()[1], h, 1e-12);
+    EXPECT_EQ(report.clamped, 2u);
+  }
+  {
+    // Rusinkiewicz: theta_h = 0, theta_d just past pi/2 puts both directions on the horizon.
+    const std::string text =
+        "#DIM 3 1\n#PARAM_IN RUSIN_TH_TD_PD\n0 " + exact(h + 2e-7) + " 0.5 0.25\n0.1 0.2 0.3 1\n";
+    AltaReadReport report;
+    const SampleSet s = parse_reported(text, report);
+    ASSERT_EQ(s.size(), 2u);
+    EXPECT_NEAR(s.theta_i()[0], h, 1e-9);
+    EXPECT_NEAR(s.theta_o()[0], h, 1e-9);
+  }
+  {
+    // Cartesian: a light direction exactly on the horizon is kept; one below it is skipped and
+    // named.
+    const std::string text =
+        "#DIM 6 1\n#PARAM_IN CARTESIAN\n1 0 0  0 0 1  0.25\n0 0.6 -0.8  0 0 1  0.3\n"
+        "0 0 1  0 1 -1e-9  0.2\n0 0 1  0 0 1  0.1\n0 0 1  1 0 -0.5  0.1\n";
+    AltaReadReport report;
+    const SampleSet s = parse_reported(text, report);
+    ASSERT_EQ(s.size(), 3u);
+    EXPECT_NEAR(s.theta_i()[0], h, 1e-12);
+    EXPECT_NEAR(s.theta_o()[1], h, 1e-12);
+    EXPECT_EQ(report.rows, 5u);
+    EXPECT_EQ(report.clamped, 2u);
+    EXPECT_EQ(report.below_horizon, 2u);
+    EXPECT_EQ(report.first_below_horizon, "t.alta:4");
+    const auto notes = report.notes();
+    ASSERT_EQ(notes.size(), 2u);
+    EXPECT_NE(notes[0].find("2 rows of 5 skipped"), std::string::npos) << notes[0];
+    EXPECT_NE(notes[0].find("below the horizon"), std::string::npos) << notes[0];
+    EXPECT_NE(notes[0].find("t.alta:4"), std::string::npos) << notes[0];
+  }
+  // Further past than the tolerance: refused, naming the line.
+  expect_refused("#DIM 3 1\n#PARAM_IN ISOTROPIC_TL_TV_PROJ_DPHI\n0.3 0.1 0.1 1\n0.3 1.5708 0 1\n",
+                 "t.alta:4", "theta_v");
+  expect_refused("#DIM 4 1\n#PARAM_IN SPHERICAL_TL_PL_TV_PV\n0.2 0 1.5708 3 1\n", "t.alta:3",
+                 "theta_v");
 }
