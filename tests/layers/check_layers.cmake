@@ -1,6 +1,6 @@
 # The layer rule, checked on the sources: every file of a layer includes only gonio headers of
-# its own layer or of the layers it uses (cmake/GonioLayers.cmake), reaches no other folder's
-# private headers through a relative path, and no public header includes a third-party header
+# its own layer or of the layers it uses (cmake/GonioLayers.cmake), reaches no other layer's
+# internal headers through a relative path, and no public header includes a third-party header
 # its library links PRIVATE. Usage:
 #   cmake -DTABLE=<layer table written by gonio_write_layer_table> -DROOT=<tree> -P check_layers.cmake
 # Prints every violation with the file and line; fails if there is any.
@@ -59,9 +59,17 @@ foreach(file IN LISTS files)
         math(EXPR violations "${violations} + 1")
       endif()
     endif()
-    if(line MATCHES "\"\\.\\./")
-      message("${rel}: includes another folder's header by a relative path: ${line}")
-      math(EXPR violations "${violations} + 1")
+    # A relative include may reach up a folder only within its own layer (src/store/codec/x.hpp
+    # including "../entropy.hpp"), never into another layer's internals.
+    if(line MATCHES "\"(\\.\\./[^\"]*)\"")
+      get_filename_component(here "${rel}" DIRECTORY)
+      get_filename_component(target "${ROOT}/${here}/${CMAKE_MATCH_1}" ABSOLUTE)
+      file(RELATIVE_PATH target_rel "${ROOT}" "${target}")
+      layer_of("${target_rel}" target_layer)
+      if(NOT target_layer STREQUAL layer)
+        message("${rel}: includes another layer's internal header by a relative path: ${line}")
+        math(EXPR violations "${violations} + 1")
+      endif()
     endif()
     if(public)
       foreach(private IN LISTS GONIO_PRIVATE_INCLUDES)
