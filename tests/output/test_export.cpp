@@ -27,6 +27,7 @@
 #include "gonio/output/merl_export.hpp"
 #include "gonio/store/merl.hpp"
 
+#include "../test_tools.hpp"
 #include "output_test_util.hpp"
 
 using namespace gonio;
@@ -302,10 +303,14 @@ TEST(ExportPbrt, CoatedDiffuseStatement) {
 
 namespace {
 
-// Runs the Khronos glTF-Validator on a file; returns its report (JSON) or skips without node.
+// Runs the Khronos glTF-Validator on a file and returns its report (JSON); throws, naming the
+// Debian package or the set-up step, when node or the validator is missing.
 nlohmann::json validate_gltf(const fs::path& file) {
-  if (std::system("node --version > /dev/null 2>&1") != 0) return nullptr;
+  if (!test::have_command("node")) throw std::runtime_error(test::missing_tool_message("node"));
   const fs::path tools = GONIO_JS_TOOLS;
+  if (!fs::exists(tools / "node_modules" / "gltf-validator" / "package.json"))
+    throw std::runtime_error(test::missing_tool_message("gltf-validator") +
+                             "; scripts/setup-js installs it into tools/js");
   const fs::path script = temp_dir() / "validate.js";
   {
     std::ofstream s(script);
@@ -330,7 +335,6 @@ nlohmann::json validate_gltf(const fs::path& file) {
 }  // namespace
 
 TEST(ExportGltf, KhronosValidatorReportsNoErrors) {
-  if (std::system("node --version > /dev/null 2>&1") != 0) GTEST_SKIP() << "node is not installed";
   const auto dir = temp_dir();
   for (const char* name : {"m.gltf", "m.glb"}) {
     const ExportReport rep =
@@ -560,8 +564,6 @@ TEST(Export, MetalLikeSourcesBecomeConductors) {
   EXPECT_EQ(pbr["metallicFactor"], 1.0);
   EXPECT_NEAR(pbr["baseColorFactor"][0].get<double>(), 0.9, 1e-6);
   EXPECT_NEAR(pbr["roughnessFactor"].get<double>(), std::sqrt(0.2), 1e-4);
-  if (std::system("node --version > /dev/null 2>&1") == 0) {
-    const nlohmann::json r = validate_gltf(dir / "metal.gltf");
-    EXPECT_EQ(r["issues"]["numErrors"], 0) << r["issues"].dump(2);
-  }
+  const nlohmann::json r = validate_gltf(dir / "metal.gltf");
+  EXPECT_EQ(r["issues"]["numErrors"], 0) << r["issues"].dump(2);
 }

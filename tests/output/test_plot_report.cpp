@@ -15,6 +15,7 @@
 #include "gonio/output/plot.hpp"
 #include "gonio/output/report.hpp"
 
+#include "../test_tools.hpp"
 #include "output_test_util.hpp"
 
 using namespace gonio;
@@ -104,7 +105,7 @@ TEST(Plot, WritesSvgAndPngAndRejectsOtherTypes) {
   write_plot(dir / "p.svg", data, fit.get());
   EXPECT_EQ(slurp(dir / "p.svg").rfind("<svg", 0), 0u);
   EXPECT_THROW(write_plot(dir / "p.pdf", data, fit.get()), InvalidOption);
-  if (chromium_path().empty()) GTEST_SKIP() << "chromium is not installed";
+  ASSERT_FALSE(chromium_path().empty()) << test::missing_tool_message("chromium");
   write_plot(dir / "p.png", data, fit.get());
   const std::string png = slurp(dir / "p.png");
   ASSERT_GT(png.size(), 1000u);
@@ -119,7 +120,7 @@ TEST(Plot, WritesSvgAndPngAndRejectsOtherTypes) {
 }
 
 TEST(Report, OpensInHeadlessChromiumWithoutErrors) {
-  if (chromium_path().empty()) GTEST_SKIP() << "chromium is not installed";
+  ASSERT_FALSE(chromium_path().empty()) << test::missing_tool_message("chromium");
   const auto dir = temp_dir();
   const MaterialDoc doc = truth();
   ReportInputs in;

@@ -14,6 +14,7 @@
 
 #include "gonio/core/error.hpp"
 #include "gonio/store/store.hpp"
+#include "../test_tools.hpp"
 #include "store_test_util.hpp"
 
 using namespace gonio;
@@ -133,7 +134,7 @@ TEST(StoreFile, ParsesFromMemoryLikeFromDisk) {
 }
 
 TEST(StoreFile, StandardToolsOpenIt) {
-  if (std::system("command -v exrheader > /dev/null 2>&1") != 0) GTEST_SKIP() << "no exrheader";
+  ASSERT_TRUE(test::have_command("exrheader")) << test::missing_tool_message("exrheader");
   const auto dir = test::temp_dir("exrtool");
   write_store(dir / "m.exr", sample_contents());
   std::string cmd = "exrheader ";
