@@ -70,11 +70,12 @@ void check_output(const fs::path& out, const fs::path& session) {
   if (fs::is_directory(out, ec))
     throw Error(out.string() + ": is a folder, not a file to pack the samples into");
   const std::string ext = lower_extension(out);
-  if (ext != ".csv" && ext != ".exr" && ext != ".binary")
+  const SampleFormatInfo* format = format_for_extension(ext);
+  if (!format || !format->write)
     throw UsageError(
         "-o " + out.string() + ": " +
         (ext.empty() ? std::string("has no extension") : "cannot write '" + ext + "' files") +
-        " (use .csv, .exr or .binary)");
+        " (use " + writable_extensions() + ")");
   const fs::path parent = out.parent_path().empty() ? fs::path(".") : out.parent_path();
   if (fs::exists(parent, ec)) {
     if (!fs::is_directory(parent, ec))
@@ -103,8 +104,8 @@ void run_acquire(const AcquireArgs& a) {
   if (existing && !a.resume)
     throw UsageError(a.session +
                      ": already holds a session; continue it with --resume or pick a new folder");
-  // An adaptive plan is designed for the rig, so it is made once the rig is known.
-  const bool adaptive = a.plan.rfind("adaptive:", 0) == 0;
+  // A plan of a kind made for a rig (adaptive:N) is made once the rig is known.
+  const bool adaptive = plan_needs_rig(a.plan);
   Plan plan;
   if (!a.plan.empty() && !adaptive)
     plan = load_plan(a.plan, a.plan_seed);

@@ -88,7 +88,7 @@ void report(const std::string& path, const FitResult& r) {
 void run_fit(const FitArgs& a) {
   const FitOptions opts = options_from(a);
   if (a.data.size() == 1 && a.out_dir.empty()) {
-    const FitResult r = fit_phong(read_samples(a.data[0]), opts);
+    const FitResult r = fit_phong(read_samples_noting(a.data[0]), opts);
     report(a.data[0], r);  // the table ends with the warnings
     const MaterialDoc doc = to_material(r);
     if (!a.output.empty()) write_material(a.output, doc);
@@ -115,7 +115,7 @@ void run_fit(const FitArgs& a) {
   std::vector<std::string> errors(a.data.size());
   std::mutex mu;
   fit_phong_batch(
-      a.data.size(), [&](std::size_t i) { return read_samples(a.data[i]); }, opts,
+      a.data.size(), [&](std::size_t i) { return read_samples_noting(a.data[i]); }, opts,
       [&](std::size_t i, FitResult* r, const std::string& err) {
         std::string write_error;
         if (r) {

@@ -227,7 +227,7 @@ void register_plot(CLI::App& app) {
     po.incidence_deg = a->angles;
     po.title = fs::path(a->data).filename().string();
     po.validate();
-    const SampleSet data = read_samples(a->data);
+    const SampleSet data = read_samples_noting(a->data);
     if (data.size() == 0) throw Error(a->data + ": no samples to plot");
     BrdfPtr fit;
     if (!a->fit.empty()) fit = make_brdf(read_material(a->fit));
@@ -290,7 +290,7 @@ void register_report(CLI::App& app) {
       in.title = "gonio report: " + data_path.filename().string();
     }
     if (!data_path.empty()) {
-      in.data = read_samples(data_path);
+      in.data = read_samples_noting(data_path);
       in.data_name = data_path.filename().string();
     }
     if (!a->fit.empty()) in.fit = read_material(a->fit);

@@ -68,6 +68,7 @@ nlohmann::json describe(const std::filesystem::path& path) {
     j["precision"] = "as written in the text file";
   }
   const Dataset d = read_dataset(path);
+  print_read_notes(d.notes);
   if (!d.metadata.empty() && !j.contains("metadata")) j["metadata"] = d.metadata;
   auto table_info = [&](const char* kind, const std::vector<Channel>& ch,
                         const std::vector<std::vector<double>>& values, nlohmann::json dims) {
@@ -198,6 +199,7 @@ void register_store_commands(CLI::App& app) {
       throw UsageError("cannot write '" + ext + "' files: OUT must end in " +
                        writable_extensions());
     const Dataset d = read_dataset(conv->in);
+    print_read_notes(d.notes);
     WriteOptions opts;
     opts.precision = conv->precision;
     std::vector<std::string> notes;

@@ -3,7 +3,12 @@
 
 #include <CLI/CLI.hpp>
 #include <cmath>
+#include <filesystem>
+#include <iostream>
 #include <string>
+#include <vector>
+
+#include "gonio/store/io.hpp"
 
 namespace gonio::cli {
 
@@ -35,6 +40,18 @@ inline CLI::Validator whole_number() {
         return {};
       },
       "UINT");
+}
+
+// Prints what a reader changed or left out of a file ("gonio: note: ..."), one line each.
+inline void print_read_notes(const std::vector<std::string>& notes) {
+  for (const auto& n : notes) std::cerr << "gonio: note: " << n << "\n";
+}
+// The samples of a file, with the reader's notes printed.
+inline SampleSet read_samples_noting(const std::filesystem::path& path) {
+  std::vector<std::string> notes;
+  SampleSet samples = read_samples(path, &notes);
+  print_read_notes(notes);
+  return samples;
 }
 
 void register_synth(CLI::App& app);                 // cmd_synth.cpp: synth

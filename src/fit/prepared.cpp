@@ -11,10 +11,6 @@
 #include <new>
 #include <numeric>
 
-#if defined(__linux__)
-#include <sys/mman.h>
-#endif
-
 #include "gonio/core/error.hpp"
 #include "gonio/core/random.hpp"
 #include "parallel.hpp"
@@ -63,21 +59,6 @@ void FitOptions::validate() const {
 }  // namespace gonio
 
 namespace gonio::fit_detail {
-
-void* allocate_large(std::size_t bytes) {
-  constexpr std::size_t kHuge = std::size_t{2} << 20;
-  const std::size_t size = (bytes + kHuge - 1) / kHuge * kHuge;
-  void* p = std::aligned_alloc(kHuge, size);
-  if (!p) throw std::bad_alloc();
-#ifdef MADV_HUGEPAGE
-  madvise(p, size, MADV_HUGEPAGE);  // advice only: without huge pages the memory is the same
-#endif
-  return p;
-}
-
-void free_large(void* p) noexcept {
-  std::free(p);
-}
 
 LossKind parse_loss(const std::string& name) {
   if (const FitLoss* loss = find_fit_loss(name)) return loss->kind;

@@ -13,6 +13,7 @@
 #include <utility>
 #include <vector>
 
+#include "gonio/core/memory.hpp"
 #include "gonio/core/phong.hpp"
 #include "gonio/core/samples.hpp"
 #include "gonio/fit/fit.hpp"
@@ -61,11 +62,10 @@ inline double lobe_of(double ns, double log_cr) {
   return log_cr > kNoLobe ? e : 0.0;
 }
 
-// Memory for large per-sample arrays: blocks of 1 MB and more are aligned to 2 MB and, where the
-// system has transparent huge pages on request, backed by them (each first touch of a page
-// faults into the kernel; on virtual machines that costs microseconds, per 4 KB page).
-void* allocate_large(std::size_t bytes);
-void free_large(void* p) noexcept;
+// Memory for large per-sample arrays: blocks of 1 MB and more come from core's huge-page storage
+// (gonio/core/memory.hpp: aligned to 2 MB and, where the system has transparent huge pages on
+// request, backed by them; each first touch of a 4 KB page faults into the kernel, which on
+// virtual machines costs microseconds).
 inline constexpr std::size_t kLargeBlock = std::size_t{1} << 20;
 
 // std::allocator that leaves value-initialised elements uninitialised: large per-sample arrays
@@ -82,13 +82,13 @@ struct UninitAllocator : std::allocator<T> {
   UninitAllocator(const UninitAllocator<U>&) noexcept {}
   T* allocate(std::size_t n) {
     if (n * sizeof(T) < kLargeBlock) return std::allocator<T>::allocate(n);
-    return static_cast<T*>(allocate_large(n * sizeof(T)));
+    return static_cast<T*>(gonio::detail::huge_page_allocate(n * sizeof(T)));
   }
   void deallocate(T* p, std::size_t n) noexcept {
     if (n * sizeof(T) < kLargeBlock)
       std::allocator<T>::deallocate(p, n);
     else
-      free_large(p);
+      gonio::detail::huge_page_free(p);
   }
   template <class U>
   void construct(U* p) noexcept {

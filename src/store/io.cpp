@@ -84,7 +84,9 @@ bool detect_alta(std::span<const uint8_t> head) {
   return looks_like_alta(head);
 }
 void read_alta_file(const std::filesystem::path& path, Dataset& d) {
-  d.samples = read_alta(path);
+  AltaReadReport report;
+  d.samples = read_alta(path, &report);
+  d.notes = report.notes();
 }
 
 bool is_json(std::span<const uint8_t> head) {
@@ -200,8 +202,10 @@ Dataset read_dataset(const std::filesystem::path& path) {
   return d;
 }
 
-SampleSet read_samples(const std::filesystem::path& path) {
-  return read_dataset(path).to_samples();
+SampleSet read_samples(const std::filesystem::path& path, std::vector<std::string>* notes) {
+  Dataset d = read_dataset(path);
+  if (notes) notes->insert(notes->end(), d.notes.begin(), d.notes.end());
+  return d.to_samples();
 }
 
 namespace {

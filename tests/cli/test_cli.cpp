@@ -350,3 +350,21 @@ TEST_F(Cli, PlanJsonPrintsTheEstimate) {
   EXPECT_EQ(j.value("rig", std::string()), "simulated") << r.out;
   EXPECT_GT(j.value("motion_s", 0.0), 0.0) << r.out;
 }
+
+// Rows an ALTA reader leaves out are never silent: info, convert, fit and plot say how many and
+// which is the first, and keep the rest.
+TEST_F(Cli, AltaRowsBelowTheHorizonAreCountedAndNamed) {
+  write("t.alta",
+        "#DIM 6 1\n#PARAM_IN CARTESIAN\n0 0 1  0 0 1  0.3\n0 0 1  1 0 -0.5  0.1\n"
+        "0 0.6 0.8  0 0 1  0.2\n0 0 1  0.6 0 0.8  0.25\n");
+  const Result info = gonio({"info", "t.alta"});
+  ASSERT_EQ(info.status, 0) << info.err;
+  EXPECT_NE(info.err.find("note: "), std::string::npos) << info.err;
+  EXPECT_NE(info.err.find("1 row of 4 skipped"), std::string::npos) << info.err;
+  EXPECT_NE(info.err.find("t.alta:4"), std::string::npos) << info.err;
+  const Result conv = gonio({"convert", "t.alta", "t.csv"});
+  ASSERT_EQ(conv.status, 0) << conv.err;
+  EXPECT_NE(conv.err.find("t.alta:4"), std::string::npos) << conv.err;
+  const Result fit = gonio({"fit", "t.alta", "-o", "fit.json"});
+  EXPECT_NE(fit.err.find("t.alta:4"), std::string::npos) << fit.err;
+}

@@ -60,7 +60,8 @@ struct WriteOptions {
   std::vector<std::string>* notes = nullptr;
 };
 
-SampleSet read_samples(const std::filesystem::path& path);
+// `notes`, when given, receives the Dataset's notes.
+SampleSet read_samples(const std::filesystem::path& path, std::vector<std::string>* notes = nullptr);
 void write_samples(const std::filesystem::path& path, const SampleSet& samples,
                    const WriteOptions& opts = {});
 
@@ -71,6 +72,9 @@ struct Dataset {
   std::optional<IsotropicTable> isotropic;
   std::optional<AnisotropicTable> anisotropic;
   nlohmann::json metadata = nlohmann::json::object();
+  // What the reader changed or left out, one sentence each (ALTA rows brought onto the horizon or
+  // skipped below it); empty when the file was taken as it is. Callers show these to the user.
+  std::vector<std::string> notes;
 
   // The scattered samples when there are any, else the valid cells of a table.
   SampleSet to_samples() const;
