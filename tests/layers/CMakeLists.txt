@@ -10,4 +10,4 @@ add_test(NAME layers.check_names_each_violation
                  -P ${CMAKE_CURRENT_SOURCE_DIR}/check_layers.cmake)
 set_tests_properties(layers.check_names_each_violation PROPERTIES
   PASS_REGULAR_EXPRESSION
-  "lower.hpp: a public header includes a private dependency.*lower.hpp: layer core may not include fit's header.*upper.cpp: includes another layer's internal header by a relative path.*3 violation")
+  "lower.hpp: a public header includes a private dependency.*lower.hpp: layer core may not include fit's header.*upper.cpp: a library throws or names the command line's UsageError.*upper.cpp: includes another layer's internal header by a relative path.*4 violation")

@@ -1,7 +1,7 @@
 # The layer rule, checked on the sources: every file of a layer includes only gonio headers of
 # its own layer or of the layers it uses (cmake/GonioLayers.cmake), reaches no other layer's
-# internal headers through a relative path, and no public header includes a third-party header
-# its library links PRIVATE. Usage:
+# internal headers through a relative path, throws no UsageError (the CLI's), and no public
+# header includes a third-party header its library links PRIVATE. Usage:
 #   cmake -DTABLE=<layer table written by gonio_write_layer_table> -DROOT=<tree> -P check_layers.cmake
 # Prints every violation with the file and line; fails if there is any.
 if(NOT TABLE OR NOT ROOT)
@@ -49,6 +49,15 @@ foreach(file IN LISTS files)
   layer_of("${rel}" layer)
   math(EXPR checked "${checked} + 1")
   string(REGEX MATCH "^include/" public "${rel}")
+  # Only the command line knows flags and exit codes: libraries throw InvalidOption, never the
+  # CLI's UsageError (core/error.hpp defines it for the CLI).
+  if(NOT rel STREQUAL "include/gonio/core/error.hpp")
+    file(STRINGS "${file}" usage_lines REGEX "UsageError")
+    foreach(line IN LISTS usage_lines)
+      message("${rel}: a library throws or names the command line's UsageError: ${line}")
+      math(EXPR violations "${violations} + 1")
+    endforeach()
+  endif()
   file(STRINGS "${file}" lines REGEX "^[ \t]*#[ \t]*include")
   set(n 0)
   foreach(line IN LISTS lines)
