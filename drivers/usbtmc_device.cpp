@@ -16,6 +16,24 @@ bool is_timeout(const DeviceError& e) {
   return e.kind() == DeviceError::Kind::Timeout;
 }
 
+// Sends one bulk OUT transfer; on a timeout, aborts it with `abort` (whose own failure is not the
+// error worth reporting) and throws a Timeout whose message is `timed_out`.
+template <class Abort>
+void bulk_out_or_abort(UsbTransport& tx, std::uint8_t endpoint, std::span<const std::uint8_t> bytes,
+                       std::chrono::milliseconds timeout, Abort&& abort,
+                       const std::string& timed_out) {
+  try {
+    tx.bulk_write(endpoint, bytes, timeout);
+  } catch (const DeviceError& e) {
+    if (!is_timeout(e)) throw;
+    try {
+      abort();
+    } catch (const DeviceError&) {
+    }
+    throw DeviceError(DeviceError::Kind::Timeout, timed_out);
+  }
+}
+
 }  // namespace
 
 UsbtmcDevice::UsbtmcDevice(std::unique_ptr<UsbTransport> transport, UsbtmcOptions options,
@@ -73,20 +91,10 @@ void UsbtmcDevice::write(std::span<const std::uint8_t> message) {
     const std::uint8_t tag = tags_.next();
     out_buffer_.clear();
     encode_dev_dep_msg_out(tag, message.subspan(offset, n), eom, out_buffer_);
-    try {
-      tx().bulk_write(endpoints_.bulk_out, out_buffer_, options_.timeout);
-    } catch (const DeviceError& e) {
-      if (!is_timeout(e)) throw;
-      try {
-        abort_bulk_out(tag);
-      } catch (const DeviceError&) {
-        // The timeout below is the error worth reporting.
-      }
-      throw DeviceError(DeviceError::Kind::Timeout,
-                        name_ + ": the device did not accept a message within " +
-                            std::to_string(options_.timeout.count()) +
-                            " ms (the transfer was aborted)");
-    }
+    bulk_out_or_abort(
+        tx(), endpoints_.bulk_out, out_buffer_, options_.timeout, [&] { abort_bulk_out(tag); },
+        name_ + ": the device did not accept a message within " +
+            std::to_string(options_.timeout.count()) + " ms (the transfer was aborted)");
     offset += n;
   } while (offset < message.size());
 }
@@ -99,18 +107,10 @@ std::vector<std::uint8_t> UsbtmcDevice::read() {
       const std::uint8_t tag = tags_.next();
       const auto request =
           encode_request_dev_dep_msg_in(tag, options_.read_chunk, options_.term_char);
-      try {
-        tx().bulk_write(endpoints_.bulk_out, request, options_.timeout);
-      } catch (const DeviceError& e) {
-        if (!is_timeout(e)) throw;
-        try {
-          abort_bulk_out(tag);
-        } catch (const DeviceError&) {
-        }
-        throw DeviceError(DeviceError::Kind::Timeout,
-                          name_ + ": the device did not accept a read request within " +
-                              std::to_string(options_.timeout.count()) + " ms");
-      }
+      bulk_out_or_abort(
+          tx(), endpoints_.bulk_out, request, options_.timeout, [&] { abort_bulk_out(tag); },
+          name_ + ": the device did not accept a read request within " +
+              std::to_string(options_.timeout.count()) + " ms");
       const std::size_t before = assembler_.data().size();
       read_transfer(tag, options_.read_chunk);
       // A device that keeps sending empty transfers without EOM would never finish the message.
