@@ -20,6 +20,9 @@
 #include "gonio/core/error.hpp"
 #include "gonio/core/plan.hpp"
 
+using namespace gonio::drivers;
+using namespace gonio::acquisition;
+
 int main(int argc, char** argv) {
   namespace fs = std::filesystem;
   using namespace gonio;

@@ -12,6 +12,9 @@
 #include "gonio/sim/sim_bus.hpp"
 #include "gonio/sim/virtual_clock.hpp"
 
+using namespace gonio::drivers;
+using namespace gonio::sim;
+
 namespace {
 
 using Steady = std::chrono::steady_clock;
@@ -21,7 +24,8 @@ double full_stack_rate(int iterations) {
   auto clock = std::make_shared<gonio::sim::VirtualClock>();
   gonio::sim::SimulatedBus bus(clock);
   bus.add(std::make_shared<gonio::sim::SimAptController>(gonio::sim::SimAptConfig{}, clock));
-  gonio::AptStage stage(bus, gonio::AptStageConfig::for_serial("55000001"), clock);
+  gonio::drivers::AptStage stage(bus, gonio::drivers::AptStageConfig::for_serial("55000001"),
+                                 clock);
   std::int64_t sink = 0;
   for (int i = 0; i < 1000; ++i) sink += stage.raw_status().position;  // warm-up
   const auto t0 = Steady::now();
@@ -32,7 +36,7 @@ double full_stack_rate(int iterations) {
 }
 
 double codec_rate(int iterations) {
-  using namespace gonio::apt;
+  using namespace gonio::drivers::apt;
   FrameSplitter splitter;
   Frame frame;
   std::string error;

@@ -21,6 +21,8 @@
 #include "gonio/core/samples.hpp"
 #include "gonio/fit/fit.hpp"
 
+using namespace gonio::fit;
+
 namespace {
 
 using namespace gonio;

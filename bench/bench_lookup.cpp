@@ -20,6 +20,8 @@
 #include "gonio/store/table.hpp"
 #include "gonio/store/tabulated.hpp"
 
+using namespace gonio::store;
+
 using namespace gonio;
 using namespace gonio::bench;
 

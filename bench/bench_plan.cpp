@@ -30,6 +30,10 @@
 #include "gonio/core/random.hpp"
 #include "gonio/fit/fit.hpp"
 
+using namespace gonio::drivers;
+using namespace gonio::fit;
+using namespace gonio::acquisition;
+
 using namespace gonio;
 
 namespace {

@@ -24,6 +24,8 @@
 #include "gonio/store/store.hpp"
 #include "gonio/store/tabulated.hpp"
 
+using namespace gonio::store;
+
 namespace fs = std::filesystem;
 using namespace gonio;
 using namespace gonio::bench;

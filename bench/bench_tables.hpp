@@ -71,8 +71,8 @@ inline Material two_lobes() {
   };
 }
 
-inline IsotropicTable tabulate(const Material& m, double noise, unsigned seed) {
-  IsotropicTable t = IsotropicTable::make(rgb_channels());
+inline store::IsotropicTable tabulate(const Material& m, double noise, unsigned seed) {
+  store::IsotropicTable t = store::IsotropicTable::make(rgb_channels());
   if (noise > 0) t.sigma.assign(3, std::vector<double>(t.cells(), 0.0));
   std::mt19937_64 rng(seed);
   std::normal_distribution<double> gauss(0.0, 1.0);

@@ -17,6 +17,8 @@
 #include "gonio/sim/sim_bus.hpp"
 #include "gonio/sim/virtual_clock.hpp"
 
+using namespace gonio::drivers;
+
 namespace {
 
 using Clock = std::chrono::steady_clock;

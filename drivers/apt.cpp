@@ -4,7 +4,7 @@
 
 #include "gonio/drivers/apt.hpp"
 
-namespace gonio::apt {
+namespace gonio::drivers::apt {
 
 namespace {
 
@@ -414,4 +414,4 @@ FrameSplitter::Result FrameSplitter::next(Frame& frame, std::string& error) {
   }
 }
 
-}  // namespace gonio::apt
+}  // namespace gonio::drivers::apt

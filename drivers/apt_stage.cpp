@@ -7,7 +7,7 @@
 #include <cstdio>
 #include <limits>
 
-namespace gonio {
+namespace gonio::drivers {
 
 namespace {
 
@@ -464,4 +464,4 @@ void AptStage::set_status_updates(bool on) {
   last_ack_ = clock_->now();
 }
 
-}  // namespace gonio
+}  // namespace gonio::drivers

@@ -3,7 +3,7 @@
 
 #include <thread>
 
-namespace gonio {
+namespace gonio::drivers {
 
 namespace {
 
@@ -25,4 +25,4 @@ std::shared_ptr<Clock> system_clock() {
   return clock;
 }
 
-}  // namespace gonio
+}  // namespace gonio::drivers

@@ -5,7 +5,7 @@
 #include <algorithm>
 #include <cmath>
 
-namespace gonio::ftdi {
+namespace gonio::drivers::ftdi {
 
 BaudSetting baud_setting(int baud) {
   // Divisor in 1/8 steps of the 3 MHz base clock, rounded to nearest; 14 integer bits.
@@ -125,4 +125,4 @@ std::size_t FtdiPort::read_some(std::vector<std::uint8_t>& out, std::chrono::mil
   }
 }
 
-}  // namespace gonio::ftdi
+}  // namespace gonio::drivers::ftdi

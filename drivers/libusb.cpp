@@ -10,7 +10,7 @@
 
 #include "gonio/drivers/usb_catalog.hpp"
 
-namespace gonio {
+namespace gonio::drivers {
 
 std::string udev_hint() {
   return "permission denied: install udev/70-gonio.rules into /etc/udev/rules.d/, run "
@@ -357,4 +357,4 @@ std::unique_ptr<UsbTransport> LibusbBus::open(std::uint16_t vid, std::uint16_t p
                     "USB device " + wanted.describe() + " not found (is it plugged in?)");
 }
 
-}  // namespace gonio
+}  // namespace gonio::drivers

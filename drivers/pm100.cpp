@@ -5,7 +5,7 @@
 #include <algorithm>
 #include <cmath>
 
-namespace gonio::pm100 {
+namespace gonio::drivers::pm100 {
 
 bool is_supported(const UsbIdentity& id) {
   if (id.vid != kVendorId) return false;
@@ -27,9 +27,9 @@ std::string model_name(std::uint16_t pid) {
   }
 }
 
-}  // namespace gonio::pm100
+}  // namespace gonio::drivers::pm100
 
-namespace gonio {
+namespace gonio::drivers {
 
 using namespace pm100;
 
@@ -212,4 +212,4 @@ void Pm100Radiometer::reopen() {
   std::fill(configured_for_read_.begin(), configured_for_read_.end(), false);
 }
 
-}  // namespace gonio
+}  // namespace gonio::drivers

@@ -6,7 +6,7 @@
 #include <cmath>
 #include <cstdio>
 
-namespace gonio::scpi {
+namespace gonio::drivers::scpi {
 namespace {
 
 [[noreturn]] void protocol_error(std::string_view device, const std::string& what) {
@@ -143,9 +143,9 @@ std::string format_number(double value) {
   return std::string(buf, ptr);
 }
 
-}  // namespace gonio::scpi
+}  // namespace gonio::drivers::scpi
 
-namespace gonio {
+namespace gonio::drivers {
 
 void ScpiClient::write(std::string_view command) {
   if (!command.empty() && command.back() == '\n') {
@@ -202,4 +202,4 @@ void ScpiClient::check_errors(std::string_view after) {
   throw DeviceError(DeviceError::Kind::Protocol, text);
 }
 
-}  // namespace gonio
+}  // namespace gonio::drivers

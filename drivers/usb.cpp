@@ -3,7 +3,7 @@
 
 #include <cstdio>
 
-namespace gonio {
+namespace gonio::drivers {
 
 std::string UsbIdentity::describe() const {
   char ids[16];
@@ -13,4 +13,4 @@ std::string UsbIdentity::describe() const {
   return text;
 }
 
-}  // namespace gonio
+}  // namespace gonio::drivers

@@ -4,7 +4,7 @@
 #include <array>
 #include <cctype>
 
-namespace gonio {
+namespace gonio::drivers {
 
 namespace {
 
@@ -56,4 +56,4 @@ std::string apt_product_from_serial(std::string_view serial) {
   return {};
 }
 
-}  // namespace gonio
+}  // namespace gonio::drivers

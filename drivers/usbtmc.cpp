@@ -6,7 +6,7 @@
 
 #include "gonio/drivers/usbtmc.hpp"
 
-namespace gonio::usbtmc {
+namespace gonio::drivers::usbtmc {
 namespace {
 
 [[noreturn]] void protocol_error(std::string_view device, const std::string& what) {
@@ -222,4 +222,4 @@ std::string device_label(const UsbIdentity& id, std::string_view kind) {
   return s;
 }
 
-}  // namespace gonio::usbtmc
+}  // namespace gonio::drivers::usbtmc

@@ -6,7 +6,7 @@
 
 #include "gonio/drivers/usbtmc_device.hpp"
 
-namespace gonio {
+namespace gonio::drivers {
 
 using namespace usbtmc;
 
@@ -265,4 +265,4 @@ Capabilities UsbtmcDevice::capabilities() {
   return parse_capabilities(std::span(reply.data(), n), name_);
 }
 
-}  // namespace gonio
+}  // namespace gonio::drivers

@@ -12,10 +12,12 @@
 #include "gonio/sim/apt_controller.hpp"
 #include "gonio/sim/virtual_clock.hpp"
 
+using namespace gonio::drivers;
+
 namespace {
 
-void decode_payloads(const gonio::apt::Frame& f) {
-  using namespace gonio::apt;
+void decode_payloads(const gonio::drivers::apt::Frame& f) {
+  using namespace gonio::drivers::apt;
   const auto p = f.payload();
   try {
     switch (f.id) {

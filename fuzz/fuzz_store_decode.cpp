@@ -7,6 +7,8 @@
 #include "gonio/core/error.hpp"
 #include "gonio/store/codec.hpp"
 
+using namespace gonio::store;
+
 extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   if (size < 1) return 0;
   const std::span<const uint8_t> payload(data + 1, size - 1);

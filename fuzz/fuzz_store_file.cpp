@@ -7,6 +7,8 @@
 #include "gonio/core/error.hpp"
 #include "gonio/store/store.hpp"
 
+using namespace gonio::store;
+
 extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   try {
     (void)gonio::parse_store(std::span<const uint8_t>(data, size), "fuzz");

@@ -19,6 +19,9 @@
 #include "gonio/sim/pm100_device.hpp"
 #include "gonio/sim/virtual_clock.hpp"
 
+using namespace gonio::drivers;
+using namespace gonio::sim;
+
 namespace {
 
 using Bytes = std::vector<std::uint8_t>;
@@ -89,8 +92,8 @@ void fuzz_reply(const std::uint8_t* data, std::size_t size) {
                                   static_cast<std::uint32_t>(data[2]) << 8 |
                                   static_cast<std::uint32_t>(data[3]) << 16;
   const std::span<const std::uint8_t> transfer(data + 4, size - 4);
-  gonio::usbtmc::ReplyHeader h;
-  const auto payload = gonio::usbtmc::decode_reply(transfer, tag, requested, "fuzz", &h);
+  gonio::drivers::usbtmc::ReplyHeader h;
+  const auto payload = gonio::drivers::usbtmc::decode_reply(transfer, tag, requested, "fuzz", &h);
   // The returned span must lie inside the input.
   if (payload.size() > transfer.size() || payload.data() < transfer.data() ||
       payload.data() + payload.size() > transfer.data() + transfer.size())
@@ -112,16 +115,17 @@ void fuzz_device_read(const std::uint8_t* data, std::size_t size) {
 
 void fuzz_scpi(const std::uint8_t* data, std::size_t size) {
   const std::string_view text(reinterpret_cast<const char*>(data), size);
-  if (const auto v = gonio::scpi::try_parse_number(text); v && !std::isfinite(*v)) __builtin_trap();
+  if (const auto v = gonio::drivers::scpi::try_parse_number(text); v && !std::isfinite(*v))
+    __builtin_trap();
   try {
-    gonio::scpi::parse_idn(text, "fuzz");
+    gonio::drivers::scpi::parse_idn(text, "fuzz");
   } catch (const gonio::Error&) {
   }
   try {
-    gonio::scpi::parse_error(text, "fuzz");
+    gonio::drivers::scpi::parse_error(text, "fuzz");
   } catch (const gonio::Error&) {
   }
-  gonio::scpi::parse_number(text, "fuzz");
+  gonio::drivers::scpi::parse_number(text, "fuzz");
 }
 
 void fuzz_simulated_meter(const std::uint8_t* data, std::size_t size) {

@@ -10,9 +10,12 @@
 
 namespace gonio::sim {
 
+namespace apt = drivers::apt;
+namespace ftdi = drivers::ftdi;
+
 namespace {
 
-double seconds(Clock::Duration d) {
+double seconds(drivers::Clock::Duration d) {
   return std::chrono::duration<double>(d).count();
 }
 
@@ -29,10 +32,10 @@ bool contains(const std::vector<std::uint64_t>& v, std::uint64_t k) {
 
 }  // namespace
 
-SimAptController::SimAptController(SimAptConfig config, std::shared_ptr<Clock> clock)
+SimAptController::SimAptController(SimAptConfig config, std::shared_ptr<drivers::Clock> clock)
     : config_(std::move(config)),
-      clock_(clock ? std::move(clock) : system_clock()),
-      units_(stage_units(config_.stage_model)),
+      clock_(clock ? std::move(clock) : drivers::system_clock()),
+      units_(drivers::stage_units(config_.stage_model)),
       counts_per_degree_(config_.counts_per_degree > 0 ? config_.counts_per_degree
                                                        : units_.counts_per_degree) {
   motor_ = config_.initial_deg * counts_per_degree_;
@@ -49,8 +52,8 @@ SimAptController::SimAptController(SimAptConfig config, std::shared_ptr<Clock> c
   home_.offset = 0;
 }
 
-UsbIdentity SimAptController::identity() const {
-  UsbIdentity id;
+drivers::UsbIdentity SimAptController::identity() const {
+  drivers::UsbIdentity id;
   id.vid = ftdi::kVid;
   id.pid = ftdi::kAptPid;
   id.bcd_device = config_.bcd_device;
@@ -62,8 +65,8 @@ UsbIdentity SimAptController::identity() const {
   return id;
 }
 
-UsbEndpoints SimAptController::endpoints() const {
-  return UsbEndpoints{0x02, 0x81, 0, config_.max_packet};
+drivers::UsbEndpoints SimAptController::endpoints() const {
+  return drivers::UsbEndpoints{0x02, 0x81, 0, config_.max_packet};
 }
 
 void SimAptController::count_transfer() {
@@ -78,8 +81,8 @@ void SimAptController::count_transfer() {
     latency_ = 16;
     tx_.clear();
     rx_.clear();
-    throw DeviceError(DeviceError::Kind::Disconnected,
-                      "simulated APT controller " + config_.serial + " unplugged");
+    throw drivers::DeviceError(drivers::DeviceError::Kind::Disconnected,
+                               "simulated APT controller " + config_.serial + " unplugged");
   }
 }
 
@@ -176,16 +179,16 @@ std::optional<std::vector<std::uint8_t>> SimAptController::bulk_in(std::uint8_t 
   return out;
 }
 
-std::optional<Clock::Duration> SimAptController::next_data_time() {
+std::optional<drivers::Clock::Duration> SimAptController::next_data_time() {
   std::lock_guard lock(mutex_);
   const auto now = clock_->now();
   advance(now);
   if (!tx_.empty()) return now;
   if (config_.faults.silent) return std::nullopt;
-  Clock::Duration next = Clock::Duration::max();
+  drivers::Clock::Duration next = drivers::Clock::Duration::max();
   // A microsecond early, so that rounding never skips the poll that would see the data.
   auto at = [](double s) {
-    return std::chrono::floor<Clock::Duration>(std::chrono::duration<double>(s)) -
+    return std::chrono::floor<drivers::Clock::Duration>(std::chrono::duration<double>(s)) -
            std::chrono::microseconds(1);
   };
   if (motion_ != Motion::Idle && !config_.faults.stalled) {
@@ -293,7 +296,7 @@ void SimAptController::finish_motion(std::uint16_t id) {
   send(apt::data_frame(id, apt::encode_status_update(status), apt::kHost, apt::kUsbUnit));
 }
 
-void SimAptController::advance(Clock::Duration now) {
+void SimAptController::advance(drivers::Clock::Duration now) {
   const double now_s = seconds(now);
   if (motion_ != Motion::Idle && !config_.faults.stalled) {
     const double t = now_s - move_start_s_;
@@ -385,7 +388,7 @@ apt::Status SimAptController::current_status() const {
 }
 
 void SimAptController::handle(const apt::Frame& f) {
-  using namespace apt;
+  using namespace drivers::apt;
   const auto now_s = seconds(clock_->now());
   auto header_reply = [&](std::uint16_t id, std::uint8_t p1, std::uint8_t p2) {
     send(header_frame(id, p1, p2, kHost, kUsbUnit));

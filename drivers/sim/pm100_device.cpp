@@ -8,10 +8,10 @@
 
 namespace gonio::sim {
 
-using namespace usbtmc;
+using namespace drivers::usbtmc;
 
 SimulatedPm100::SimulatedPm100(Pm100SimConfig config, std::shared_ptr<OpticalBench> bench,
-                               std::shared_ptr<Clock> clock)
+                               std::shared_ptr<drivers::Clock> clock)
     : config_(std::move(config)),
       bench_(std::move(bench)),
       physics_(config_, bench_, clock),
@@ -41,10 +41,10 @@ void SimulatedPm100::reset_transfers() {
   in_offset_ = 0;
 }
 
-UsbIdentity SimulatedPm100::identity() const {
+drivers::UsbIdentity SimulatedPm100::identity() const {
   return config_.identity;
 }
-UsbEndpoints SimulatedPm100::endpoints() const {
+drivers::UsbEndpoints SimulatedPm100::endpoints() const {
   return config_.endpoints;
 }
 
@@ -95,12 +95,15 @@ double SimulatedPm100::expected_reading(int channel) const {
 }
 
 void SimulatedPm100::count_transfer() {
-  if (disconnected_) throw DeviceError(DeviceError::Kind::Disconnected, name_ + " is disconnected");
+  if (disconnected_)
+    throw drivers::DeviceError(drivers::DeviceError::Kind::Disconnected,
+                               name_ + " is disconnected");
   ++stats_.transfers;
   if (config_.faults.disconnect_at_transfer != 0 &&
       stats_.transfers == config_.faults.disconnect_at_transfer) {
     disconnected_ = true;
-    throw DeviceError(DeviceError::Kind::Disconnected, name_ + " was disconnected");
+    throw drivers::DeviceError(drivers::DeviceError::Kind::Disconnected,
+                               name_ + " was disconnected");
   }
 }
 
@@ -110,12 +113,12 @@ void SimulatedPm100::bulk_out(std::uint8_t endpoint, std::span<const std::uint8_
   std::lock_guard lock(mutex_);
   count_transfer();
   if (endpoint != config_.endpoints.bulk_out)
-    throw DeviceError(DeviceError::Kind::Protocol,
-                      name_ + ": no bulk OUT endpoint " + std::to_string(endpoint));
+    throw drivers::DeviceError(drivers::DeviceError::Kind::Protocol,
+                               name_ + ": no bulk OUT endpoint " + std::to_string(endpoint));
   BulkOutHeader h;
   try {
     h = decode_bulk_out_header(data, name_);
-  } catch (const DeviceError&) {
+  } catch (const drivers::DeviceError&) {
     // A real meter stalls the endpoint; the host sees the transfer fail.
     ++stats_.malformed;
     throw;
@@ -164,10 +167,12 @@ void SimulatedPm100::bulk_out(std::uint8_t endpoint, std::span<const std::uint8_
 std::optional<std::vector<std::uint8_t>> SimulatedPm100::bulk_in(std::uint8_t endpoint,
                                                                  std::size_t max_length) {
   std::lock_guard lock(mutex_);
-  if (disconnected_) throw DeviceError(DeviceError::Kind::Disconnected, name_ + " is disconnected");
+  if (disconnected_)
+    throw drivers::DeviceError(drivers::DeviceError::Kind::Disconnected,
+                               name_ + " is disconnected");
   if (endpoint != config_.endpoints.bulk_in)
-    throw DeviceError(DeviceError::Kind::Protocol,
-                      name_ + ": no bulk IN endpoint " + std::to_string(endpoint));
+    throw drivers::DeviceError(drivers::DeviceError::Kind::Protocol,
+                               name_ + ": no bulk IN endpoint " + std::to_string(endpoint));
   if (in_offset_ >= in_transfer_.size()) {
     in_transfer_.clear();
     in_offset_ = 0;

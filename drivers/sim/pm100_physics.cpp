@@ -16,10 +16,10 @@ constexpr std::uint64_t kNoiseStream = stream_id("pm100sim.noise");
 
 }  // namespace
 
-UsbIdentity Pm100SimConfig::default_identity() {
-  UsbIdentity id;
-  id.vid = pm100::kVendorId;
-  id.pid = pm100::kPidPm100Usb;
+drivers::UsbIdentity Pm100SimConfig::default_identity() {
+  drivers::UsbIdentity id;
+  id.vid = drivers::pm100::kVendorId;
+  id.pid = drivers::pm100::kPidPm100Usb;
   id.bcd_device = 0x0100;
   id.serial = "P0000001";
   id.manufacturer = "Thorlabs";
@@ -32,7 +32,7 @@ UsbIdentity Pm100SimConfig::default_identity() {
 }
 
 Pm100Physics::Pm100Physics(const Pm100SimConfig& config, std::shared_ptr<OpticalBench> bench,
-                           std::shared_ptr<Clock> clock)
+                           std::shared_ptr<drivers::Clock> clock)
     : config_(config), bench_(std::move(bench)), clock_(std::move(clock)) {
   reset();
 }

@@ -94,7 +94,7 @@ std::string upper(std::string_view s) {
 }
 
 std::string_view trim_view(std::string_view s) {
-  return scpi::trim(s);
+  return drivers::scpi::trim(s);
 }
 
 enum class Op {
@@ -306,7 +306,7 @@ void Pm100Scpi::execute(std::string_view command) {
       push_error(kMissingParameter, "Missing parameter");
       return std::nullopt;
     }
-    const auto v = scpi::try_parse_number(argument);
+    const auto v = drivers::scpi::try_parse_number(argument);
     if (!v) push_error(kDataTypeError, "Data type error");
     return v;
   };
@@ -329,7 +329,8 @@ void Pm100Scpi::execute(std::string_view command) {
       break;
     case Op::MeasCurr: {
       const double p = physics_.measure(c);
-      answer_number(std::fabs(p) >= pm100::kOverRange ? p : p * config_.responsivity_a_per_w);
+      answer_number(std::fabs(p) >= drivers::pm100::kOverRange ? p
+                                                               : p * config_.responsivity_a_per_w);
       break;
     }
     case Op::ConfPow:

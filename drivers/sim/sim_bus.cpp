@@ -8,9 +8,9 @@
 namespace gonio::sim {
 
 struct SimulatedBus::Slot {
-  std::shared_ptr<UsbDeviceModel> model;
-  UsbIdentity identity;
-  UsbEndpoints endpoints;
+  std::shared_ptr<drivers::UsbDeviceModel> model;
+  drivers::UsbIdentity identity;
+  drivers::UsbEndpoints endpoints;
   std::mutex mutex;
   bool plugged = true;
   std::uint64_t generation = 0;  // bumped on every disconnect: older transports are stale
@@ -21,9 +21,9 @@ namespace {
 
 using Slot = SimulatedBus::Slot;
 
-class SimulatedTransport final : public UsbTransport {
+class SimulatedTransport final : public drivers::UsbTransport {
  public:
-  SimulatedTransport(std::shared_ptr<Slot> slot, std::shared_ptr<Clock> clock)
+  SimulatedTransport(std::shared_ptr<Slot> slot, std::shared_ptr<drivers::Clock> clock)
       : slot_(std::move(slot)), clock_(std::move(clock)), generation_(slot_->generation) {}
 
   ~SimulatedTransport() override {
@@ -31,8 +31,8 @@ class SimulatedTransport final : public UsbTransport {
     if (slot_->generation == generation_) slot_->claimed = false;
   }
 
-  const UsbIdentity& identity() const override { return slot_->identity; }
-  UsbEndpoints endpoints() const override { return slot_->endpoints; }
+  const drivers::UsbIdentity& identity() const override { return slot_->identity; }
+  drivers::UsbEndpoints endpoints() const override { return slot_->endpoints; }
 
   std::size_t control(std::uint8_t request_type, std::uint8_t request, std::uint16_t value,
                       std::uint16_t index, std::span<std::uint8_t> data,
@@ -42,9 +42,9 @@ class SimulatedTransport final : public UsbTransport {
     std::optional<std::size_t> n;
     guarded([&] { n = slot_->model->control(request_type, request, value, index, data); });
     if (!n)
-      throw DeviceError(DeviceError::Kind::Protocol, "USB device " + slot_->identity.describe() +
-                                                         " stalled control request " +
-                                                         std::to_string(request));
+      throw drivers::DeviceError(drivers::DeviceError::Kind::Protocol,
+                                 "USB device " + slot_->identity.describe() +
+                                     " stalled control request " + std::to_string(request));
     return std::min(*n, data.size());
   }
 
@@ -70,11 +70,11 @@ class SimulatedTransport final : public UsbTransport {
       if (accepted == 0) {
         const std::string what = "USB device " + slot_->identity.describe() +
                                  " took no data within " + std::to_string(timeout.count()) + " ms";
-        if (sent == 0) throw DeviceError(DeviceError::Kind::Timeout, what);
-        throw PartialWriteError(DeviceError::Kind::Timeout,
-                                what + " after " + std::to_string(sent) + " of " +
-                                    std::to_string(data.size()) + " bytes were sent",
-                                sent, data.size());
+        if (sent == 0) throw drivers::DeviceError(drivers::DeviceError::Kind::Timeout, what);
+        throw drivers::PartialWriteError(drivers::DeviceError::Kind::Timeout,
+                                         what + " after " + std::to_string(sent) + " of " +
+                                             std::to_string(data.size()) + " bytes were sent",
+                                         sent, data.size());
       }
     } while (true);
   }
@@ -89,15 +89,17 @@ class SimulatedTransport final : public UsbTransport {
     }
     if (!reply) {
       clock_->sleep_for(timeout);
-      throw DeviceError(DeviceError::Kind::Timeout, "USB device " + slot_->identity.describe() +
-                                                        " sent nothing within " +
-                                                        std::to_string(timeout.count()) + " ms");
+      throw drivers::DeviceError(drivers::DeviceError::Kind::Timeout,
+                                 "USB device " + slot_->identity.describe() +
+                                     " sent nothing within " + std::to_string(timeout.count()) +
+                                     " ms");
     }
     // A model may not overrun the host's buffer (libusb reports an overflow then).
     if (reply->size() > buffer.size())
-      throw DeviceError(DeviceError::Kind::Protocol, "USB device " + slot_->identity.describe() +
-                                                         " sent more than the requested " +
-                                                         std::to_string(buffer.size()) + " bytes");
+      throw drivers::DeviceError(drivers::DeviceError::Kind::Protocol,
+                                 "USB device " + slot_->identity.describe() +
+                                     " sent more than the requested " +
+                                     std::to_string(buffer.size()) + " bytes");
     if (!reply->empty()) std::memcpy(buffer.data(), reply->data(), reply->size());
     return reply->size();
   }
@@ -107,7 +109,7 @@ class SimulatedTransport final : public UsbTransport {
     check_connected();
   }
 
-  std::optional<Clock::Duration> next_data_time() override {
+  std::optional<drivers::Clock::Duration> next_data_time() override {
     std::lock_guard lock(slot_->mutex);
     if (!slot_->plugged || slot_->generation != generation_) return std::nullopt;
     return slot_->model->next_data_time();
@@ -116,8 +118,8 @@ class SimulatedTransport final : public UsbTransport {
  private:
   void check_connected() const {
     if (!slot_->plugged || slot_->generation != generation_)
-      throw DeviceError(DeviceError::Kind::Disconnected,
-                        "USB device " + slot_->identity.describe() + " was disconnected");
+      throw drivers::DeviceError(drivers::DeviceError::Kind::Disconnected,
+                                 "USB device " + slot_->identity.describe() + " was disconnected");
   }
 
   // Runs one model call; a Disconnected thrown by the model makes every open transport stale
@@ -126,30 +128,30 @@ class SimulatedTransport final : public UsbTransport {
   void guarded(F&& f) {
     try {
       f();
-    } catch (const DeviceError& e) {
-      if (e.kind() != DeviceError::Kind::Disconnected) throw;
+    } catch (const drivers::DeviceError& e) {
+      if (e.kind() != drivers::DeviceError::Kind::Disconnected) throw;
       ++slot_->generation;
       slot_->claimed = false;
-      throw DeviceError(
-          DeviceError::Kind::Disconnected,
+      throw drivers::DeviceError(
+          drivers::DeviceError::Kind::Disconnected,
           "USB device " + slot_->identity.describe() + " was disconnected (" + e.what() + ")");
     }
   }
 
   std::shared_ptr<Slot> slot_;
-  std::shared_ptr<Clock> clock_;
+  std::shared_ptr<drivers::Clock> clock_;
   std::uint64_t generation_;
 };
 
 }  // namespace
 
-SimulatedBus::SimulatedBus(std::shared_ptr<Clock> clock) : clock_(std::move(clock)) {
-  if (!clock_) clock_ = system_clock();
+SimulatedBus::SimulatedBus(std::shared_ptr<drivers::Clock> clock) : clock_(std::move(clock)) {
+  if (!clock_) clock_ = drivers::system_clock();
 }
 
 SimulatedBus::~SimulatedBus() = default;
 
-void SimulatedBus::add(std::shared_ptr<UsbDeviceModel> model) {
+void SimulatedBus::add(std::shared_ptr<drivers::UsbDeviceModel> model) {
   auto slot = std::make_shared<Slot>();
   slot->identity = model->identity();
   slot->endpoints = model->endpoints();
@@ -162,8 +164,8 @@ std::shared_ptr<SimulatedBus::Slot> SimulatedBus::find(const std::string& serial
   std::lock_guard lock(mutex_);
   for (auto& s : slots_)
     if (s->identity.serial == serial) return s;
-  throw DeviceError(DeviceError::Kind::NotFound,
-                    "no simulated USB device with serial " + serial + " on the bus");
+  throw drivers::DeviceError(drivers::DeviceError::Kind::NotFound,
+                             "no simulated USB device with serial " + serial + " on the bus");
 }
 
 void SimulatedBus::unplug(const std::string& serial) {
@@ -180,9 +182,9 @@ void SimulatedBus::replug(const std::string& serial) {
   slot->plugged = true;
 }
 
-std::vector<UsbIdentity> SimulatedBus::list() {
+std::vector<drivers::UsbIdentity> SimulatedBus::list() {
   std::lock_guard lock(mutex_);
-  std::vector<UsbIdentity> out;
+  std::vector<drivers::UsbIdentity> out;
   for (auto& s : slots_) {
     std::lock_guard slot_lock(s->mutex);
     if (s->plugged) out.push_back(s->identity);
@@ -190,8 +192,8 @@ std::vector<UsbIdentity> SimulatedBus::list() {
   return out;
 }
 
-std::unique_ptr<UsbTransport> SimulatedBus::open(std::uint16_t vid, std::uint16_t pid,
-                                                 const std::string& serial) {
+std::unique_ptr<drivers::UsbTransport> SimulatedBus::open(std::uint16_t vid, std::uint16_t pid,
+                                                          const std::string& serial) {
   std::vector<std::shared_ptr<Slot>> slots;
   {
     std::lock_guard lock(mutex_);
@@ -202,17 +204,17 @@ std::unique_ptr<UsbTransport> SimulatedBus::open(std::uint16_t vid, std::uint16_
     if (!s->plugged || s->identity.vid != vid || s->identity.pid != pid) continue;
     if (!serial.empty() && s->identity.serial != serial) continue;
     if (s->claimed)
-      throw DeviceError(DeviceError::Kind::Busy,
-                        "USB device " + s->identity.describe() + " is already open");
+      throw drivers::DeviceError(drivers::DeviceError::Kind::Busy,
+                                 "USB device " + s->identity.describe() + " is already open");
     s->claimed = true;
     return std::make_unique<SimulatedTransport>(s, clock_);
   }
-  UsbIdentity wanted;
+  drivers::UsbIdentity wanted;
   wanted.vid = vid;
   wanted.pid = pid;
   wanted.serial = serial;
-  throw DeviceError(DeviceError::Kind::NotFound,
-                    "USB device " + wanted.describe() + " not found on the simulated bus");
+  throw drivers::DeviceError(drivers::DeviceError::Kind::NotFound,
+                             "USB device " + wanted.describe() + " not found on the simulated bus");
 }
 
 }  // namespace gonio::sim

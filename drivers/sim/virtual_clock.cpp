@@ -5,7 +5,7 @@ namespace gonio::sim {
 
 VirtualClock::VirtualClock(Duration start) : ns_(start.count()) {}
 
-Clock::Duration VirtualClock::now() const {
+drivers::Clock::Duration VirtualClock::now() const {
   return Duration(ns_.load(std::memory_order_acquire));
 }
 

@@ -15,7 +15,7 @@
 #include "gonio/core/error.hpp"
 #include "gonio/core/random.hpp"
 
-namespace gonio {
+namespace gonio::acquisition {
 
 namespace {
 
@@ -110,7 +110,7 @@ MatrixXd to_matrix(const std::vector<std::vector<double>>& v) {
 
 // Covariance of a fit: stddev_i stddev_j correlation_ij; undetermined parameters (infinite or
 // missing stddev) get a broad but finite variance.
-MatrixXd fit_covariance(const FitResult& fit) {
+MatrixXd fit_covariance(const fit::FitResult& fit) {
   const std::vector<double> p = fit.model.to_vector();
   const auto n = static_cast<Eigen::Index>(p.size());
   MatrixXd cov = MatrixXd::Zero(n, n);
@@ -361,13 +361,13 @@ std::vector<DirectionPair> AdaptivePlanner::next_batch(const SampleSet& measured
     batch = coarse_pass();
   } else {
     const std::size_t count = std::min(options_.batch, options_.budget - proposed_);
-    FitOptions fo;
+    fit::FitOptions fo;
     fo.variant = options_.variant;
     fo.max_theta_deg = 90;
     fo.threads = 1;
     fo.print_warnings = false;
     if (last_fit_) fo.initial = last_fit_->model;
-    std::optional<FitResult> fit;
+    std::optional<fit::FitResult> fit;
     try {
       if (measured.size() >= 8) fit = fit_phong(measured, fo);
     } catch (const Error&) {
@@ -462,4 +462,4 @@ SampleSet run_adaptive(AdaptivePlanner& planner,
   return all;
 }
 
-}  // namespace gonio
+}  // namespace gonio::acquisition

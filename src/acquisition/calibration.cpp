@@ -12,7 +12,7 @@
 #include "gonio/core/geometry.hpp"
 #include "gonio/core/json_file.hpp"
 
-namespace gonio {
+namespace gonio::acquisition {
 
 double aperture_solid_angle(double radius, double distance) {
   if (!(radius > 0) || !(distance > 0) || !std::isfinite(radius) || !std::isfinite(distance))
@@ -146,8 +146,8 @@ void CalibrationOptions::validate() const {
     throw InvalidOption("shot_w", "must not be negative, got " + number_text(*shot_w));
 }
 
-Calibration measure_calibration(Radiometer& meter, int channel_count, CalibrationFixture& fixture,
-                                const CalibrationOptions& opts) {
+Calibration measure_calibration(drivers::Radiometer& meter, int channel_count,
+                                CalibrationFixture& fixture, const CalibrationOptions& opts) {
   opts.validate();
   if (channel_count < 1) throw Error("calibration needs at least one meter channel");
   // Checked before every reading: a reading takes tens of milliseconds on hardware, the whole
@@ -219,8 +219,8 @@ Calibration measure_calibration(Radiometer& meter, int channel_count, Calibratio
       meter.set_range(c, it->range_w);
       try {
         (void)reading(c);
-      } catch (const DeviceError& e) {
-        if (e.kind() != DeviceError::Kind::OverRange) throw;
+      } catch (const drivers::DeviceError& e) {
+        if (e.kind() != drivers::DeviceError::Kind::OverRange) throw;
         break;
       }
       range = meter.range(c);
@@ -355,4 +355,4 @@ Calibration read_calibration(const std::filesystem::path& path) {
   return calibration_from_json(read_json_file(path, "calibration"), path.string());
 }
 
-}  // namespace gonio
+}  // namespace gonio::acquisition

@@ -9,7 +9,7 @@
 #include "gonio/acquisition/rig.hpp"
 #include "gonio/core/error.hpp"
 
-namespace gonio {
+namespace gonio::acquisition {
 
 namespace {
 
@@ -222,4 +222,4 @@ SimFaults parse_sim_faults(const std::string& text) {
   return f;
 }
 
-}  // namespace gonio
+}  // namespace gonio::acquisition

@@ -5,7 +5,7 @@
 #include <cmath>
 #include <cstdio>
 
-namespace gonio {
+namespace gonio::acquisition {
 
 double axis_move_time(const AxisConfig& axis, double distance_deg) {
   const double d = std::abs(distance_deg);
@@ -105,4 +105,4 @@ std::string format_estimate(const TimeEstimate& e, const Rig& rig) {
   return out;
 }
 
-}  // namespace gonio
+}  // namespace gonio::acquisition

@@ -3,7 +3,7 @@
 
 #include <algorithm>
 
-namespace gonio {
+namespace gonio::acquisition {
 
 using json = nlohmann::json;
 
@@ -11,8 +11,9 @@ json FaultPolicy::sample_json() const {
   return sample == kCalibrationSample ? json("calibration") : json(sample);
 }
 
-void FaultPolicy::handle(const std::string& device, const std::string& what, const DeviceError& e,
-                         int& timeouts, const std::function<void()>& reopen) {
+void FaultPolicy::handle(const std::string& device, const std::string& what,
+                         const drivers::DeviceError& e, int& timeouts,
+                         const std::function<void()>& reopen) {
   ++counters_.faults;
   const json where = {{"device", device},
                       {"operation", what},
@@ -21,13 +22,15 @@ void FaultPolicy::handle(const std::string& device, const std::string& what, con
   // A timeout or a malformed reply (corrupted or truncated frame; the drivers resynchronise their
   // framing before reporting it) is retried: every operation the session repeats is idempotent
   // (absolute moves, settings, readings).
-  if (e.kind() == DeviceError::Kind::Timeout || e.kind() == DeviceError::Kind::Protocol) {
+  if (e.kind() == drivers::DeviceError::Kind::Timeout ||
+      e.kind() == drivers::DeviceError::Kind::Protocol) {
     if (++timeouts > opts_.max_retries) {
       log_.write("fault", e.what(), where);
-      throw SessionStop{
-          device + ": " + what +
-          (e.kind() == DeviceError::Kind::Timeout ? " timed out " : " got a malformed reply ") +
-          std::to_string(timeouts) + " times in a row (" + e.what() + ")"};
+      throw SessionStop{device + ": " + what +
+                        (e.kind() == drivers::DeviceError::Kind::Timeout
+                             ? " timed out "
+                             : " got a malformed reply ") +
+                        std::to_string(timeouts) + " times in a row (" + e.what() + ")"};
     }
     const auto backoff = opts_.first_backoff * (1 << (timeouts - 1));
     log_.write("fault",
@@ -38,16 +41,18 @@ void FaultPolicy::handle(const std::string& device, const std::string& what, con
     clock_.sleep_for(backoff);
     return;
   }
-  if (e.kind() == DeviceError::Kind::Disconnected) {
+  if (e.kind() == drivers::DeviceError::Kind::Disconnected) {
     log_.write("fault", std::string(e.what()) + "; reopening by serial", where);
     reopen_with_backoff(device, reopen);
     return;
   }
   log_.write("fault", e.what(), where);
-  if (e.kind() == DeviceError::Kind::Limit || e.kind() == DeviceError::Kind::Stalled)
-    throw SessionStop{device + ": " +
-                      (e.kind() == DeviceError::Kind::Limit ? "limit switch hit" : "stalled") +
-                      " during " + what + " (" + e.what() + ")"};
+  if (e.kind() == drivers::DeviceError::Kind::Limit ||
+      e.kind() == drivers::DeviceError::Kind::Stalled)
+    throw SessionStop{
+        device + ": " +
+        (e.kind() == drivers::DeviceError::Kind::Limit ? "limit switch hit" : "stalled") +
+        " during " + what + " (" + e.what() + ")"};
   throw SessionStop{device + ": " + what + " failed (" + e.what() + ")"};
 }
 
@@ -63,7 +68,7 @@ void FaultPolicy::reopen_with_backoff(const std::string& device,
       log_.write("reopen", device + " reopened after " + std::to_string(attempt) + " attempt(s)",
                  {{"device", device}});
       return;
-    } catch (const DeviceError& e) {
+    } catch (const drivers::DeviceError& e) {
       ++counters_.faults;
       log_.write("fault", std::string("reopen failed: ") + e.what(),
                  {{"device", device}, {"kind", kind_name(e.kind())}});
@@ -73,4 +78,4 @@ void FaultPolicy::reopen_with_backoff(const std::string& device,
   }
 }
 
-}  // namespace gonio
+}  // namespace gonio::acquisition

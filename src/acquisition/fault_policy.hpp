@@ -15,7 +15,7 @@
 #include "gonio/drivers/devices.hpp"
 #include "session_folder.hpp"
 
-namespace gonio {
+namespace gonio::acquisition {
 
 // Ends a session: the message names the axis or device; the session then stops all axes.
 struct SessionStop {
@@ -29,7 +29,8 @@ struct FaultCounters {
 class FaultPolicy {
  public:
   // Takes opts.max_retries, opts.first_backoff and opts.max_reopens; waits on `clock`.
-  FaultPolicy(const SessionOptions& opts, Clock& clock, EventLog& log, FaultCounters& counters)
+  FaultPolicy(const SessionOptions& opts, drivers::Clock& clock, EventLog& log,
+              FaultCounters& counters)
       : opts_(opts), clock_(clock), log_(log), counters_(counters) {}
 
   // The plan index the operations belong to (kCalibrationSample during the set-up), for the log.
@@ -46,8 +47,8 @@ class FaultPolicy {
     for (;;) {
       try {
         return operation();
-      } catch (const DeviceError& e) {
-        if (e.kind() == DeviceError::Kind::OverRange) throw;
+      } catch (const drivers::DeviceError& e) {
+        if (e.kind() == drivers::DeviceError::Kind::OverRange) throw;
         std::string name;
         if constexpr (std::is_invocable_v<const What&>)
           name = what();
@@ -62,24 +63,24 @@ class FaultPolicy {
   // Logs the fault, then waits out the back-off (timeouts, malformed replies) or reopens the
   // device (disconnects) and returns so that the operation is tried again, or throws SessionStop.
   // `timeouts` counts the operation's retries so far.
-  void handle(const std::string& device, const std::string& what, const DeviceError& e,
+  void handle(const std::string& device, const std::string& what, const drivers::DeviceError& e,
               int& timeouts, const std::function<void()>& reopen);
   void reopen_with_backoff(const std::string& device, const std::function<void()>& reopen);
   nlohmann::json sample_json() const;
 
   const SessionOptions& opts_;
-  Clock& clock_;
+  drivers::Clock& clock_;
   EventLog& log_;
   FaultCounters& counters_;
 };
 
 // A Radiometer whose every call goes through the fault policy; the calibration procedure and the
 // measurement loop both use it.
-class GuardedMeter final : public Radiometer {
+class GuardedMeter final : public drivers::Radiometer {
  public:
-  GuardedMeter(Radiometer& meter, FaultPolicy& policy, std::string label)
+  GuardedMeter(drivers::Radiometer& meter, FaultPolicy& policy, std::string label)
       : meter_(meter), policy_(policy), label_(std::move(label)) {}
-  RadiometerInfo info() override {
+  drivers::RadiometerInfo info() override {
     return run("info", [&] { return meter_.info(); });
   }
   int channel_count() const override { return meter_.channel_count(); }
@@ -112,7 +113,7 @@ class GuardedMeter final : public Radiometer {
 
   std::function<void()> before_reading;
   // Puts the settings back after a reopen (a meter that lost power starts from its defaults).
-  std::function<void(Radiometer&)> after_reopen;
+  std::function<void(drivers::Radiometer&)> after_reopen;
 
  private:
   template <class F>
@@ -122,9 +123,9 @@ class GuardedMeter final : public Radiometer {
       if (after_reopen) after_reopen(meter_);
     });
   }
-  Radiometer& meter_;
+  drivers::Radiometer& meter_;
   FaultPolicy& policy_;
   std::string label_;
 };
 
-}  // namespace gonio
+}  // namespace gonio::acquisition

@@ -12,7 +12,7 @@
 
 #include "gonio/core/error.hpp"
 
-namespace gonio {
+namespace gonio::acquisition {
 
 namespace {
 
@@ -281,4 +281,4 @@ void JournalWriter::sync() {
   last_sync_ = std::chrono::steady_clock::now();
 }
 
-}  // namespace gonio
+}  // namespace gonio::acquisition

@@ -10,7 +10,7 @@
 
 #include "gonio/core/error.hpp"
 
-namespace gonio {
+namespace gonio::acquisition {
 
 namespace {
 
@@ -248,4 +248,4 @@ Solution solve_near(const Rig& rig, const DirectionPair& d, const AxisAngles& fr
   return {std::nullopt, first_reason};
 }
 
-}  // namespace gonio
+}  // namespace gonio::acquisition

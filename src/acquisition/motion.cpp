@@ -13,7 +13,7 @@
 
 #include "gonio/core/error.hpp"
 
-namespace gonio {
+namespace gonio::acquisition {
 
 namespace {
 
@@ -515,4 +515,4 @@ double nearest_neighbour_bound(const Rig& rig, const std::vector<std::vector<Axi
   return total;
 }
 
-}  // namespace gonio
+}  // namespace gonio::acquisition

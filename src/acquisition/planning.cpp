@@ -12,7 +12,7 @@
 #include "gonio/acquisition/adaptive.hpp"
 #include "gonio/core/error.hpp"
 
-namespace gonio {
+namespace gonio::acquisition {
 
 namespace {
 
@@ -324,4 +324,4 @@ std::string format_unreachable(const std::vector<UnreachableTarget>& unreachable
   return out;
 }
 
-}  // namespace gonio
+}  // namespace gonio::acquisition

@@ -8,7 +8,7 @@
 
 #include "gonio/acquisition/estimate.hpp"
 
-namespace gonio {
+namespace gonio::acquisition {
 
 namespace {
 
@@ -100,4 +100,4 @@ void ProgressReporter::finish(const ProgressState& s, const SessionSummary& summ
   std::fflush(out_);
 }
 
-}  // namespace gonio
+}  // namespace gonio::acquisition

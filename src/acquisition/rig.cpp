@@ -10,7 +10,7 @@
 #include "gonio/core/error.hpp"
 #include "gonio/core/json_file.hpp"
 
-namespace gonio {
+namespace gonio::acquisition {
 
 namespace {
 
@@ -364,4 +364,4 @@ void write_rig(const std::filesystem::path& path, const Rig& rig) {
   if (!out) throw Error("rig file " + path.string() + ": write failed");
 }
 
-}  // namespace gonio
+}  // namespace gonio::acquisition

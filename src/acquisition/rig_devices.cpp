@@ -13,7 +13,7 @@
 #include "gonio/drivers/libusb.hpp"
 #include "gonio/drivers/pm100.hpp"
 
-namespace gonio {
+namespace gonio::acquisition {
 
 Rig rig_for_uri(const DeviceUri& uri) {
   const auto it = uri.params.find("rig");
@@ -79,24 +79,25 @@ RigDevices open_rig_devices(const DeviceUri& uri, const Rig& rig, bool realtime)
     return make_simulated_rig(rig, cfg);
   }
   // Real hardware: every axis and the meter by serial through libusb.
-  auto bus = std::make_shared<LibusbBus>();
+  auto bus = std::make_shared<drivers::LibusbBus>();
   RigDevices dev;
-  dev.clock = system_clock();
+  dev.clock = drivers::system_clock();
   for (int i = 0; i < kAxisCount; ++i) {
     const AxisConfig& a = rig.axes[static_cast<std::size_t>(i)];
-    AptStageConfig sc;
+    drivers::AptStageConfig sc;
     sc.serial = a.serial;
     sc.stage_model = a.stage_model;
     sc.counts_per_degree = a.counts_per_degree;
-    dev.stages[static_cast<std::size_t>(i)] = std::make_unique<AptStage>(*bus, sc, dev.clock);
+    dev.stages[static_cast<std::size_t>(i)] =
+        std::make_unique<drivers::AptStage>(*bus, sc, dev.clock);
   }
-  pm100::Options mo;
+  drivers::pm100::Options mo;
   mo.channels = static_cast<int>(rig.radiometer.channels.size());
   mo.read_retries = 0;
-  dev.meter = Pm100Radiometer::open(*bus, rig.radiometer.serial, mo, dev.clock);
+  dev.meter = drivers::Pm100Radiometer::open(*bus, rig.radiometer.serial, mo, dev.clock);
   dev.fixture = std::make_unique<OperatorFixture>();
   dev.keep_alive = bus;
   return dev;
 }
 
-}  // namespace gonio
+}  // namespace gonio::acquisition

@@ -14,7 +14,7 @@
 #include "gonio/core/json_file.hpp"
 #include "gonio/core/output_file.hpp"
 
-namespace gonio {
+namespace gonio::acquisition {
 
 namespace {
 
@@ -137,7 +137,7 @@ SessionSetup prepare_session_folder(const Plan& plan, const Rig& rig, const Sess
   return setup;
 }
 
-EventLog::EventLog(const fs::path& path, const Clock& clock, std::int64_t rig_base_ns)
+EventLog::EventLog(const fs::path& path, const drivers::Clock& clock, std::int64_t rig_base_ns)
     : clock_(clock), start_(clock.now()), rig_base_ns_(rig_base_ns) {
   file_ = std::fopen(path.c_str(), "ae");
   if (!file_) throw Error(path.string() + ": cannot open the event log");
@@ -166,4 +166,4 @@ void EventLog::write(const std::string& event, const std::string& message, json 
   std::fflush(file_);
 }
 
-}  // namespace gonio
+}  // namespace gonio::acquisition

@@ -15,7 +15,7 @@
 #include "gonio/core/plan.hpp"
 #include "gonio/drivers/devices.hpp"
 
-namespace gonio {
+namespace gonio::acquisition {
 
 // The time now, UTC, as "2026-01-31T12:00:00Z".
 std::string utc_now();
@@ -43,7 +43,8 @@ SessionSetup prepare_session_folder(const Plan& plan, const Rig& rig, const Sess
 // `rig_base_ns`, the rig time a previous run reached), the event, its message and `extra`.
 class EventLog {
  public:
-  EventLog(const std::filesystem::path& path, const Clock& clock, std::int64_t rig_base_ns);
+  EventLog(const std::filesystem::path& path, const drivers::Clock& clock,
+           std::int64_t rig_base_ns);
   ~EventLog();
   EventLog(const EventLog&) = delete;
   EventLog& operator=(const EventLog&) = delete;
@@ -54,9 +55,9 @@ class EventLog {
 
  private:
   std::FILE* file_ = nullptr;
-  const Clock& clock_;
-  Clock::Duration start_;
+  const drivers::Clock& clock_;
+  drivers::Clock::Duration start_;
   std::int64_t rig_base_ns_;
 };
 
-}  // namespace gonio
+}  // namespace gonio::acquisition

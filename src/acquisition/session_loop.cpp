@@ -15,7 +15,7 @@
 #include "gonio/core/error.hpp"
 #include "session_folder.hpp"
 
-namespace gonio {
+namespace gonio::acquisition {
 
 namespace {
 
@@ -75,11 +75,11 @@ class Acquisition {
     double stage_deg = 0;
   };
   bool move_axes(const AxisAngles& rig_target);
-  Clock::Duration run_legs(std::span<const Leg> legs);
+  drivers::Clock::Duration run_legs(std::span<const Leg> legs);
   std::string move_description(const char* what, const Leg& leg) const;
   void stop_all_axes();
-  void reopen_stage(Axis axis, MotionStage& st);
-  void configure_meter(Radiometer& m);
+  void reopen_stage(Axis axis, drivers::MotionStage& st);
+  void configure_meter(drivers::Radiometer& m);
   void remember(const SampleRecord& r);
   void start_ranges(std::size_t index);
   bool stop_requested(int level) const { return opts_.stop && opts_.stop->load() >= level; }
@@ -102,7 +102,7 @@ class Acquisition {
   std::uint64_t reading_number_ = 0;
   std::array<double, kAxisCount> stage_target_{};  // last commanded stage angle
   std::array<bool, kAxisCount> stage_known_{};     // a command or home has set it
-  std::array<StageStatus, kAxisCount> stage_status_{};
+  std::array<drivers::StageStatus, kAxisCount> stage_status_{};
   std::vector<std::size_t> range_index_;  // per channel
   std::vector<double> meter_range_;       // last range set on the meter
   // The range and reading of every recorded sample (plan index * channels + channel) and the
@@ -121,7 +121,7 @@ void Acquisition::open_devices() {
     axis_labels_[static_cast<std::size_t>(i)] = axis_label(static_cast<Axis>(i));
   for (int i = 0; i < kAxisCount; ++i) {
     const Axis axis = static_cast<Axis>(i);
-    MotionStage* st = dev_.stages[static_cast<std::size_t>(i)].get();
+    drivers::MotionStage* st = dev_.stages[static_cast<std::size_t>(i)].get();
     if (!st) continue;
     if (stop_requested(1)) throw SetupInterrupted{"while homing the axes"};
     const AxisConfig& cfg = rig_.axis(axis);
@@ -150,7 +150,7 @@ void Acquisition::open_devices() {
     if (ch.wavelength_nm) meter_->set_wavelength(c, *ch.wavelength_nm);
     meter_->set_averaging(c, std::max(1, rig_.radiometer.averaging));
   }
-  meter_->after_reopen = [this](Radiometer& m) { configure_meter(m); };
+  meter_->after_reopen = [this](drivers::Radiometer& m) { configure_meter(m); };
 }
 
 void Acquisition::calibrate_or_load() {
@@ -193,7 +193,7 @@ void Acquisition::calibrate_or_load() {
 }
 
 // After a reconnect: the controller may have lost its settings (and, powered down, its position).
-void Acquisition::reopen_stage(Axis axis, MotionStage& st) {
+void Acquisition::reopen_stage(Axis axis, drivers::MotionStage& st) {
   const AxisConfig& cfg = rig_.axis(axis);
   st.reopen();
   st.enable(true);
@@ -204,7 +204,7 @@ void Acquisition::reopen_stage(Axis axis, MotionStage& st) {
   }
 }
 
-void Acquisition::configure_meter(Radiometer& m) {
+void Acquisition::configure_meter(drivers::Radiometer& m) {
   for (std::size_t c = 0; c < channels_.size(); ++c) {
     const int mc = static_cast<int>(c);
     if (channels_[c].wavelength_nm) m.set_wavelength(mc, *channels_[c].wavelength_nm);
@@ -262,7 +262,7 @@ bool Acquisition::move_axes(const AxisAngles& rig_target) {
     const std::size_t i = static_cast<std::size_t>(axis);
     const AxisConfig& cfg = rig_.axis(axis);
     const double target = rig_target[axis] + cfg.home_offset_deg;
-    MotionStage* st = dev_.stages[i].get();
+    drivers::MotionStage* st = dev_.stages[i].get();
     if (!st) {
       stage_status_[i].encoder_deg = target;
       stage_status_[i].position_deg = target;
@@ -278,7 +278,7 @@ bool Acquisition::move_axes(const AxisAngles& rig_target) {
   }
   if (n_legs == 0) return true;
   if (n_pre) run_legs(std::span<const Leg>(pre.data(), n_pre));
-  const Clock::Duration ready = run_legs(std::span<const Leg>(legs.data(), n_legs));
+  const drivers::Clock::Duration ready = run_legs(std::span<const Leg>(legs.data(), n_legs));
   for (std::size_t k = 0; k < n_legs; ++k) {
     const Axis axis = legs[k].axis;
     const std::size_t i = static_cast<std::size_t>(axis);
@@ -299,31 +299,31 @@ bool Acquisition::move_axes(const AxisAngles& rig_target) {
     }
   }
   if (stop_requested(2)) return false;
-  const Clock::Duration now = dev_.clock->now();
+  const drivers::Clock::Duration now = dev_.clock->now();
   if (ready > now) dev_.clock->sleep_for(ready - now);
   return true;
 }
 
 // Starts every leg, then waits for each; returns the clock time at which the last of them has
 // settled (each settles settle_s after its completion was seen).
-Clock::Duration Acquisition::run_legs(std::span<const Leg> legs) {
+drivers::Clock::Duration Acquisition::run_legs(std::span<const Leg> legs) {
   for (const Leg& leg : legs) {
     const std::size_t i = static_cast<std::size_t>(leg.axis);
-    MotionStage* st = dev_.stages[i].get();
+    drivers::MotionStage* st = dev_.stages[i].get();
     policy_->run(
         axis_labels_[i], [&] { return move_description("start a move to ", leg); },
         [&] { st->start_move_absolute(leg.stage_deg); },
         [this, st, axis = leg.axis] { reopen_stage(axis, *st); });
   }
-  Clock::Duration ready{0};
+  drivers::Clock::Duration ready{0};
   for (const Leg& leg : legs) {
     const std::size_t i = static_cast<std::size_t>(leg.axis);
-    MotionStage* st = dev_.stages[i].get();
+    drivers::MotionStage* st = dev_.stages[i].get();
     const std::string& label = axis_labels_[i];
     // The first attempt waits for the move already started; a retry makes the whole move again
     // (absolute moves are idempotent).
     bool started = true;
-    const StageStatus s = policy_->run(
+    const drivers::StageStatus s = policy_->run(
         label, [&] { return move_description("move to ", leg); },
         [&] {
           if (std::exchange(started, false)) return st->wait_move(opts_.move_timeout);
@@ -338,8 +338,9 @@ Clock::Duration Acquisition::run_legs(std::span<const Leg> legs) {
     }
     stage_status_[i] = s;
     const double settle = rig_.axis(leg.axis).settle_s;
-    ready = std::max(ready, dev_.clock->now() + std::chrono::duration_cast<Clock::Duration>(
-                                                    std::chrono::duration<double>(settle)));
+    ready =
+        std::max(ready, dev_.clock->now() + std::chrono::duration_cast<drivers::Clock::Duration>(
+                                                std::chrono::duration<double>(settle)));
   }
   return ready;
 }
@@ -381,8 +382,8 @@ void Acquisition::measure(std::size_t index, const AxisAngles& target) {
         rec.reading_w.push_back(v);
         range_index_[c] = next_range_index(ranges, range_index_[c], v);
         break;
-      } catch (const DeviceError& e) {
-        if (e.kind() != DeviceError::Kind::OverRange) throw;
+      } catch (const drivers::DeviceError& e) {
+        if (e.kind() != drivers::DeviceError::Kind::OverRange) throw;
         ++counters_.faults;
         ++counters_.range_changes;
         if (range_index_[c] + 1 >= ranges.size()) {
@@ -561,7 +562,7 @@ SessionResult Acquisition::run() {
                      std::to_string(measured) + " of " + std::to_string(reachable) +
                      " samples are in the journal";
     log_->write("interrupted", result.message);
-  } catch (const DeviceError& e) {
+  } catch (const drivers::DeviceError& e) {
     stop_all_axes();
     if (writer_) writer_->sync();
     result.outcome = SessionOutcome::Stopped;
@@ -626,4 +627,4 @@ SessionResult run_session(const Plan& plan, const Rig& rig, RigDevices& devices,
   return acq.run();
 }
 
-}  // namespace gonio
+}  // namespace gonio::acquisition

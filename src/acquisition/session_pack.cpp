@@ -8,7 +8,7 @@
 #include "gonio/core/error.hpp"
 #include "gonio/store/io.hpp"
 
-namespace gonio {
+namespace gonio::acquisition {
 
 namespace fs = std::filesystem;
 
@@ -59,8 +59,8 @@ SampleSet pack_session(const fs::path& dir, PackReport* report) {
 PackReport pack_session(const fs::path& dir, const fs::path& out) {
   PackReport rep;
   const SampleSet samples = pack_session(dir, &rep);
-  write_samples(out, samples);
+  store::write_samples(out, samples);
   return rep;
 }
 
-}  // namespace gonio
+}  // namespace gonio::acquisition

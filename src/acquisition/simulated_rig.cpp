@@ -22,7 +22,7 @@
 #include "gonio/sim/virtual_clock.hpp"
 #include "gonio/store/material_file.hpp"
 
-namespace gonio {
+namespace gonio::acquisition {
 
 using sim::FaultPlan;
 using sim::OpticalBench;
@@ -104,7 +104,8 @@ class DiffuseReference final : public Brdf {
 // selected) or a diffuse reference of the declared reflectance (relative method).
 class SimFixture final : public CalibrationFixture {
  public:
-  SimFixture(std::shared_ptr<OpticalBench> bench, BrdfPtr sample, double detector_solid_angle_sr)
+  SimFixture(std::shared_ptr<sim::OpticalBench> bench, BrdfPtr sample,
+             double detector_solid_angle_sr)
       : bench_(std::move(bench)),
         sample_(std::move(sample)),
         solid_angle_sr_(detector_solid_angle_sr),
@@ -125,7 +126,7 @@ class SimFixture final : public CalibrationFixture {
   }
 
  private:
-  std::shared_ptr<OpticalBench> bench_;
+  std::shared_ptr<sim::OpticalBench> bench_;
   BrdfPtr sample_;
   double solid_angle_sr_;
   BrdfPtr reference_;
@@ -133,11 +134,12 @@ class SimFixture final : public CalibrationFixture {
 
 // Decorates the simulated meter: after it dropped off the bus, the next transfer (from the
 // transport the host reopened) plugs it back in, as a cable re-seated by hand would.
-class ReconnectingMeter final : public UsbDeviceModel {
+class ReconnectingMeter final : public drivers::UsbDeviceModel {
  public:
-  explicit ReconnectingMeter(std::shared_ptr<SimulatedPm100> inner) : inner_(std::move(inner)) {}
-  UsbIdentity identity() const override { return inner_->identity(); }
-  UsbEndpoints endpoints() const override { return inner_->endpoints(); }
+  explicit ReconnectingMeter(std::shared_ptr<sim::SimulatedPm100> inner)
+      : inner_(std::move(inner)) {}
+  drivers::UsbIdentity identity() const override { return inner_->identity(); }
+  drivers::UsbEndpoints endpoints() const override { return inner_->endpoints(); }
   std::optional<std::size_t> control(std::uint8_t type, std::uint8_t request, std::uint16_t value,
                                      std::uint16_t index, std::span<std::uint8_t> data) override {
     revive();
@@ -160,7 +162,7 @@ class ReconnectingMeter final : public UsbDeviceModel {
     if (dropped_) {
       dropped_ = false;
       // Only a single disconnect is planned: do not drop again at the same transfer count.
-      Pm100SimFaults none;
+      sim::Pm100SimFaults none;
       inner_->set_faults(none);
       inner_->reconnect();
     }
@@ -169,17 +171,17 @@ class ReconnectingMeter final : public UsbDeviceModel {
   auto guard(F&& f) -> decltype(f()) {
     try {
       return f();
-    } catch (const DeviceError& e) {
-      if (e.kind() == DeviceError::Kind::Disconnected) dropped_ = true;
+    } catch (const drivers::DeviceError& e) {
+      if (e.kind() == drivers::DeviceError::Kind::Disconnected) dropped_ = true;
       throw;
     }
   }
-  std::shared_ptr<SimulatedPm100> inner_;
+  std::shared_ptr<sim::SimulatedPm100> inner_;
   bool dropped_ = false;
 };
 
 // Which simulated noise the URI's noise scale gives (1 = a typical silicon power sensor).
-void apply_noise(Pm100SimConfig& cfg, double scale) {
+void apply_noise(sim::Pm100SimConfig& cfg, double scale) {
   cfg.dark_offset_w = 2e-11;
   cfg.shot_noise_w = 2e-14 * scale;
   cfg.read_noise_rel = 2e-4 * scale;
@@ -201,18 +203,18 @@ BrdfPtr load_sim_material(const std::string& name_or_path) {
                                         "' is neither a built-in material (plastic, glossy, "
                                         "matte) nor a file");
   // A material JSON (analytic model), or a measured MERL .binary / store file (tabulated).
-  return open_material(name_or_path);
+  return store::open_material(name_or_path);
 }
 
 namespace {
 
 // Everything the simulated rig consists of, kept alive by the devices opened on it.
 struct SimulatedRigParts {
-  std::shared_ptr<Clock> clock;
-  std::shared_ptr<SimulatedBus> bus;
-  std::array<std::shared_ptr<SimAptController>, kAxisCount> controllers;
-  std::shared_ptr<OpticalBench> bench;
-  std::shared_ptr<SimulatedPm100> meter;
+  std::shared_ptr<drivers::Clock> clock;
+  std::shared_ptr<sim::SimulatedBus> bus;
+  std::array<std::shared_ptr<sim::SimAptController>, kAxisCount> controllers;
+  std::shared_ptr<sim::OpticalBench> bench;
+  std::shared_ptr<sim::SimulatedPm100> meter;
 };
 
 // Reply numbers to lose: one in `every`, at a seed-dependent offset within each block.
@@ -234,7 +236,7 @@ class SimulatedRigHooks {
       : parts_(std::move(parts)), stall_axis_(stall_axis), stall_from_(stall_from) {}
   void before_reading(std::uint64_t sample, std::uint64_t) {
     if (stall_axis_ < 0 || stalled_ || sample == kCalibrationSample || sample < stall_from_) return;
-    FaultPlan plan;
+    sim::FaultPlan plan;
     plan.stalled = true;
     parts_->controllers[static_cast<std::size_t>(stall_axis_)]->set_faults(plan);
     stalled_ = true;
@@ -260,8 +262,8 @@ RigDevices make_simulated_rig(const Rig& rig, const SimulationConfig& config) {
   if (rig.axes.size() != static_cast<std::size_t>(kAxisCount))
     throw Error("simulated rig: the rig needs 4 axes");
   auto parts = std::make_shared<SimulatedRigParts>();
-  parts->clock = config.realtime ? system_clock() : std::make_shared<VirtualClock>();
-  parts->bus = std::make_shared<SimulatedBus>(parts->clock);
+  parts->clock = config.realtime ? drivers::system_clock() : std::make_shared<sim::VirtualClock>();
+  parts->bus = std::make_shared<sim::SimulatedBus>(parts->clock);
   const SimFaults& faults = config.faults;
   const int limit_axis =
       faults.limit_axis.empty() ? -1 : static_cast<int>(parse_axis(faults.limit_axis));
@@ -271,7 +273,7 @@ RigDevices make_simulated_rig(const Rig& rig, const SimulationConfig& config) {
   // One simulated K10CR1-like controller per axis.
   for (int i = 0; i < kAxisCount; ++i) {
     const AxisConfig& a = rig.axes[static_cast<std::size_t>(i)];
-    SimAptConfig c;
+    sim::SimAptConfig c;
     c.serial = a.serial;
     c.stage_model = a.stage_model;
     c.counts_per_degree = a.counts_per_degree;
@@ -290,7 +292,7 @@ RigDevices make_simulated_rig(const Rig& rig, const SimulationConfig& config) {
     if (faults.disconnect_after && static_cast<Axis>(i) == Axis::Omega)
       c.faults.disconnect_at_transfer = faults.disconnect_after;
     if (i == limit_axis) c.faults.limit_at_deg = faults.limit_deg + a.home_offset_deg;
-    auto controller = std::make_shared<SimAptController>(c, parts->clock);
+    auto controller = std::make_shared<sim::SimAptController>(c, parts->clock);
     parts->controllers[static_cast<std::size_t>(i)] = controller;
     parts->bus->add(controller);
   }
@@ -298,7 +300,7 @@ RigDevices make_simulated_rig(const Rig& rig, const SimulationConfig& config) {
   // The bench sees the geometry of the encoders (the stages' real output positions).
   const double omega_d =
       aperture_solid_angle(rig.detector.aperture_radius_mm, rig.detector.distance_mm);
-  OpticalBenchConfig bench_cfg;
+  sim::OpticalBenchConfig bench_cfg;
   bench_cfg.source_power_w = {rig.source.beam_power_w};
   bench_cfg.detector_solid_angle_sr = omega_d;
   bench_cfg.stray_fraction = config.stray_fraction;
@@ -306,7 +308,7 @@ RigDevices make_simulated_rig(const Rig& rig, const SimulationConfig& config) {
   std::array<double, kAxisCount> offsets{};
   for (int i = 0; i < kAxisCount; ++i)
     offsets[static_cast<std::size_t>(i)] = rig.axes[static_cast<std::size_t>(i)].home_offset_deg;
-  parts->bench = std::make_shared<OpticalBench>(bench_cfg, config.material, [weak, offsets] {
+  parts->bench = std::make_shared<sim::OpticalBench>(bench_cfg, config.material, [weak, offsets] {
     const auto p = weak.lock();
     AxisAngles a;
     if (p)
@@ -316,7 +318,7 @@ RigDevices make_simulated_rig(const Rig& rig, const SimulationConfig& config) {
     return forward_kinematics(a);
   });
 
-  Pm100SimConfig meter_cfg;
+  sim::Pm100SimConfig meter_cfg;
   meter_cfg.identity.serial = rig.radiometer.serial;
   meter_cfg.channels = static_cast<int>(rig.radiometer.channels.size());
   const int averaging = std::max(1, rig.radiometer.averaging);
@@ -330,18 +332,18 @@ RigDevices make_simulated_rig(const Rig& rig, const SimulationConfig& config) {
   meter_cfg.faults.saturate = faults.saturate;
   if (faults.timeout_every)
     for (std::uint64_t k : dropped_replies(faults.timeout_every, config.seed, 99))
-      meter_cfg.faults.replies.emplace_back(k, ReplyFault::NoReply);
+      meter_cfg.faults.replies.emplace_back(k, sim::ReplyFault::NoReply);
   if (faults.corrupt_every) {
     const auto at = dropped_replies(faults.corrupt_every, config.seed, 199);
     for (std::size_t n = 0; n < at.size(); ++n)
-      meter_cfg.faults.replies.emplace_back(at[n],
-                                            n % 2 ? ReplyFault::Garbage : ReplyFault::WrongTag);
+      meter_cfg.faults.replies.emplace_back(
+          at[n], n % 2 ? sim::ReplyFault::Garbage : sim::ReplyFault::WrongTag);
   }
   if (faults.truncate_every)
     for (std::uint64_t k : dropped_replies(faults.truncate_every, config.seed, 299))
-      meter_cfg.faults.replies.emplace_back(k, ReplyFault::Truncated);
+      meter_cfg.faults.replies.emplace_back(k, sim::ReplyFault::Truncated);
   meter_cfg.faults.disconnect_at_transfer = faults.disconnect_after;
-  parts->meter = std::make_shared<SimulatedPm100>(meter_cfg, parts->bench, parts->clock);
+  parts->meter = std::make_shared<sim::SimulatedPm100>(meter_cfg, parts->bench, parts->clock);
   parts->bus->add(std::make_shared<ReconnectingMeter>(parts->meter));
 
   // Open everything the way hardware is opened: by serial, through the protocol stack.
@@ -349,18 +351,18 @@ RigDevices make_simulated_rig(const Rig& rig, const SimulationConfig& config) {
   dev.clock = parts->clock;
   for (int i = 0; i < kAxisCount; ++i) {
     const AxisConfig& a = rig.axes[static_cast<std::size_t>(i)];
-    AptStageConfig sc;
+    drivers::AptStageConfig sc;
     sc.serial = a.serial;
     sc.stage_model = a.stage_model;
     sc.counts_per_degree = a.counts_per_degree;
     dev.stages[static_cast<std::size_t>(i)] =
-        std::make_unique<AptStage>(*parts->bus, sc, parts->clock);
+        std::make_unique<drivers::AptStage>(*parts->bus, sc, parts->clock);
   }
-  pm100::Options mo;
+  drivers::pm100::Options mo;
   mo.channels = meter_cfg.channels;
   // The session retries (with back-off) and logs every fault itself.
   mo.read_retries = 0;
-  dev.meter = Pm100Radiometer::open(*parts->bus, rig.radiometer.serial, mo, parts->clock);
+  dev.meter = drivers::Pm100Radiometer::open(*parts->bus, rig.radiometer.serial, mo, parts->clock);
   dev.fixture = std::make_unique<SimFixture>(parts->bench, config.material, omega_d);
   if (stall_axis >= 0) {
     auto hooks = std::make_shared<SimulatedRigHooks>(parts, stall_axis, faults.stall_from_sample);
@@ -372,4 +374,4 @@ RigDevices make_simulated_rig(const Rig& rig, const SimulationConfig& config) {
   return dev;
 }
 
-}  // namespace gonio
+}  // namespace gonio::acquisition

@@ -3,7 +3,7 @@
 
 #include <signal.h>
 
-namespace gonio {
+namespace gonio::acquisition {
 
 namespace {
 
@@ -41,4 +41,4 @@ const std::atomic<int>& StopSignals::requests() {
   return g_requests;
 }
 
-}  // namespace gonio
+}  // namespace gonio::acquisition

@@ -25,6 +25,10 @@
 #include "gonio/core/plan.hpp"
 #include "gonio/store/io.hpp"
 
+using namespace gonio::drivers;
+using namespace gonio::store;
+using namespace gonio::acquisition;
+
 namespace gonio::cli {
 
 namespace {

@@ -29,6 +29,12 @@
 #include "gonio/store/io.hpp"
 #include "gonio/store/material_file.hpp"
 
+using namespace gonio::drivers;
+using namespace gonio::store;
+using namespace gonio::fit;
+using namespace gonio::acquisition;
+using namespace gonio::output;
+
 namespace fs = std::filesystem;
 
 namespace gonio::cli {

@@ -8,6 +8,9 @@
 #include "gonio/drivers/apt_stage.hpp"
 #include "gonio/drivers/libusb.hpp"
 
+using namespace gonio::drivers;
+using namespace gonio::store;
+
 namespace gonio::cli {
 
 void register_device_commands(CLI::App& app) {

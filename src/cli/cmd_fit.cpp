@@ -15,6 +15,9 @@
 #include "gonio/fit/fit.hpp"
 #include "gonio/store/io.hpp"
 
+using namespace gonio::store;
+using namespace gonio::fit;
+
 namespace gonio::cli {
 namespace {
 

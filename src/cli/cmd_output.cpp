@@ -22,6 +22,8 @@
 #include "gonio/store/io.hpp"
 #include "gonio/store/material_file.hpp"
 
+using namespace gonio::store;
+
 namespace gonio::cli {
 
 namespace {

@@ -10,6 +10,9 @@
 #include "gonio/acquisition/planning.hpp"
 #include "gonio/core/error.hpp"
 
+using namespace gonio::store;
+using namespace gonio::acquisition;
+
 namespace gonio::cli {
 
 namespace {

@@ -7,6 +7,9 @@
 #include "gonio/drivers/libusb.hpp"
 #include "sensor_command.hpp"
 
+using namespace gonio::drivers;
+using namespace gonio::store;
+
 namespace gonio::cli {
 
 void register_sensor_command(CLI::App& app) {

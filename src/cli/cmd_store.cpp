@@ -15,6 +15,8 @@
 #include "gonio/store/io.hpp"
 #include "gonio/store/store.hpp"
 
+using namespace gonio::store;
+
 namespace gonio::cli {
 
 namespace {

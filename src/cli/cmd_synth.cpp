@@ -12,6 +12,9 @@
 #include "gonio/store/io.hpp"
 #include "gonio/store/material_file.hpp"
 
+using namespace gonio::store;
+using namespace gonio::acquisition;
+
 namespace gonio::cli {
 
 namespace {

@@ -49,7 +49,7 @@ inline void print_read_notes(const std::vector<std::string>& notes) {
 // The samples of a file, with the reader's notes printed.
 inline SampleSet read_samples_noting(const std::filesystem::path& path) {
   std::vector<std::string> notes;
-  SampleSet samples = read_samples(path, &notes);
+  SampleSet samples = store::read_samples(path, &notes);
   print_read_notes(notes);
   return samples;
 }

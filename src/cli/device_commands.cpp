@@ -8,6 +8,8 @@
 #include "gonio/drivers/libusb.hpp"
 #include "gonio/drivers/usb_catalog.hpp"
 
+using namespace gonio::drivers;
+
 namespace gonio::cli {
 
 namespace {

@@ -15,7 +15,7 @@ namespace gonio::cli {
 // One line per supported device: kind, VID:PID, serial, product. Returns how many were listed.
 // A device whose serial cannot be read (no permission) is listed with "?" and the udev hint
 // goes to `err`.
-int list_devices(UsbBus& bus, std::ostream& out, std::ostream& err);
+int list_devices(drivers::UsbBus& bus, std::ostream& out, std::ostream& err);
 
 struct StageCommand {
   std::string serial;
@@ -27,7 +27,7 @@ struct StageCommand {
 
 // Runs one stage action and prints its result; throws DeviceError (device missing, timeout,
 // limit, ...) or UsageError (unknown action).
-void run_stage_command(UsbBus& bus, const StageCommand& command, std::ostream& out,
-                       std::shared_ptr<Clock> clock = nullptr);
+void run_stage_command(drivers::UsbBus& bus, const StageCommand& command, std::ostream& out,
+                       std::shared_ptr<drivers::Clock> clock = nullptr);
 
 }  // namespace gonio::cli

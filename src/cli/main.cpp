@@ -11,6 +11,8 @@
 #include "gonio/core/error.hpp"
 #include "option_flags.hpp"
 
+using namespace gonio::store;
+
 int main(int argc, char** argv) {
   CLI::App app{"gonio: measure, store, fit and export BRDFs", "gonio"};
   app.set_version_flag("--version", std::string("gonio ") + GONIO_VERSION);

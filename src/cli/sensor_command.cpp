@@ -9,6 +9,8 @@
 
 #include "gonio/core/error.hpp"
 
+using namespace gonio::drivers;
+
 namespace gonio::cli {
 namespace {
 
@@ -20,7 +22,8 @@ std::string watts_text(double w) {
 
 }  // namespace
 
-void run_sensor_command(UsbBus& bus, const SensorCommandOptions& options, std::ostream& out) {
+void run_sensor_command(drivers::UsbBus& bus, const SensorCommandOptions& options,
+                        std::ostream& out) {
   if (options.channel < 1) throw UsageError("--channel starts at 1");
   if (options.count < 1 || options.count > 100000)
     throw UsageError("--count must be between 1 and 100000");

@@ -23,12 +23,13 @@ struct SensorCommandOptions {
   std::optional<double> wavelength_nm;
   int count = 1;  // readings for `read`
   bool json = false;
-  pm100::Options meter;
-  std::shared_ptr<Clock> clock;  // null: the system clock
+  drivers::pm100::Options meter;
+  std::shared_ptr<drivers::Clock> clock;  // null: the system clock
 };
 
 // Runs one sensor action and prints its result to `out`. Throws UsageError for a channel or count
 // the command line cannot take, DeviceError / Error for the meter's failures (exit 1).
-void run_sensor_command(UsbBus& bus, const SensorCommandOptions& options, std::ostream& out);
+void run_sensor_command(drivers::UsbBus& bus, const SensorCommandOptions& options,
+                        std::ostream& out);
 
 }  // namespace gonio::cli

@@ -20,9 +20,9 @@
 #include "prepared.hpp"
 #include "refine.hpp"
 
-namespace gonio {
+namespace gonio::fit {
 
-using namespace fit_detail;
+using namespace detail;
 
 namespace {
 
@@ -484,4 +484,4 @@ void fit_phong_batch(std::size_t count, const std::function<SampleSet(std::size_
   });
 }
 
-}  // namespace gonio
+}  // namespace gonio::fit

@@ -7,7 +7,7 @@
 #include "gonio/core/error.hpp"
 #include "gonio/fit/fit.hpp"
 
-namespace gonio {
+namespace gonio::fit {
 
 RobustLoss parse_robust_loss(std::string_view text) {
   const auto colon = text.find(':');
@@ -141,4 +141,4 @@ std::string format_fit_table(const FitResult& r) {
   return os.str();
 }
 
-}  // namespace gonio
+}  // namespace gonio::fit

@@ -10,7 +10,7 @@
 #include "gonio/core/error.hpp"
 #include "parallel.hpp"
 
-namespace gonio::fit_detail {
+namespace gonio::fit::detail {
 
 double nnls3(const std::array<double, 9>& G, const std::array<double, 3>& h, double yy,
              std::array<double, 3>& x) {
@@ -422,4 +422,4 @@ PhongModel initial_model(const PreparedData& sub, const PreparedData* full, cons
   return m;
 }
 
-}  // namespace gonio::fit_detail
+}  // namespace gonio::fit::detail

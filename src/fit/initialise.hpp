@@ -10,7 +10,7 @@
 #include "gonio/core/phong.hpp"
 #include "prepared.hpp"
 
-namespace gonio::fit_detail {
+namespace gonio::fit::detail {
 
 // Non-negative least squares for min 1/2 x'Gx - h'x + 1/2 yy over x >= 0 (3 unknowns), exact by
 // enumeration of the active sets. Returns the cost 1/2 (yy - 2 h'x + x'Gx).
@@ -45,4 +45,4 @@ NormalEquations seed_normal_equations(const ProfilePoint& p, const PhongModel& m
 PhongModel initial_model(const PreparedData& sub, const PreparedData* full, const FitOptions& opts,
                          int threads, std::optional<NormalEquations>* seed);
 
-}  // namespace gonio::fit_detail
+}  // namespace gonio::fit::detail

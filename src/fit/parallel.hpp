@@ -9,7 +9,7 @@
 
 #include "gonio/core/parallel.hpp"
 
-namespace gonio::fit_detail {
+namespace gonio::fit::detail {
 
 inline constexpr std::size_t kBlockSize = 8192;
 
@@ -32,4 +32,4 @@ std::vector<double> reduce_blocks(std::size_t n, std::size_t width, int threads,
   return total;
 }
 
-}  // namespace gonio::fit_detail
+}  // namespace gonio::fit::detail

@@ -8,7 +8,7 @@
 #include "parallel.hpp"
 #include "prepared.hpp"
 
-namespace gonio::fit_detail {
+namespace gonio::fit::detail {
 namespace {
 
 constexpr std::size_t kLocal = 14;  // per channel: 10 entries of the 4x4 block + 4 gradient
@@ -335,4 +335,4 @@ NormalEquations evaluate_gradient_covariance(const PreparedData& d, const Channe
   return assemble(run<Pass::Noise>(d, p, opts, threads), d, p);
 }
 
-}  // namespace gonio::fit_detail
+}  // namespace gonio::fit::detail

@@ -15,7 +15,7 @@
 #include "gonio/core/random.hpp"
 #include "parallel.hpp"
 
-namespace gonio {
+namespace gonio::fit {
 
 namespace {
 // The fitter's losses. How to add one: see fit_losses() in gonio/fit/fit.hpp.
@@ -51,14 +51,14 @@ void FitOptions::validate() const {
   if (!(ns_min > 0 && ns_min <= ns_max))
     throw InvalidOption("ns_min", "must be > 0 and at most ns_max, got " + std::to_string(ns_min) +
                                       " with ns_max " + std::to_string(ns_max));
-  (void)fit_detail::parse_loss(loss);
+  (void)detail::parse_loss(loss);
   if (robust && !(robust->scale > 0 && std::isfinite(robust->scale)))
     throw InvalidOption("robust", "scale must be positive and finite");
 }
 
-}  // namespace gonio
+}  // namespace gonio::fit
 
-namespace gonio::fit_detail {
+namespace gonio::fit::detail {
 
 LossKind parse_loss(const std::string& name) {
   if (const FitLoss* loss = find_fit_loss(name)) return loss->kind;
@@ -408,4 +408,4 @@ PreparedData subsample(const PreparedData& full, std::size_t size, int threads) 
   return s;
 }
 
-}  // namespace gonio::fit_detail
+}  // namespace gonio::fit::detail

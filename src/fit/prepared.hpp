@@ -18,7 +18,7 @@
 #include "gonio/core/samples.hpp"
 #include "gonio/fit/fit.hpp"
 
-namespace gonio::fit_detail {
+namespace gonio::fit::detail {
 
 using LossKind = FitLossKind;
 // The kind of a loss of the table (fit_losses()); throws InvalidOption for an unknown name.
@@ -232,4 +232,4 @@ NormalEquations evaluate_normal_equations(const PreparedData& d, const ChannelPa
 NormalEquations evaluate_gradient_covariance(const PreparedData& d, const ChannelParams& p,
                                              const FitOptions& opts, int threads);
 
-}  // namespace gonio::fit_detail
+}  // namespace gonio::fit::detail

@@ -12,7 +12,7 @@
 #include <cstdlib>
 #include <iostream>
 
-namespace gonio::fit_detail {
+namespace gonio::fit::detail {
 namespace {
 
 class CompressedCost final : public ceres::CostFunction {
@@ -164,4 +164,4 @@ RefineResult refine(const PreparedData& d, const PhongModel& start, const FitOpt
   return r;
 }
 
-}  // namespace gonio::fit_detail
+}  // namespace gonio::fit::detail

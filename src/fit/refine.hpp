@@ -8,7 +8,7 @@
 #include "gonio/core/phong.hpp"
 #include "prepared.hpp"
 
-namespace gonio::fit_detail {
+namespace gonio::fit::detail {
 
 struct RefineResult {
   PhongModel model;
@@ -26,4 +26,4 @@ struct RefineResult {
 RefineResult refine(const PreparedData& d, const PhongModel& start, const FitOptions& opts,
                     int threads, const NormalEquations* seed = nullptr);
 
-}  // namespace gonio::fit_detail
+}  // namespace gonio::fit::detail

@@ -234,7 +234,7 @@ std::span<const ImageFileTypeInfo> image_file_types() {
 }
 
 ImageFileType image_file_type(const std::filesystem::path& path) {
-  const std::string ext = lower_extension(path);
+  const std::string ext = store::lower_extension(path);
   for (const ImageFileTypeInfo& t : kImageFileTypes)
     if (t.extension == ext) return t.type;
   throw InvalidOption("output", path.string() + ": unknown image type '" + ext + "' (use " +

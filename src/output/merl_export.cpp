@@ -7,8 +7,8 @@
 
 namespace gonio::output {
 
-IsotropicTable tabulate_merl(const Brdf& brdf) {
-  IsotropicTable t = IsotropicTable::make(brdf.channels());
+store::IsotropicTable tabulate_merl(const Brdf& brdf) {
+  store::IsotropicTable t = store::IsotropicTable::make(brdf.channels());
   const std::size_t nc = brdf.channels().size();
   std::vector<double> fr(nc);
   // Cells below the horizon stay invalid.
@@ -21,12 +21,12 @@ IsotropicTable tabulate_merl(const Brdf& brdf) {
 }
 
 void write_merl_table(const std::filesystem::path& path, const Brdf& brdf) {
-  IsotropicTable table = tabulate_merl(brdf);
+  store::IsotropicTable table = tabulate_merl(brdf);
   // MERL files hold R, G, B planes in that order.
   std::vector<double> idx(brdf.channels().size());
   for (std::size_t c = 0; c < idx.size(); ++c) idx[c] = static_cast<double>(c);
   const auto rgb = to_rgb(idx, brdf.channels());
-  IsotropicTable out = table;
+  store::IsotropicTable out = table;
   out.channels = rgb_channels();
   out.values.clear();
   for (double c : rgb) out.values.push_back(table.values[static_cast<std::size_t>(c)]);

@@ -54,7 +54,7 @@ std::span<const PlotFileTypeInfo> plot_file_types() {
 }
 
 PlotFileType plot_file_type(const std::filesystem::path& path) {
-  const std::string ext = lower_extension(path);
+  const std::string ext = store::lower_extension(path);
   for (const PlotFileTypeInfo& t : kPlotFileTypes)
     if (t.extension == ext) return t.type;
   throw InvalidOption(

@@ -98,7 +98,7 @@ void ReportOptions::validate() const {
 }
 
 void check_report_path(const std::filesystem::path& path) {
-  const std::string ext = lower_extension(path);
+  const std::string ext = store::lower_extension(path);
   for (std::string_view known : kReportExtensions)
     if (known == ext) return;
   throw InvalidOption(

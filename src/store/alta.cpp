@@ -19,7 +19,7 @@
 
 #include "gonio/core/error.hpp"
 
-namespace gonio {
+namespace gonio::store {
 
 namespace {
 
@@ -457,4 +457,4 @@ SampleSet read_alta(const std::filesystem::path& path, AltaReadReport* report) {
                     report);
 }
 
-}  // namespace gonio
+}  // namespace gonio::store

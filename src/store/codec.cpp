@@ -19,9 +19,9 @@
 #include "codec/sigma.hpp"
 #include "gonio/store/store.hpp"
 
-namespace gonio {
+namespace gonio::store {
 
-using namespace codec_detail;
+using namespace codec;
 
 namespace {
 
@@ -125,4 +125,4 @@ AnisotropicTable decode_anisotropic_table(std::span<const uint8_t> data,
   });
 }
 
-}  // namespace gonio
+}  // namespace gonio::store

@@ -3,7 +3,7 @@
 
 #include <algorithm>
 
-namespace gonio::store_detail {
+namespace gonio::store::detail {
 
 FrequencyTable normalise_counts(const std::array<uint64_t, kAlphabet>& counts, uint32_t scale) {
   FrequencyTable t;
@@ -145,4 +145,4 @@ void IntDecoder::check_end() const {
     throw CorruptData("entropy stream inconsistent");
 }
 
-}  // namespace gonio::store_detail
+}  // namespace gonio::store::detail

@@ -13,7 +13,7 @@
 #include <string>
 #include <vector>
 
-namespace gonio::store_detail {
+namespace gonio::store::detail {
 
 // Thrown by the low-level decoders; callers turn it into gonio::Error naming the file.
 struct CorruptData : std::runtime_error {
@@ -389,4 +389,4 @@ class BinDecoder {
   int overrun_ = 0;
 };
 
-}  // namespace gonio::store_detail
+}  // namespace gonio::store::detail

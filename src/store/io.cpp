@@ -13,7 +13,7 @@
 #include "gonio/store/merl.hpp"
 #include "gonio/store/store.hpp"
 
-namespace gonio {
+namespace gonio::store {
 
 namespace {
 
@@ -244,4 +244,4 @@ void write_samples(const std::filesystem::path& path, const SampleSet& samples,
   write_dataset(path, d, opts);
 }
 
-}  // namespace gonio
+}  // namespace gonio::store

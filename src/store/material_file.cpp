@@ -8,7 +8,7 @@
 #include "gonio/store/io.hpp"
 #include "gonio/store/tabulated.hpp"
 
-namespace gonio {
+namespace gonio::store {
 
 namespace {
 bool looks_like_json(const std::filesystem::path& path) {
@@ -31,4 +31,4 @@ BrdfPtr open_material(const std::filesystem::path& path) {
   throw Error(path.string() + ": holds no data to use as a material");
 }
 
-}  // namespace gonio
+}  // namespace gonio::store

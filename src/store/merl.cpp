@@ -9,7 +9,7 @@
 #include "gonio/core/error.hpp"
 #include "gonio/core/output_file.hpp"
 
-namespace gonio {
+namespace gonio::store {
 
 namespace {
 int32_t le_i32(const uint8_t* p) {
@@ -113,4 +113,4 @@ void write_merl(const std::filesystem::path& path, const IsotropicTable& t) {
                     std::string_view(reinterpret_cast<const char*>(bytes.data()), bytes.size()));
 }
 
-}  // namespace gonio
+}  // namespace gonio::store

@@ -26,7 +26,7 @@
 #include "gonio/core/error.hpp"
 #include "gonio/core/output_file.hpp"
 
-namespace gonio {
+namespace gonio::store {
 
 namespace {
 
@@ -507,4 +507,4 @@ StoreContents parse_store(std::span<const uint8_t> bytes, const std::string& sou
   });
 }
 
-}  // namespace gonio
+}  // namespace gonio::store

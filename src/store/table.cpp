@@ -7,7 +7,7 @@
 
 #include "gonio/core/error.hpp"
 
-namespace gonio {
+namespace gonio::store {
 
 namespace {
 void check_planar(const std::vector<std::vector<double>>& v, std::size_t channels,
@@ -162,4 +162,4 @@ IsotropicTable bin_to_merl(const SampleSet& samples) {
   return t;
 }
 
-}  // namespace gonio
+}  // namespace gonio::store

@@ -11,7 +11,7 @@
 
 #include "gonio/core/error.hpp"
 
-namespace gonio {
+namespace gonio::store {
 
 namespace {
 
@@ -619,4 +619,4 @@ void TabulatedBrdf::lookup_many(std::span<const double> theta_h, std::span<const
       fr);
 }
 
-}  // namespace gonio
+}  // namespace gonio::store

@@ -17,10 +17,11 @@
 namespace gonio::test {
 
 // The simulated rig with the built-in plastic, noise seed `seed`, and the faults given.
-inline RigDevices sim_devices(const Rig& rig, std::uint64_t seed, const SimFaults& faults = {},
-                              double noise = 1.0) {
-  SimulationConfig sim;
-  sim.material = load_sim_material("plastic");
+inline acquisition::RigDevices sim_devices(const acquisition::Rig& rig, std::uint64_t seed,
+                                           const acquisition::SimFaults& faults = {},
+                                           double noise = 1.0) {
+  acquisition::SimulationConfig sim;
+  sim.material = acquisition::load_sim_material("plastic");
   sim.seed = seed;
   sim.noise = noise;
   sim.faults = faults;
@@ -29,9 +30,9 @@ inline RigDevices sim_devices(const Rig& rig, std::uint64_t seed, const SimFault
 
 // Options for a session in `dir` on `device_uri`, calibrated with 4 darks and 4 reference
 // readings (instead of 64) to keep the tests short.
-inline SessionOptions short_session_options(const std::filesystem::path& dir,
-                                            const std::string& device_uri) {
-  SessionOptions o;
+inline acquisition::SessionOptions short_session_options(const std::filesystem::path& dir,
+                                                         const std::string& device_uri) {
+  acquisition::SessionOptions o;
   o.dir = dir;
   o.device_uri = device_uri;
   o.calibration.dark_readings = 4;

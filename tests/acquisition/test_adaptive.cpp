@@ -10,6 +10,9 @@
 #include "gonio/core/error.hpp"
 #include "gonio/core/random.hpp"
 
+using namespace gonio::fit;
+using namespace gonio::acquisition;
+
 namespace gonio {
 namespace {
 
@@ -101,7 +104,7 @@ TEST(Adaptive, ClosedLoopRecoversAGlossyMaterial) {
   EXPECT_EQ(all.size(), 80u);
   EXPECT_EQ(planner.proposed(), 80u);
   EXPECT_TRUE(planner.next_batch(all).empty());
-  FitOptions fo;
+  fit::FitOptions fo;
   fo.print_warnings = false;
   fo.threads = 1;
   const FitResult fit = fit_phong(all, fo);
@@ -123,7 +126,7 @@ TEST(Adaptive, ClosedLoopRecoversAGlossyMaterial) {
 // plastic-like and a glossy material.
 TEST(Adaptive, TwoHundredMeasurementsMatchADenseGridFit) {
   const Rig rig = default_sim_rig();
-  FitOptions fo;
+  fit::FitOptions fo;
   fo.print_warnings = false;
   fo.threads = 1;
   std::vector<DirectionPair> dense_points;

@@ -12,6 +12,9 @@
 #include "gonio/core/error.hpp"
 #include "gonio/core/geometry.hpp"
 
+using namespace gonio::drivers;
+using namespace gonio::acquisition;
+
 namespace gonio {
 namespace {
 
@@ -138,7 +141,7 @@ class ScriptedMeter final : public Radiometer {
     if (auto_) set_range(0, level);
     const double dark = range_ * 1e-3;  // each range has its own offset
     if (level + dark > 1.1 * range_)
-      throw DeviceError(DeviceError::Kind::OverRange, "scripted: channel 1 saturated");
+      throw drivers::DeviceError(DeviceError::Kind::OverRange, "scripted: channel 1 saturated");
     const double dev = shutter_open && reference ? 1e-8 : 1e-10;
     return level + dark + ((n_++ % 2) ? dev : -dev);
   }

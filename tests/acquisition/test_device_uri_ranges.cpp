@@ -8,6 +8,8 @@
 #include "gonio/acquisition/device_uri.hpp"
 #include "gonio/core/error.hpp"
 
+using namespace gonio::acquisition;
+
 namespace gonio {
 namespace {
 

@@ -6,6 +6,8 @@
 
 #include "gonio/acquisition/estimate.hpp"
 
+using namespace gonio::acquisition;
+
 namespace gonio {
 namespace {
 

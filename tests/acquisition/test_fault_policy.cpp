@@ -18,6 +18,9 @@
 #include "fault_policy.hpp"
 #include "gonio/drivers/devices.hpp"
 
+using namespace gonio::drivers;
+using namespace gonio::acquisition;
+
 namespace gonio {
 namespace {
 
@@ -83,8 +86,8 @@ class FaultPolicyTest : public ::testing::Test {
     opts_.max_retries = 3;
     opts_.first_backoff = 20ms;
     opts_.max_reopens = 4;
-    log_ = std::make_unique<EventLog>(dir_ / "events.jsonl", clock_, 0);
-    policy_ = std::make_unique<FaultPolicy>(opts_, clock_, *log_, counters_);
+    log_ = std::make_unique<acquisition::EventLog>(dir_ / "events.jsonl", clock_, 0);
+    policy_ = std::make_unique<acquisition::FaultPolicy>(opts_, clock_, *log_, counters_);
     policy_->sample = 7;
   }
   void TearDown() override {
@@ -100,7 +103,7 @@ class FaultPolicyTest : public ::testing::Test {
   }
   // One reading of `meter` through the policy, as the session's guarded meter makes it.
   double read(ThrowingMeter& meter) {
-    GuardedMeter guarded(meter, *policy_, "radiometer P0000042");
+    acquisition::GuardedMeter guarded(meter, *policy_, "radiometer P0000042");
     guarded.after_reopen = [this](Radiometer&) { ++settings_restored_; };
     return guarded.read_power(0);
   }
@@ -109,8 +112,8 @@ class FaultPolicyTest : public ::testing::Test {
   SessionOptions opts_;
   FakeClock clock_;
   FaultCounters counters_;
-  std::unique_ptr<EventLog> log_;
-  std::unique_ptr<FaultPolicy> policy_;
+  std::unique_ptr<acquisition::EventLog> log_;
+  std::unique_ptr<acquisition::FaultPolicy> policy_;
   int settings_restored_ = 0;
 };
 

@@ -10,6 +10,8 @@
 #include "gonio/acquisition/journal.hpp"
 #include "gonio/core/error.hpp"
 
+using namespace gonio::acquisition;
+
 namespace gonio {
 namespace {
 

@@ -8,6 +8,8 @@
 
 #include "gonio/acquisition/kinematics.hpp"
 
+using namespace gonio::acquisition;
+
 namespace gonio {
 namespace {
 

@@ -8,6 +8,8 @@
 #include "gonio/acquisition/motion.hpp"
 #include "gonio/core/error.hpp"
 
+using namespace gonio::acquisition;
+
 namespace gonio {
 namespace {
 

@@ -14,6 +14,8 @@
 #include "gonio/core/error.hpp"
 #include "gonio/core/random.hpp"
 
+using namespace gonio::acquisition;
+
 namespace gonio {
 namespace {
 

@@ -12,6 +12,9 @@
 #include "gonio/core/plan.hpp"
 #include "session_test_rig.hpp"
 
+using namespace gonio::drivers;
+using namespace gonio::acquisition;
+
 namespace gonio {
 namespace {
 

@@ -9,6 +9,8 @@
 #include "gonio/acquisition/rig.hpp"
 #include "gonio/core/error.hpp"
 
+using namespace gonio::acquisition;
+
 namespace gonio {
 namespace {
 

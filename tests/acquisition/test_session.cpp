@@ -18,6 +18,9 @@
 #include "gonio/core/error.hpp"
 #include "gonio/core/plan.hpp"
 
+using namespace gonio::drivers;
+using namespace gonio::acquisition;
+
 namespace gonio {
 namespace {
 

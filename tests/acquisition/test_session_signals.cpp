@@ -20,6 +20,9 @@
 #include "gonio/core/csv.hpp"
 #include "gonio/core/plan.hpp"
 
+using namespace gonio::drivers;
+using namespace gonio::acquisition;
+
 namespace gonio {
 namespace {
 

@@ -15,6 +15,9 @@
 #include "gonio/acquisition/simulated_rig.hpp"
 #include "gonio/core/plan.hpp"
 
+using namespace gonio::drivers;
+using namespace gonio::acquisition;
+
 namespace gonio {
 namespace {
 

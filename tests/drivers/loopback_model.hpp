@@ -11,7 +11,7 @@
 
 namespace gonio::test {
 
-class LoopbackModel : public UsbDeviceModel {
+class LoopbackModel : public drivers::UsbDeviceModel {
  public:
   explicit LoopbackModel(std::string serial, std::uint16_t max_packet = 64) {
     identity_.vid = 0x1209;
@@ -22,8 +22,8 @@ class LoopbackModel : public UsbDeviceModel {
     identity_.product = "loopback";
     endpoints_.max_packet = max_packet;
   }
-  UsbIdentity identity() const override { return identity_; }
-  UsbEndpoints endpoints() const override { return endpoints_; }
+  drivers::UsbIdentity identity() const override { return identity_; }
+  drivers::UsbEndpoints endpoints() const override { return endpoints_; }
 
   std::optional<std::size_t> control(std::uint8_t type, std::uint8_t request, std::uint16_t value,
                                      std::uint16_t index, std::span<std::uint8_t> data) override {
@@ -63,10 +63,10 @@ class LoopbackModel : public UsbDeviceModel {
   void count() {
     ++transfers;
     if (disconnect_at != 0 && transfers == disconnect_at)
-      throw DeviceError(DeviceError::Kind::Disconnected, "simulated unplug");
+      throw drivers::DeviceError(drivers::DeviceError::Kind::Disconnected, "simulated unplug");
   }
-  UsbIdentity identity_;
-  UsbEndpoints endpoints_;
+  drivers::UsbIdentity identity_;
+  drivers::UsbEndpoints endpoints_;
   std::deque<std::uint8_t> queue_;
 };
 

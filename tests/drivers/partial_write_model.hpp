@@ -19,7 +19,7 @@
 
 namespace gonio::test {
 
-class PartialWriteController final : public UsbDeviceModel {
+class PartialWriteController final : public drivers::UsbDeviceModel {
  public:
   // The first transfer that starts with a frame of `message_id` is taken up to `head` bytes;
   // then `refusals` further transfers are refused whole (nothing taken) before the device takes
@@ -28,8 +28,8 @@ class PartialWriteController final : public UsbDeviceModel {
                          std::size_t head, int refusals = 0)
       : inner_(std::move(inner)), message_id_(message_id), head_(head), refusals_(refusals) {}
 
-  UsbIdentity identity() const override { return inner_->identity(); }
-  UsbEndpoints endpoints() const override { return inner_->endpoints(); }
+  drivers::UsbIdentity identity() const override { return inner_->identity(); }
+  drivers::UsbEndpoints endpoints() const override { return inner_->endpoints(); }
   std::optional<std::size_t> control(std::uint8_t type, std::uint8_t request, std::uint16_t value,
                                      std::uint16_t index, std::span<std::uint8_t> data) override {
     return inner_->control(type, request, value, index, data);
@@ -58,7 +58,9 @@ class PartialWriteController final : public UsbDeviceModel {
                                                    std::size_t max_length) override {
     return inner_->bulk_in(endpoint, max_length);
   }
-  std::optional<Clock::Duration> next_data_time() override { return inner_->next_data_time(); }
+  std::optional<drivers::Clock::Duration> next_data_time() override {
+    return inner_->next_data_time();
+  }
 
   bool cut() const {
     std::lock_guard lock(mutex_);
@@ -68,16 +70,16 @@ class PartialWriteController final : public UsbDeviceModel {
   // malformed frame, an unknown ID or bytes left over after the last frame.
   std::vector<std::uint16_t> received_frames() const {
     std::lock_guard lock(mutex_);
-    apt::FrameSplitter splitter;
+    drivers::apt::FrameSplitter splitter;
     splitter.feed(stream_);
     std::vector<std::uint16_t> ids;
-    apt::Frame frame;
+    drivers::apt::Frame frame;
     std::string error;
     for (;;) {
       const auto r = splitter.next(frame, error);
-      if (r == apt::FrameSplitter::Result::NeedMore) break;
-      EXPECT_EQ(r, apt::FrameSplitter::Result::Frame) << "malformed frame: " << error;
-      if (r != apt::FrameSplitter::Result::Frame) break;
+      if (r == drivers::apt::FrameSplitter::Result::NeedMore) break;
+      EXPECT_EQ(r, drivers::apt::FrameSplitter::Result::Frame) << "malformed frame: " << error;
+      if (r != drivers::apt::FrameSplitter::Result::Frame) break;
       ids.push_back(frame.id);
     }
     EXPECT_EQ(splitter.unknown_skipped(), 0u) << "bytes that are no known frame";

@@ -4,7 +4,9 @@
 
 #include "gonio/drivers/apt.hpp"
 
-namespace gonio::apt {
+using namespace gonio::drivers;
+
+namespace gonio::drivers::apt {
 namespace {
 
 using Bytes = std::vector<std::uint8_t>;
@@ -23,8 +25,8 @@ TEST(AptCodec, HeaderOnlyFrameBytes) {
 TEST(AptCodec, MoveAbsoluteBytes) {
   // 45 degrees on a K10CR1: 45 * 409600 / 3 = 6144000 = 0x005DC000 counts.
   const Frame f = data_frame(kMotMoveAbsolute, encode_channel_value({1, 6144000}));
-  EXPECT_EQ(encode_frame(f), (Bytes{0x53, 0x04, 0x06, 0x00, 0xD0, 0x01, 0x01, 0x00, 0x00, 0xC0,
-                                    0x5D, 0x00}));
+  EXPECT_EQ(encode_frame(f),
+            (Bytes{0x53, 0x04, 0x06, 0x00, 0xD0, 0x01, 0x01, 0x00, 0x00, 0xC0, 0x5D, 0x00}));
   const auto cv = decode_channel_value(decode_frame(encode_frame(f)).payload());
   EXPECT_EQ(cv.channel, 1);
   EXPECT_EQ(cv.value, 6144000);
@@ -34,8 +36,8 @@ TEST(AptCodec, MoveAbsoluteBytes) {
 
 TEST(AptCodec, StatusLayouts) {
   // GET_STATUSUPDATE: channel 1, position -2, encoder 0x01020304, bits 0x80000410.
-  const Bytes status{0x01, 0x00, 0xFE, 0xFF, 0xFF, 0xFF, 0x04, 0x03,
-                     0x02, 0x01, 0x10, 0x04, 0x00, 0x80};
+  const Bytes status{0x01, 0x00, 0xFE, 0xFF, 0xFF, 0xFF, 0x04,
+                     0x03, 0x02, 0x01, 0x10, 0x04, 0x00, 0x80};
   const Status s = decode_status(kMotGetStatusUpdate, status);
   EXPECT_EQ(s.position, -2);
   EXPECT_EQ(s.encoder, 0x01020304);
@@ -108,9 +110,9 @@ TEST(AptCodec, VelocityHomeAndRichResponse) {
 
 TEST(AptCodec, FrameValidation) {
   // GET_STATUSUPDATE with 10 data bytes, header-only GET_INFO, header-only message with data.
-  EXPECT_THROW(decode_frame(Bytes{0x81, 0x04, 0x0A, 0x00, 0x81, 0x50, 0, 0, 0, 0, 0, 0, 0, 0, 0,
-                                  0}),
-               FormatError);
+  EXPECT_THROW(
+      decode_frame(Bytes{0x81, 0x04, 0x0A, 0x00, 0x81, 0x50, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0}),
+      FormatError);
   EXPECT_THROW(decode_frame(Bytes{0x06, 0x00, 0x00, 0x00, 0x01, 0x50}), FormatError);
   EXPECT_THROW(decode_frame(Bytes{0x44, 0x04, 0x01, 0x00, 0x81, 0x50, 0}), FormatError);
   EXPECT_THROW(decode_frame(Bytes{0x44, 0x04, 0x00}), FormatError);
@@ -142,7 +144,7 @@ TEST(AptSplitter, ReassemblesFramesFedByteByByte) {
 
 TEST(AptSplitter, SkipsAndLogsUnknownMessages) {
   Bytes stream{0x99, 0x09, 0x03, 0x00, 0x81, 0x50, 7, 7, 7};  // unknown, 3 data bytes
-  const Bytes unknown{0x34, 0x12, 0x00, 0x00, 0x01, 0x50};  // unknown, header only
+  const Bytes unknown{0x34, 0x12, 0x00, 0x00, 0x01, 0x50};    // unknown, header only
   stream.insert(stream.end(), unknown.begin(), unknown.end());
   append_frame(header_frame(kMotMoveHomed, 1, 0, kHost, kUsbUnit), stream);
   FrameSplitter sp;
@@ -186,4 +188,4 @@ TEST(AptSplitter, OversizedLengthNeverWaitsForIt) {
 }
 
 }  // namespace
-}  // namespace gonio::apt
+}  // namespace gonio::drivers::apt

@@ -9,7 +9,9 @@
 
 #include "gonio/drivers/apt.hpp"
 
-namespace gonio::apt {
+using namespace gonio::drivers;
+
+namespace gonio::drivers::apt {
 namespace {
 
 using Bytes = std::vector<std::uint8_t>;
@@ -182,4 +184,4 @@ TEST(AptMessages, TheSplitterSkipsWrongLengthsAndUnknownMessagesAndCarriesOn) {
 }
 
 }  // namespace
-}  // namespace gonio::apt
+}  // namespace gonio::drivers::apt

@@ -16,6 +16,8 @@
 #include "gonio/sim/virtual_clock.hpp"
 #include "partial_write_model.hpp"
 
+using namespace gonio::drivers;
+
 namespace gonio {
 namespace {
 

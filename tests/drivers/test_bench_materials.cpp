@@ -16,6 +16,9 @@
 #include "gonio/store/tabulated.hpp"
 #include "test_pm100_rig.hpp"
 
+using namespace gonio::drivers;
+using namespace gonio::store;
+
 namespace gonio {
 namespace {
 

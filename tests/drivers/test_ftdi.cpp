@@ -7,6 +7,8 @@
 #include "gonio/sim/sim_bus.hpp"
 #include "gonio/sim/virtual_clock.hpp"
 
+using namespace gonio::drivers;
+
 namespace gonio {
 namespace {
 

@@ -12,6 +12,8 @@
 #include "sensor_command.hpp"
 #include "test_pm100_rig.hpp"
 
+using namespace gonio::drivers;
+
 namespace gonio {
 namespace {
 

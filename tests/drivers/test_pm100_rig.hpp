@@ -13,8 +13,6 @@
 
 namespace gonio::test {
 
-using namespace gonio::sim;
-
 // f_r = albedo[c] / pi above the horizon.
 class LambertBrdf final : public Brdf {
  public:
@@ -33,21 +31,21 @@ class LambertBrdf final : public Brdf {
 };
 
 struct MeterRig {
-  std::shared_ptr<VirtualClock> clock = std::make_shared<VirtualClock>();
+  std::shared_ptr<sim::VirtualClock> clock = std::make_shared<sim::VirtualClock>();
   std::shared_ptr<DirectionPair> geometry =
       std::make_shared<DirectionPair>(DirectionPair{deg_to_rad(30), 0, deg_to_rad(40), kPi});
-  std::shared_ptr<OpticalBench> bench;
-  std::shared_ptr<SimulatedPm100> meter;
+  std::shared_ptr<sim::OpticalBench> bench;
+  std::shared_ptr<sim::SimulatedPm100> meter;
 
-  explicit MeterRig(Pm100SimConfig config = {}, OpticalBenchConfig optics = {},
+  explicit MeterRig(sim::Pm100SimConfig config = {}, sim::OpticalBenchConfig optics = {},
                     BrdfPtr sample = nullptr) {
     if (!sample)
       sample = std::make_shared<LambertBrdf>(
           std::vector<double>{0.8, 0.5, 0.2},
           std::vector<Channel>{{"R", 630.0}, {"G", 532.0}, {"B", 465.0}});
     auto g = geometry;
-    bench = std::make_shared<OpticalBench>(optics, sample, [g] { return *g; });
-    meter = std::make_shared<SimulatedPm100>(config, bench, clock);
+    bench = std::make_shared<sim::OpticalBench>(optics, sample, [g] { return *g; });
+    meter = std::make_shared<sim::SimulatedPm100>(config, bench, clock);
   }
   void set_geometry(double theta_i_deg, double phi_i_deg, double theta_o_deg, double phi_o_deg) {
     *geometry = {deg_to_rad(theta_i_deg), deg_to_rad(phi_i_deg), deg_to_rad(theta_o_deg),
@@ -55,8 +53,8 @@ struct MeterRig {
   }
 };
 
-inline Pm100SimConfig meter_config(const std::string& serial, int channels = 1) {
-  Pm100SimConfig c;
+inline sim::Pm100SimConfig meter_config(const std::string& serial, int channels = 1) {
+  sim::Pm100SimConfig c;
   c.identity.serial = serial;
   c.channels = channels;
   return c;

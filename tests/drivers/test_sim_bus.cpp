@@ -9,6 +9,7 @@
 namespace gonio {
 namespace {
 
+using namespace gonio::drivers;
 using namespace gonio::sim;
 
 using namespace std::chrono_literals;

@@ -16,6 +16,8 @@
 #include "partial_write_model.hpp"
 #include "umockdev_harness.hpp"
 
+using namespace gonio::drivers;
+
 namespace gonio {
 namespace {
 

@@ -31,6 +31,7 @@ extern char** environ;
 namespace gonio {
 namespace {
 
+using namespace gonio::drivers;
 using namespace gonio::sim;
 
 using gonio::test::slurp;

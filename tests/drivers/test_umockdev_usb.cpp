@@ -7,6 +7,8 @@
 #include "loopback_model.hpp"
 #include "umockdev_harness.hpp"
 
+using namespace gonio::drivers;
+
 namespace gonio {
 namespace {
 

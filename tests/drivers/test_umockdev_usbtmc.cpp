@@ -12,6 +12,8 @@
 #include "test_pm100_rig.hpp"
 #include "umockdev_harness.hpp"
 
+using namespace gonio::drivers;
+
 namespace gonio {
 namespace {
 

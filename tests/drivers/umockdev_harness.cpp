@@ -16,6 +16,8 @@
 #include <stdexcept>
 #include <vector>
 
+using namespace gonio::drivers;
+
 namespace gonio::test {
 
 namespace {

@@ -42,7 +42,7 @@ class UmockdevBed {
   UmockdevBed& operator=(const UmockdevBed&) = delete;
 
   // Adds the device; returns its device number N (/dev/bus/usb/001/00N).
-  int add_device(std::shared_ptr<UsbDeviceModel> model);
+  int add_device(std::shared_ptr<drivers::UsbDeviceModel> model);
   // Removes the device with this serial (its node answers ENODEV); replug() adds it again.
   void unplug(const std::string& serial);
   void replug(const std::string& serial);

@@ -4,6 +4,8 @@
 #include "fit_test_data.hpp"
 #include "gonio/fit/fit.hpp"
 
+using namespace gonio::fit;
+
 namespace gonio {
 namespace {
 

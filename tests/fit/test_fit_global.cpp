@@ -11,6 +11,8 @@
 #include "gonio/core/ggx.hpp"
 #include "gonio/fit/fit.hpp"
 
+using namespace gonio::fit;
+
 namespace gonio {
 namespace {
 

@@ -12,10 +12,12 @@
 #include "initialise.hpp"
 #include "prepared.hpp"
 
+using namespace gonio::fit;
+
 namespace gonio {
 namespace {
 
-using namespace fit_detail;
+using namespace gonio::fit::detail;
 
 struct FitSetup {
   PhongVariant variant;

@@ -8,6 +8,8 @@
 #include "gonio/core/error.hpp"
 #include "gonio/fit/fit.hpp"
 
+using namespace gonio::fit;
+
 namespace gonio {
 namespace {
 

@@ -18,6 +18,8 @@
 
 #include "output_test_util.hpp"
 
+using namespace gonio::store;
+
 using namespace gonio;
 namespace fs = std::filesystem;
 

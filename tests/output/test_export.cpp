@@ -30,6 +30,8 @@
 #include "../test_tools.hpp"
 #include "output_test_util.hpp"
 
+using namespace gonio::store;
+
 using namespace gonio;
 using namespace gonio::output;
 namespace fs = std::filesystem;

@@ -16,6 +16,8 @@
 #include "gonio/output/render.hpp"
 #include "gonio/store/material_file.hpp"
 
+using namespace gonio::store;
+
 using namespace gonio;
 using namespace gonio::output;
 

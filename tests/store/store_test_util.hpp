@@ -30,8 +30,9 @@ inline void write_bytes(const std::filesystem::path& p, const std::vector<uint8_
 }
 
 // A smooth glossy isotropic table (Blinn-like lobe plus diffuse); below-horizon cells invalid.
-inline IsotropicTable glossy_table(int nh, int nd, int np, double noise = 0, unsigned seed = 1) {
-  IsotropicTable t = IsotropicTable::make(rgb_channels(), nh, nd, np);
+inline store::IsotropicTable glossy_table(int nh, int nd, int np, double noise = 0,
+                                          unsigned seed = 1) {
+  store::IsotropicTable t = store::IsotropicTable::make(rgb_channels(), nh, nd, np);
   std::mt19937_64 rng(seed);
   std::normal_distribution<double> g(0, 1);
   if (noise > 0) t.sigma.assign(3, std::vector<double>(t.cells(), 0.0));

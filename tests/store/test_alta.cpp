@@ -10,6 +10,8 @@
 #include "gonio/core/error.hpp"
 #include "gonio/store/alta.hpp"
 
+using namespace gonio::store;
+
 using namespace gonio;
 
 namespace {

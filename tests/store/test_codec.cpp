@@ -9,6 +9,8 @@
 #include "gonio/store/codec.hpp"
 #include "store_test_util.hpp"
 
+using namespace gonio::store;
+
 namespace fs = std::filesystem;
 
 using namespace gonio;

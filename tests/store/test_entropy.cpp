@@ -12,9 +12,9 @@
 
 namespace {
 
-using gonio::store_detail::CorruptData;
-using gonio::store_detail::IntDecoder;
-using gonio::store_detail::IntEncoder;
+using gonio::store::detail::CorruptData;
+using gonio::store::detail::IntDecoder;
+using gonio::store::detail::IntEncoder;
 
 // (context, value) pairs in coding order.
 std::vector<std::pair<int, uint64_t>> mixed_stream(unsigned seed) {

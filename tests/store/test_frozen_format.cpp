@@ -16,6 +16,8 @@
 #include "gonio/store/store.hpp"
 #include "store_test_util.hpp"
 
+using namespace gonio::store;
+
 using namespace gonio;
 namespace fs = std::filesystem;
 

@@ -8,6 +8,8 @@
 #include "gonio/store/merl.hpp"
 #include "store_test_util.hpp"
 
+using namespace gonio::store;
+
 using namespace gonio;
 
 TEST(Io, DetectsEveryFormatByContent) {

@@ -9,7 +9,7 @@
 
 #include "codec/predictor.hpp"
 
-using namespace gonio::codec_detail;
+using namespace gonio::store::codec;
 
 namespace {
 

@@ -12,10 +12,12 @@
 #include <cstdlib>
 #include <random>
 
+#include "../test_tools.hpp"
 #include "gonio/core/error.hpp"
 #include "gonio/store/store.hpp"
-#include "../test_tools.hpp"
 #include "store_test_util.hpp"
+
+using namespace gonio::store;
 
 using namespace gonio;
 

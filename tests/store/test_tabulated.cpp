@@ -11,6 +11,8 @@
 #include "gonio/store/tabulated.hpp"
 #include "store_test_util.hpp"
 
+using namespace gonio::store;
+
 using namespace gonio;
 
 TEST(Tabulated, FastHalfDiffMatchesCore) {

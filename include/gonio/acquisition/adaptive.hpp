@@ -17,7 +17,7 @@
 #include "gonio/core/samples.hpp"
 #include "gonio/fit/fit.hpp"
 
-namespace gonio {
+namespace gonio::acquisition {
 
 struct AdaptiveOptions {
   std::size_t budget = 200;       // N: measurements in total
@@ -58,7 +58,7 @@ class AdaptivePlanner {
   std::size_t budget() const { return options_.budget; }
   const AdaptiveOptions& options() const { return options_; }
   // The fit the last batch was chosen from (none before the first refinement).
-  const std::optional<FitResult>& last_fit() const { return last_fit_; }
+  const std::optional<fit::FitResult>& last_fit() const { return last_fit_; }
 
  private:
   std::vector<DirectionPair> coarse_pass() const;
@@ -73,7 +73,7 @@ class AdaptivePlanner {
   std::size_t proposed_ = 0;
   std::size_t round_ = 0;
   std::vector<DirectionPair> history_;
-  std::optional<FitResult> last_fit_;
+  std::optional<fit::FitResult> last_fit_;
 };
 
 // Offline form for `gonio plan adaptive:N`, when nothing has been measured yet: the coarse pass
@@ -86,4 +86,4 @@ Plan make_adaptive_plan(const AdaptiveOptions& options, const Rig& rig);
 SampleSet run_adaptive(AdaptivePlanner& planner,
                        const std::function<SampleSet(const std::vector<DirectionPair>&)>& measure);
 
-}  // namespace gonio
+}  // namespace gonio::acquisition

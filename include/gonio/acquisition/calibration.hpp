@@ -14,7 +14,7 @@
 #include "gonio/core/error.hpp"
 #include "gonio/drivers/devices.hpp"
 
-namespace gonio {
+namespace gonio::acquisition {
 
 // Exact solid angle of a circular aperture of radius r seen from distance d on its axis:
 // 2 pi (1 - d / sqrt(d^2 + r^2)). Units cancel (both lengths in the same unit).
@@ -138,7 +138,7 @@ struct CalibrationOptions {
 // (InvalidOption); the relative method needs a reference reflectance in (0, 1]. A stop request ends
 // the procedure at the next reading with CalibrationInterrupted, leaving the fixture as it was (a
 // new calibration sets it up from the start).
-Calibration measure_calibration(Radiometer& meter, int channel_count, CalibrationFixture& fixture,
-                                const CalibrationOptions& opts);
+Calibration measure_calibration(drivers::Radiometer& meter, int channel_count,
+                                CalibrationFixture& fixture, const CalibrationOptions& opts);
 
-}  // namespace gonio
+}  // namespace gonio::acquisition

@@ -13,7 +13,7 @@
 #include <string>
 #include <string_view>
 
-namespace gonio {
+namespace gonio::acquisition {
 
 struct DeviceUri {
   std::string scheme;                         // "sim" or "usb"
@@ -123,4 +123,4 @@ inline constexpr SimFaultKind kSimFaultKinds[] = {
 // unknown kind, the known forms.
 SimFaults parse_sim_faults(const std::string& text);
 
-}  // namespace gonio
+}  // namespace gonio::acquisition

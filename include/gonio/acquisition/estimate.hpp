@@ -10,7 +10,7 @@
 #include "gonio/acquisition/kinematics.hpp"
 #include "gonio/acquisition/rig.hpp"
 
-namespace gonio {
+namespace gonio::acquisition {
 
 // Seconds one axis needs to travel `distance_deg` from rest to rest: accelerate at the axis's
 // acceleration up to its maximum velocity, cruise, decelerate (a triangle when too short to reach
@@ -55,4 +55,4 @@ std::string format_duration(double seconds);
 // One line per component, as the command line prints an estimate.
 std::string format_estimate(const TimeEstimate& e, const Rig& rig);
 
-}  // namespace gonio
+}  // namespace gonio::acquisition

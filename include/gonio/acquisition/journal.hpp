@@ -14,7 +14,7 @@
 
 #include "gonio/acquisition/kinematics.hpp"
 
-namespace gonio {
+namespace gonio::acquisition {
 
 // CRC-32 (IEEE 802.3, reflected, as zlib's crc32).
 std::uint32_t crc32(std::span<const std::uint8_t> data, std::uint32_t crc = 0);
@@ -84,4 +84,4 @@ class JournalWriter {
   std::chrono::steady_clock::time_point last_sync_;
 };
 
-}  // namespace gonio
+}  // namespace gonio::acquisition

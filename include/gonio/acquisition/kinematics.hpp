@@ -10,7 +10,7 @@
 #include "gonio/acquisition/rig.hpp"
 #include "gonio/core/geometry.hpp"
 
-namespace gonio {
+namespace gonio::acquisition {
 
 struct AxisAngles {
   double omega = 0, tau = 0, phi = 0, delta = 0;  // degrees
@@ -53,4 +53,4 @@ Solution solve_near(const Rig& rig, const DirectionPair& d, const AxisAngles& fr
 // isotropic_only set, phi is held at its fixed position (0, or the limit nearest to it).
 std::vector<AxisAngles> candidate_solutions(const Rig& rig, const DirectionPair& d);
 
-}  // namespace gonio
+}  // namespace gonio::acquisition

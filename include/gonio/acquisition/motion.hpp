@@ -11,7 +11,7 @@
 #include "gonio/acquisition/kinematics.hpp"
 #include "gonio/acquisition/rig.hpp"
 
-namespace gonio {
+namespace gonio::acquisition {
 
 struct OrderOptions {
   // Neighbours per target considered by the local search.
@@ -53,4 +53,4 @@ std::vector<AxisAngles> best_solutions_for_order(
 double nearest_neighbour_bound(const Rig& rig, const std::vector<std::vector<AxisAngles>>& choices,
                                const AxisAngles& start = home_position());
 
-}  // namespace gonio
+}  // namespace gonio::acquisition

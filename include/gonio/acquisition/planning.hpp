@@ -17,7 +17,7 @@
 #include "gonio/acquisition/rig.hpp"
 #include "gonio/core/plan.hpp"
 
-namespace gonio {
+namespace gonio::acquisition {
 
 struct UnreachableTarget {
   std::size_t index = 0;  // position in the plan as generated
@@ -101,4 +101,4 @@ std::vector<std::optional<AxisAngles>> plan_axis_angles(const Plan& plan, const 
 std::string format_unreachable(const std::vector<UnreachableTarget>& unreachable,
                                std::size_t max_examples = 10);
 
-}  // namespace gonio
+}  // namespace gonio::acquisition

@@ -7,7 +7,7 @@
 #include <cstdio>
 #include <string>
 
-namespace gonio {
+namespace gonio::acquisition {
 
 struct ProgressState {
   std::size_t done = 0;      // samples measured (this run and earlier ones)
@@ -52,4 +52,4 @@ class ProgressReporter {
   bool drawn_ = false;
 };
 
-}  // namespace gonio
+}  // namespace gonio::acquisition

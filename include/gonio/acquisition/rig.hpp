@@ -11,7 +11,7 @@
 
 #include "gonio/core/samples.hpp"
 
-namespace gonio {
+namespace gonio::acquisition {
 
 enum class Axis { Omega = 0, Tau = 1, Phi = 2, Delta = 3 };
 inline constexpr int kAxisCount = 4;
@@ -77,4 +77,4 @@ void validate_rig(const Rig& rig, const std::string& source);
 // "omega", "tau", "phi", "delta"; throws Error otherwise.
 Axis parse_axis(std::string_view name);
 
-}  // namespace gonio
+}  // namespace gonio::acquisition

@@ -6,7 +6,7 @@
 #include "gonio/acquisition/rig.hpp"
 #include "gonio/acquisition/session.hpp"
 
-namespace gonio {
+namespace gonio::acquisition {
 
 // The rig a device URI implies: the file given by rig=..., else the default simulated rig.
 // Throws InvalidOption("device") for a usb URI without a rig file.
@@ -16,4 +16,4 @@ Rig rig_for_uri(const DeviceUri& uri);
 // operator setting up the calibration on the terminal).
 RigDevices open_rig_devices(const DeviceUri& uri, const Rig& rig, bool realtime);
 
-}  // namespace gonio
+}  // namespace gonio::acquisition

@@ -27,14 +27,14 @@
 #include "gonio/core/samples.hpp"
 #include "gonio/drivers/devices.hpp"
 
-namespace gonio {
+namespace gonio::acquisition {
 
 // The opened devices of a rig, whatever drives them (simulation or USB hardware).
 struct RigDevices {
   // One per Axis; null for an axis the rig does not have (phi on an isotropic-only rig).
-  std::array<std::unique_ptr<MotionStage>, kAxisCount> stages;
-  std::unique_ptr<Radiometer> meter;
-  std::shared_ptr<Clock> clock;
+  std::array<std::unique_ptr<drivers::MotionStage>, kAxisCount> stages;
+  std::unique_ptr<drivers::Radiometer> meter;
+  std::shared_ptr<drivers::Clock> clock;
   std::unique_ptr<CalibrationFixture> fixture;
   // Called before every meter reading with the sample index (kCalibrationSample during
   // calibration) and the reading's number within it, so a simulated meter can key its noise by
@@ -139,4 +139,4 @@ SampleSet pack_session(const std::filesystem::path& dir, PackReport* report = nu
 // Writes them through write_samples (format from the extension).
 PackReport pack_session(const std::filesystem::path& dir, const std::filesystem::path& out);
 
-}  // namespace gonio
+}  // namespace gonio::acquisition

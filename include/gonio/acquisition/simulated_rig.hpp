@@ -14,7 +14,7 @@
 #include "gonio/acquisition/session.hpp"
 #include "gonio/core/brdf.hpp"
 
-namespace gonio {
+namespace gonio::acquisition {
 
 struct SimulationConfig {
   BrdfPtr material;  // ground truth seen by the simulated meter
@@ -40,4 +40,4 @@ std::vector<std::string> builtin_material_names();
 // The simulated rig with its devices opened through the protocol stack (config.validate() first).
 RigDevices make_simulated_rig(const Rig& rig, const SimulationConfig& config);
 
-}  // namespace gonio
+}  // namespace gonio::acquisition

@@ -7,7 +7,7 @@
 #include <atomic>
 #include <csignal>
 
-namespace gonio {
+namespace gonio::acquisition {
 
 // Installs the handlers for its lifetime (one at a time per process) and restores the previous
 // ones after; the request count starts at 0.
@@ -26,4 +26,4 @@ class StopSignals {
   struct sigaction old_term_ {};
 };
 
-}  // namespace gonio
+}  // namespace gonio::acquisition

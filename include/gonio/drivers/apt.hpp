@@ -18,7 +18,7 @@
 
 #include "gonio/core/error.hpp"
 
-namespace gonio::apt {
+namespace gonio::drivers::apt {
 
 inline constexpr std::uint8_t kHost = 0x01, kRack = 0x11, kFirstBay = 0x21, kUsbUnit = 0x50;
 inline constexpr std::uint8_t kDataFlag = 0x80;
@@ -206,4 +206,4 @@ class FrameSplitter {
   std::function<void(const std::string&)> log_;
 };
 
-}  // namespace gonio::apt
+}  // namespace gonio::drivers::apt

@@ -24,7 +24,7 @@
 #include "gonio/drivers/ftdi.hpp"
 #include "gonio/drivers/usb.hpp"
 
-namespace gonio {
+namespace gonio::drivers {
 
 // Unit conversions of a stage model: APT velocity = deg/s * counts_per_degree * velocity_scale,
 // APT acceleration = deg/s^2 * counts_per_degree * acceleration_scale.
@@ -136,4 +136,4 @@ class AptStage final : public MotionStage {
   std::optional<std::int32_t> started_from_;
 };
 
-}  // namespace gonio
+}  // namespace gonio::drivers

@@ -11,7 +11,7 @@
 
 #include "gonio/core/error.hpp"
 
-namespace gonio {
+namespace gonio::drivers {
 
 // A device failure; the message names the device (kind and serial). `kind` lets callers decide
 // whether to retry (Timeout), reopen (Disconnected), change the meter range (OverRange) or stop
@@ -149,4 +149,4 @@ class Radiometer {
   virtual std::string serial() const = 0;
 };
 
-}  // namespace gonio
+}  // namespace gonio::drivers

@@ -18,7 +18,7 @@
 
 #include "gonio/drivers/usb.hpp"
 
-namespace gonio::ftdi {
+namespace gonio::drivers::ftdi {
 
 inline constexpr std::uint16_t kVid = 0x0403;
 inline constexpr std::uint16_t kAptPid = 0xfaf0;
@@ -108,4 +108,4 @@ class FtdiPort {
   std::uint8_t modem_ = 0, line_ = 0;
 };
 
-}  // namespace gonio::ftdi
+}  // namespace gonio::drivers::ftdi

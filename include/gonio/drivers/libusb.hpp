@@ -23,7 +23,7 @@
 
 struct libusb_context;
 
-namespace gonio {
+namespace gonio::drivers {
 
 class LibusbBus final : public UsbBus {
  public:
@@ -60,4 +60,4 @@ DeviceError libusb_device_error(int libusb_error, const std::string& device,
 // What to do when access is denied.
 std::string udev_hint();
 
-}  // namespace gonio
+}  // namespace gonio::drivers

@@ -15,7 +15,7 @@
 #include "gonio/drivers/usb.hpp"
 #include "gonio/drivers/usbtmc_device.hpp"
 
-namespace gonio::pm100 {
+namespace gonio::drivers::pm100 {
 
 inline constexpr std::uint16_t kVendorId = 0x1313;
 inline constexpr std::uint16_t kPidPm100Usb = 0x8072;
@@ -49,9 +49,9 @@ struct Options {
   UsbtmcOptions usbtmc;
 };
 
-}  // namespace gonio::pm100
+}  // namespace gonio::drivers::pm100
 
-namespace gonio {
+namespace gonio::drivers {
 
 class Pm100Radiometer final : public Radiometer {
  public:
@@ -101,4 +101,4 @@ class Pm100Radiometer final : public Radiometer {
   std::string command_;
 };
 
-}  // namespace gonio
+}  // namespace gonio::drivers

@@ -9,7 +9,7 @@
 
 #include "gonio/drivers/usbtmc_device.hpp"
 
-namespace gonio::scpi {
+namespace gonio::drivers::scpi {
 
 // A SCPI decimal number (NR1/NR2/NR3: optional sign, digits, optional fraction, optional
 // exponent) with optional surrounding whitespace and a trailing newline. Rejects empty text,
@@ -40,9 +40,9 @@ std::string_view trim(std::string_view text);
 // Formats a number for a command argument, round-trip exact ("%.17g" style, shortest form).
 std::string format_number(double value);
 
-}  // namespace gonio::scpi
+}  // namespace gonio::drivers::scpi
 
-namespace gonio {
+namespace gonio::drivers {
 
 class ScpiClient {
  public:
@@ -70,4 +70,4 @@ class ScpiClient {
   std::string buffer_;
 };
 
-}  // namespace gonio
+}  // namespace gonio::drivers

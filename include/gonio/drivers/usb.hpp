@@ -15,7 +15,7 @@
 
 #include "gonio/drivers/devices.hpp"
 
-namespace gonio {
+namespace gonio::drivers {
 
 struct UsbIdentity {
   std::uint16_t vid = 0, pid = 0, bcd_device = 0;
@@ -117,4 +117,4 @@ class UsbDeviceModel {
   virtual std::optional<Clock::Duration> next_data_time() { return std::nullopt; }
 };
 
-}  // namespace gonio
+}  // namespace gonio::drivers

@@ -7,7 +7,7 @@
 #include <string>
 #include <string_view>
 
-namespace gonio {
+namespace gonio::drivers {
 
 enum class DeviceKind { AptMotion, UsbtmcRadiometer };
 
@@ -26,4 +26,4 @@ std::string to_string(DeviceKind kind);
 // empty when unknown.
 std::string apt_product_from_serial(std::string_view serial);
 
-}  // namespace gonio
+}  // namespace gonio::drivers

@@ -18,7 +18,7 @@
 
 #include "gonio/drivers/usb.hpp"
 
-namespace gonio::usbtmc {
+namespace gonio::drivers::usbtmc {
 
 inline constexpr std::size_t kHeaderSize = 12;
 
@@ -190,4 +190,4 @@ std::array<std::uint8_t, kCapabilitiesLength> encode_capabilities(const Capabili
 // A human-readable label for messages: "USBTMC device 1313:8072 serial P2000123".
 std::string device_label(const UsbIdentity& id, std::string_view kind = "USBTMC device");
 
-}  // namespace gonio::usbtmc
+}  // namespace gonio::drivers::usbtmc

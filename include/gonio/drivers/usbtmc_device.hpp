@@ -16,7 +16,7 @@
 
 #include "gonio/drivers/usb.hpp"
 #include "gonio/drivers/usbtmc.hpp"
-namespace gonio {
+namespace gonio::drivers {
 
 // A message-based instrument link (what SCPI runs over): whole messages out, whole messages in.
 class MessageLink {
@@ -91,4 +91,4 @@ class UsbtmcDevice final : public MessageLink {
   usbtmc::ReplyAssembler assembler_;
 };
 
-}  // namespace gonio
+}  // namespace gonio::drivers

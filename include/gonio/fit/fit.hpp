@@ -15,7 +15,7 @@
 #include "gonio/core/phong.hpp"
 #include "gonio/core/samples.hpp"
 
-namespace gonio {
+namespace gonio::fit {
 
 // A robust loss applied to the squared residual s = r^2 (Ceres's definitions):
 //   huber:  rho(s) = s for s <= a^2, else 2 a sqrt(s) - a^2
@@ -123,4 +123,4 @@ MaterialDoc to_material(const FitResult& result);
 // A readable table of the parameters, uncertainties and goodness.
 std::string format_fit_table(const FitResult& result);
 
-}  // namespace gonio
+}  // namespace gonio::fit

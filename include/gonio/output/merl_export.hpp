@@ -10,7 +10,7 @@
 namespace gonio::output {
 
 // f_r at every cell centre; cells whose directions fall below the horizon are invalid (-1).
-IsotropicTable tabulate_merl(const Brdf& brdf);
+store::IsotropicTable tabulate_merl(const Brdf& brdf);
 
 // Writes tabulate_merl(brdf) as a MERL .binary (three channels: R, G, B by name, one repeated,
 // or three in order).

@@ -49,12 +49,12 @@ struct FtdiRequestRecord {
   std::uint16_t value, index;
 };
 
-class SimAptController final : public UsbDeviceModel {
+class SimAptController final : public drivers::UsbDeviceModel {
  public:
-  SimAptController(SimAptConfig config, std::shared_ptr<Clock> clock);
+  SimAptController(SimAptConfig config, std::shared_ptr<drivers::Clock> clock);
 
-  UsbIdentity identity() const override;
-  UsbEndpoints endpoints() const override;
+  drivers::UsbIdentity identity() const override;
+  drivers::UsbEndpoints endpoints() const override;
   std::optional<std::size_t> control(std::uint8_t request_type, std::uint8_t request,
                                      std::uint16_t value, std::uint16_t index,
                                      std::span<std::uint8_t> data) override;
@@ -64,7 +64,7 @@ class SimAptController final : public UsbDeviceModel {
   // Now when a reply is waiting, else when the move under way completes or the next status
   // update is due; max() when nothing will come; std::nullopt while a limit switch could stop a
   // move earlier than its profile ends.
-  std::optional<Clock::Duration> next_data_time() override;
+  std::optional<drivers::Clock::Duration> next_data_time() override;
 
   // For tests (thread-safe).
   std::vector<FtdiRequestRecord> ftdi_requests() const;
@@ -86,10 +86,10 @@ class SimAptController final : public UsbDeviceModel {
  private:
   enum class Motion { Idle, Moving, Homing, Stopping };  // Stopping: a profiled stop
 
-  void advance(Clock::Duration now);
-  void handle(const apt::Frame& f);
-  void send(const apt::Frame& f);
-  apt::Status current_status() const;
+  void advance(drivers::Clock::Duration now);
+  void handle(const drivers::apt::Frame& f);
+  void send(const drivers::apt::Frame& f);
+  drivers::apt::Status current_status() const;
   std::uint32_t status_bits() const;
   void start_move(double target_counts, double velocity, double acceleration, Motion kind);
   double profile_position(double t) const;  // motor counts at t seconds into the move
@@ -99,8 +99,8 @@ class SimAptController final : public UsbDeviceModel {
   void count_transfer();
 
   SimAptConfig config_;
-  std::shared_ptr<Clock> clock_;
-  StageUnits units_;
+  std::shared_ptr<drivers::Clock> clock_;
+  drivers::StageUnits units_;
   double counts_per_degree_;
   mutable std::mutex mutex_;
 
@@ -111,7 +111,7 @@ class SimAptController final : public UsbDeviceModel {
   bool rts_ = false;
   std::uint64_t lost_bytes_ = 0;
   std::deque<std::uint8_t> tx_;  // bytes waiting for the host
-  apt::FrameSplitter rx_;
+  drivers::apt::FrameSplitter rx_;
   std::uint64_t transfers_ = 0;
 
   // APT side.
@@ -124,8 +124,8 @@ class SimAptController final : public UsbDeviceModel {
   double move_lag0_ = 0;
   bool limit_hit_ = false;
   std::uint32_t limit_bits_ = 0;
-  apt::VelParams vel_;
-  apt::HomeParams home_;
+  drivers::apt::VelParams vel_;
+  drivers::apt::HomeParams home_;
   bool updates_ = false;
   double last_update_s_ = 0, last_ack_s_ = 0;
   std::uint64_t keepalives_ = 0, updates_sent_ = 0, messages_ = 0, identifies_ = 0;

@@ -32,13 +32,13 @@ struct Pm100SimStats {
   std::uint64_t malformed = 0;  // bulk OUT transfers rejected
 };
 
-class SimulatedPm100 final : public UsbDeviceModel {
+class SimulatedPm100 final : public drivers::UsbDeviceModel {
  public:
   SimulatedPm100(Pm100SimConfig config, std::shared_ptr<OpticalBench> bench,
-                 std::shared_ptr<Clock> clock);
+                 std::shared_ptr<drivers::Clock> clock);
 
-  UsbIdentity identity() const override;
-  UsbEndpoints endpoints() const override;
+  drivers::UsbIdentity identity() const override;
+  drivers::UsbEndpoints endpoints() const override;
   std::optional<std::size_t> control(std::uint8_t request_type, std::uint8_t request,
                                      std::uint16_t value, std::uint16_t index,
                                      std::span<std::uint8_t> data) override;

@@ -23,8 +23,8 @@
 namespace gonio::sim {
 
 struct Pm100SimConfig {
-  UsbIdentity identity = default_identity();
-  UsbEndpoints endpoints{0x02, 0x81, 0x83, 64};
+  drivers::UsbIdentity identity = default_identity();
+  drivers::UsbEndpoints endpoints{0x02, 0x81, 0x83, 64};
   std::string firmware = "1.7.0";
   std::string sensor_idn = "S120C,00000001,01-Jan-2026,1,18,289";
   int channels = 1;  // 1 or 3 (any 1..8 works)
@@ -56,7 +56,7 @@ struct Pm100SimConfig {
   std::size_t max_input = 64 * 1024;  // bytes of one command message
   Pm100SimFaults faults;
 
-  static UsbIdentity default_identity();
+  static drivers::UsbIdentity default_identity();
 };
 
 // Reading over range, as the meter reports it.
@@ -67,7 +67,7 @@ class Pm100Physics {
  public:
   // Keeps a reference to `config` (owned by the device, whose faults may change).
   Pm100Physics(const Pm100SimConfig& config, std::shared_ptr<OpticalBench> bench,
-               std::shared_ptr<Clock> clock);
+               std::shared_ptr<drivers::Clock> clock);
 
   // Every channel back to its power-up settings.
   void reset();
@@ -121,7 +121,7 @@ class Pm100Physics {
 
   const Pm100SimConfig& config_;
   std::shared_ptr<OpticalBench> bench_;
-  std::shared_ptr<Clock> clock_;
+  std::shared_ptr<drivers::Clock> clock_;
   std::vector<ChannelState> channels_;
 };
 

@@ -13,8 +13,9 @@
 // (bulk_out_accepted) sleeps the timeout and the rest goes in further transfers, as the libusb
 // backend does; PartialWriteError when a transfer then takes nothing. unplug()/replug() model
 // pulling and re-inserting the cable: open transports then throw Disconnected and open() throws
-// NotFound until the replug. A model that throws DeviceError(Disconnected) from a transfer invalidates
-// the open transports but stays listed (it re-enumerates at once), so reopening by serial works.
+// NotFound until the replug. A model that throws DeviceError(Disconnected) from a transfer
+// invalidates the open transports but stays listed (it re-enumerates at once), so reopening by
+// serial works.
 #pragma once
 
 #include <cstdint>
@@ -27,28 +28,28 @@
 
 namespace gonio::sim {
 
-class SimulatedBus final : public UsbBus {
+class SimulatedBus final : public drivers::UsbBus {
  public:
-  explicit SimulatedBus(std::shared_ptr<Clock> clock);
+  explicit SimulatedBus(std::shared_ptr<drivers::Clock> clock);
   ~SimulatedBus() override;
 
-  void add(std::shared_ptr<UsbDeviceModel> model);
+  void add(std::shared_ptr<drivers::UsbDeviceModel> model);
   // Unplug / replug the device with this serial; throws DeviceError NotFound for an unknown one.
   void unplug(const std::string& serial);
   void replug(const std::string& serial);
 
-  std::vector<UsbIdentity> list() override;
-  std::unique_ptr<UsbTransport> open(std::uint16_t vid, std::uint16_t pid,
-                                     const std::string& serial) override;
+  std::vector<drivers::UsbIdentity> list() override;
+  std::unique_ptr<drivers::UsbTransport> open(std::uint16_t vid, std::uint16_t pid,
+                                              const std::string& serial) override;
 
-  const std::shared_ptr<Clock>& clock() const { return clock_; }
+  const std::shared_ptr<drivers::Clock>& clock() const { return clock_; }
 
   struct Slot;  // one simulated device on the bus
 
  private:
   std::shared_ptr<Slot> find(const std::string& serial);
 
-  std::shared_ptr<Clock> clock_;
+  std::shared_ptr<drivers::Clock> clock_;
   std::mutex mutex_;
   std::vector<std::shared_ptr<Slot>> slots_;
 };

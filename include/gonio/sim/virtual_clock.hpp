@@ -14,7 +14,7 @@
 
 namespace gonio::sim {
 
-class VirtualClock final : public Clock {
+class VirtualClock final : public drivers::Clock {
  public:
   explicit VirtualClock(Duration start = Duration::zero());
   Duration now() const override;

@@ -19,7 +19,7 @@
 
 #include "gonio/core/samples.hpp"
 
-namespace gonio {
+namespace gonio::store {
 
 // How far (radians) an angle may lie outside its range and still be taken as on its end; a
 // direction may lie this far below the horizon and still be taken as on it.
@@ -45,4 +45,4 @@ SampleSet read_alta(const std::filesystem::path& path, AltaReadReport* report = 
 // Whether the start of a file looks like an ALTA header.
 bool looks_like_alta(std::span<const uint8_t> head);
 
-}  // namespace gonio
+}  // namespace gonio::store

@@ -13,7 +13,7 @@
 #include "gonio/core/samples.hpp"
 #include "gonio/store/table.hpp"
 
-namespace gonio {
+namespace gonio::store {
 
 inline constexpr double kDefaultPrecision = 1e-4;   // max relative error without sigma
 inline constexpr double kDefaultAngleStep = 1e-6;   // radians
@@ -45,4 +45,4 @@ IsotropicTable decode_isotropic_table(std::span<const uint8_t> data, const std::
 AnisotropicTable decode_anisotropic_table(std::span<const uint8_t> data, const std::string& source);
 SampleSet decode_samples(std::span<const uint8_t> data, const std::string& source);
 
-}  // namespace gonio
+}  // namespace gonio::store

@@ -15,7 +15,7 @@
 #include "gonio/core/samples.hpp"
 #include "gonio/store/table.hpp"
 
-namespace gonio {
+namespace gonio::store {
 
 enum class SampleFormat { Csv, Merl, Alta, Store };
 std::string to_string(SampleFormat f);
@@ -61,7 +61,8 @@ struct WriteOptions {
 };
 
 // `notes`, when given, receives the Dataset's notes.
-SampleSet read_samples(const std::filesystem::path& path, std::vector<std::string>* notes = nullptr);
+SampleSet read_samples(const std::filesystem::path& path,
+                       std::vector<std::string>* notes = nullptr);
 void write_samples(const std::filesystem::path& path, const SampleSet& samples,
                    const WriteOptions& opts = {});
 
@@ -90,4 +91,4 @@ std::string lower_extension(const std::filesystem::path& path);
 void write_dataset(const std::filesystem::path& path, const Dataset& data,
                    const WriteOptions& opts = {});
 
-}  // namespace gonio
+}  // namespace gonio::store

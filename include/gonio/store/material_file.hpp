@@ -7,8 +7,8 @@
 
 #include "gonio/core/brdf.hpp"
 
-namespace gonio {
+namespace gonio::store {
 
 BrdfPtr open_material(const std::filesystem::path& path);
 
-}  // namespace gonio
+}  // namespace gonio::store

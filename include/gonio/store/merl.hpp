@@ -11,7 +11,7 @@
 
 #include "gonio/store/table.hpp"
 
-namespace gonio {
+namespace gonio::store {
 
 inline constexpr std::array<double, 3> kMerlScale = {1.0 / 1500.0, 1.15 / 1500.0, 1.66 / 1500.0};
 inline constexpr std::size_t kMerlFileSize = 12 + 3 * std::size_t{merl::kCells} * 8;
@@ -26,4 +26,4 @@ IsotropicTable read_merl(const std::filesystem::path& path);
 std::vector<uint8_t> format_merl(const IsotropicTable& table);
 void write_merl(const std::filesystem::path& path, const IsotropicTable& table);
 
-}  // namespace gonio
+}  // namespace gonio::store

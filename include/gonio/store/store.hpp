@@ -14,7 +14,7 @@
 #include "gonio/store/codec.hpp"
 #include "gonio/store/table.hpp"
 
-namespace gonio {
+namespace gonio::store {
 
 inline constexpr int kStoreVersionMajor = 1;
 inline constexpr int kStoreVersionMinor = 4;
@@ -51,4 +51,4 @@ StoreSummary inspect_store(const std::filesystem::path& path);
 // The OpenEXR magic number at the start of a file.
 bool looks_like_exr(const uint8_t* head, std::size_t n);
 
-}  // namespace gonio
+}  // namespace gonio::store

@@ -10,7 +10,7 @@
 #include "gonio/core/geometry.hpp"
 #include "gonio/core/samples.hpp"
 
-namespace gonio {
+namespace gonio::store {
 
 // How theta_h cells are spaced: MERL's square-root mapping (dense near the specular peak) or
 // uniform in angle.
@@ -104,4 +104,4 @@ SampleSet table_samples(const AnisotropicTable& table);
 // fall into it (reciprocity folds phi_d), cells without samples are invalid.
 IsotropicTable bin_to_merl(const SampleSet& samples);
 
-}  // namespace gonio
+}  // namespace gonio::store

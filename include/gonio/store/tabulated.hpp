@@ -35,7 +35,7 @@
 #include "gonio/core/memory.hpp"
 #include "gonio/store/table.hpp"
 
-namespace gonio {
+namespace gonio::store {
 
 class TabulatedBrdf final : public Brdf {
  public:
@@ -97,4 +97,4 @@ struct FoldedAngles {
 };
 FoldedAngles fast_folded_angles(const Vec3& wi, const Vec3& wo);
 
-}  // namespace gonio
+}  // namespace gonio::store

@@ -2,7 +2,7 @@
 // optional wavelength (format.hpp).
 #include "format.hpp"
 
-namespace gonio::codec_detail {
+namespace gonio::store::codec {
 
 void write_channels(ByteWriter& w, const std::vector<Channel>& ch) {
   w.varint(ch.size());
@@ -32,4 +32,4 @@ std::vector<Channel> read_channels(ByteReader& r) {
   return ch;
 }
 
-}  // namespace gonio::codec_detail
+}  // namespace gonio::store::codec

@@ -25,9 +25,9 @@
 #define GONIO_VECTOR_CLONES
 #endif
 
-namespace gonio::codec_detail {
+namespace gonio::store::codec {
 
-using namespace store_detail;
+using namespace detail;
 
 constexpr uint32_t kMagicIso = 0x4F534947;      // "GISO"
 constexpr uint32_t kMagicAniso = 0x494E4147;    // "GANI"
@@ -160,4 +160,4 @@ auto guarded(const std::string& source, const char* what, F&& f) {
   }
 }
 
-}  // namespace gonio::codec_detail
+}  // namespace gonio::store::codec

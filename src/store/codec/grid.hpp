@@ -13,7 +13,7 @@
 #include "format.hpp"
 #include "predictor.hpp"
 
-namespace gonio::codec_detail {
+namespace gonio::store::codec {
 
 // Codes the grids `q` (one per channel, n0 x n1 x n2 cells) with their states.
 // `exps` (optional): per channel, the filled sigma exponent grid of a sigma-units value grid,
@@ -45,4 +45,4 @@ void decode_grid(std::span<const uint8_t> data, const GridDims& g, std::size_t n
                  const RatioTable* ratio = nullptr,
                  const std::vector<std::vector<uint8_t>>* known = nullptr);
 
-}  // namespace gonio::codec_detail
+}  // namespace gonio::store::codec

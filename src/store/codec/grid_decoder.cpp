@@ -11,7 +11,7 @@
 #include "gonio/core/memory.hpp"
 #include "grid.hpp"
 
-namespace gonio::codec_detail {
+namespace gonio::store::codec {
 
 namespace {
 
@@ -319,4 +319,4 @@ void decode_grid(std::span<const uint8_t> data, const GridDims& g, std::size_t n
   wr.check_end();
 }
 
-}  // namespace gonio::codec_detail
+}  // namespace gonio::store::codec

@@ -12,7 +12,7 @@
 #include "gonio/core/parallel.hpp"
 #include "grid.hpp"
 
-namespace gonio::codec_detail {
+namespace gonio::store::codec {
 
 namespace {
 
@@ -477,4 +477,4 @@ std::vector<uint8_t> encode_grid(const GridDims& g, std::vector<std::vector<int3
   return std::move(w.data());
 }
 
-}  // namespace gonio::codec_detail
+}  // namespace gonio::store::codec

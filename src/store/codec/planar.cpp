@@ -12,7 +12,7 @@
 #include "quantise.hpp"
 #include "sigma.hpp"
 
-namespace gonio::codec_detail {
+namespace gonio::store::codec {
 
 void encode_planar(ByteWriter& w, const GridDims& g, const std::vector<std::vector<double>>& values,
                    const std::vector<std::vector<double>>& sigma, const EncodeOptions& opts,
@@ -286,4 +286,4 @@ void decode_planar(ByteReader& r, const GridDims& g, std::size_t nc, uint8_t cod
   }
 }
 
-}  // namespace gonio::codec_detail
+}  // namespace gonio::store::codec

@@ -10,7 +10,7 @@
 #include "format.hpp"
 #include "gonio/store/codec.hpp"
 
-namespace gonio::codec_detail {
+namespace gonio::store::codec {
 
 // Writes the sigma mode, value and sigma grids of `values` (and `sigma`, when not empty).
 void encode_planar(ByteWriter& w, const GridDims& g, const std::vector<std::vector<double>>& values,
@@ -23,4 +23,4 @@ void decode_planar(ByteReader& r, const GridDims& g, std::size_t nc, uint8_t cod
                    uint8_t sigma_mode, std::vector<std::vector<double>>& values,
                    std::vector<std::vector<double>>& sigma);
 
-}  // namespace gonio::codec_detail
+}  // namespace gonio::store::codec

@@ -2,7 +2,7 @@
 // between sigma exponents, and the box means of decoded slices.
 #include "predictor.hpp"
 
-namespace gonio::codec_detail {
+namespace gonio::store::codec {
 
 const ActivityContexts kActivity;
 
@@ -86,4 +86,4 @@ void extend_rows(const int32_t* s, const uint8_t* st, uint32_t n1, uint32_t n2,
   }
 }
 
-}  // namespace gonio::codec_detail
+}  // namespace gonio::store::codec

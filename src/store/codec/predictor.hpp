@@ -16,7 +16,7 @@
 
 #include "format.hpp"
 
-namespace gonio::codec_detail {
+namespace gonio::store::codec {
 
 // ---- taps -----------------------------------------------------------------------------------
 // Interior taps, each a difference from W1 (the west neighbour): W2, N, NW, NE, NE2, NW2, NN,
@@ -424,4 +424,4 @@ void box_means(const int32_t* s, uint32_t n1, uint32_t n2, int32_t* __restrict o
 void extend_rows(const int32_t* s, const uint8_t* st, uint32_t n1, uint32_t n2,
                  int32_t* __restrict out);
 
-}  // namespace gonio::codec_detail
+}  // namespace gonio::store::codec

@@ -3,7 +3,7 @@
 
 #include "gonio/core/memory.hpp"
 
-namespace gonio::codec_detail {
+namespace gonio::store::codec {
 
 GONIO_VECTOR_CLONES
 GridRange grid_range(const int32_t* q, std::size_t n) {
@@ -65,4 +65,4 @@ void dequantise(const int32_t* q, const uint8_t* st, std::size_t n, const GridRa
   });
 }
 
-}  // namespace gonio::codec_detail
+}  // namespace gonio::store::codec

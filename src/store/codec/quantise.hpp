@@ -12,7 +12,7 @@
 
 #include "format.hpp"
 
-namespace gonio::codec_detail {
+namespace gonio::store::codec {
 
 // The log step that keeps a relative error of `precision`.
 inline double precision_step(double precision) {
@@ -89,4 +89,4 @@ void prepare_output(std::vector<double>& out, std::size_t n);
 // Ranges of log-quantised values below this decode from one table of exp (at most 512 KB).
 constexpr int64_t kSingleTable = int64_t{1} << 16;
 
-}  // namespace gonio::codec_detail
+}  // namespace gonio::store::codec

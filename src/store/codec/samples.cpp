@@ -10,9 +10,9 @@
 #include "quantise.hpp"
 #include "sigma.hpp"
 
-namespace gonio {
+namespace gonio::store {
 
-using namespace codec_detail;
+using namespace codec;
 
 // Contexts: 0-3 angle deltas, 4 value kind, 5 sigma exponent delta, 6 value in sigma/4 steps,
 // 7 log-value delta (first channel), 8 log-value delta from the previous channel.
@@ -193,4 +193,4 @@ SampleSet decode_samples(std::span<const uint8_t> data, const std::string& sourc
   });
 }
 
-}  // namespace gonio
+}  // namespace gonio::store

@@ -6,7 +6,7 @@
 #include <algorithm>
 #include <limits>
 
-namespace gonio::codec_detail {
+namespace gonio::store::codec {
 
 namespace {
 
@@ -323,4 +323,4 @@ void decode_refinements(IntDecoder& dec, const int32_t* q, const uint8_t* st, st
   }
 }
 
-}  // namespace gonio::codec_detail
+}  // namespace gonio::store::codec

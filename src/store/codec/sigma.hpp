@@ -14,7 +14,7 @@
 #include "predictor.hpp"
 #include "quantise.hpp"
 
-namespace gonio::codec_detail {
+namespace gonio::store::codec {
 
 // Sigma modes of a table payload: none; log-quantised values and sigma (one log step per channel
 // small enough for every cell); or sigma first, then each value in steps of a quarter of its own
@@ -93,4 +93,4 @@ void encode_refinements(IntEncoder& enc, const std::vector<uint32_t>& cells,
 void decode_refinements(IntDecoder& dec, const int32_t* q, const uint8_t* st, std::size_t cells,
                         double step, std::vector<double>& values);
 
-}  // namespace gonio::codec_detail
+}  // namespace gonio::store::codec
