@@ -14,6 +14,7 @@ option(GONIO_BUILD_TESTS "Build the GoogleTest suite" ON)
 option(GONIO_BUILD_BENCH "Build the benchmarks" ON)
 option(GONIO_BUILD_FUZZ "Build the libFuzzer targets (needs clang)" OFF)
 option(GONIO_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
+option(GONIO_BUILD_PYTHON "Build the Python module (pybind11); not under the sanitizers" ON)
 
 list(APPEND CMAKE_MODULE_PATH ${CMAKE_CURRENT_SOURCE_DIR}/cmake)
 include(GonioWarnings)
@@ -47,6 +48,15 @@ add_subdirectory(src/store)
 add_subdirectory(src/acquisition)
 add_subdirectory(src/output)
 add_subdirectory(src/cli)
+# The Python module: an extension loaded into Debian's python3, which is not built with the
+# sanitizers' runtimes, so the sanitizer build leaves it out and says so (python/CMakeLists.txt).
+if(GONIO_BUILD_PYTHON AND NOT GONIO_SANITIZE AND NOT GONIO_BUILD_FUZZ)
+  add_subdirectory(python)
+elseif(GONIO_BUILD_PYTHON)
+  message(STATUS "gonio: the Python module is not built with the sanitizers or for fuzzing")
+endif()
+# cmake --install and cpack -G DEB (cmake/GonioInstall.cmake).
+include(GonioInstall)
 
 if(GONIO_BUILD_TESTS)
   enable_testing()
