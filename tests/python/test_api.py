@@ -2,6 +2,7 @@
 # FitResult, Material, synth, export, render (acquire has test_acquire.py).
 import json
 import math
+import pathlib
 
 import numpy as np
 import pytest
@@ -217,3 +218,51 @@ def test_render_gives_linear_radiance():
     assert box.shape == (32, 32, 3)
     lit = gonio.render(m, width=32, height=32, lights=["dir:0,0,1,2"], ambient=0, yaw=10, pitch=5)
     assert lit.max() > 0
+
+
+def runs_beside(call):
+    """Whether another Python thread runs in the middle of `call` (the GIL is released)."""
+    import threading
+    import time
+
+    seen, stop = [], threading.Event()
+
+    def tick():
+        while not stop.is_set():
+            seen.append(time.perf_counter())
+            time.sleep(0.0005)
+
+    t = threading.Thread(target=tick)
+    t.start()
+    time.sleep(0.01)
+    start = time.perf_counter()
+    call()
+    end = time.perf_counter()
+    stop.set()
+    t.join()
+    quarter = (end - start) / 4
+    return any(start + quarter < s < end - quarter for s in seen)
+
+
+def test_the_gil_is_released_in_fits_exports_renders_and_syntheses(tmp_path):
+    m = gonio.Material.load(DATA / "plastic.json")
+    big = gonio.synth(m, "random:200000", noise=0.01)
+    assert runs_beside(lambda: gonio.fit(big, threads=1))
+    assert runs_beside(lambda: gonio.render(m, width=256, height=256, threads=1))
+    assert runs_beside(lambda: gonio.synth(m, "random:400000"))
+    assert runs_beside(lambda: gonio.export(m, "merl", tmp_path / "m.binary"))
+
+
+def test_the_stubs_name_what_the_module_has():
+    import ast
+
+    stubs = ast.parse((pathlib.Path(gonio.__file__).parent / "_gonio.pyi").read_text())
+    names = {n.name for n in stubs.body if isinstance(n, (ast.FunctionDef, ast.ClassDef))}
+    names |= {t.id for n in stubs.body if isinstance(n, ast.AnnAssign) for t in [n.target]}
+    public = {n for n in dir(gonio._gonio) if not n.startswith("_")} | {"__version__"}
+    assert names == public
+    for cls in stubs.body:
+        if isinstance(cls, ast.ClassDef) and cls.name in ("Samples", "Material", "FitResult"):
+            members = {n.name for n in cls.body if isinstance(n, ast.FunctionDef)}
+            runtime = {n for n in vars(getattr(gonio, cls.name)) if not n.startswith("_")}
+            assert runtime <= members, runtime - members
