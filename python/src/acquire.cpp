@@ -130,8 +130,7 @@ py::dict acquire(const std::string& device, const std::optional<std::string>& pl
   }
   py::dict out = summary_dict(result.summary);
   if (result.outcome == SessionOutcome::Stopped)
-    throw gonio::DeviceError(DeviceError::Kind::Other,
-                             result.message + " (continue with resume=True)");
+    throw DeviceError(DeviceError::Kind::Other, result.message + " (continue with resume=True)");
   if (result.outcome == SessionOutcome::Interrupted)
     throw gonio::Error(result.message + "; continue with resume=True");
   if (!progress.is_none()) progress(result.summary.measured, total - result.summary.unreachable);

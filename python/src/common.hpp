@@ -20,9 +20,25 @@
 #include "gonio/core/samples.hpp"
 #include "gonio/fit/fit.hpp"
 
+// The layers' namespaces (docs/architecture.md): the module names their things unqualified, so
+// it reads the same whether a layer's names are in gonio or in its own namespace.
+namespace gonio::drivers {}
+namespace gonio::sim {}
+namespace gonio::store {}
+namespace gonio::fit {}
+namespace gonio::acquisition {}
+namespace gonio::output {}
+
 namespace gonio::python {
 
 namespace py = pybind11;
+using namespace gonio::drivers;
+using namespace gonio::store;
+using namespace gonio::fit;
+using namespace gonio::acquisition;
+
+// Installs the translation of gonio's C++ exceptions into the module's Python ones (module.cpp).
+void register_exceptions(py::module_& m);
 
 // A file gonio cannot read (malformed, truncated): gonio.FormatError, a ValueError.
 class FormatFailure : public std::runtime_error {

@@ -76,36 +76,24 @@ py::array_t<double> float64_argument(const py::handle& value, const char* name,
   return py::reinterpret_borrow<py::array_t<double>>(value);
 }
 
-}  // namespace gonio::python
-
 namespace {
-
-using gonio::python::py::handle;
 
 // Raises `type(errno, message, filename)` (the OSError family's constructor).
 void raise_os_error(PyObject* type, int code, const std::string& message,
                     const std::string& filename) {
-  namespace py = gonio::python::py;
   py::object error = py::reinterpret_borrow<py::object>(type)(code, message, filename);
   PyErr_SetObject(type, error.ptr());
 }
 
 }  // namespace
 
-PYBIND11_MODULE(_gonio, m) {
-  namespace py = gonio::python::py;
-  using namespace gonio::python;
-  m.doc() =
-      "gonio: measure, store, fit and export BRDFs. The compiled part of the gonio package; "
-      "import gonio instead.";
-  m.attr("__version__") = GONIO_VERSION;
-
+void register_exceptions(py::module_& m) {
   // gonio.Error: gonio's own failures that are none of the kinds below.
   static py::exception<gonio::Error> error(m, "Error", PyExc_RuntimeError);
   error.doc() = "A failure gonio reports that is not a bad argument, file or device problem.";
   static py::exception<FormatFailure> format_error(m, "FormatError", PyExc_ValueError);
   format_error.doc() = "A file gonio cannot read (malformed, truncated); names the file and why.";
-  static py::exception<gonio::DeviceError> device_error(m, "DeviceError", PyExc_RuntimeError);
+  static py::exception<DeviceError> device_error(m, "DeviceError", PyExc_RuntimeError);
   device_error.doc() = "A device failure (timeout, disconnect, over range...); names the device.";
 
   py::register_exception_translator([](std::exception_ptr p) {
@@ -121,7 +109,7 @@ PYBIND11_MODULE(_gonio, m) {
       PyErr_SetString(PyExc_ValueError, e.what());
     } catch (const gonio::InvalidOption& e) {
       PyErr_SetString(PyExc_ValueError, e.what());
-    } catch (const gonio::DeviceError& e) {
+    } catch (const DeviceError& e) {
       PyErr_SetString(device_error.ptr(), e.what());
     } catch (const std::filesystem::filesystem_error& e) {
       const int code = e.code().value();
@@ -132,7 +120,17 @@ PYBIND11_MODULE(_gonio, m) {
       PyErr_SetString(error.ptr(), e.what());
     }
   });
+}
 
+}  // namespace gonio::python
+
+PYBIND11_MODULE(_gonio, m) {
+  using namespace gonio::python;
+  m.doc() =
+      "gonio: measure, store, fit and export BRDFs. The compiled part of the gonio package; "
+      "import gonio instead.";
+  m.attr("__version__") = GONIO_VERSION;
+  register_exceptions(m);
   bind_samples(m);
   bind_material(m);
   bind_fit(m);
