@@ -1,13 +1,15 @@
 // gonio.acquire: runs (or with resume=True continues) an acquisition session as `gonio acquire`
-// does (src/cli/cmd_acquire.cpp), with the GIL released while it measures. After each recorded
-// sample the module takes the GIL back briefly: it calls progress(done, total) and lets Python
-// run its signal handlers, so Ctrl-C (KeyboardInterrupt) or an exception from the callback asks
-// the session to stop after the current sample, as the CLI's first SIGINT does. The session is
-// left resumable and the exception propagates.
+// does (src/cli/cmd_acquire.cpp), with the GIL released while it measures. Called from the main
+// thread it handles SIGINT / SIGTERM as the CLI does while the session runs (StopSignals: the first
+// stops after the current sample, also during homing and calibration) and then raises
+// KeyboardInterrupt. After each recorded sample the module takes the GIL back briefly to call
+// progress(done, total); an exception from the callback stops the session the same way and
+// propagates. Either way the session is left resumable.
 #include <pybind11/stl.h>
 #include <pybind11/stl/filesystem.h>
 
 #include <atomic>
+#include <csignal>
 #include <filesystem>
 #include <set>
 
@@ -16,6 +18,7 @@
 #include "gonio/acquisition/planning.hpp"
 #include "gonio/acquisition/rig_devices.hpp"
 #include "gonio/acquisition/session.hpp"
+#include "gonio/acquisition/stop_signals.hpp"
 #include "gonio/core/plan.hpp"
 #include "gonio/drivers/devices.hpp"
 #include "gonio/store/io.hpp"
@@ -94,6 +97,11 @@ py::dict acquire(const std::string& device, const std::optional<std::string>& pl
   }
 
   RigDevices devices = open_rig_devices(uri, rig, realtime);
+  // From the main thread SIGINT and SIGTERM are handled as the CLI handles them (StopSignals),
+  // from the homing and calibration on; another thread leaves the process's handlers alone and
+  // stops on the callback's exceptions only.
+  const py::module_ threading = py::module_::import("threading");
+  const bool main_thread = threading.attr("current_thread")().is(threading.attr("main_thread")());
   std::atomic<int> stop{0};
   std::optional<py::error_already_set> raised;
   SessionOptions opts;
@@ -102,7 +110,7 @@ py::dict acquire(const std::string& device, const std::optional<std::string>& pl
   opts.device_uri = device;
   opts.calibration.method = parse_calibration_method(calibration);
   opts.calibration.reference_reflectance = reflectance;
-  opts.stop = &stop;
+  opts.stop = main_thread ? &StopSignals::requests() : &stop;
   if (uri.scheme == "sim" && !realtime) {
     opts.sync.every_records = 200;
     opts.sync.interval = std::chrono::milliseconds(500);
@@ -115,18 +123,32 @@ py::dict acquire(const std::string& device, const std::optional<std::string>& pl
       if (!progress.is_none()) progress(done_before + records_this_run, total);
     } catch (py::error_already_set& e) {
       raised.emplace(std::move(e));
-      stop.store(1);  // finish the current sample (already recorded) and stop
+      // Finish the current sample (already recorded) and stop, as a first SIGINT does.
+      if (main_thread)
+        std::raise(SIGINT);
+      else
+        stop.store(1);
     }
   };
   SessionResult result;
+  int signals_received = 0;
   {
     py::gil_scoped_release unlocked;
+    std::optional<StopSignals> signals;
+    if (main_thread) signals.emplace();
     result = run_session(plan, rig, devices, opts);
+    if (main_thread) signals_received = StopSignals::requests().load();
   }
   if (raised) {
     py::error_already_set error = std::move(*raised);
     raised.reset();
     throw error;
+  }
+  if (signals_received > 0) {
+    // Ctrl-C (or SIGTERM): the session stopped and can be resumed.
+    const std::string why = result.message.empty() ? std::string("stopped") : result.message;
+    PyErr_SetString(PyExc_KeyboardInterrupt, (why + "; continue with resume=True").c_str());
+    throw py::error_already_set();
   }
   py::dict out = summary_dict(result.summary);
   if (result.outcome == SessionOutcome::Stopped)

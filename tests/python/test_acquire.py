@@ -63,6 +63,22 @@ def test_ctrl_c_stops_it_and_resume_finishes_it(tmp_path, uninterrupted):
     assert_same_samples(read_packed(session), read_packed(uninterrupted[0]))
 
 
+def test_a_signal_from_outside_stops_it_whenever_it_comes(tmp_path, uninterrupted):
+    # SIGINT from another thread at some moment of the run (homing, calibration or measuring).
+    session = tmp_path / "s"
+    timer = threading.Timer(0.05, lambda: os.kill(os.getpid(), signal.SIGINT))
+    timer.start()
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            gonio.acquire(DEVICE, PLAN, session, realtime=False,
+                          progress=lambda d, t: __import__("time").sleep(0.002))
+    finally:
+        timer.cancel()
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # Python's is back
+    gonio.acquire(DEVICE, None, session, resume=True)
+    assert_same_samples(read_packed(session), read_packed(uninterrupted[0]))
+
+
 def test_an_exception_from_the_callback_stops_it_the_same_way(tmp_path, uninterrupted):
     session = tmp_path / "s"
 
