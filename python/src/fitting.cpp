@@ -36,6 +36,11 @@ FitOptions fit_options(const std::string& model, const std::string& variant,
   if (const MaterialModel* m = find_material_model(model); !m || !m->fittable)
     throw BadArgument("unknown model '" + model + "' (expected " + material_model_names(true) +
                       ")");
+  // fit_phong is the one fitter this module calls: a model the table makes fittable later needs
+  // its own call here (and in src/cli/cmd_fit.cpp) before it is fitted.
+  if (model != "phong")
+    throw BadArgument("model '" + model + "': gonio.fit fits phong only (the fitter's models: " +
+                      material_model_names(true) + ")");
   if (!fix.is_none() && py::len(fix) > 0)
     throw BadArgument("fix: the fitter of this version fits every parameter (fix must be None)");
   FitOptions o;
