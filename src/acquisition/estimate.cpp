@@ -67,11 +67,13 @@ TimeEstimate estimate_time(const Rig& rig, const std::vector<AxisAngles>& sequen
 }
 
 nlohmann::json to_json(const TimeEstimate& e) {
-  return {{"samples", e.samples},
-          {"motion_s", e.motion_s},
-          {"settle_s", e.settle_s},
-          {"integration_s", e.integration_s},
-          {"total_s", e.total_s()}};
+  nlohmann::json j = {{"samples", e.samples},
+                      {"motion_s", e.motion_s},
+                      {"settle_s", e.settle_s},
+                      {"integration_s", e.integration_s},
+                      {"total_s", e.total_s()}};
+  if (e.sweeping_s > 0) j["sweeping_s"] = e.sweeping_s;
+  return j;
 }
 
 std::string format_duration(double seconds) {
@@ -102,6 +104,12 @@ std::string format_estimate(const TimeEstimate& e, const Rig& rig) {
   out += line;
   std::snprintf(line, sizeof line, "  integration  %s\n", format_duration(e.integration_s).c_str());
   out += line;
+  if (e.sweeping_s > 0) {
+    std::snprintf(line, sizeof line,
+                  "  sweeping     %s (readings during the sweeps, ramps included)\n",
+                  format_duration(e.sweeping_s).c_str());
+    out += line;
+  }
   return out;
 }
 

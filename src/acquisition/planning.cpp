@@ -10,6 +10,7 @@
 #include <map>
 
 #include "gonio/acquisition/adaptive.hpp"
+#include "gonio/acquisition/sweep.hpp"
 #include "gonio/core/error.hpp"
 
 namespace gonio {
@@ -37,12 +38,45 @@ Plan adaptive_plan(std::string_view spec, const Rig& rig, std::uint64_t seed) {
   return p;
 }
 
+// A sweep plan as it records itself: its order and estimate are the sweeps'.
+RigPlan sweep_rig_plan(const Plan& plan, const Rig& rig) {
+  RigPlan out;
+  out.plan = plan;
+  const auto sweeps = acquisition::plan_sweeps(plan);
+  Rig iso = rig;
+  iso.isotropic_only = true;
+  for (const auto& a : plan_axis_angles(plan, iso))
+    if (a) out.angles.push_back(*a);
+  out.estimate = acquisition::estimate_sweeps(rig, sweeps);
+  out.generated_estimate = out.estimate;
+  return out;
+}
+
+RigPlan plan_sweeps_on_rig(std::string_view spec, const Rig& rig) {
+  acquisition::SweepPlan sp =
+      acquisition::make_sweep_plan(acquisition::parse_sweep_spec(spec), rig);
+  RigPlan out;
+  out.plan = std::move(sp.plan);
+  out.angles = std::move(sp.angles);
+  out.estimate = sp.estimate;
+  out.generated_estimate = sp.estimate;
+  return out;
+}
+
+Plan sweep_plan(std::string_view spec, const Rig& rig, std::uint64_t) {
+  return plan_sweeps_on_rig(spec, rig).plan;
+}
+
 // The plan kinds made for a rig. How to add one: see RigPlanKind in planning.hpp.
 constexpr RigPlanKind kRigPlanKinds[] = {
     {"adaptive", "adaptive:N",
      "at most N geometries placed where a Phong fit is least certain (coarse=, batch=, "
      "candidates=, variant=)",
-     adaptive_plan},
+     adaptive_plan, nullptr},
+    {"sweep", "sweep:STEP",
+     "the geometries of isogrid:STEP measured while the detector arm sweeps (axis=delta, "
+     "max_theta=)",
+     sweep_plan, plan_sweeps_on_rig},
 };
 
 const RigPlanKind* find_rig_plan_kind(std::string_view path_or_spec) {
@@ -226,10 +260,15 @@ RigPlan plan_on_rig(const Plan& input, const Rig& rig_in, const PlanningOptions&
 
 RigPlan make_rig_plan(std::string_view path_or_spec, const Rig& rig,
                       const PlanningOptions& options) {
-  if (const RigPlanKind* kind = find_rig_plan_kind(path_or_spec))
+  if (const RigPlanKind* kind = find_rig_plan_kind(path_or_spec)) {
+    if (kind->plan) return kind->plan(path_or_spec, rig);
     return plan_on_rig(kind->make(path_or_spec, rig, options.seed), rig, options);
+  }
   refuse_unknown_kind(path_or_spec);
-  return plan_on_rig(load_plan(path_or_spec, options.seed), rig, options);
+  Plan loaded = load_plan(path_or_spec, options.seed);
+  // A sweep plan's order is its sweeps': kept as it is.
+  if (acquisition::is_sweep_plan(loaded)) return sweep_rig_plan(loaded, rig);
+  return plan_on_rig(loaded, rig, options);
 }
 
 Plan load_plan_for_rig(std::string_view path_or_spec, const Rig& rig,

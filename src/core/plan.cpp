@@ -334,7 +334,7 @@ namespace {
 constexpr std::string_view kPlanExtraKeys[] = {"seed",       "max_theta", "skipped",  // plan kinds
                                                "rig",        "requested", "unreachable", "order",
                                                "isotropic",  "estimate",  // planning on a rig
-                                               "axes_order", "axes",      "adaptive"};
+                                               "axes_order", "axes",      "adaptive",    "sweeps"};
 constexpr std::string_view kPlanFileKeys[] = {"format", "version", "spec", "angles", "points"};
 
 bool listed(std::span<const std::string_view> keys, const std::string& key) {

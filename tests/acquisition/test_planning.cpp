@@ -274,15 +274,17 @@ TEST(Planning, EveryCoreKindPlansOnTheRig) {
 // The merged table names every kind, core's and those made for a rig, and make_rig_plan makes a
 // plan of each (or names them all for a SPEC of no kind).
 TEST(Planning, EveryKindOfTheMergedTableIsPlanned) {
-  EXPECT_EQ(plan_kind_names(), "random, grid, isogrid, inplane, rusinkiewicz, adaptive");
+  EXPECT_EQ(plan_kind_names(), "random, grid, isogrid, inplane, rusinkiewicz, adaptive, sweep");
   EXPECT_EQ(plan_kind_grammars(),
-            "random:N, grid:STEP, isogrid:STEP, inplane:STEP, rusinkiewicz:NH,ND,NP, adaptive:N");
+            "random:N, grid:STEP, isogrid:STEP, inplane:STEP, rusinkiewicz:NH,ND,NP, adaptive:N, "
+            "sweep:STEP");
   EXPECT_TRUE(plan_needs_rig("adaptive:20"));
+  EXPECT_TRUE(plan_needs_rig("sweep:20"));
   EXPECT_FALSE(plan_needs_rig("random:20"));
   EXPECT_FALSE(plan_needs_rig("adaptive.json"));
   const Rig rig = default_sim_rig();
-  for (const char* spec :
-       {"random:20", "grid:45", "isogrid:30", "inplane:30", "rusinkiewicz:3,3,3", "adaptive:20"})
+  for (const char* spec : {"random:20", "grid:45", "isogrid:30", "inplane:30", "rusinkiewicz:3,3,3",
+                           "adaptive:20", "sweep:30"})
     EXPECT_FALSE(make_rig_plan(spec, rig).plan.points.empty()) << spec;
   try {
     (void)make_rig_plan("spiral:4", rig);

@@ -33,7 +33,9 @@ struct TimeEstimate {
   double motion_s = 0;
   double settle_s = 0;
   double integration_s = 0;
-  double total_s() const { return motion_s + settle_s + integration_s; }
+  // Sweeps (sweep.hpp): their moves, ramps included, with the readings taken during them.
+  double sweeping_s = 0;
+  double total_s() const { return motion_s + settle_s + integration_s + sweeping_s; }
 };
 
 // The rig's position before the first move: every axis at 0 (the homed position).
@@ -49,6 +51,7 @@ TimeEstimate estimate_time(const Rig& rig, const std::vector<AxisAngles>& sequen
 // Homing costs nothing in this model: the rig starts at its home position.
 double setup_time(const Rig& rig, std::size_t ranges, int dark_readings, int reference_readings);
 
+// "sweeping_s" only for an estimate with sweeps.
 nlohmann::json to_json(const TimeEstimate& e);
 // "2 h 05 min 13 s", "41.3 s".
 std::string format_duration(double seconds);

@@ -63,6 +63,9 @@ struct RigPlanKind {
   std::string_view grammar;
   std::string_view description;
   Plan (*make)(std::string_view spec, const Rig& rig, std::uint64_t seed);
+  // A kind that orders and estimates its own plan (sweeps): make_rig_plan returns its plan as
+  // made instead of planning its points on the rig. Null for the others.
+  RigPlan (*plan)(std::string_view spec, const Rig& rig) = nullptr;
 };
 std::span<const RigPlanKind> rig_plan_kinds();
 

@@ -1,0 +1,411 @@
+// Sweep plans (sweep.hpp): the detector sweeps that cover an isogrid, their order, velocities,
+// nominal reading geometries and rig time, and their record in the plan file.
+#include "gonio/acquisition/sweep.hpp"
+
+#include <algorithm>
+#include <charconv>
+#include <cmath>
+#include <cstdio>
+
+#include "gonio/core/error.hpp"
+
+namespace gonio::acquisition {
+
+namespace {
+
+using nlohmann::json;
+
+[[noreturn]] void bad_spec(std::string_view spec, const std::string& what) {
+  throw InvalidOption("plan_spec", "'" + std::string(spec) + "'" + what);
+}
+
+double parse_number(const std::string& text, std::string_view spec, const char* what) {
+  double v = 0;
+  const auto r = std::from_chars(text.data(), text.data() + text.size(), v);
+  if (r.ec != std::errc() || r.ptr != text.data() + text.size() || !std::isfinite(v) || !(v > 0))
+    bad_spec(spec, ": " + std::string(what) + " must be a positive number, got '" + text + "'");
+  return v;
+}
+
+// The polar angles of isogrid:STEP: 0, STEP, ... up to max_theta and below 90 degrees.
+std::vector<double> grid_thetas(double step, double max_theta) {
+  std::vector<double> out;
+  for (long k = 0;; ++k) {
+    const double t = static_cast<double>(k) * step;
+    if (t > max_theta + 1e-9 || t >= 90.0 - 1e-9) break;
+    out.push_back(t);
+  }
+  return out;
+}
+
+// The part of a sweep's move (a fraction, and seconds) left without planned readings.
+constexpr double kSweepSlack = 0.01, kSweepSlackS = 0.05;
+
+double round9(double v) {
+  return std::round(v * 1e9) / 1e9;
+}
+
+// A ray of detector directions from the light direction: wo(r) = cos r wi + sin r t(psi), with
+// wi at theta_i in the plane phi = 0 and t(psi) the unit tangent at wi turned by psi from the
+// direction towards the normal. The detector arm sweeps r = |delta| along it with omega and tau
+// held (phi held at 0: the rig measures the geometry rotated about the normal).
+struct Ray {
+  Vec3 wi, t;
+  Vec3 wo(double r_deg) const {
+    const double r = deg_to_rad(r_deg);
+    return std::cos(r) * wi + std::sin(r) * t;
+  }
+};
+
+Ray make_ray(double theta_i_deg, double psi_deg) {
+  const double ti = deg_to_rad(theta_i_deg), psi = deg_to_rad(psi_deg);
+  Ray ray;
+  ray.wi = Vec3(std::sin(ti), 0, std::cos(ti));
+  const Vec3 e1(std::cos(ti), 0, -std::sin(ti)), e2(0, 1, 0);
+  ray.t = std::cos(psi) * e1 + std::sin(psi) * e2;
+  return ray;
+}
+
+// The interval of r (degrees) where the detector is at most `max_theta_o` from the normal, or
+// nullopt when there is none. z(r) = A cos r + B sin r = C cos(r - alpha).
+std::optional<std::pair<double, double>> ray_interval(const Ray& ray, double max_theta_o_deg) {
+  const double A = ray.wi.z(), B = ray.t.z();
+  const double C = std::hypot(A, B);
+  const double zmin = std::cos(deg_to_rad(max_theta_o_deg));
+  if (!(C > zmin)) return std::nullopt;
+  const double alpha = rad_to_deg(std::atan2(B, A));
+  const double half = rad_to_deg(std::acos(std::min(1.0, zmin / C)));
+  return std::make_pair(alpha - half, alpha + half);
+}
+
+}  // namespace
+
+double profile_position(double from, double to, double velocity, double acceleration, double t) {
+  const double distance = std::abs(to - from);
+  const double sign = to >= from ? 1.0 : -1.0;
+  if (distance == 0 || t <= 0) return from;
+  const double v = velocity, a = acceleration;
+  const double d_acc = v * v / (2 * a);
+  const bool triangle = 2 * d_acc >= distance;
+  const double total = triangle ? 2 * std::sqrt(distance / a) : distance / v + v / a;
+  if (t >= total) return to;
+  const double t_acc = triangle ? total / 2 : v / a;
+  double s;
+  if (t < t_acc)
+    s = 0.5 * a * t * t;
+  else if (t <= total - t_acc)
+    s = 0.5 * a * t_acc * t_acc + a * t_acc * (t - t_acc);
+  else
+    s = distance - 0.5 * a * (total - t) * (total - t);
+  return from + sign * s;
+}
+
+std::optional<std::size_t> Sweep::point_of(std::size_t k) const {
+  if (k >= readings || (k >= blind_from && k < blind_to)) return std::nullopt;
+  return first + (k < blind_from ? k : k - (blind_to - blind_from));
+}
+
+AxisAngles Sweep::start() const {
+  AxisAngles a = held;
+  a[axis] = from_deg;
+  return a;
+}
+
+double Sweep::duration_s() const {
+  AxisConfig profile;
+  profile.max_velocity_deg_s = velocity_deg_s;
+  profile.acceleration_deg_s2 = acceleration_deg_s2;
+  return axis_move_time(profile, to_deg - from_deg);
+}
+
+double Sweep::position_at(double t) const {
+  return profile_position(from_deg, to_deg, velocity_deg_s, acceleration_deg_s2, t);
+}
+
+AxisAngles Sweep::angles_at(double t) const {
+  AxisAngles a = held;
+  a[axis] = position_at(t);
+  return a;
+}
+
+void SweepOptions::validate() const {
+  if (!(std::isfinite(step_deg) && step_deg > 0 && step_deg <= 90))
+    throw InvalidOption("step_deg", "must be in (0, 90] degrees, got " + std::to_string(step_deg));
+  if (!(std::isfinite(max_theta_deg) && max_theta_deg > 0 && max_theta_deg <= 90))
+    throw InvalidOption("max_theta_deg",
+                        "must be in (0, 90] degrees, got " + std::to_string(max_theta_deg));
+  if (axis && *axis != Axis::Delta)
+    throw InvalidOption("axis",
+                        "must be delta (the detector arm: the only axis that sweeps with "
+                        "the light direction held), got " +
+                            to_string(*axis));
+}
+
+SweepOptions parse_sweep_spec(std::string_view spec) {
+  const auto colon = spec.find(':');
+  if (colon == std::string_view::npos || spec.substr(0, colon) != "sweep")
+    bad_spec(spec, " is not a sweep SPEC (expected sweep:STEP[,axis=NAME][,max_theta=DEG])");
+  SweepOptions o;
+  std::string_view rest = spec.substr(colon + 1);
+  bool have_step = false;
+  while (true) {
+    const auto comma = rest.find(',');
+    const std::string item(rest.substr(0, comma));
+    if (item.empty()) bad_spec(spec, " has an empty argument");
+    const auto eq = item.find('=');
+    if (eq == std::string::npos) {
+      if (have_step) bad_spec(spec, ": expected sweep:STEP (one positional argument)");
+      o.step_deg = parse_number(item, spec, "STEP");
+      have_step = true;
+    } else {
+      const std::string key = item.substr(0, eq), value = item.substr(eq + 1);
+      if (!have_step) bad_spec(spec, ": positional arguments must come before key=value options");
+      if (key == "axis") {
+        try {
+          o.axis = parse_axis(value);
+        } catch (const Error&) {
+          bad_spec(spec, ": axis must be one of omega, tau, phi, delta, got '" + value + "'");
+        }
+        if (*o.axis != Axis::Delta)
+          bad_spec(spec, ": axis=" + value +
+                             " cannot sweep an isogrid (only delta, the detector arm, sweeps "
+                             "with the light direction held)");
+      } else if (key == "max_theta") {
+        o.max_theta_deg = parse_number(value, spec, "max_theta");
+        if (o.max_theta_deg > 90) bad_spec(spec, ": max_theta must be <= 90");
+      } else {
+        bad_spec(spec, ": unknown option '" + key + "' (known: axis, max_theta)");
+      }
+    }
+    if (comma == std::string_view::npos) break;
+    rest = rest.substr(comma + 1);
+  }
+  if (!have_step) bad_spec(spec, ": expected sweep:STEP (degrees)");
+  if (o.step_deg > 90) bad_spec(spec, ": STEP must be <= 90 degrees");
+  return o;
+}
+
+SweepPlan make_sweep_plan(const SweepOptions& options, const Rig& rig_in) {
+  options.validate();
+  Rig rig = rig_in;
+  rig.isotropic_only = true;  // phi held at 0: rotations about the normal are equivalent
+  const AxisConfig& arm = rig.axis(Axis::Delta);
+  const double reading = reading_time(rig);
+  // Readings every STEP degrees or finer, as fast as the arm goes.
+  const double velocity = std::min(arm.max_velocity_deg_s, options.step_deg / reading);
+  const double acceleration = arm.acceleration_deg_s2;
+  const double separation = rig.source.min_detector_separation_deg;
+  const std::vector<double> thetas = grid_thetas(options.step_deg, options.max_theta_deg);
+  const double max_theta_o = thetas.empty() ? 0.0 : thetas.back();
+  // Rays at most sqrt(2) STEP apart: then no geometry is farther from a reading than from the
+  // nearest point of isogrid:STEP at worst (half the diagonal of a STEP x STEP cell).
+  const double spacing = std::sqrt(2.0) * options.step_deg;
+
+  SweepPlan out;
+  AxisAngles at = home_position();
+  std::size_t requested = 0;
+  for (std::size_t ti = 0; ti < thetas.size(); ++ti) {
+    // Great circles through the light direction, turned by psi about it: the arm on its + side
+    // sweeps the ray psi, on its - side the ray psi + 180, the mirror image of the ray 180 - psi;
+    // so circles with psi in [0, 90] give every ray in [0, 180] (mirror symmetry the rest). At
+    // the pole every psi is the same geometry: one circle, one side.
+    const bool pole = thetas[ti] == 0.0;
+    const auto n = pole ? 1L : static_cast<long>(std::ceil(180.0 / spacing - 1e-9));
+    const double dpsi = 180.0 / static_cast<double>(n);
+    // The largest r a ray is needed to: rays converge again beyond r = 90 degrees, where coarser
+    // rays are already within `spacing` of each other. A ray's level is the number of times 2
+    // divides its number k; without the rays of its level and finer, neighbours are
+    // dpsi 2^(level + 1) apart, which at r is that times sin r.
+    auto reach = [&](long k) {
+      if (k == 0 || k == n) return 180.0;
+      long level = 0;
+      for (long m = k; m % 2 == 0; m /= 2) ++level;
+      const double need = spacing / (dpsi * std::ldexp(1.0, static_cast<int>(level + 1)));
+      return need >= 1 ? 90.0 : 180.0 - rad_to_deg(std::asin(need));
+    };
+    std::vector<long> circles;
+    for (long k = 0; 2 * k <= n; ++k) circles.push_back(k);
+    if (ti % 2 == 1) std::reverse(circles.begin(), circles.end());  // serpentine through psi
+    for (long k : circles) {
+      const double psi = static_cast<double>(k) * dpsi;
+      requested += (pole || 2 * k == n) ? 1 : 2;
+      const Ray plus = make_ray(thetas[ti], psi);
+      const Ray minus = make_ray(thetas[ti], psi + 180.0);
+      // The arm's range on each side (empty when the ray starts below max_theta_o: rays
+      // from a light direction at max_theta_o that go down).
+      auto side_reach = [&](const Ray& ray, long number, double limit) {
+        const auto in = ray_interval(ray, max_theta_o);
+        return in ? std::min({in->second, reach(number), limit}) : 0.0;
+      };
+      const double r_plus = side_reach(plus, k, arm.max_deg);
+      // The - side: the ray 180 - psi (none at the pole, nor for psi = 90: the same ray again).
+      const double r_minus = pole || 2 * k == n ? 0.0 : side_reach(minus, n - k, -arm.min_deg);
+      const bool has_plus = r_plus - separation > 1e-6, has_minus = r_minus - separation > 1e-6;
+      if (!has_plus && !has_minus) continue;
+      const double hi = has_plus ? r_plus : -separation;
+      const double lo = has_minus ? -r_minus : separation;
+      // The held angles: those of either side's solution (the same orientation).
+      const int sign = has_plus ? 1 : -1;
+      const Ray& side = has_plus ? plus : minus;
+      const double mid = 0.5 * (separation + (has_plus ? r_plus : r_minus));
+      const DirectionPair d = DirectionPair::from_vectors(side.wi, side.wo(mid));
+      std::optional<AxisAngles> held;
+      for (const AxisAngles& c : candidate_solutions(rig, d)) {
+        if ((c.delta > 0) != (sign > 0)) continue;
+        AxisAngles a = c, b = c;
+        a.delta = lo;
+        b.delta = hi;
+        if (check_reachable(rig, a).reachable && check_reachable(rig, b).reachable) {
+          held = c;
+          break;
+        }
+      }
+      if (!held) continue;
+      Sweep s;
+      s.axis = Axis::Delta;
+      s.velocity_deg_s = velocity;
+      s.acceleration_deg_s2 = acceleration;
+      s.reading_s = reading;
+      s.held = *held;
+      // Start at the end nearer the arm.
+      if (std::abs(at.delta - lo) <= std::abs(at.delta - hi)) {
+        s.from_deg = lo;
+        s.to_deg = hi;
+      } else {
+        s.from_deg = hi;
+        s.to_deg = lo;
+      }
+      s.held.delta = s.from_deg;
+      // Back-to-back readings until shortly before the move ends: the host's exchanges between
+      // readings (the status it follows) take some of the time.
+      s.readings = static_cast<std::size_t>(
+          std::floor((s.duration_s() * (1 - kSweepSlack) - kSweepSlackS) / reading + 1e-9));
+      if (s.readings == 0) continue;
+      s.first = out.plan.points.size();
+      // Readings while the arm passes the source measure nothing: taken, not recorded.
+      s.blind_from = s.blind_to = s.readings;
+      for (std::size_t r = 0; r < s.readings; ++r) {
+        const AxisAngles p = s.angles_at((static_cast<double>(r) + 0.5) * reading);
+        if (std::abs(p.delta) < separation - kReachTolerance) {
+          if (s.blind_from == s.readings) s.blind_from = r;
+          s.blind_to = r + 1;
+          continue;
+        }
+        out.angles.push_back(p);
+        out.plan.points.push_back(forward_kinematics(p));
+      }
+      if (s.blind_from == s.readings) s.blind_from = s.blind_to = 0;
+      at = s.angles_at(s.duration_s());
+      out.sweeps.push_back(s);
+    }
+  }
+  out.estimate = estimate_sweeps(rig, out.sweeps);
+
+  char spec[96];
+  std::snprintf(spec, sizeof spec, "sweep:%g", options.step_deg);
+  out.plan.spec = spec;
+  if (options.axis) out.plan.spec += ",axis=" + to_string(*options.axis);
+  if (options.max_theta_deg != 90.0) {
+    char mt[48];
+    std::snprintf(mt, sizeof mt, ",max_theta=%g", options.max_theta_deg);
+    out.plan.spec += mt;
+    out.plan.extra["max_theta"] = options.max_theta_deg;
+  }
+  json sweeps = json::array();
+  for (const Sweep& s : out.sweeps) sweeps.push_back(to_json(s));
+  json axes = json::array();
+  for (const AxisAngles& a : out.angles)
+    axes.push_back(json::array({round9(a.omega), round9(a.tau), round9(a.phi), round9(a.delta)}));
+  json estimate = to_json(out.estimate);
+  estimate["rig"] = rig.name;
+  out.plan.extra["rig"] = rig.name;
+  out.plan.extra["requested"] = requested;
+  out.plan.extra["unreachable"] = json::array();
+  out.plan.extra["order"] =
+      "sweeps of the detector arm, theta_i ascending, serpentine in the sweep's turn about the "
+      "light direction, each from its end nearer the arm";
+  out.plan.extra["isotropic"] =
+      "phi held at 0: points are the requested geometries rotated about the normal";
+  out.plan.extra["estimate"] = std::move(estimate);
+  out.plan.extra["sweeps"] = std::move(sweeps);
+  out.plan.extra["axes_order"] = "omega, tau, phi, delta (degrees)";
+  out.plan.extra["axes"] = std::move(axes);
+  return out;
+}
+
+TimeEstimate estimate_sweeps(const Rig& rig, const std::vector<Sweep>& sweeps,
+                             const AxisAngles& start) {
+  TimeEstimate e;
+  AxisAngles at = start;
+  for (const Sweep& s : sweeps) {
+    const MoveTime m = move_time(rig, at, s.start());
+    e.motion_s += m.motion_s;
+    e.settle_s += m.settle_s;
+    e.sweeping_s += s.duration_s();
+    e.samples += s.points();
+    at = s.angles_at(s.duration_s());
+  }
+  return e;
+}
+
+json to_json(const Sweep& s) {
+  return {{"axis", to_string(s.axis)},
+          {"held", json::array({s.held.omega, s.held.tau, s.held.phi, s.held.delta})},
+          {"from_deg", s.from_deg},
+          {"to_deg", s.to_deg},
+          {"velocity_deg_s", s.velocity_deg_s},
+          {"acceleration_deg_s2", s.acceleration_deg_s2},
+          {"reading_s", s.reading_s},
+          {"first", s.first},
+          {"readings", s.readings},
+          {"blind", json::array({s.blind_from, s.blind_to})}};
+}
+
+bool is_sweep_plan(const Plan& plan) {
+  return plan.extra.contains("sweeps");
+}
+
+std::vector<Sweep> plan_sweeps(const Plan& plan) {
+  std::vector<Sweep> out;
+  const auto it = plan.extra.find("sweeps");
+  if (it == plan.extra.end()) return out;
+  auto fail = [&](const std::string& why) {
+    throw Error("plan " + plan.spec + ": \"sweeps\" " + why);
+  };
+  if (!it->is_array()) fail("must be an array");
+  std::size_t next = 0;
+  for (const json& j : *it) {
+    try {
+      Sweep s;
+      s.axis = parse_axis(j.at("axis").get<std::string>());
+      const json& h = j.at("held");
+      if (!h.is_array() || h.size() != 4) fail("held must hold 4 angles");
+      s.held = {h[0].get<double>(), h[1].get<double>(), h[2].get<double>(), h[3].get<double>()};
+      s.from_deg = j.at("from_deg").get<double>();
+      s.to_deg = j.at("to_deg").get<double>();
+      s.velocity_deg_s = j.at("velocity_deg_s").get<double>();
+      s.acceleration_deg_s2 = j.at("acceleration_deg_s2").get<double>();
+      s.reading_s = j.at("reading_s").get<double>();
+      s.first = j.at("first").get<std::size_t>();
+      s.readings = j.at("readings").get<std::size_t>();
+      const json& blind = j.at("blind");
+      if (!blind.is_array() || blind.size() != 2) fail("blind must hold 2 reading numbers");
+      s.blind_from = blind[0].get<std::size_t>();
+      s.blind_to = blind[1].get<std::size_t>();
+      if (s.blind_from > s.blind_to || s.blind_to > s.readings)
+        fail("blind must be a range of the sweep's readings");
+      if (!(s.velocity_deg_s > 0) || !(s.acceleration_deg_s2 > 0) || !(s.reading_s > 0))
+        fail("need a positive velocity, acceleration and reading time");
+      if (s.first != next || s.points() == 0 || s.first + s.points() > plan.points.size())
+        fail("must cover the plan's points in order, each sweep at least one");
+      next = s.first + s.points();
+      out.push_back(s);
+    } catch (const json::exception& e) {
+      fail(std::string("entry is malformed: ") + e.what());
+    }
+  }
+  if (next != plan.points.size()) fail("do not cover every point of the plan");
+  return out;
+}
+
+}  // namespace gonio::acquisition

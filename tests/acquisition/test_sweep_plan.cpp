@@ -1,0 +1,166 @@
+// Sweep plans: the SPEC's grammar, sweeps within the stages' limits with readings every STEP or
+// finer, every isogrid geometry within half a STEP of a sweep's reading, the time model and the
+// plan file's record of the sweeps.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <optional>
+
+#include "gonio/acquisition/planning.hpp"
+#include "gonio/acquisition/sweep.hpp"
+#include "gonio/core/error.hpp"
+
+namespace gonio {
+namespace {
+
+using acquisition::make_sweep_plan;
+using acquisition::parse_sweep_spec;
+using acquisition::Sweep;
+using acquisition::SweepOptions;
+
+// The detector direction of a geometry in the frame where the light is at phi = 0, mirrored to
+// y >= 0: what an isotropic material sees of it.
+Vec3 canonical_wo(const DirectionPair& d) {
+  DirectionPair c = d;
+  double phi = wrap_phi(d.phi_o - d.phi_i);
+  if (phi > kPi) phi = 2 * kPi - phi;
+  c.phi_i = 0;
+  c.phi_o = phi;
+  return c.wo();
+}
+
+TEST(SweepPlan, SpecGrammar) {
+  EXPECT_DOUBLE_EQ(parse_sweep_spec("sweep:5").step_deg, 5);
+  const SweepOptions o = parse_sweep_spec("sweep:2.5,axis=delta,max_theta=60");
+  EXPECT_DOUBLE_EQ(o.step_deg, 2.5);
+  EXPECT_EQ(o.axis, Axis::Delta);
+  EXPECT_DOUBLE_EQ(o.max_theta_deg, 60);
+  for (const char* bad : {"sweep:", "sweep:0", "sweep:-1", "sweep:5,axis=foo", "sweep:5,axis=omega",
+                          "sweep:5,speed=3", "sweep:5,6", "sweep:5,max_theta=95"}) {
+    try {
+      parse_sweep_spec(bad);
+      ADD_FAILURE() << bad << " was accepted";
+    } catch (const InvalidOption& e) {
+      EXPECT_EQ(e.field(), "plan_spec") << bad;
+    }
+  }
+  SweepOptions wrong;
+  wrong.step_deg = 0;
+  EXPECT_THROW(wrong.validate(), InvalidOption);
+}
+
+TEST(SweepPlan, SweepsWithinLimitsReadingEveryStep) {
+  const Rig rig = default_sim_rig();
+  const auto sp = make_sweep_plan(parse_sweep_spec("sweep:5"), rig);
+  ASSERT_FALSE(sp.sweeps.empty());
+  ASSERT_EQ(sp.angles.size(), sp.plan.points.size());
+  std::size_t next = 0, blind = 0;
+  for (const Sweep& s : sp.sweeps) {
+    EXPECT_EQ(s.first, next);
+    next += s.points();
+    EXPECT_EQ(s.axis, Axis::Delta);
+    EXPECT_LE(s.velocity_deg_s, rig.axis(Axis::Delta).max_velocity_deg_s);
+    EXPECT_LE(s.acceleration_deg_s2, rig.axis(Axis::Delta).acceleration_deg_s2);
+    EXPECT_GE(std::abs(s.from_deg), rig.source.min_detector_separation_deg - 1e-9);
+    EXPECT_GE(std::abs(s.to_deg), rig.source.min_detector_separation_deg - 1e-9);
+    EXPECT_LE(std::abs(s.to_deg), 175 + 1e-9);
+    // Readings back to back along the move but for its last 1% and 50 ms (the host's exchanges
+    // between readings take some time), never more than STEP apart.
+    const double read_for = 0.99 * s.duration_s() - 0.05;
+    EXPECT_LE(static_cast<double>(s.readings) * s.reading_s, read_for + 1e-9);
+    EXPECT_GT(static_cast<double>(s.readings + 1) * s.reading_s, read_for);
+    std::optional<AxisAngles> last;
+    for (std::size_t k = 0; k < s.readings; ++k) {
+      const AxisAngles at = s.angles_at((static_cast<double>(k) + 0.5) * s.reading_s);
+      if (last) {
+        EXPECT_LE(std::abs(at.delta - last->delta), 5.0);
+      }
+      last = at;
+      const auto point = s.point_of(k);
+      // Only the readings with the arm in front of the source are not recorded.
+      EXPECT_EQ(!point, std::abs(at.delta) < rig.source.min_detector_separation_deg - 1e-6);
+      if (!point) {
+        ++blind;
+        continue;
+      }
+      const AxisAngles& a = sp.angles[*point];
+      EXPECT_DOUBLE_EQ(a.delta, at.delta);
+      EXPECT_DOUBLE_EQ(a.omega, s.held.omega);
+      EXPECT_DOUBLE_EQ(a.tau, s.held.tau);
+      EXPECT_DOUBLE_EQ(a.phi, 0.0);
+      const DirectionPair& d = sp.plan.points[*point];
+      EXPECT_LE(rad_to_deg(d.theta_o), 85 + 1e-6);
+      EXPECT_TRUE(check_reachable(rig, a).reachable);
+    }
+  }
+  EXPECT_GT(blind, 0u);
+  EXPECT_EQ(next, sp.plan.points.size());
+}
+
+TEST(SweepPlan, CoversTheIsogridWithinHalfAStep) {
+  const Rig rig = default_sim_rig();
+  const double step = 10;
+  const auto sp = make_sweep_plan(parse_sweep_spec("sweep:10"), rig);
+  const RigPlan grid = make_rig_plan("isogrid:10", rig);
+  ASSERT_FALSE(grid.plan.points.empty());
+  double worst = 0;
+  for (const DirectionPair& g : grid.plan.points) {
+    // At the edge (theta_o = max_theta) rays nearly tangent to it are cut short: the interior.
+    if (rad_to_deg(g.theta_o) > 80 - 0.5 * step + 1e-9) continue;
+    const Vec3 wo = canonical_wo(g);
+    double best = 1e9;
+    for (const DirectionPair& p : sp.plan.points) {
+      if (std::abs(p.theta_i - g.theta_i) > 1e-6) continue;
+      best = std::min(best, rad_to_deg(std::acos(std::clamp(wo.dot(canonical_wo(p)), -1.0, 1.0))));
+    }
+    worst = std::max(worst, best);
+  }
+  // The rays are at most sqrt(2) STEP apart (the isogrid's own worst case: half the diagonal of
+  // its cell); along a ray the readings are 0.5 degrees apart.
+  EXPECT_LE(worst, step / std::sqrt(2.0) + 0.5);
+  EXPECT_GT(worst, 0.25 * step);  // and not much finer than that
+}
+
+TEST(SweepPlan, EstimateHasTheRampsAndBeatsStopAndGo) {
+  const Rig rig = default_sim_rig();
+  const auto sp = make_sweep_plan(parse_sweep_spec("sweep:10"), rig);
+  const TimeEstimate again = acquisition::estimate_sweeps(rig, sp.sweeps);
+  EXPECT_DOUBLE_EQ(again.total_s(), sp.estimate.total_s());
+  double sweeping = 0;
+  for (const Sweep& s : sp.sweeps) {
+    const double d = std::abs(s.to_deg - s.from_deg);
+    // The ramps at both ends: d / v + v / a when the arm reaches full speed.
+    const double v = s.velocity_deg_s, a = s.acceleration_deg_s2;
+    sweeping += d >= v * v / a ? d / v + v / a : 2 * std::sqrt(d / a);
+  }
+  EXPECT_NEAR(sp.estimate.sweeping_s, sweeping, 1e-6);
+  EXPECT_EQ(sp.estimate.samples, sp.plan.points.size());
+  const RigPlan grid = make_rig_plan("isogrid:10", rig);
+  EXPECT_LT(sp.estimate.total_s(), grid.estimate.total_s());
+}
+
+TEST(SweepPlan, PlanFileRecordsTheSweeps) {
+  const Rig rig = default_sim_rig();
+  const RigPlan rp = make_rig_plan("sweep:15", rig);
+  ASSERT_TRUE(acquisition::is_sweep_plan(rp.plan));
+  const Plan back = plan_from_json(to_json(rp.plan), "test");
+  const auto sweeps = acquisition::plan_sweeps(back);
+  const auto direct = make_sweep_plan(parse_sweep_spec("sweep:15"), rig);
+  ASSERT_EQ(sweeps.size(), direct.sweeps.size());
+  for (std::size_t k = 0; k < sweeps.size(); ++k) {
+    EXPECT_EQ(sweeps[k].first, direct.sweeps[k].first);
+    EXPECT_EQ(sweeps[k].readings, direct.sweeps[k].readings);
+    EXPECT_EQ(sweeps[k].blind_from, direct.sweeps[k].blind_from);
+    EXPECT_DOUBLE_EQ(sweeps[k].from_deg, direct.sweeps[k].from_deg);
+  }
+  EXPECT_EQ(rp.plan.points.size(), direct.plan.points.size());
+  EXPECT_DOUBLE_EQ(rp.estimate.total_s(), direct.estimate.total_s());
+  // A plan whose sweeps do not match its points is refused.
+  Plan broken = back;
+  broken.points.pop_back();
+  EXPECT_THROW(acquisition::plan_sweeps(broken), Error);
+  EXPECT_NE(plan_kind_names().find("sweep"), std::string::npos);
+}
+
+}  // namespace
+}  // namespace gonio
