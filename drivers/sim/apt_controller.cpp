@@ -77,6 +77,7 @@ void SimAptController::count_transfer() {
     rts_ = false;
     latency_ = 16;
     tx_.clear();
+    delayed_.clear();
     rx_.clear();
     throw DeviceError(DeviceError::Kind::Disconnected,
                       "simulated APT controller " + config_.serial + " unplugged");
@@ -95,7 +96,10 @@ std::optional<std::size_t> SimAptController::control(std::uint8_t type, std::uin
   switch (request) {
     case ftdi::kReset:
       if (!out || !port_ok || value > 2) return std::nullopt;
-      if (value == ftdi::kResetSio || value == ftdi::kPurgeRx) tx_.clear();
+      if (value == ftdi::kResetSio || value == ftdi::kPurgeRx) {
+        tx_.clear();
+        delayed_.clear();
+      }
       if (value == ftdi::kResetSio || value == ftdi::kPurgeTx) rx_.clear();
       return 0;
     case ftdi::kModemCtrl:
@@ -183,6 +187,7 @@ std::optional<Clock::Duration> SimAptController::next_data_time() {
   if (!tx_.empty()) return now;
   if (config_.faults.silent) return std::nullopt;
   Clock::Duration next = Clock::Duration::max();
+  if (!delayed_.empty()) next = delayed_.front().first;
   // A microsecond early, so that rounding never skips the poll that would see the data.
   auto at = [](double s) {
     return std::chrono::floor<Clock::Duration>(std::chrono::duration<double>(s)) -
@@ -221,7 +226,29 @@ void SimAptController::send(const apt::Frame& f) {
     }
   }
   if (contains(faults.truncate_reply_at, messages_)) bytes.resize(bytes.size() / 2);
-  tx_.insert(tx_.end(), bytes.begin(), bytes.end());
+  if (delayed_.empty() && !delay_next_) {
+    tx_.insert(tx_.end(), bytes.begin(), bytes.end());
+    return;
+  }
+  // Behind a delayed message: in order, never before it.
+  Clock::Duration at = clock_->now() + (delay_next_ ? Clock::Duration(config_.status_latency)
+                                                    : Clock::Duration::zero());
+  if (!delayed_.empty()) at = std::max(at, delayed_.back().first);
+  delayed_.emplace_back(at, std::move(bytes));
+}
+
+void SimAptController::send_status(const apt::Frame& f) {
+  delay_next_ = config_.status_latency.count() > 0 && motion_ != Motion::Idle;
+  send(f);
+  delay_next_ = false;
+}
+
+void SimAptController::release_delayed(Clock::Duration now) {
+  while (!delayed_.empty() && delayed_.front().first <= now) {
+    const auto& bytes = delayed_.front().second;
+    tx_.insert(tx_.end(), bytes.begin(), bytes.end());
+    delayed_.pop_front();
+  }
 }
 
 double SimAptController::move_duration() const {
@@ -274,7 +301,8 @@ double SimAptController::profile_speed(double t) const {
 
 void SimAptController::start_move(double target, double velocity, double acceleration,
                                   Motion kind) {
-  move_start_s_ = seconds(clock_->now());
+  move_start_ = clock_->now();
+  move_start_s_ = seconds(move_start_);
   move_from_ = motor_;
   move_to_ = target;
   move_v_ = std::max(velocity, 1.0);
@@ -295,8 +323,11 @@ void SimAptController::finish_motion(std::uint16_t id) {
 
 void SimAptController::advance(Clock::Duration now) {
   const double now_s = seconds(now);
+  release_delayed(now);
   if (motion_ != Motion::Idle && !config_.faults.stalled) {
-    const double t = now_s - move_start_s_;
+    // From the nanoseconds since the start: the same move gives the same positions whenever it
+    // starts (a resumed session measures a sweep again, bit for bit).
+    const double t = seconds(now - move_start_);
     const double total = move_duration();
     double p = profile_position(std::min(t, total));
     const double half = config_.backlash_deg * counts_per_degree_ / 2;
@@ -351,11 +382,11 @@ void SimAptController::advance(Clock::Duration now) {
       ++updates_sent_;
       const auto s = current_status();
       if (config_.reply_dc_status || units_.dc_servo)
-        send(apt::data_frame(apt::kMotGetDcStatusUpdate, apt::encode_dc_status_update(s),
-                             apt::kHost, apt::kUsbUnit));
+        send_status(apt::data_frame(apt::kMotGetDcStatusUpdate, apt::encode_dc_status_update(s),
+                                    apt::kHost, apt::kUsbUnit));
       else
-        send(apt::data_frame(apt::kMotGetStatusUpdate, apt::encode_status_update(s), apt::kHost,
-                             apt::kUsbUnit));
+        send_status(apt::data_frame(apt::kMotGetStatusUpdate, apt::encode_status_update(s),
+                                    apt::kHost, apt::kUsbUnit));
     }
   }
 }
@@ -473,13 +504,14 @@ void SimAptController::handle(const apt::Frame& f) {
     case kMotMoveStop: {
       // param2 1: stop at once; 2: a profiled stop, decelerating at the set acceleration (the
       // MOVE_STOPPED reply comes once the motor is at rest). A homing always stops at once.
-      const double t = now_s - move_start_s_;
+      const double t = seconds(clock_->now() - move_start_);
       const double v = motion_ == Motion::Idle ? 0 : profile_speed(t);
       if (f.param2 == 2 && motion_ != Motion::Homing && motion_ != Motion::Idle && v > 0 &&
           !config_.faults.stalled) {
         const double sign = move_to_ >= move_from_ ? 1.0 : -1.0;
         const double a = move_a_;
-        move_start_s_ = now_s;
+        move_start_ = clock_->now();
+        move_start_s_ = seconds(move_start_);
         move_from_ = motor_;
         move_to_ = motor_ + sign * v * v / (2 * a);
         move_v_ = v;
@@ -493,12 +525,15 @@ void SimAptController::handle(const apt::Frame& f) {
     }
     case kMotReqStatusUpdate:
       if (config_.reply_dc_status)
-        data_reply(kMotGetDcStatusUpdate, encode_dc_status_update(current_status()));
+        send_status(data_frame(kMotGetDcStatusUpdate, encode_dc_status_update(current_status()),
+                               kHost, kUsbUnit));
       else
-        data_reply(kMotGetStatusUpdate, encode_status_update(current_status()));
+        send_status(data_frame(kMotGetStatusUpdate, encode_status_update(current_status()), kHost,
+                               kUsbUnit));
       break;
     case kMotReqDcStatusUpdate:
-      data_reply(kMotGetDcStatusUpdate, encode_dc_status_update(current_status()));
+      send_status(data_frame(kMotGetDcStatusUpdate, encode_dc_status_update(current_status()),
+                             kHost, kUsbUnit));
       break;
     case kMotReqStatusBits:
       data_reply(kMotGetStatusBits, encode_status_bits(current_status()));
@@ -532,6 +567,11 @@ double SimAptController::motor_deg() const {
   std::lock_guard lock(mutex_);
   const_cast<SimAptController*>(this)->advance(clock_->now());
   return motor_ / counts_per_degree_;
+}
+bool SimAptController::moving() const {
+  std::lock_guard lock(mutex_);
+  const_cast<SimAptController*>(this)->advance(clock_->now());
+  return motion_ != Motion::Idle && !config_.faults.stalled;
 }
 double SimAptController::output_deg() const {
   std::lock_guard lock(mutex_);

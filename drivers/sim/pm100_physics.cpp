@@ -140,8 +140,24 @@ std::optional<std::size_t> Pm100Physics::range_index_for(double watts) const {
 
 double Pm100Physics::measure(std::size_t channel) {
   ChannelState& ch = channels_.at(channel);
-  if (config_.sample_time.count() > 0) clock_->sleep_for(config_.sample_time * ch.averaging);
-  const double truth = true_detector_power(ch, channel);
+  const auto window = config_.sample_time * ch.averaging;
+  double truth = 0;
+  if (window.count() > 0 && config_.path_steps > 1 && bench_->moving()) {
+    // The detector integrates the power along the path the axes travel during the window.
+    const auto start = clock_->now();
+    const std::int64_t total = window.count(), steps = config_.path_steps;
+    double sum = 0;
+    for (std::int64_t k = 0; k < steps; ++k) {
+      const auto at = start + std::chrono::nanoseconds((2 * k + 1) * total / (2 * steps));
+      clock_->sleep_for(at - clock_->now());
+      sum += true_detector_power(ch, channel);
+    }
+    clock_->sleep_for(start + window - clock_->now());
+    truth = sum / static_cast<double>(steps);
+  } else {
+    if (window.count() > 0) clock_->sleep_for(window);
+    truth = true_detector_power(ch, channel);
+  }
   const double range = current_range(ch, truth);
   if (config_.faults.saturate || truth > range * config_.over_range_factor) return kPm100OverRange;
 

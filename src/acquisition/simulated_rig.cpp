@@ -279,6 +279,8 @@ RigDevices make_simulated_rig(const Rig& rig, const SimulationConfig& config) {
     c.acceleration_deg_s2 = a.acceleration_deg_s2;
     c.home_velocity_deg_s = a.max_velocity_deg_s;
     c.backlash_deg = a.backlash_deg;
+    // A status taken during a move reaches the host 2 ms later (as through an FTDI chip).
+    c.status_latency = std::chrono::milliseconds(2);
     const auto stream = static_cast<std::uint64_t>(i);
     if (faults.timeout_every)
       c.faults.drop_reply_at = dropped_replies(faults.timeout_every, config.seed, 100 + stream);
@@ -314,6 +316,14 @@ RigDevices make_simulated_rig(const Rig& rig, const SimulationConfig& config) {
         a[static_cast<Axis>(i)] = p->controllers[static_cast<std::size_t>(i)]->output_deg() -
                                   offsets[static_cast<std::size_t>(i)];
     return forward_kinematics(a);
+  });
+
+  parts->bench->set_motion([weak] {
+    const auto p = weak.lock();
+    if (!p) return false;
+    for (const auto& c : p->controllers)
+      if (c->moving()) return true;
+    return false;
   });
 
   Pm100SimConfig meter_cfg;

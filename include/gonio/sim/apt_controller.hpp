@@ -39,6 +39,10 @@ struct SimAptConfig {
   bool reply_dc_status = false;       // answer MOT_REQ_STATUSUPDATE with 0x0491 (some K-cubes)
   bool ack_with_hw_response = false;  // answer the keep-alive with HW_RESPONSE
   std::chrono::milliseconds update_period{100};
+  // A status taken while the stage moves (a status update, or the answer to a status request)
+  // reaches the host this long after the position it reports (the controller's update cycle and
+  // the FTDI chip's latency timer); at rest, and for every other message, there is no delay.
+  std::chrono::microseconds status_latency{0};
   std::uint16_t max_packet = 64;
   std::uint16_t bcd_device = 0x0600;  // FT232R
   FaultPlan faults;
@@ -72,6 +76,7 @@ class SimAptController final : public UsbDeviceModel {
   std::uint16_t latency_ms() const;
   double motor_deg() const;   // position counter in degrees, now
   double output_deg() const;  // where the output really is (encoder), now
+  bool moving() const;        // a move, stop or homing under way, now
   bool enabled() const;
   bool homed() const;
   std::uint64_t lost_bytes() const;  // bytes received before the port was set up
@@ -89,6 +94,9 @@ class SimAptController final : public UsbDeviceModel {
   void advance(Clock::Duration now);
   void handle(const apt::Frame& f);
   void send(const apt::Frame& f);
+  // A status message: delayed by status_latency while the stage moves.
+  void send_status(const apt::Frame& f);
+  void release_delayed(Clock::Duration now);
   apt::Status current_status() const;
   std::uint32_t status_bits() const;
   void start_move(double target_counts, double velocity, double acceleration, Motion kind);
@@ -111,6 +119,8 @@ class SimAptController final : public UsbDeviceModel {
   bool rts_ = false;
   std::uint64_t lost_bytes_ = 0;
   std::deque<std::uint8_t> tx_;  // bytes waiting for the host
+  // Messages on their way to the host (status_latency), in order, with the time they arrive.
+  std::deque<std::pair<Clock::Duration, std::vector<std::uint8_t>>> delayed_;
   apt::FrameSplitter rx_;
   std::uint64_t transfers_ = 0;
 
@@ -120,6 +130,7 @@ class SimAptController final : public UsbDeviceModel {
   double motor_ = 0;  // counts
   double lag_ = 0;    // motor - output, within +/- backlash / 2
   Motion motion_ = Motion::Idle;
+  Clock::Duration move_start_{0};  // positions follow from the time since (exact nanoseconds)
   double move_start_s_ = 0, move_from_ = 0, move_to_ = 0, move_v_ = 0, move_a_ = 0;
   double move_lag0_ = 0;
   bool limit_hit_ = false;
@@ -127,6 +138,7 @@ class SimAptController final : public UsbDeviceModel {
   apt::VelParams vel_;
   apt::HomeParams home_;
   bool updates_ = false;
+  bool delay_next_ = false;  // send_status() under way
   double last_update_s_ = 0, last_ack_s_ = 0;
   std::uint64_t keepalives_ = 0, updates_sent_ = 0, messages_ = 0, identifies_ = 0;
 };

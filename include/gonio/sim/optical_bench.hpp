@@ -35,6 +35,8 @@ struct OpticalBenchConfig {
 class OpticalBench {
  public:
   using GeometryFn = std::function<DirectionPair()>;
+  // Whether the geometry is changing now (the stages move); none: it never does.
+  using MotionFn = std::function<bool()>;
 
   OpticalBench(OpticalBenchConfig config, BrdfPtr sample, GeometryFn geometry);
 
@@ -60,6 +62,8 @@ class OpticalBench {
 
   void set_sample(BrdfPtr sample);
   void set_geometry(GeometryFn geometry);
+  void set_motion(MotionFn moving) { moving_ = std::move(moving); }
+  bool moving() const { return moving_ && moving_(); }
   const OpticalBenchConfig& config() const { return config_; }
   const Brdf& sample() const { return *sample_; }
 
@@ -67,6 +71,7 @@ class OpticalBench {
   OpticalBenchConfig config_;
   BrdfPtr sample_;
   GeometryFn geometry_;
+  MotionFn moving_;
   bool shutter_open_ = true;
 };
 

@@ -39,6 +39,9 @@ struct Pm100SimConfig {
   double min_wavelength_nm = 400, max_wavelength_nm = 1100;
   // Clock time one averaged sample takes; a reading takes averaging * this.
   std::chrono::nanoseconds sample_time{0};
+  // While the bench's geometry changes (a sweep), a reading is the mean power over its
+  // integration time, by the midpoint rule over this many equal steps of the clock.
+  int path_steps = 64;
   std::chrono::nanoseconds zero_duration{std::chrono::milliseconds(50)};
   // What SENS:CORR:COLL:ZERO:STAT? reads when no zero adjustment runs (the other value while it
   // runs); real firmware differs on this.
