@@ -30,6 +30,9 @@ constexpr auto kCrcTable = make_crc_table();
 constexpr char kJournalMagic[8] = {'G', 'O', 'N', 'I', 'O', 'J', 'N', 'L'};
 constexpr std::uint32_t kJournalVersion = 1;
 constexpr std::uint8_t kSampleRecordType = 1;
+// A reading taken during a sweep: type 1's fields, then its smear and position uncertainty.
+constexpr std::uint8_t kSweptRecordType = 2;
+constexpr std::size_t kSweptExtraSize = 16;
 
 void put_u32(std::vector<std::uint8_t>& out, std::uint32_t v) {
   for (int i = 0; i < 4; ++i) out.push_back(static_cast<std::uint8_t>(v >> (8 * i)));
@@ -81,9 +84,10 @@ std::uint32_t crc32(std::span<const std::uint8_t> data, std::uint32_t crc) {
 std::vector<std::uint8_t> encode_record(const SampleRecord& r) {
   if (r.range_w.size() != r.reading_w.size())
     throw Error("journal record: ranges and readings differ in count");
+  const bool swept = r.smear_deg != 0 || r.position_sigma_deg != 0;
   std::vector<std::uint8_t> p;
-  p.reserve(payload_size(r.reading_w.size()));
-  p.push_back(kSampleRecordType);
+  p.reserve(payload_size(r.reading_w.size()) + (swept ? kSweptExtraSize : 0));
+  p.push_back(swept ? kSweptRecordType : kSampleRecordType);
   p.push_back(0);
   p.push_back(0);
   p.push_back(0);
@@ -97,6 +101,10 @@ std::vector<std::uint8_t> encode_record(const SampleRecord& r) {
   for (std::size_t c = 0; c < r.reading_w.size(); ++c) {
     put_f64(p, r.range_w[c]);
     put_f64(p, r.reading_w[c]);
+  }
+  if (swept) {
+    put_f64(p, r.smear_deg);
+    put_f64(p, r.position_sigma_deg);
   }
   // The attempt count rides in the three spare bytes after the type.
   p[1] = static_cast<std::uint8_t>(r.attempts & 0xFF);
@@ -113,11 +121,13 @@ std::vector<std::uint8_t> encode_record(const SampleRecord& r) {
 }
 
 SampleRecord decode_record(std::span<const std::uint8_t> p, std::size_t channels) {
-  if (p.size() != payload_size(channels))
+  if (p.empty() || (p[0] != kSampleRecordType && p[0] != kSweptRecordType))
+    throw Error("journal record has unknown type " + std::to_string(p.empty() ? 0 : p[0]));
+  const bool swept = p[0] == kSweptRecordType;
+  const std::size_t expected = payload_size(channels) + (swept ? kSweptExtraSize : 0);
+  if (p.size() != expected)
     throw Error("journal record has " + std::to_string(p.size()) + " bytes, expected " +
-                std::to_string(payload_size(channels)));
-  if (p[0] != kSampleRecordType)
-    throw Error("journal record has unknown type " + std::to_string(p[0]));
+                std::to_string(expected));
   if (get_u32(p, 4) != channels) throw Error("journal record has the wrong channel count");
   SampleRecord r;
   r.attempts =
@@ -131,6 +141,10 @@ SampleRecord decode_record(std::span<const std::uint8_t> p, std::size_t channels
   for (std::size_t c = 0; c < channels; ++c) {
     r.range_w.push_back(get_f64(p, 56 + 16 * c));
     r.reading_w.push_back(get_f64(p, 64 + 16 * c));
+  }
+  if (swept) {
+    r.smear_deg = get_f64(p, 56 + 16 * channels);
+    r.position_sigma_deg = get_f64(p, 64 + 16 * channels);
   }
   return r;
 }

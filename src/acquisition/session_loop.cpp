@@ -12,6 +12,7 @@
 #include "gonio/acquisition/kinematics.hpp"
 #include "gonio/acquisition/planning.hpp"
 #include "gonio/acquisition/session.hpp"
+#include "gonio/acquisition/sweep.hpp"
 #include "gonio/core/error.hpp"
 #include "session_folder.hpp"
 
@@ -58,6 +59,30 @@ std::size_t next_range_index(const std::vector<double>& ranges, std::size_t curr
 
 constexpr std::size_t kNone = ~std::size_t{0};
 
+// Ranges during a sweep: the signal can rise by a large factor from one reading to the next
+// (a lobe's flank), so the next reading's range is chosen for the reading extrapolated by the
+// last growth: up one range when that would use more than 80% of the range, down one when it
+// would use less than 5% of the range below; never below `floor`.
+std::size_t sweep_range_index(const std::vector<double>& ranges, std::size_t current,
+                              double reading, double previous, std::size_t floor) {
+  const double growth = previous > 0 && reading > 0 ? std::max(1.0, reading / previous) : 1.0;
+  const double predicted = reading * growth;
+  if (current + 1 < ranges.size() && predicted > 0.8 * ranges[current]) return current + 1;
+  if (current > floor && predicted < 0.05 * ranges[current - 1]) return current - 1;
+  return std::max(current, floor);
+}
+
+// During a sweep the stage's status is asked for after every this many readings.
+constexpr std::size_t kStatusEvery = 10;
+
+// A reading taken during a sweep: its record, its integration window on the clock from the
+// start of the move, and whether it was taken blind (the arm in front of the source).
+struct SweepReading {
+  SampleRecord record;
+  Clock::Duration begin{0}, end{0};  // the reading's integration window, from the move's start
+  bool blind = false;
+};
+
 class Acquisition {
  public:
   Acquisition(const Plan& plan, const Rig& rig, RigDevices& devices, const SessionOptions& opts)
@@ -69,6 +94,7 @@ class Acquisition {
   void open_devices();
   void calibrate_or_load();
   void measure(std::size_t index, const AxisAngles& target);
+  bool measure_sweep(const acquisition::Sweep& s, const std::vector<bool>& skip);
   // One axis's part of a move: the stage angle it goes to.
   struct Leg {
     Axis axis = Axis::Omega;
@@ -114,6 +140,7 @@ class Acquisition {
   std::vector<std::size_t> previous_reachable_;
   std::size_t records_this_run_ = 0;
   std::array<std::string, kAxisCount> axis_labels_;  // "axis omega (stage 55000001)"
+  std::vector<acquisition::Sweep> sweeps_;           // a sweep plan's sweeps, else empty
 };
 
 void Acquisition::open_devices() {
@@ -409,6 +436,206 @@ void Acquisition::measure(std::size_t index, const AxisAngles& target) {
   if (opts_.after_record) opts_.after_record(records_this_run_);
 }
 
+// A sweep (plan "sweeps"): the axes go to its start and settle, the moving axis gets the sweep's
+// velocity and acceleration and starts its move, and the meter reads back to back while the
+// stage's status is followed after every tenth reading. Each reading's position is the commanded
+// profile at the middle of its integration window, the profile's start placed by the status
+// replies; the angle swept during the window is its smear. The sweep's records are written once
+// it is complete (a kill or a stop during it measures the whole sweep again); a saturated reading
+// measures the sweep again from a higher range. Returns false when a stop abandoned it.
+bool Acquisition::measure_sweep(const acquisition::Sweep& s, const std::vector<bool>& skip) {
+  policy_->sample = s.first;
+  const std::size_t ax = static_cast<std::size_t>(s.axis);
+  MotionStage* st = dev_.stages[ax].get();
+  if (!st) throw SessionStop{"the sweep's axis " + to_string(s.axis) + " has no stage"};
+  const AxisConfig& cfg = rig_.axis(s.axis);
+  const std::string& label = axis_labels_[ax];
+  auto reopen = [this, st, axis = s.axis] { reopen_stage(axis, *st); };
+  const double target = s.to_deg + cfg.home_offset_deg;
+  const double offset = cfg.home_offset_deg;
+  std::vector<std::size_t> floor(channels_.size(), 0);
+  for (int pass = 0;; ++pass) {
+    if (!move_axes(s.start())) return false;
+    policy_->run(
+        label, "set the sweep's velocity",
+        [&] { st->set_velocity(s.velocity_deg_s, s.acceleration_deg_s2); }, reopen);
+    start_ranges(s.first);
+    for (std::size_t c = 0; c < channels_.size(); ++c)
+      range_index_[c] = std::max(range_index_[c], floor[c]);
+    std::vector<SweepReading> readings;
+    readings.reserve(s.readings);
+    // (seconds from the move's start when the status was asked for, rig degrees)
+    std::vector<std::pair<double, double>> followed;
+    std::vector<double> previous(channels_.size(), 0.0);
+    bool saturated = false;
+    policy_->run(
+        label, [&] { return "start a sweep to " + std::to_string(s.to_deg) + " deg"; },
+        [&] { st->start_move_absolute(target); }, reopen);
+    const Clock::Duration t0 = dev_.clock->now();
+    const auto window = std::chrono::duration_cast<Clock::Duration>(std::chrono::duration<double>(
+        rig_.radiometer.integration_s * std::max(1, rig_.radiometer.averaging)));
+    for (std::size_t k = 0; k < s.readings && !saturated; ++k) {
+      if (stop_requested(2)) break;
+      const auto point = s.point_of(k);
+      // A blind reading (the arm passing the source) is taken to keep the readings back to back,
+      // and not recorded.
+      const std::size_t index = point ? *point : s.first + std::min(k, s.points() - 1);
+      SweepReading r;
+      r.record.index = index;
+      r.blind = !point;
+      std::uint64_t count = 0;
+      meter_->before_reading = [&] {
+        if (dev_.before_reading) dev_.before_reading(index, count);
+        ++count;
+      };
+      Clock::Duration first_begin{0};
+      for (std::size_t c = 0; c < channels_.size() && !saturated; ++c) {
+        const int mc = static_cast<int>(c);
+        const auto ranges = calibrated_ranges(cal_, c);
+        const double want = ranges[range_index_[c]];
+        if (meter_range_[c] != want) {
+          meter_->set_range(mc, want);
+          meter_range_[c] = want;
+        }
+        const Clock::Duration asked = dev_.clock->now();
+        try {
+          const double v = meter_->read_power(mc);
+          // The integration ends when the answer comes; it took `window` (or less, when the
+          // answer came sooner than that after the question).
+          const Clock::Duration answered = dev_.clock->now();
+          const Clock::Duration begin = std::max(asked, answered - window);
+          if (c == 0) first_begin = begin;
+          r.record.range_w.push_back(want);
+          r.record.reading_w.push_back(v);
+          range_index_[c] = sweep_range_index(ranges, range_index_[c], v, previous[c], floor[c]);
+          previous[c] = v;
+        } catch (const DeviceError& e) {
+          if (e.kind() != DeviceError::Kind::OverRange) throw;
+          ++counters_.faults;
+          ++counters_.range_changes;
+          if (range_index_[c] + 1 >= ranges.size() || pass >= 4) {
+            log_->write("fault", e.what(), {{"kind", "saturation"}, {"sample", index}});
+            throw SessionStop{"radiometer " + meter_->serial() + " channel " +
+                              std::to_string(mc + 1) + " saturates during a sweep on range " +
+                              watts(want) + " W" +
+                              (pass >= 4 ? ", measured five times" : ", its largest")};
+          }
+          floor[c] = range_index_[c] + 1;
+          log_->write("fault",
+                      std::string(e.what()) + "; the sweep is measured again from range " +
+                          watts(ranges[floor[c]]) + " W",
+                      {{"kind", "saturation"}, {"sample", index}});
+          saturated = true;
+        }
+      }
+      meter_->before_reading = nullptr;
+      if (saturated) break;
+      r.begin = first_begin - t0;
+      r.end = dev_.clock->now() - t0;
+      r.record.attempts = static_cast<std::uint32_t>(count);
+      // Follow the stage through its status, every kStatusEvery readings (each status costs the
+      // readings after it its round trip): the controller reads its position when the request
+      // arrives and the answer then waits out the FTDI chip's latency timer, so the position is
+      // that of the moment of asking.
+      if (k % kStatusEvery == kStatusEvery - 1) {
+        const Clock::Duration asked = dev_.clock->now();
+        const StageStatus ss = policy_->run(
+            label, "status during a sweep", [&] { return st->status(); }, reopen);
+        followed.emplace_back(std::chrono::duration<double>(asked - t0).count(),
+                              ss.encoder_deg - offset);
+        if (ss.cw_limit || ss.ccw_limit) {
+          log_->write("fault", label + ": limit switch reported during a sweep",
+                      {{"device", label}, {"kind", "limit"}, {"sample", index}});
+          ++counters_.faults;
+          throw SessionStop{label + ": limit switch hit during a sweep to " +
+                            std::to_string(s.to_deg) + " deg"};
+        }
+      }
+      readings.push_back(std::move(r));
+    }
+    // The end of the move, then the axis back to its own velocity.
+    bool started = true;
+    const StageStatus fin = policy_->run(
+        label, [&] { return "finish a sweep to " + std::to_string(s.to_deg) + " deg"; },
+        [&] {
+          if (std::exchange(started, false)) return st->wait_move(opts_.move_timeout);
+          return st->move_absolute(target, opts_.move_timeout);
+        },
+        reopen);
+    stage_status_[ax] = fin;
+    stage_target_[ax] = target;
+    stage_known_[ax] = true;
+    policy_->run(
+        label, "set velocity",
+        [&] { st->set_velocity(cfg.max_velocity_deg_s, cfg.acceleration_deg_s2); }, reopen);
+    if (fin.cw_limit || fin.ccw_limit) {
+      ++counters_.faults;
+      log_->write("fault", label + ": limit switch reported after a sweep",
+                  {{"device", label}, {"kind", "limit"}, {"sample", policy_->sample}});
+      throw SessionStop{label + ": limit switch hit during a sweep to " + std::to_string(s.to_deg) +
+                        " deg"};
+    }
+    if (stop_requested(2)) return false;  // abandoned: nothing recorded, measured again on resume
+    if (saturated) continue;
+
+    // Where the profile started: the command's time, moved by what the status replies show of
+    // the controller's delay (its position during the cruise, where the profile is a line, says
+    // when the move began). The spread of those delays is the timing uncertainty.
+    const double v = s.velocity_deg_s, a = s.acceleration_deg_s2;
+    const double distance = std::abs(s.to_deg - s.from_deg);
+    const double sign = s.to_deg >= s.from_deg ? 1.0 : -1.0;
+    const double t_acc = v / a, total = s.duration_s();
+    std::vector<double> delays;
+    if (distance > v * v / a)
+      for (const auto& [t, pos] : followed) {
+        const double travelled = sign * (pos - s.from_deg);
+        if (t < t_acc || t > total - t_acc) continue;
+        // On the line: travelled = v (t - delay) - v^2 / 2a.
+        delays.push_back(t - (travelled + 0.5 * v * v / a) / v);
+      }
+    double delay = 0, delay_sigma = 0;
+    if (!delays.empty()) {
+      for (double d : delays) delay += d;
+      delay /= static_cast<double>(delays.size());
+      for (double d : delays) delay_sigma += (d - delay) * (d - delay);
+      delay_sigma = std::sqrt(delay_sigma / static_cast<double>(delays.size()));
+    }
+    // The stage must follow its profile: a status far from it is a stall.
+    for (const auto& [t, pos] : followed) {
+      const double expected = s.position_at(t - delay);
+      if (std::abs(pos - expected) > std::max(0.05, 2.0 * cfg.backlash_deg)) {
+        ++counters_.faults;
+        const std::string msg = label + ": stalled during a sweep, at " + std::to_string(pos) +
+                                " deg where its profile is at " + std::to_string(expected) + " deg";
+        log_->write("fault", msg,
+                    {{"device", label}, {"kind", "stall"}, {"sample", policy_->sample}});
+        throw SessionStop{msg};
+      }
+    }
+    // Position uncertainty: the timing's spread times the speed, at least a tenth of a count.
+    const double timing_sigma = delay_sigma;
+    const double count_deg = 1.0 / std::max(1.0, st->counts_per_degree());
+    for (SweepReading& r : readings) {
+      if (r.blind || skip[r.record.index]) continue;
+      const double b = std::chrono::duration<double>(r.begin).count() - delay;
+      const double e = std::chrono::duration<double>(r.end).count() - delay;
+      const double p_begin = s.position_at(b), p_end = s.position_at(e);
+      const double p_mid = s.position_at(0.5 * (b + e));
+      const double speed = std::abs(p_end - p_begin) / std::max(e - b, 1e-9);
+      r.record.encoder = s.held;
+      r.record.encoder[s.axis] = p_mid;
+      r.record.smear_deg = std::abs(p_end - p_begin);
+      r.record.position_sigma_deg = std::hypot(speed * timing_sigma, 0.1 * count_deg);
+      r.record.rig_time_ns = log_->rig_ns();
+      writer_->append(r.record);
+      remember(r.record);
+      ++records_this_run_;
+      if (opts_.after_record) opts_.after_record(records_this_run_);
+    }
+    return true;
+  }
+}
+
 SessionResult Acquisition::run() {
   SessionResult result;
   SessionSummary& sum = result.summary;
@@ -484,6 +711,7 @@ SessionResult Acquisition::run() {
   }
   sum.planned = plan_.points.size();
   sum.unreachable = unreachable;
+  sweeps_ = acquisition::plan_sweeps(plan_);
   const std::size_t reachable = plan_.points.size() - unreachable;
 
   ProgressState progress;
@@ -515,7 +743,36 @@ SessionResult Acquisition::run() {
         previous_reachable_[i] = last;
         if (targets[i]) last = i;
       }
-      for (std::size_t i = 0; i < plan_.points.size(); ++i) {
+      auto report_progress = [&] {
+        if (!opts_.progress) return;
+        progress.done = measured;
+        progress.this_run = sum.measured_this_run;
+        progress.faults = counters_.faults;
+        progress.rig_seconds = static_cast<double>(log_->rig_ns()) * 1e-9;
+        opts_.progress->update(progress);
+      };
+      // A sweep plan: sweep by sweep, each measured whole when any of its points is missing.
+      for (const acquisition::Sweep& s : sweeps_) {
+        std::vector<bool> skip(plan_.points.size(), false);
+        bool complete = true;
+        for (std::size_t i = s.first; i < s.first + s.points(); ++i) {
+          skip[i] = done[i] || !targets[i];
+          complete = complete && skip[i];
+        }
+        if (complete) continue;
+        if (stop_requested(1)) break;
+        if (!measure_sweep(s, skip)) break;
+        for (std::size_t i = s.first; i < s.first + s.points(); ++i) {
+          if (skip[i]) continue;
+          done[i] = true;
+          ++measured;
+          ++sum.measured_this_run;
+          sum.theta_i_max_deg = std::max(sum.theta_i_max_deg, rad_to_deg(plan_.points[i].theta_i));
+          sum.theta_o_max_deg = std::max(sum.theta_o_max_deg, rad_to_deg(plan_.points[i].theta_o));
+        }
+        report_progress();
+      }
+      for (std::size_t i = 0; i < plan_.points.size() && sweeps_.empty(); ++i) {
         if (done[i] || !targets[i]) continue;
         if (stop_requested(1)) break;
         measure(i, *targets[i]);
@@ -532,13 +789,7 @@ SessionResult Acquisition::run() {
         }());
         sum.theta_i_max_deg = std::max(sum.theta_i_max_deg, rad_to_deg(d.theta_i));
         sum.theta_o_max_deg = std::max(sum.theta_o_max_deg, rad_to_deg(d.theta_o));
-        if (opts_.progress) {
-          progress.done = measured;
-          progress.this_run = sum.measured_this_run;
-          progress.faults = counters_.faults;
-          progress.rig_seconds = static_cast<double>(log_->rig_ns()) * 1e-9;
-          opts_.progress->update(progress);
-        }
+        report_progress();
       }
       writer_->sync();
     }

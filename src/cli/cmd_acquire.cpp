@@ -104,7 +104,7 @@ void run_acquire(const AcquireArgs& a) {
   if (existing && !a.resume)
     throw UsageError(a.session +
                      ": already holds a session; continue it with --resume or pick a new folder");
-  // A plan of a kind made for a rig (adaptive:N) is made once the rig is known.
+  // A plan of a kind made for a rig (adaptive:N, sweep:STEP) is made once the rig is known.
   const bool adaptive = plan_needs_rig(a.plan);
   Plan plan;
   if (!a.plan.empty() && !adaptive)

@@ -28,6 +28,10 @@ struct SampleRecord {
   AxisAngles encoder;
   std::vector<double> range_w;
   std::vector<double> reading_w;
+  // A reading taken during a sweep (record type 2; 0 for one taken at rest): the angle the moving
+  // axis swept during its integration window, and the 1-sigma uncertainty of its position.
+  double smear_deg = 0;
+  double position_sigma_deg = 0;
 };
 
 std::vector<std::uint8_t> encode_record(const SampleRecord& r);
