@@ -538,9 +538,14 @@ bool Acquisition::measure_sweep(const acquisition::Sweep& s, const std::vector<b
       // arrives and the answer then waits out the FTDI chip's latency timer, so the position is
       // that of the moment of asking.
       if (k % kStatusEvery == kStatusEvery - 1) {
-        const Clock::Duration asked = dev_.clock->now();
+        Clock::Duration asked{0};  // of the attempt that was answered, after any retries
         const StageStatus ss = policy_->run(
-            label, "status during a sweep", [&] { return st->status(); }, reopen);
+            label, "status during a sweep",
+            [&] {
+              asked = dev_.clock->now();
+              return st->status();
+            },
+            reopen);
         followed.emplace_back(std::chrono::duration<double>(asked - t0).count(),
                               ss.encoder_deg - offset);
         if (ss.cw_limit || ss.ccw_limit) {
@@ -593,10 +598,12 @@ bool Acquisition::measure_sweep(const acquisition::Sweep& s, const std::vector<b
         // On the line: travelled = v (t - delay) - v^2 / 2a.
         delays.push_back(t - (travelled + 0.5 * v * v / a) / v);
       }
+    // Their median (robust to a status held up on its way), and their spread about it.
     double delay = 0, delay_sigma = 0;
     if (!delays.empty()) {
-      for (double d : delays) delay += d;
-      delay /= static_cast<double>(delays.size());
+      std::vector<double> sorted = delays;
+      std::sort(sorted.begin(), sorted.end());
+      delay = sorted[sorted.size() / 2];
       for (double d : delays) delay_sigma += (d - delay) * (d - delay);
       delay_sigma = std::sqrt(delay_sigma / static_cast<double>(delays.size()));
     }
