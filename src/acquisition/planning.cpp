@@ -75,7 +75,7 @@ constexpr RigPlanKind kRigPlanKinds[] = {
      adaptive_plan, nullptr},
     {"sweep", "sweep:STEP",
      "the geometries of isogrid:STEP measured while the detector arm sweeps (axis=delta, "
-     "max_theta=)",
+     "adaptive=N: sweeps through adaptive:N's geometries too, max_theta=)",
      sweep_plan, plan_sweeps_on_rig},
 };
 

@@ -7,6 +7,7 @@
 #include <cmath>
 #include <cstdio>
 
+#include "gonio/acquisition/adaptive.hpp"
 #include "gonio/core/error.hpp"
 
 namespace gonio::acquisition {
@@ -144,7 +145,8 @@ void SweepOptions::validate() const {
 SweepOptions parse_sweep_spec(std::string_view spec) {
   const auto colon = spec.find(':');
   if (colon == std::string_view::npos || spec.substr(0, colon) != "sweep")
-    bad_spec(spec, " is not a sweep SPEC (expected sweep:STEP[,axis=NAME][,max_theta=DEG])");
+    bad_spec(spec,
+             " is not a sweep SPEC (expected sweep:STEP[,axis=NAME][,adaptive=N][,max_theta=DEG])");
   SweepOptions o;
   std::string_view rest = spec.substr(colon + 1);
   bool have_step = false;
@@ -170,11 +172,17 @@ SweepOptions parse_sweep_spec(std::string_view spec) {
           bad_spec(spec, ": axis=" + value +
                              " cannot sweep an isogrid (only delta, the detector arm, sweeps "
                              "with the light direction held)");
+      } else if (key == "adaptive") {
+        std::size_t n = 0;
+        const auto r = std::from_chars(value.data(), value.data() + value.size(), n);
+        if (r.ec != std::errc() || r.ptr != value.data() + value.size() || n == 0 || n > 100000)
+          bad_spec(spec, ": adaptive must be a whole number in [1, 100000], got '" + value + "'");
+        o.adaptive = n;
       } else if (key == "max_theta") {
         o.max_theta_deg = parse_number(value, spec, "max_theta");
         if (o.max_theta_deg > 90) bad_spec(spec, ": max_theta must be <= 90");
       } else {
-        bad_spec(spec, ": unknown option '" + key + "' (known: axis, max_theta)");
+        bad_spec(spec, ": unknown option '" + key + "' (known: axis, adaptive, max_theta)");
       }
     }
     if (comma == std::string_view::npos) break;
@@ -204,6 +212,99 @@ SweepPlan make_sweep_plan(const SweepOptions& options, const Rig& rig_in) {
   SweepPlan out;
   AxisAngles at = home_position();
   std::size_t requested = 0;
+  // A sweep of the arm from lo to hi (degrees, either way round) with the other axes at `held`,
+  // started from the end nearer the arm, and its readings' points.
+  auto make_sweep = [&](const AxisAngles& held, double lo, double hi) {
+    Sweep s;
+    s.axis = Axis::Delta;
+    s.velocity_deg_s = velocity;
+    s.acceleration_deg_s2 = acceleration;
+    s.reading_s = reading;
+    s.held = held;
+    if (std::abs(at.delta - lo) <= std::abs(at.delta - hi)) {
+      s.from_deg = lo;
+      s.to_deg = hi;
+    } else {
+      s.from_deg = hi;
+      s.to_deg = lo;
+    }
+    s.held.delta = s.from_deg;
+    // Back-to-back readings until shortly before the move ends: the host's exchanges between
+    // readings (the status it follows) take some of the time.
+    const double read_for = s.duration_s() * (1 - kSweepSlack) - kSweepSlackS;
+    s.readings = read_for > 0 ? static_cast<std::size_t>(std::floor(read_for / reading + 1e-9)) : 0;
+    return s;
+  };
+  auto add_sweep = [&](const AxisAngles& held, double lo, double hi) {
+    Sweep s = make_sweep(held, lo, hi);
+    if (s.readings == 0) return;
+    s.first = out.plan.points.size();
+    // Readings while the arm passes the source measure nothing: taken, not recorded.
+    s.blind_from = s.blind_to = s.readings;
+    for (std::size_t r = 0; r < s.readings; ++r) {
+      const AxisAngles p = s.angles_at((static_cast<double>(r) + 0.5) * reading);
+      if (std::abs(p.delta) < separation - kReachTolerance) {
+        if (s.blind_from == s.readings) s.blind_from = r;
+        s.blind_to = r + 1;
+        continue;
+      }
+      out.angles.push_back(p);
+      out.plan.points.push_back(forward_kinematics(p));
+    }
+    if (s.blind_from == s.readings) s.blind_from = s.blind_to = 0;
+    at = s.angles_at(s.duration_s());
+    out.sweeps.push_back(s);
+  };
+  // adaptive=N: a short sweep (the arm +/- 2 STEP) through each geometry of adaptive:N, where a
+  // Phong fit is least certain (mostly the specular lobe), nearest first.
+  auto add_adaptive_sweeps = [&] {
+    AdaptiveOptions ao;
+    ao.budget = options.adaptive;
+    ao.max_theta_deg = std::min(80.0, options.max_theta_deg);
+    const Plan targets = make_adaptive_plan(ao, rig);
+    out.plan.extra["adaptive"] = targets.extra.value("adaptive", json::object());
+    out.plan.extra["adaptive"]["sweeps"] = "a short arm sweep through each of its geometries";
+    struct Candidate {
+      AxisAngles held;
+      double lo, hi;
+    };
+    std::vector<Candidate> todo;
+    const double half = 2 * options.step_deg;
+    for (const DirectionPair& d : targets.points) {
+      const Solution sol = solve(rig, d);
+      if (!sol.angles) continue;
+      const AxisAngles a = *sol.angles;
+      const double sign = a.delta > 0 ? 1.0 : -1.0;
+      const double limit = sign > 0 ? arm.max_deg : -arm.min_deg;
+      double lo = std::max(separation, std::abs(a.delta) - half);
+      double hi = std::min(limit, std::abs(a.delta) + half);
+      auto fits = [&](double r) {
+        AxisAngles t = a;
+        t.delta = sign * r;
+        return check_reachable(rig, t).reachable &&
+               rad_to_deg(forward_kinematics(t).theta_o) <= options.max_theta_deg + 1e-9;
+      };
+      // Trim the ends (horizon, max_theta) in tenths of a degree; the target itself fits.
+      while (hi - lo > 0.1 && !fits(lo)) lo = std::min(lo + 0.1, std::abs(a.delta));
+      while (hi - lo > 0.1 && !fits(hi)) hi = std::max(hi - 0.1, std::abs(a.delta));
+      if (!(hi - lo > 0.1)) continue;
+      todo.push_back({a, sign * lo, sign * hi});
+    }
+    while (!todo.empty()) {
+      std::size_t best = 0;
+      double best_t = 0;
+      for (std::size_t k = 0; k < todo.size(); ++k) {
+        const double t =
+            move_time(rig, at, make_sweep(todo[k].held, todo[k].lo, todo[k].hi).start()).total();
+        if (k == 0 || t < best_t) {
+          best = k;
+          best_t = t;
+        }
+      }
+      add_sweep(todo[best].held, todo[best].lo, todo[best].hi);
+      todo.erase(todo.begin() + static_cast<std::ptrdiff_t>(best));
+    }
+  };
   for (std::size_t ti = 0; ti < thetas.size(); ++ti) {
     // Great circles through the light direction, turned by psi about it: the arm on its + side
     // sweeps the ray psi, on its - side the ray psi + 180, the mirror image of the ray 180 - psi;
@@ -261,50 +362,17 @@ SweepPlan make_sweep_plan(const SweepOptions& options, const Rig& rig_in) {
         }
       }
       if (!held) continue;
-      Sweep s;
-      s.axis = Axis::Delta;
-      s.velocity_deg_s = velocity;
-      s.acceleration_deg_s2 = acceleration;
-      s.reading_s = reading;
-      s.held = *held;
-      // Start at the end nearer the arm.
-      if (std::abs(at.delta - lo) <= std::abs(at.delta - hi)) {
-        s.from_deg = lo;
-        s.to_deg = hi;
-      } else {
-        s.from_deg = hi;
-        s.to_deg = lo;
-      }
-      s.held.delta = s.from_deg;
-      // Back-to-back readings until shortly before the move ends: the host's exchanges between
-      // readings (the status it follows) take some of the time.
-      s.readings = static_cast<std::size_t>(
-          std::floor((s.duration_s() * (1 - kSweepSlack) - kSweepSlackS) / reading + 1e-9));
-      if (s.readings == 0) continue;
-      s.first = out.plan.points.size();
-      // Readings while the arm passes the source measure nothing: taken, not recorded.
-      s.blind_from = s.blind_to = s.readings;
-      for (std::size_t r = 0; r < s.readings; ++r) {
-        const AxisAngles p = s.angles_at((static_cast<double>(r) + 0.5) * reading);
-        if (std::abs(p.delta) < separation - kReachTolerance) {
-          if (s.blind_from == s.readings) s.blind_from = r;
-          s.blind_to = r + 1;
-          continue;
-        }
-        out.angles.push_back(p);
-        out.plan.points.push_back(forward_kinematics(p));
-      }
-      if (s.blind_from == s.readings) s.blind_from = s.blind_to = 0;
-      at = s.angles_at(s.duration_s());
-      out.sweeps.push_back(s);
+      add_sweep(*held, lo, hi);
     }
   }
+  if (options.adaptive > 0) add_adaptive_sweeps();
   out.estimate = estimate_sweeps(rig, out.sweeps);
 
   char spec[96];
   std::snprintf(spec, sizeof spec, "sweep:%g", options.step_deg);
   out.plan.spec = spec;
   if (options.axis) out.plan.spec += ",axis=" + to_string(*options.axis);
+  if (options.adaptive > 0) out.plan.spec += ",adaptive=" + std::to_string(options.adaptive);
   if (options.max_theta_deg != 90.0) {
     char mt[48];
     std::snprintf(mt, sizeof mt, ",max_theta=%g", options.max_theta_deg);
@@ -324,6 +392,9 @@ SweepPlan make_sweep_plan(const SweepOptions& options, const Rig& rig_in) {
   out.plan.extra["order"] =
       "sweeps of the detector arm, theta_i ascending, serpentine in the sweep's turn about the "
       "light direction, each from its end nearer the arm";
+  if (options.adaptive > 0)
+    out.plan.extra["order"] = out.plan.extra["order"].get<std::string>() +
+                              "; then short sweeps through adaptive:N's geometries, nearest first";
   out.plan.extra["isotropic"] =
       "phi held at 0: points are the requested geometries rotated about the normal";
   out.plan.extra["estimate"] = std::move(estimate);

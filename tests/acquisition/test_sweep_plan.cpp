@@ -6,6 +6,7 @@
 #include <cmath>
 #include <optional>
 
+#include "gonio/acquisition/adaptive.hpp"
 #include "gonio/acquisition/planning.hpp"
 #include "gonio/acquisition/sweep.hpp"
 #include "gonio/core/error.hpp"
@@ -36,7 +37,8 @@ TEST(SweepPlan, SpecGrammar) {
   EXPECT_EQ(o.axis, Axis::Delta);
   EXPECT_DOUBLE_EQ(o.max_theta_deg, 60);
   for (const char* bad : {"sweep:", "sweep:0", "sweep:-1", "sweep:5,axis=foo", "sweep:5,axis=omega",
-                          "sweep:5,speed=3", "sweep:5,6", "sweep:5,max_theta=95"}) {
+                          "sweep:5,speed=3", "sweep:5,6", "sweep:5,max_theta=95",
+                          "sweep:5,adaptive=0", "sweep:5,adaptive=x"}) {
     try {
       parse_sweep_spec(bad);
       ADD_FAILURE() << bad << " was accepted";
@@ -137,6 +139,37 @@ TEST(SweepPlan, EstimateHasTheRampsAndBeatsStopAndGo) {
   EXPECT_EQ(sp.estimate.samples, sp.plan.points.size());
   const RigPlan grid = make_rig_plan("isogrid:10", rig);
   EXPECT_LT(sp.estimate.total_s(), grid.estimate.total_s());
+}
+
+TEST(SweepPlan, AdaptiveSweepsPassThroughTheAdaptiveGeometries) {
+  const Rig rig = default_sim_rig();
+  const auto base = make_sweep_plan(parse_sweep_spec("sweep:15"), rig);
+  const auto with = make_sweep_plan(parse_sweep_spec("sweep:15,adaptive=12"), rig);
+  EXPECT_EQ(with.plan.spec, "sweep:15,adaptive=12");
+  ASSERT_GT(with.sweeps.size(), base.sweeps.size());
+  EXPECT_EQ(acquisition::plan_sweeps(with.plan).size(), with.sweeps.size());
+  for (std::size_t k = base.sweeps.size(); k < with.sweeps.size(); ++k)
+    EXPECT_LE(std::abs(with.sweeps[k].to_deg - with.sweeps[k].from_deg), 4 * 15 + 1e-9);
+  AdaptiveOptions ao;
+  ao.budget = 12;
+  ao.max_theta_deg = 80;
+  Rig iso = rig;
+  iso.isotropic_only = true;
+  const Plan targets = make_adaptive_plan(ao, iso);
+  std::size_t found = 0;
+  for (const DirectionPair& t : targets.points) {
+    if (!solve(iso, t).angles) continue;
+    const Vec3 wo = canonical_wo(t);
+    double best = 1e9;
+    for (const DirectionPair& p : with.plan.points)
+      if (std::abs(p.theta_i - t.theta_i) < 1e-6)
+        best =
+            std::min(best, rad_to_deg(std::acos(std::clamp(wo.dot(canonical_wo(p)), -1.0, 1.0))));
+    // The sweep passes through the geometry: a reading within half a reading's spacing.
+    EXPECT_LT(best, 0.3);
+    ++found;
+  }
+  EXPECT_GT(found, 6u);
 }
 
 TEST(SweepPlan, PlanFileRecordsTheSweeps) {

@@ -52,11 +52,14 @@ struct Sweep {
 // `t` seconds after it started (from before 0, to after its end).
 double profile_position(double from, double to, double velocity, double acceleration, double t);
 
-// What a sweep SPEC asks for: "sweep:STEP[,axis=NAME][,max_theta=DEG]".
+// What a sweep SPEC asks for: "sweep:STEP[,axis=NAME][,adaptive=N][,max_theta=DEG]".
 struct SweepOptions {
   double step_deg = 5;
   std::optional<Axis> axis;  // unset: the planner picks
   double max_theta_deg = 90;
+  // N > 0: also a short sweep through each geometry of adaptive:N (where a Phong fit is least
+  // certain: mostly the specular lobe).
+  std::size_t adaptive = 0;
 
   // Throws InvalidOption naming the field out of its domain (step_deg in (0, 90], max_theta_deg
   // in (0, 90], axis delta: the only axis whose sweeps hold the light direction).
