@@ -23,6 +23,11 @@
 #include "gonio/drivers/devices.hpp"
 #include "gonio/store/io.hpp"
 
+using namespace gonio::drivers;
+using namespace gonio::store;
+using namespace gonio::fit;
+using namespace gonio::acquisition;
+
 namespace gonio::python {
 
 namespace {

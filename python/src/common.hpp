@@ -20,22 +20,9 @@
 #include "gonio/core/samples.hpp"
 #include "gonio/fit/fit.hpp"
 
-// The layers' namespaces (docs/architecture.md): the module names their things unqualified, so
-// it reads the same whether a layer's names are in gonio or in its own namespace.
-namespace gonio::drivers {}
-namespace gonio::sim {}
-namespace gonio::store {}
-namespace gonio::fit {}
-namespace gonio::acquisition {}
-namespace gonio::output {}
-
 namespace gonio::python {
 
 namespace py = pybind11;
-using namespace gonio::drivers;
-using namespace gonio::store;
-using namespace gonio::fit;
-using namespace gonio::acquisition;
 
 // Installs the translation of gonio's C++ exceptions into the module's Python ones (module.cpp).
 void register_exceptions(py::module_& m);
@@ -127,7 +114,7 @@ struct Material {
 
 // gonio.FitResult: the fitter's result and its FIT.json document.
 struct FitOutcome {
-  FitResult result;
+  fit::FitResult result;
   MaterialDoc doc;
   nlohmann::json json;  // to_json(doc)
 };

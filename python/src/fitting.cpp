@@ -18,6 +18,10 @@
 #include "gonio/core/synth.hpp"
 #include "gonio/store/material_file.hpp"
 
+using namespace gonio::store;
+using namespace gonio::fit;
+using namespace gonio::acquisition;
+
 namespace gonio::python {
 
 namespace {

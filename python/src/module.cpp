@@ -11,6 +11,9 @@
 #include "gonio/core/error.hpp"
 #include "gonio/drivers/devices.hpp"
 
+using namespace gonio::drivers;
+using namespace gonio::fit;
+
 namespace gonio::python {
 
 void require_existing(const std::filesystem::path& path) {

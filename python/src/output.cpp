@@ -13,6 +13,10 @@
 #include "gonio/output/render.hpp"
 #include "gonio/store/material_file.hpp"
 
+using namespace gonio::store;
+using namespace gonio::fit;
+using namespace gonio::output;
+
 namespace gonio::python {
 
 namespace {

@@ -14,6 +14,11 @@
 #include "gonio/core/geometry.hpp"
 #include "gonio/store/io.hpp"
 
+using namespace gonio::drivers;
+using namespace gonio::store;
+using namespace gonio::fit;
+using namespace gonio::acquisition;
+
 namespace gonio::python {
 
 namespace {

@@ -34,10 +34,10 @@ CONSUMER_MAIN = """\
 #include "gonio/store/io.hpp"
 int main(int argc, char** argv) {
   if (argc < 2) return 2;
-  const gonio::SampleSet data = gonio::read_samples(argv[1]);
-  gonio::FitOptions opts;
+  const gonio::SampleSet data = gonio::store::read_samples(argv[1]);
+  gonio::fit::FitOptions opts;
   opts.print_warnings = false;
-  const gonio::FitResult r = gonio::fit_phong(data, opts);
+  const gonio::fit::FitResult r = gonio::fit::fit_phong(data, opts);
   std::printf("%zu %.17g\\n", data.size(), r.info.cost);
   return 0;
 }
@@ -48,7 +48,7 @@ STORE_ONLY = """\
 #include <cstdio>
 #include "gonio/store/io.hpp"
 int main(int argc, char** argv) {
-  std::printf("%zu\\n", argc > 1 ? gonio::read_samples(argv[1]).size() : 0);
+  std::printf("%zu\\n", argc > 1 ? gonio::store::read_samples(argv[1]).size() : 0);
   return 0;
 }
 """
