@@ -1335,15 +1335,104 @@ std::vector<uint8_t> build_rgl(const Brdf& material, const RglExportOptions& opt
   return best;
 }
 
+namespace {
+
+// Scattered isotropic samples as a material: inverse-distance weighting of the nearest samples
+// in (sqrt(theta_h / (pi/2)), theta_d / (pi/2), phi_d / (pi/2)) with phi_d folded into [0, pi/2]
+// (reciprocity and the mirror symmetry of isotropic materials), found through a grid of buckets.
+class ScatteredBrdf final : public Brdf {
+ public:
+  explicit ScatteredBrdf(const SampleSet& s) : channels_(s.channels()) {
+    const std::size_t n = s.size();
+    points_.reserve(n);
+    values_.reserve(n * channels_.size());
+    for (std::size_t i = 0; i < n; ++i) {
+      const DirectionPair d = s.direction(i);
+      if (!(std::cos(d.theta_i) > 0) || !(std::cos(d.theta_o) > 0)) continue;
+      points_.push_back(coords(d.wi(), d.wo()));
+      for (std::size_t c = 0; c < channels_.size(); ++c) values_.push_back(s.value(c)[i]);
+    }
+    if (points_.empty()) throw Error("no samples above the horizon");
+    buckets_.assign(static_cast<std::size_t>(kGrid) * kGrid * kGrid, {});
+    for (std::size_t i = 0; i < points_.size(); ++i)
+      buckets_[bucket(points_[i])].push_back(static_cast<uint32_t>(i));
+  }
+  const std::vector<Channel>& channels() const override { return channels_; }
+  std::string name() const override { return "scattered"; }
+
+  void eval(const Vec3& wi, const Vec3& wo, std::span<double> fr) const override {
+    std::fill(fr.begin(), fr.end(), 0.0);
+    if (!(wi.z() > 0) || !(wo.z() > 0)) return;
+    const std::array<double, 3> q = coords(wi, wo);
+    const int cx = cell(q[0]), cy = cell(q[1]), cz = cell(q[2]);
+    // The nearest kNeighbours, growing the searched block of buckets until it holds them and the
+    // farthest of them lies within the block.
+    std::array<std::pair<double, uint32_t>, kNeighbours> best;
+    std::size_t found = 0;
+    for (int ring = 0; ring < kGrid; ++ring) {
+      for (int x = cx - ring; x <= cx + ring; ++x)
+        for (int y = cy - ring; y <= cy + ring; ++y)
+          for (int z = cz - ring; z <= cz + ring; ++z) {
+            if (std::max({std::abs(x - cx), std::abs(y - cy), std::abs(z - cz)}) != ring) continue;
+            if (x < 0 || y < 0 || z < 0 || x >= kGrid || y >= kGrid || z >= kGrid) continue;
+            for (uint32_t i : buckets_[(static_cast<std::size_t>(x) * kGrid + y) * kGrid + z]) {
+              const auto& p = points_[i];
+              const double d2 = (p[0] - q[0]) * (p[0] - q[0]) + (p[1] - q[1]) * (p[1] - q[1]) +
+                                (p[2] - q[2]) * (p[2] - q[2]);
+              if (found < kNeighbours) {
+                best[found++] = {d2, i};
+                std::push_heap(best.begin(), best.begin() + found);
+              } else if (d2 < best[0].first) {
+                std::pop_heap(best.begin(), best.end());
+                best.back() = {d2, i};
+                std::push_heap(best.begin(), best.end());
+              }
+            }
+          }
+      const double reach = static_cast<double>(ring) / kGrid;
+      if (found == kNeighbours && best[0].first <= reach * reach) break;
+    }
+    double total = 0;
+    for (std::size_t k = 0; k < found; ++k) {
+      const double w = 1.0 / (best[k].first + 1e-8);
+      total += w;
+      for (std::size_t c = 0; c < channels_.size() && c < fr.size(); ++c)
+        fr[c] += w * values_[best[k].second * channels_.size() + c];
+    }
+    if (total > 0)
+      for (double& v : fr) v /= total;
+  }
+
+ private:
+  static constexpr int kGrid = 24;
+  static constexpr std::size_t kNeighbours = 8;
+  static std::array<double, 3> coords(const Vec3& wi, const Vec3& wo) {
+    const HalfDiff hd = to_half_diff(wi, wo);
+    double phi = std::fmod(std::abs(hd.phi_d), kPi);
+    if (phi > kPi / 2) phi = kPi - phi;
+    return {std::sqrt(std::max(0.0, hd.theta_h) / (kPi / 2)), hd.theta_d / (kPi / 2),
+            phi / (kPi / 2)};
+  }
+  static int cell(double v) { return std::clamp(static_cast<int>(v * kGrid), 0, kGrid - 1); }
+  static std::size_t bucket(const std::array<double, 3>& p) {
+    return (static_cast<std::size_t>(cell(p[0])) * kGrid + cell(p[1])) * kGrid + cell(p[2]);
+  }
+  std::vector<Channel> channels_;
+  std::vector<std::array<double, 3>> points_;
+  std::vector<double> values_;
+  std::vector<std::vector<uint32_t>> buckets_;
+};
+
+}  // namespace
+
 BrdfPtr dataset_material(const Dataset& data, std::vector<std::string>* notes) {
   if (data.isotropic) return std::make_shared<TabulatedBrdf>(*data.isotropic);
   if (data.samples && data.samples->size() > 0) {
-    IsotropicTable t = bin_to_merl(*data.samples);
     if (notes)
       notes->push_back(std::to_string(data.samples->size()) +
-                       " scattered samples averaged into MERL cells and interpolated (cells "
-                       "without samples filled from their neighbours along phi_d)");
-    return std::make_shared<TabulatedBrdf>(t);
+                       " scattered samples interpolated (inverse-distance weighting of the 8 "
+                       "nearest in the Rusinkiewicz angles, isotropic)");
+    return std::make_shared<ScatteredBrdf>(*data.samples);
   }
   if (data.anisotropic)
     throw Error("anisotropic data: the RGL exporter writes isotropic materials");

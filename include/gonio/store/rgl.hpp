@@ -146,8 +146,8 @@ std::vector<uint8_t> build_rgl(const Brdf& material, const RglExportOptions& opt
                                RglExportReport* report = nullptr);
 
 // The material a dataset holds, for the exporter: its isotropic table interpolated, or scattered
-// isotropic samples binned into a MERL-layout table. Error when the data is anisotropic or
-// empty.
+// samples taken as isotropic and interpolated (inverse-distance weighting of the 8 nearest in the
+// Rusinkiewicz angles, phi_d folded into [0, pi/2]). Error when the data is a 4D table or empty.
 BrdfPtr dataset_material(const Dataset& data, std::vector<std::string>* notes = nullptr);
 
 // Writes `out` from a dataset (options validated here).
