@@ -10,7 +10,9 @@
 #include "gonio/core/csv.hpp"
 #include "gonio/core/error.hpp"
 #include "gonio/store/alta.hpp"
+#include "gonio/store/astm.hpp"
 #include "gonio/store/merl.hpp"
+#include "gonio/store/rgl.hpp"
 #include "gonio/store/store.hpp"
 
 namespace gonio {
@@ -89,6 +91,40 @@ void read_alta_file(const std::filesystem::path& path, Dataset& d) {
   d.notes = report.notes();
 }
 
+// An RGL tensor file opens with its "tensor_file" tag.
+bool detect_rgl(std::span<const uint8_t> head) {
+  return store::looks_like_rgl(head);
+}
+void read_rgl_file(const std::filesystem::path& path, Dataset& d) {
+  store::read_rgl_into(path, d);
+}
+// An RGB .bsdf with the exporter's default options (its report's notes go to the caller).
+void write_rgl_file(const std::filesystem::path& path, const Dataset& d,
+                    const WriteOptions& opts) {
+  const store::RglExportReport report = store::export_rgl(d, path, store::RglExportOptions{});
+  if (opts.notes) {
+    opts.notes->insert(opts.notes->end(), report.notes.begin(), report.notes.end());
+    opts.notes->push_back("RGL .bsdf at N " + std::to_string(report.resolution) + ", " +
+                          std::to_string(report.theta_i_deg.size()) +
+                          " incident elevations, estimated E " + std::to_string(report.error));
+  }
+}
+
+// ASTM text: a KEY value header up to a VARS line.
+bool detect_astm(std::span<const uint8_t> head) {
+  return store::looks_like_astm(head);
+}
+void read_astm_file(const std::filesystem::path& path, Dataset& d) {
+  store::AstmContents c = store::read_astm(path);
+  d.samples = std::move(c.samples);
+  if (!c.header.empty()) d.metadata["astm"] = std::move(c.header);
+}
+void write_astm_file(const std::filesystem::path& path, const Dataset& d, const WriteOptions&) {
+  nlohmann::json header = nlohmann::json::object();
+  if (d.metadata.contains("astm") && d.metadata["astm"].is_object()) header = d.metadata["astm"];
+  store::write_astm(path, d.to_samples(), header);
+}
+
 bool is_json(std::span<const uint8_t> head) {
   const auto first = std::find_if(head.begin(), head.end(), [](uint8_t c) {
     return c != ' ' && c != '\t' && c != '\r' && c != '\n';
@@ -110,6 +146,8 @@ void write_csv_file(const std::filesystem::path& path, const Dataset& d, const W
 constexpr std::string_view kStoreExtensions[] = {".exr"};
 constexpr std::string_view kMerlExtensions[] = {".binary"};
 constexpr std::string_view kCsvExtensions[] = {".csv"};
+constexpr std::string_view kRglExtensions[] = {".bsdf"};
+constexpr std::string_view kAstmExtensions[] = {".astm"};
 
 // The sample file formats, in the order their detection is tried (CSV, the text fallback, last).
 // How to add one: see SampleFormatInfo in gonio/store/io.hpp.
@@ -118,7 +156,11 @@ constexpr SampleFormatInfo kSampleFormats[] = {
      write_store_file},
     {SampleFormat::Merl, "merl", "MERL binary", kMerlExtensions, detect_merl, read_merl_file,
      write_merl_file},
+    {SampleFormat::Rgl, "rgl", "RGL .bsdf", kRglExtensions, detect_rgl, read_rgl_file,
+     write_rgl_file},
     {SampleFormat::Alta, "alta", "ALTA", {}, detect_alta, read_alta_file, nullptr},
+    {SampleFormat::Astm, "astm", "ASTM", kAstmExtensions, detect_astm, read_astm_file,
+     write_astm_file},
     {SampleFormat::Csv, "csv", "CSV", kCsvExtensions, detect_csv, read_csv_file, write_csv_file},
 };
 

@@ -87,8 +87,12 @@ class ReferenceRglReader final : public Brdf {
     const Field& rgb = fields_.count("rgb") ? fields_.at("rgb") : fields_.at("spectra");
     channels_count_ = rgb.shape[2];
     n_ = rgb.shape[3];
-    for (std::size_t c = 0; c < channels_count_; ++c)
-      channels_.push_back({"C" + std::to_string(c), std::nullopt});
+    for (std::size_t c = 0; c < channels_count_; ++c) {
+      Channel channel;
+      channel.name = std::to_string(c);
+      channel.name.insert(channel.name.begin(), 'C');
+      channels_.push_back(std::move(channel));
+    }
   }
 
   const std::vector<Channel>& channels() const override { return channels_; }

@@ -86,9 +86,9 @@ TEST(Io, MerlStoreMerlWithinDeclaredPrecision) {
 
 // The table of formats drives detection, the writers and the lists the command line shows.
 TEST(Io, TheFormatTableNamesEveryFormatAndItsExtensions) {
-  EXPECT_EQ(writable_extensions(), ".exr, .binary or .csv");
-  EXPECT_EQ(readable_formats(), "gonio store, MERL binary, ALTA or CSV");
-  ASSERT_EQ(sample_formats().size(), 4u);
+  EXPECT_EQ(writable_extensions(), ".exr, .binary, .bsdf, .astm or .csv");
+  EXPECT_EQ(readable_formats(), "gonio store, MERL binary, RGL .bsdf, ALTA, ASTM or CSV");
+  ASSERT_EQ(sample_formats().size(), 6u);
   for (const SampleFormatInfo& f : sample_formats()) {
     EXPECT_EQ(to_string(f.format), f.name);
     for (std::string_view e : f.extensions) EXPECT_EQ(format_for_extension(e), &f) << e;
@@ -107,7 +107,8 @@ TEST(Io, TheFormatTableNamesEveryFormatAndItsExtensions) {
     write_samples(dir / "x.png", SampleSet(std::vector<Channel>{{"Y", std::nullopt}}, false));
     FAIL();
   } catch (const Error& e) {
-    EXPECT_NE(std::string(e.what()).find("(use .exr, .binary or .csv)"), std::string::npos)
+    EXPECT_NE(std::string(e.what()).find("(use .exr, .binary, .bsdf, .astm or .csv)"),
+              std::string::npos)
         << e.what();
   }
   std::filesystem::remove_all(dir);

@@ -1,7 +1,7 @@
 // Reading and writing sample files of every supported format behind one call, from one table of
 // formats (sample_formats()): the input format is detected from content (OpenEXR store, MERL
-// binary, ALTA text or binary, CSV), the output format from the extension (.exr store, .binary
-// MERL, .csv).
+// binary, RGL .bsdf, ALTA text or binary, ASTM text, CSV), the output format from the extension
+// (.exr store, .binary MERL, .bsdf RGL, .astm ASTM, .csv).
 #pragma once
 
 #include <filesystem>
@@ -17,7 +17,7 @@
 
 namespace gonio {
 
-enum class SampleFormat { Csv, Merl, Alta, Store };
+enum class SampleFormat { Csv, Merl, Alta, Store, Astm, Rgl };
 std::string to_string(SampleFormat f);
 
 struct Dataset;
