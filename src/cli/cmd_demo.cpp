@@ -28,11 +28,32 @@
 #include "gonio/output/report.hpp"
 #include "gonio/store/io.hpp"
 #include "gonio/store/material_file.hpp"
+#include "gonio/store/rgl.hpp"
 
 namespace fs = std::filesystem;
 
 namespace gonio::cli {
 namespace {
+
+// The measured data itself as RGL .bsdf files beside the other exports (RGB, and spectral for
+// pbrt-v4), at a resolution that keeps the demo quick; their fidelity E against the data.
+std::vector<fs::path> export_measured_rgl(const fs::path& data_path, const fs::path& dir) {
+  const Dataset data = read_dataset(data_path);
+  std::vector<fs::path> files;
+  for (const bool spectral : {false, true}) {
+    store::RglExportOptions o;
+    o.resolution = 48;
+    o.incident_elevations = 10;
+    o.spectral = spectral;
+    const fs::path target = dir / (spectral ? "material_spec.bsdf" : "material_rgb.bsdf");
+    const store::RglExportReport rep = store::export_rgl(data, target, o);
+    std::cerr << "  " << std::left << std::setw(14) << (spectral ? "rgl-spectral" : "rgl")
+              << std::right << " " << target.string() << "  [the measured data; fidelity E "
+              << rep.error << "]\n";
+    files.push_back(target);
+  }
+  return files;
+}
 
 struct DemoArgs {
   std::string out = "demo-out";
@@ -187,6 +208,7 @@ void run_demo(const DemoArgs& a) {
     if (rep.conversion) std::cerr << "  [" << rep.conversion->summary() << "]";
     std::cerr << "\n";
   }
+  const std::vector<fs::path> rgl_files = export_measured_rgl(store_path, export_dir);
 
   step("render, plot and report");
   const BrdfPtr fitted = make_brdf(fit_doc);
@@ -216,6 +238,8 @@ void run_demo(const DemoArgs& a) {
   rin.fit = fit_doc;
   rin.measured = measured;
   rin.session = output::session_facts(session_dir);
+  for (const fs::path& f : rgl_files)
+    rin.session["export " + f.filename().string()] = (fs::path("export") / f.filename()).string();
   output::write_report(out / "report.html", rin);
 
   step("fitted against true parameters");
@@ -258,7 +282,8 @@ void run_demo(const DemoArgs& a) {
             << "  session/        the acquisition session (plan, rig, calibration, journal, log)\n"
             << "  samples.exr     the compact store;  samples.csv  the same samples as CSV\n"
             << "  fit.json        the fitted Phong material;  truth.json  the ground truth\n"
-            << "  export/         mtl+obj, mitsuba, mitsuba3, pbrt, gltf, brdf-explorer, merl\n"
+            << "  export/         mtl+obj, mitsuba, mitsuba3, pbrt, gltf, brdf-explorer, merl;\n"
+            << "                  material_rgb.bsdf, material_spec.bsdf (RGL: the measured data)\n"
             << "  render.png/.exr, measured-vs-fit.png, box-flat.png   preview renders\n"
             << "  plot.svg" << (have_png_plot ? ", plot.png" : "")
             << "   polar slices, measured against fitted\n"

@@ -6,6 +6,7 @@
 #include <filesystem>
 #include <iostream>
 #include <memory>
+#include <nlohmann/json.hpp>
 #include <optional>
 #include <string>
 #include <vector>
@@ -21,6 +22,7 @@
 #include "gonio/output/report.hpp"
 #include "gonio/store/io.hpp"
 #include "gonio/store/material_file.hpp"
+#include "gonio/store/rgl.hpp"
 
 namespace gonio::cli {
 
@@ -84,6 +86,88 @@ std::string render_choices_help() {
              [](const BuiltinMesh& m) { return m.description; });
 }
 
+// `export DATA --to rgl | rgl-spectral`: the measured data itself as an RGL .bsdf tensor file
+// (store::export_rgl). These take data, not a fitted material, so they are a table of their own
+// beside the fitted-material formats of kExportFormats.
+struct DataExportFormat {
+  std::string_view name;
+  std::string_view default_file_name;
+  std::string_view description;
+  bool spectral;
+};
+constexpr DataExportFormat kDataExportFormats[] = {
+    {"rgl", "material_rgb.bsdf",
+     "RGL tensor file of the measured data, RGB (Mitsuba 3 measured, powitacq_rgb)", false},
+    {"rgl-spectral", "material_spec.bsdf",
+     "RGL tensor file of the measured data, spectral (pbrt-v4 measured, Mitsuba 3 spectral)", true},
+};
+
+const DataExportFormat* data_export_format(const std::string& name) {
+  for (const DataExportFormat& f : kDataExportFormats)
+    if (f.name == name) return &f;
+  return nullptr;
+}
+
+std::string data_export_formats_help() {
+  std::string text;
+  for (const DataExportFormat& f : kDataExportFormats) {
+    std::string line = "  " + std::string(f.name);
+    line.resize(std::max<std::size_t>(line.size() + 1, 17), ' ');
+    line += ".bsdf";
+    line.resize(std::max<std::size_t>(line.size() + 1, 31), ' ');
+    text += line + std::string(f.description) + "\n";
+  }
+  return text +
+         "  (rgl, rgl-spectral: DATA is a data file; --resolution, --incident-elevations, "
+         "--target-error)\n";
+}
+
+struct RglExportArgs {
+  int resolution = 0, incident_elevations = 0;  // 0: the exporter chooses
+  double target_error = 0.02;
+};
+
+void add_rgl_export_options(CLI::App* cmd, RglExportArgs& a) {
+  cmd->add_option("--resolution", a.resolution,
+                  "rgl: N of the N x N warped grid (default: chosen for --target-error)");
+  cmd->add_option("--incident-elevations", a.incident_elevations,
+                  "rgl: number of incident elevations (default: chosen with the resolution)");
+  cmd->add_option("--target-error", a.target_error,
+                  "rgl: fidelity E the exporter aims for (default 0.02)");
+}
+
+void run_data_export(const DataExportFormat& f, const fs::path& input, fs::path out,
+                     const RglExportArgs& a, const std::string& name, bool json) {
+  store::RglExportOptions opts;
+  if (a.resolution != 0) opts.resolution = a.resolution;
+  if (a.incident_elevations != 0) opts.incident_elevations = a.incident_elevations;
+  opts.target_error = a.target_error;
+  opts.spectral = f.spectral;
+  if (name != "gonio_material") opts.description = name;
+  opts.validate();
+  const Dataset data = read_dataset(input);
+  if (fs::is_directory(out)) out /= f.default_file_name;
+  const store::RglExportReport rep = store::export_rgl(data, out, opts);
+  if (json) {
+    nlohmann::json j = {{"format", f.name},
+                        {"files", {rep.file.string()}},
+                        {"resolution", rep.resolution},
+                        {"incident_elevations_deg", rep.theta_i_deg},
+                        {"ndf_lobe_theta_d_deg", rep.ndf_lobe_theta_d_deg},
+                        {"bytes", rep.bytes},
+                        {"fidelity_e", rep.error},
+                        {"seconds", rep.seconds},
+                        {"notes", rep.notes}};
+    std::cout << j.dump(2) << "\n";
+    return;
+  }
+  std::cout << rep.file.string() << "\n";
+  std::cerr << "export: " << f.name << ": N " << rep.resolution << ", " << rep.theta_i_deg.size()
+            << " incident elevations, " << rep.bytes << " bytes, fidelity E " << rep.error
+            << " (estimated), " << rep.seconds << " s\n";
+  for (const auto& n : rep.notes) std::cerr << "export: note: " << n << "\n";
+}
+
 void register_export(CLI::App& app) {
   auto* cmd = app.add_subcommand("export", "write a fitted material for a renderer");
   struct Args {
@@ -91,10 +175,14 @@ void register_export(CLI::App& app) {
     bool json = false;
   };
   auto a = std::make_shared<Args>();
-  cmd->add_option("FIT", a->input, "material or fit JSON")->required();
+  cmd->add_option("FIT", a->input, "material or fit JSON (for rgl, rgl-spectral: a data file)")
+      ->required();
   cmd->add_option(
          "--to", a->format,
-         choices(export_formats(), [](const ExportFormatInfo& f) { return std::string(f.name); }))
+         choices(export_formats(), [](const ExportFormatInfo& f) { return std::string(f.name); }) +
+             " | " +
+             choices(kDataExportFormats,
+                     [](const DataExportFormat& f) { return std::string(f.name); }))
       ->required();
   cmd->add_option("-o,--output", a->out,
                   "output file (extensions below), or a folder to write the format's default "
@@ -103,8 +191,14 @@ void register_export(CLI::App& app) {
   cmd->add_option("--obj", a->obj, "mtl: also write a sphere OBJ using the material");
   cmd->add_option("--name", a->name, "material name in the output");
   cmd->add_flag("--json", a->json, "print the export report as JSON");
-  cmd->footer(export_formats_help());
-  cmd->callback([a] {
+  auto rgl = std::make_shared<RglExportArgs>();
+  add_rgl_export_options(cmd, *rgl);
+  cmd->footer(export_formats_help() + data_export_formats_help());
+  cmd->callback([a, rgl] {
+    if (const DataExportFormat* data_format = data_export_format(a->format)) {
+      run_data_export(*data_format, a->input, a->out, *rgl, a->name, a->json);
+      return;
+    }
     const ExportFormat f = parse_export_format(a->format);
     ExportOptions opts;
     opts.material_name = a->name;

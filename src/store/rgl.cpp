@@ -1294,7 +1294,7 @@ std::vector<uint8_t> build_rgl(const Brdf& material, const RglExportOptions& opt
   if (opts.resolution || opts.incident_elevations) {
     ladder.push_back({opts.resolution.value_or(96), opts.incident_elevations.value_or(16)});
   } else {
-    for (const Rung r : {Rung{64, 12}, Rung{96, 16}, Rung{128, 20}, Rung{144, 24}, Rung{160, 24}})
+    for (const Rung r : {Rung{64, 12}, Rung{96, 16}, Rung{128, 20}, Rung{144, 22}, Rung{160, 18}})
       if (file_bytes(r.n, r.elevations, channels, opts.vndf_resolution, opts.ndf_resolution) <=
           opts.max_bytes)
         ladder.push_back(r);

@@ -112,7 +112,7 @@ TEST_F(CliAcquire, OutputOfAnUnknownKindIsUsageErrorBeforeAcquiring) {
     EXPECT_EQ(r.status, 2) << r.err;
     EXPECT_TRUE(contains(r.err, out)) << r.err;
     // The kinds pack can write, as the store's table of formats lists them.
-    EXPECT_TRUE(contains(r.err, "(use .exr, .binary or .csv)")) << r.err;
+    EXPECT_TRUE(contains(r.err, "(use .exr, .binary, .bsdf, .astm or .csv)")) << r.err;
     EXPECT_FALSE(fs::exists(path("session")));
     EXPECT_FALSE(fs::exists(path(out)));
   }
