@@ -108,6 +108,10 @@ TEST_F(CliRgl, InfoConvertAndFitReadBsdfFiles) {
   ASSERT_EQ(gonio({"convert", "material_rgb.bsdf", "back.binary"}).status, 0);
   const CliResult fit = gonio({"fit", "material_rgb.bsdf", "-o", "fit.json"});
   EXPECT_EQ(fit.status, 0) << fit.err;
+  const CliResult render = gonio({"render", "material_rgb.bsdf", "-o", "r.png", "--size", "32"});
+  EXPECT_EQ(render.status, 0) << render.err;
+  const CliResult plot = gonio({"plot", "material_rgb.bsdf", "-o", "p.svg"});
+  EXPECT_EQ(plot.status, 0) << plot.err;
   const CliResult spec = gonio({"export", "in.csv", "--to", "rgl-spectral", "-o", "m_spec.bsdf",
                                 "--resolution", "32", "--incident-elevations", "8"});
   ASSERT_EQ(spec.status, 0) << spec.err;
