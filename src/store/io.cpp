@@ -99,8 +99,7 @@ void read_rgl_file(const std::filesystem::path& path, Dataset& d) {
   store::read_rgl_into(path, d);
 }
 // An RGB .bsdf with the exporter's default options (its report's notes go to the caller).
-void write_rgl_file(const std::filesystem::path& path, const Dataset& d,
-                    const WriteOptions& opts) {
+void write_rgl_file(const std::filesystem::path& path, const Dataset& d, const WriteOptions& opts) {
   const store::RglExportReport report = store::export_rgl(d, path, store::RglExportOptions{});
   if (opts.notes) {
     opts.notes->insert(opts.notes->end(), report.notes.begin(), report.notes.end());
