@@ -380,3 +380,29 @@ TEST(RglRead, HostileFilesAreRefusedWithTheReason) {
     EXPECT_NE(parse_error(format_tensor_file(f)).find("2-fold symmetry"), std::string::npos);
   }
 }
+
+TEST(RglRead, AnisotropicFilesAreReadIntoA4DTable) {
+  // The small isotropic file with phi_i made three entries spanning 2 pi (the same slices):
+  // read as an anisotropic file and tabulated into a 4D table.
+  TensorFile f = parse_tensor_file(small_file(), "m.bsdf");
+  for (TensorField& field : f.fields) {
+    if (field.name == "phi_i") field = float_field("phi_i", {3}, {-3.14159265f, 0.f, 3.14159265f});
+    if (field.name == "vndf" || field.name == "luminance" || field.name == "rgb") {
+      field.shape[0] = 3;
+      const auto one = field.data;
+      for (int k = 0; k < 2; ++k) field.data.insert(field.data.end(), one.begin(), one.end());
+    }
+  }
+  const auto bytes = format_tensor_file(f);
+  const RglMaterial m = RglMaterial::parse(bytes, "m.bsdf");
+  EXPECT_FALSE(m.isotropic());
+  const auto dir = test::temp_dir("rgl_aniso");
+  test::write_bytes(dir / "a.bsdf", bytes);
+  const Dataset d = read_dataset(dir / "a.bsdf");
+  EXPECT_FALSE(d.isotropic);
+  ASSERT_TRUE(d.anisotropic);
+  EXPECT_EQ(d.anisotropic->n_phi_i, 48);
+  EXPECT_EQ(d.metadata["rgl"]["isotropic"], false);
+  EXPECT_EQ(d.metadata["rgl"]["phi_i_count"], 3);
+  std::filesystem::remove_all(dir);
+}
