@@ -20,6 +20,8 @@
 #include "gonio/store/rgl.hpp"
 #include "gonio/store/tabulated.hpp"
 
+using namespace gonio::store;
+
 namespace fs = std::filesystem;
 using namespace gonio;
 

@@ -6,6 +6,8 @@
 #include "gonio/core/error.hpp"
 #include "gonio/store/astm.hpp"
 
+using namespace gonio::store;
+
 extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   try {
     (void)gonio::store::parse_astm(std::span<const uint8_t>(data, size), "fuzz");

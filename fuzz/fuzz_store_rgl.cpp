@@ -8,6 +8,8 @@
 #include "gonio/core/error.hpp"
 #include "gonio/store/rgl.hpp"
 
+using namespace gonio::store;
+
 extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   try {
     const auto m = gonio::store::RglMaterial::parse(std::span<const uint8_t>(data, size), "fuzz");
