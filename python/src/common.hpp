@@ -100,9 +100,8 @@ py::array_t<double> float64_argument(const py::handle& value, const char* name,
 struct Samples {
   std::shared_ptr<const SampleSet> set;
   std::vector<std::string> notes;  // what the reader changed or left out of the file
-  // Copies made on first use: angles in degrees, values and sigma as (n, channels) blocks.
+  // Angles in degrees, computed on first use (gonio stores radians).
   std::optional<py::array> degrees[4];
-  std::optional<py::array> values_block, sigma_block;
 };
 
 // gonio.Material: a material document (analytic models) and its Brdf.

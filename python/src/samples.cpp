@@ -1,8 +1,7 @@
 // gonio.read and gonio.Samples: any sample file gonio reads, as NumPy arrays over gonio's own
 // buffers. The SampleSet holds one column per quantity, in radians; the views of those columns
-// (per-channel values and sigma, radian angles, and values of a one-channel set) copy nothing.
-// Angles in degrees and the (n, channels) blocks of several channels are copied once, on first
-// use, and kept.
+// (values and sigma as (n, channels) blocks and per channel, radian angles) copy nothing. Angles
+// in degrees are computed once, on first use, and kept.
 #include <pybind11/stl.h>
 #include <pybind11/stl/filesystem.h>
 
@@ -58,31 +57,18 @@ py::array channel_view(const py::object& self, std::size_t channel, bool sigma) 
   return read_only_view(column.data(), {count(s)}, {sizeof(double)}, self);
 }
 
-// values or sigma as (n, channels): a view for one channel, else a copy kept in `cache`.
+// values or sigma as (n, channels): a view of gonio's block (column c at c * stride).
 py::object block(const py::object& self, bool sigma) {
-  Samples& w = unwrap(self);
-  const SampleSet& s = *w.set;
+  const SampleSet& s = *unwrap(self).set;
   if (sigma && !s.has_sigma()) return py::none();
-  const auto channels = static_cast<py::ssize_t>(s.channel_count());
-  if (channels == 1) {
-    const std::span<const double> column = sigma ? s.sigma(0) : s.value(0);
-    return read_only_view(column.data(), {count(s), 1}, {sizeof(double), sizeof(double)}, self);
-  }
-  std::optional<py::array>& cache = sigma ? w.sigma_block : w.values_block;
-  if (!cache) {
-    // Column-major, so each channel is one contiguous copy of gonio's column.
-    py::array_t<double, py::array::f_style> a({count(s), channels});
-    double* out = a.mutable_data();
-    for (py::ssize_t c = 0; c < channels; ++c) {
-      const auto column =
-          sigma ? s.sigma(static_cast<std::size_t>(c)) : s.value(static_cast<std::size_t>(c));
-      std::copy(column.begin(), column.end(), out + c * count(s));
-    }
-    py::array view = a;
-    make_read_only(view);
-    cache = view;
-  }
-  return *cache;
+  const ColumnBlock& b = sigma ? s.sigma_block() : s.value_block();
+  const auto channels = static_cast<py::ssize_t>(b.columns());
+  const auto stride = static_cast<py::ssize_t>(std::max<std::size_t>(b.stride(), 1));
+  static const double kNoData = 0;  // an empty set still needs a valid pointer
+  return read_only_view(
+      count(s) ? b.data() : &kNoData, {count(s), channels},
+      {static_cast<py::ssize_t>(sizeof(double)), static_cast<py::ssize_t>(sizeof(double)) * stride},
+      self);
 }
 
 py::array degrees(const py::object& self, int which) {
@@ -207,11 +193,10 @@ float64 arrays: the four angles in degrees, shape (n,); values (f_r in 1/sr) of 
 (n, channels) or (n,); sigma (1-sigma of the values) of the same shape; channels the channel
 names (default R, G, B for three channels, Y for one).
 
-The arrays a Samples gives are read-only. Those that view gonio's own buffers copy nothing:
-channel_values(c), channel_sigma(c), theta_i_rad ... phi_o_rad, and values / sigma of a
-one-channel set (their .base leads back to the Samples). gonio stores angles in radians and one
-column per channel, so the degree angles and the (n, channels) values and sigma of several
-channels are copied once, on first use, and kept.)");
+The arrays a Samples gives are read-only. Those that view gonio's own buffers copy nothing
+(their .base is the Samples): values and sigma, channel_values(c), channel_sigma(c) and
+theta_i_rad ... phi_o_rad. gonio stores angles in radians, so the degree angles are computed
+once, on first use, and kept.)");
   cls.def(py::init(&make_samples), py::arg("theta_i"), py::arg("phi_i"), py::arg("theta_o"),
           py::arg("phi_o"), py::arg("values"), py::arg("sigma") = py::none(),
           py::arg("channels") = py::none(),

@@ -1,11 +1,40 @@
 // Column-wise sample storage.
 #include "gonio/core/samples.hpp"
 
+#include <algorithm>
+
 #include "gonio/core/error.hpp"
 
 namespace gonio {
 
-std::vector<Channel> rgb_channels() { return {{"R", 630.0}, {"G", 532.0}, {"B", 465.0}}; }
+void ColumnBlock::restride(std::size_t stride) {
+  std::vector<double> data(columns_ * stride, 0.0);
+  for (std::size_t c = 0; c < columns_; ++c)
+    std::copy_n(data_.data() + c * stride_, rows_, data.data() + c * stride);
+  data_ = std::move(data);
+  stride_ = stride;
+}
+
+void ColumnBlock::reserve(std::size_t rows) {
+  if (rows > stride_) restride(rows);
+}
+
+void ColumnBlock::resize(std::size_t rows) {
+  if (rows > stride_) restride(rows);
+  for (std::size_t c = 0; c < columns_; ++c)
+    if (rows > rows_) std::fill_n(data_.data() + c * stride_ + rows_, rows - rows_, 0.0);
+  rows_ = rows;
+}
+
+void ColumnBlock::push_back(std::span<const double> row) {
+  if (rows_ == stride_) restride(std::max<std::size_t>(16, 2 * stride_));
+  for (std::size_t c = 0; c < columns_; ++c) data_[c * stride_ + rows_] = row[c];
+  ++rows_;
+}
+
+std::vector<Channel> rgb_channels() {
+  return {{"R", 630.0}, {"G", 532.0}, {"B", 465.0}};
+}
 
 SampleSet::SampleSet(std::vector<Channel> channels, bool has_sigma)
     : channels_(std::move(channels)),
@@ -15,14 +44,14 @@ SampleSet::SampleSet(std::vector<Channel> channels, bool has_sigma)
 
 void SampleSet::reserve(std::size_t n) {
   for (auto* c : {&theta_i_, &phi_i_, &theta_o_, &phi_o_}) c->reserve(n);
-  for (auto& v : values_) v.reserve(n);
-  for (auto& s : sigmas_) s.reserve(n);
+  values_.reserve(n);
+  sigmas_.reserve(n);
 }
 
 void SampleSet::resize(std::size_t n) {
   for (auto* c : {&theta_i_, &phi_i_, &theta_o_, &phi_o_}) c->resize(n);
-  for (auto& v : values_) v.resize(n);
-  for (auto& s : sigmas_) s.resize(n);
+  values_.resize(n);
+  sigmas_.resize(n);
 }
 
 void SampleSet::push_back(const DirectionPair& d, std::span<const double> values,
@@ -37,9 +66,8 @@ void SampleSet::push_back(const DirectionPair& d, std::span<const double> values
   phi_i_.push_back(d.phi_i);
   theta_o_.push_back(d.theta_o);
   phi_o_.push_back(d.phi_o);
-  for (std::size_t c = 0; c < channels_.size(); ++c) values_[c].push_back(values[c]);
-  if (has_sigma_)
-    for (std::size_t c = 0; c < channels_.size(); ++c) sigmas_[c].push_back(sigma[c]);
+  values_.push_back(values);
+  if (has_sigma_) sigmas_.push_back(sigma);
 }
 
 void SampleSet::set_direction(std::size_t i, const DirectionPair& d) {
@@ -51,12 +79,12 @@ void SampleSet::set_direction(std::size_t i, const DirectionPair& d) {
 
 std::span<const double> SampleSet::sigma(std::size_t channel) const {
   if (!has_sigma_) return {};
-  return sigmas_[channel];
+  return sigmas_.column(channel);
 }
 
 std::span<double> SampleSet::sigma(std::size_t channel) {
   if (!has_sigma_) return {};
-  return sigmas_[channel];
+  return sigmas_.column(channel);
 }
 
 }  // namespace gonio

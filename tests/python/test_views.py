@@ -26,6 +26,13 @@ def test_views_have_the_samples_as_base_and_share_one_buffer():
         assert s.channel_values(c).base is s and s.channel_sigma(c).base is s
     one = gonio.Samples(np.zeros(5), np.zeros(5), np.zeros(5), np.zeros(5), np.ones(5))
     assert one.values.base is one and np.shares_memory(one.values, one.channel_values(0))
+    # The (n, channels) blocks of several channels view gonio's one block of columns.
+    for block, column in (("values", s.channel_values), ("sigma", s.channel_sigma)):
+        b = getattr(s, block)
+        assert b.base is s and not b.flags.owndata and b.shape == (len(s), 3), block
+        for c in range(3):
+            assert np.shares_memory(b[:, c], column(c)), (block, c)
+            np.testing.assert_array_equal(b[:, c], column(c))
 
 
 def test_every_array_is_read_only():
@@ -45,9 +52,9 @@ def test_a_view_keeps_its_samples_alive():
     np.testing.assert_array_equal(view, expected)
 
 
-def test_the_copies_are_made_once():
+def test_the_degree_copies_are_made_once():
     s = gonio.read(DATA / "plastic.csv")
-    assert s.theta_i is s.theta_i and s.values is s.values and s.sigma is s.sigma
+    assert s.theta_i is s.theta_i and s.phi_o is s.phi_o
 
 
 def test_a_large_files_views_add_no_memory(merl_file):
@@ -57,14 +64,14 @@ def test_a_large_files_views_add_no_memory(merl_file):
     gc.collect()
     before = rss_bytes()
     views = [getattr(s, name) for name in VIEWS]
-    views += [s.channel_values(c) for c in range(3)]
+    views += [s.channel_values(c) for c in range(3)] + [s.values]
     total = sum(v.sum() for v in views)  # touches every element
     after = rss_bytes()
     assert np.isfinite(total)
     column_bytes = n * 8
-    # Seven columns of 8.8 MB each would be 61 MB as copies; views add a few pages at most.
+    # Ten columns of 8.8 MB each would be 88 MB as copies; views add a few pages at most.
     assert after - before < column_bytes / 4, (after - before)
-    # The copies (degrees, the (n, 3) block) do cost their size: the measure can see memory.
-    block = s.values
-    assert block.shape == (n, 3)
+    # The degree angles are copies and do cost their size: the measure can see memory.
+    degrees = [s.theta_i, s.phi_i, s.theta_o, s.phi_o]
+    assert all(d.shape == (n,) and np.isfinite(d.sum()) for d in degrees)
     assert rss_bytes() - after > column_bytes
