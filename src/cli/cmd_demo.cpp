@@ -174,14 +174,19 @@ void run_demo(const DemoArgs& a) {
   write_material(out / "fit.json", fit_doc);
   std::cerr << format_fit_table(fit);
 
-  step("export to renderers");
+  step("export to renderers: each renderer's model fitted to the measured samples");
   const fs::path export_dir = out / "export";
   fs::create_directories(export_dir);
   for (const output::ExportFormat f : output::kAllExportFormats) {
     output::ExportOptions eo;
     const fs::path target = export_dir / output::default_file_name(f);
     if (f == output::ExportFormat::Mtl) eo.obj = export_dir / "sphere.obj";
-    const output::ExportReport rep = output::export_material(fit_doc, f, target, eo);
+    // Every renderer's own model fitted to the measured samples (their colour, E recorded); the
+    // MERL table tabulates the fit.
+    const output::ExportReport rep =
+        f == output::ExportFormat::Merl
+            ? output::export_material(fit_doc, f, target, eo)
+            : output::export_data(samples, store_path.filename().string(), f, target, eo);
     std::cerr << "  " << std::left << std::setw(14) << output::to_string(f) << std::right;
     for (const auto& file : rep.files) std::cerr << " " << file.string();
     if (rep.conversion) std::cerr << "  [" << rep.conversion->summary() << "]";

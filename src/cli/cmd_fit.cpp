@@ -1,5 +1,7 @@
-// `gonio fit`: fits the Phong model to one or several sample files (several are fitted in
+// `gonio fit`: fits the Phong model (the dedicated fitter) or any model of the fit layer's family
+// (--model; --fix holds parameters) to one or several sample files (several Phong fits run in
 // parallel, one per core) and writes FIT.json documents; a table goes to stderr.
+#include <algorithm>
 #include <cmath>
 #include <filesystem>
 #include <iostream>
@@ -13,6 +15,7 @@
 #include "gonio/core/error.hpp"
 #include "gonio/core/material.hpp"
 #include "gonio/fit/fit.hpp"
+#include "gonio/fit/model_fit.hpp"
 #include "gonio/store/io.hpp"
 
 namespace gonio::cli {
@@ -31,7 +34,76 @@ struct FitArgs {
   std::string out_dir;
   bool json = false;
   int threads = 0;
+  std::vector<std::string> fix;
+  bool loss_given = false, max_theta_given = false;
 };
+
+// The ka-takes-diffuse hint, under the flag that holds ka.
+void warn_ambient(const std::string& path, const std::vector<double>& ka,
+                  const std::vector<double>& kd) {
+  if (fit::ambient_takes_diffuse(ka, kd))
+    std::cerr << "gonio fit: warning: " << path
+              << ": the ambient term ka takes what is diffuse reflection (real materials rise "
+                 "towards grazing angles and a constant ka mimics that); fit with --fix ka=0 for "
+                 "a physically meaningful diffuse colour\n";
+}
+
+// Whether the model family's fitter (fit/model_fit.hpp) fits this request: any model but phong,
+// and phong with held parameters.
+bool uses_model_fitter(const FitArgs& a) {
+  return a.model != "phong" || !a.fix.empty();
+}
+
+fit::ModelFitOptions model_options_from(const FitArgs& a) {
+  fit::ModelFitOptions o;
+  o.model = a.model;
+  if (a.model == "phong") {
+    try {
+      o.model =
+          parse_phong_variant(a.variant) == PhongVariant::Classic ? "phong" : "phong-normalized";
+    } catch (const Error& e) {
+      throw UsageError(e.what());
+    }
+  }
+  if (a.loss_given) o.loss = a.loss;
+  if (a.max_theta_given) o.max_theta_deg = a.max_theta;
+  if (!a.robust.empty() || !a.ns_range.empty() || a.ns_mode != "shared")
+    throw UsageError("--robust, --ns-range and --ns apply to the phong fitter without --fix only");
+  for (const auto& f : a.fix) o.fixed.push_back(fit::parse_fixed(f));
+  o.threads = a.threads;
+  o.validate();  // before any file is read
+  return o;
+}
+
+void run_model_fit(const FitArgs& a) {
+  const fit::ModelFitOptions opts = model_options_from(a);
+  if (a.data.size() > 1 && a.output.empty() && a.out_dir.empty())
+    throw UsageError("several DATA files need -o DIR (or --out-dir DIR)");
+  const std::filesystem::path dir = !a.out_dir.empty() ? a.out_dir : a.output;
+  nlohmann::json all = nlohmann::json::object();
+  for (const auto& path : a.data) {
+    const fit::ModelFitResult r = fit::fit_model(read_samples_noting(path), opts);
+    std::cerr << path << ":\n" << fit::format_fit_table(r);
+    if (r.model.model->name == "phong" || r.model.model->name == "phong-normalized")
+      if (std::find_if(opts.fixed.begin(), opts.fixed.end(),
+                       [](const fit::FixedParam& f) { return f.name == "ka"; }) == opts.fixed.end())
+        warn_ambient(path, r.model.per_channel("ka"), r.model.per_channel("kd"));
+    const MaterialDoc doc = fit::to_material(r);
+    if (a.data.size() == 1 && a.out_dir.empty()) {
+      if (!a.output.empty()) write_material(a.output, doc);
+      if (a.output.empty() || a.json) std::cout << to_json(doc).dump(2) << "\n";
+      return;
+    }
+    std::error_code ec;
+    std::filesystem::create_directories(dir, ec);
+    if (ec) throw Error(dir.string() + ": cannot create directory: " + ec.message());
+    const auto out = dir / (std::filesystem::path(path).stem().string() + ".fit.json");
+    write_material(out, doc);
+    std::cerr << "  -> " << out.string() << "\n";
+    if (a.json) all[path] = to_json(doc);
+  }
+  if (a.json) std::cout << all.dump(2) << "\n";
+}
 
 std::pair<double, double> parse_range(const std::string& text) {
   const auto comma = text.find(',');
@@ -53,9 +125,6 @@ std::pair<double, double> parse_range(const std::string& text) {
 }
 
 FitOptions options_from(const FitArgs& a) {
-  if (const MaterialModel* m = find_material_model(a.model); !m || !m->fittable)
-    throw UsageError("unknown model '" + a.model + "' (expected " + material_model_names(true) +
-                     ")");
   FitOptions o;
   try {
     o.variant = parse_phong_variant(a.variant);
@@ -86,10 +155,12 @@ void report(const std::string& path, const FitResult& r) {
 }
 
 void run_fit(const FitArgs& a) {
+  if (uses_model_fitter(a)) return run_model_fit(a);
   const FitOptions opts = options_from(a);
   if (a.data.size() == 1 && a.out_dir.empty()) {
     const FitResult r = fit_phong(read_samples_noting(a.data[0]), opts);
     report(a.data[0], r);  // the table ends with the warnings
+    warn_ambient(a.data[0], r.model.ka, r.model.kd);
     const MaterialDoc doc = to_material(r);
     if (!a.output.empty()) write_material(a.output, doc);
     if (a.output.empty() || a.json) std::cout << to_json(doc).dump(2) << "\n";
@@ -139,6 +210,7 @@ void run_fit(const FitArgs& a) {
       continue;
     }
     report(a.data[i], *results[i]);
+    warn_ambient(a.data[i], results[i]->model.ka, results[i]->model.kd);
     std::cerr << "  -> " << outputs[i].string() << "\n";
     if (a.json) all[a.data[i]] = to_json(to_material(*results[i]));
   }
@@ -163,11 +235,22 @@ void register_fit(CLI::App& app) {
   for (const FitLoss& l : fit_losses())
     losses +=
         (losses.empty() ? "" : "; ") + std::string(l.name) + ": " + std::string(l.description);
-  cmd->add_option("--model", args->model, "Model to fit (" + material_model_names(true) + ")")
-      ->capture_default_str();
+  cmd->add_option("--model", args->model,
+                  "Model to fit (" + fit::fit_model_names() +
+                      "; phong without --fix: the dedicated Phong fitter)")
+      ->capture_default_str()
+      ->check([](const std::string& name) {
+        return fit::find_fit_model(name)
+                   ? std::string()
+                   : "unknown model '" + name + "' (known: " + fit::fit_model_names() + ")";
+      });
+  cmd->add_option("--fix", args->fix,
+                  "Hold a parameter at a value, NAME=VALUE (repeatable; e.g. ka=0)");
   cmd->add_option("--variant", args->variant, "Variant of the model (" + variants + ")")
       ->capture_default_str();
-  cmd->add_option("--loss", args->loss, "Loss, one of " + losses)->capture_default_str();
+  cmd->add_option("--loss", args->loss,
+                  "Loss, one of " + losses + " (other models: cbrt, the default, or linear)")
+      ->capture_default_str();
   cmd->add_option("--robust", args->robust,
                   "Robust loss huber:S or cauchy:S (S in residual units)");
   cmd->add_option("--max-theta", args->max_theta,
@@ -182,7 +265,11 @@ void register_fit(CLI::App& app) {
   cmd->add_option("--threads", args->threads, "Threads (0: all cores)")
       ->capture_default_str()
       ->check(CLI::Range(0, 1024));
-  cmd->callback([args] { run_fit(*args); });
+  cmd->callback([args, cmd] {
+    args->loss_given = cmd->count("--loss") > 0;
+    args->max_theta_given = cmd->count("--max-theta") > 0;
+    run_fit(*args);
+  });
 }
 
 }  // namespace gonio::cli

@@ -84,43 +84,88 @@ std::string render_choices_help() {
              [](const BuiltinMesh& m) { return m.description; });
 }
 
+// The sample file of a session directory: the first readable .exr, .csv or .binary at its top.
+std::optional<fs::path> session_data(const fs::path& dir);
+
+// What `gonio export` exports from one INPUT: a material/fit JSON (a conversion when the format's
+// model is not the document's), or measured data (store, MERL, ALTA, CSV, a session folder) to
+// which the format's own model is fitted.
+ExportReport export_one(const std::string& input, ExportFormat f, fs::path out,
+                        const ExportOptions& opts, const std::string& stem) {
+  if (fs::is_directory(out)) out /= default_file_name(f, stem);
+  fs::path in = input;
+  if (in.extension() == ".json") return export_material(read_material(in), f, out, opts);
+  if (fs::is_directory(in)) {
+    if (!fs::is_regular_file(in / "session.json"))
+      throw Error(in.string() + ": not a gonio session folder (no session.json)");
+    const auto found = session_data(in);
+    if (!found)
+      throw Error(in.string() + ": the session holds no packed samples (run gonio pack on it)");
+    in = *found;
+  }
+  const SampleSet data = read_samples_noting(in);
+  if (data.empty()) throw Error(in.string() + ": no samples to export");
+  return export_data(data, in.filename().string(), f, out, opts);
+}
+
 void register_export(CLI::App& app) {
-  auto* cmd = app.add_subcommand("export", "write a fitted material for a renderer");
+  auto* cmd = app.add_subcommand(
+      "export", "write a material for a renderer, fitted to measured data or from a fit");
   struct Args {
-    std::string input, format, out, obj, name = "gonio_material";
+    std::vector<std::string> inputs;
+    std::string format, out, obj, name = "gonio_material";
     bool json = false;
+    int threads = 0;
   };
   auto a = std::make_shared<Args>();
-  cmd->add_option("FIT", a->input, "material or fit JSON")->required();
+  cmd->add_option("INPUT", a->inputs,
+                  "measured data (store, MERL, ALTA, CSV, session folder) to fit the format's "
+                  "model to, or a material/fit JSON")
+      ->required();
   cmd->add_option(
          "--to", a->format,
          choices(export_formats(), [](const ExportFormatInfo& f) { return std::string(f.name); }))
       ->required();
   cmd->add_option("-o,--output", a->out,
                   "output file (extensions below), or a folder to write the format's default "
-                  "file name in")
+                  "file name in (several INPUTs: a folder)")
       ->required();
   cmd->add_option("--obj", a->obj, "mtl: also write a sphere OBJ using the material");
   cmd->add_option("--name", a->name, "material name in the output");
+  cmd->add_option("--threads", a->threads, "threads of the fit (0: all cores)")
+      ->check(CLI::Range(0, 1024));
   cmd->add_flag("--json", a->json, "print the export report as JSON");
   cmd->footer(export_formats_help());
   cmd->callback([a] {
     const ExportFormat f = parse_export_format(a->format);
     ExportOptions opts;
     opts.material_name = a->name;
+    opts.threads = a->threads;
     if (!a->obj.empty()) opts.obj = fs::path(a->obj);
     opts.validate(f);
-    const MaterialDoc doc = read_material(a->input);
-    fs::path out = a->out;
-    if (fs::is_directory(out)) out /= default_file_name(f);
-    const ExportReport rep = export_material(doc, f, out, opts);
-    if (a->json) {
-      std::cout << rep.to_json().dump(2) << "\n";
-      return;
+    if (a->inputs.size() > 1) {
+      if (!a->obj.empty()) throw UsageError("--obj takes one INPUT");
+      std::error_code ec;
+      fs::create_directories(a->out, ec);
+      if (ec || !fs::is_directory(a->out))
+        throw Error(a->out + ": several INPUTs need -o to be a folder");
     }
-    for (const auto& file : rep.files) std::cout << file.string() << "\n";
-    if (rep.conversion) std::cerr << "export: " << rep.conversion->summary() << "\n";
-    for (const auto& n : rep.notes) std::cerr << "export: note: " << n << "\n";
+    nlohmann::json reports = nlohmann::json::array();
+    for (const auto& input : a->inputs) {
+      const std::string stem =
+          a->inputs.size() == 1 ? std::string("material") : fs::path(input).stem().string();
+      const ExportReport rep = export_one(input, f, a->out, opts, stem);
+      if (a->json) {
+        nlohmann::json j = rep.to_json();
+        j["input"] = input;
+        reports.push_back(j);
+        continue;
+      }
+      for (const auto& file : rep.files) std::cout << file.string() << "\n";
+      if (rep.conversion) std::cerr << "export: " << rep.conversion->summary() << "\n";
+      for (const auto& n : rep.notes) std::cerr << "export: note: " << n << "\n";
+    }
+    if (a->json) std::cout << (reports.size() == 1 ? reports[0] : reports).dump(2) << "\n";
   });
 }
 

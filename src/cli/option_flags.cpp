@@ -19,6 +19,7 @@ constexpr std::pair<std::string_view, std::string_view> kFlagExceptions[] = {
     {"max_theta_deg", "--max-theta"},
     {"ns_min", "--ns-range"},
     {"ns_max", "--ns-range"},
+    {"fixed", "--fix"},
     {"plan_spec", "plan SPEC"},  // a positional SPEC or --plan: the messages name the SPEC
     {"reference_reflectance", "--reflectance"},
     {"dir", "--session"},

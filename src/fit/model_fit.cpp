@@ -499,29 +499,37 @@ std::vector<double> solid_angle_weights(const SampleSet& data) {
   const int np = std::max(2, static_cast<int>(std::lround(merl::kPhiD * s)));
   std::vector<int> cell(n);
   std::vector<std::uint32_t> count(static_cast<std::size_t>(nh) * nd * np, 0);
-  for (std::size_t i = 0; i < n; ++i) {
-    const DirectionPair dp = data.direction(i);
-    const HalfDiff hd = to_half_diff(dp.wi(), dp.wo());
-    const double u = std::sqrt(std::max(0.0, hd.theta_h) / (kPi / 2));
-    const int ih = std::clamp(static_cast<int>(u * nh), 0, nh - 1);
-    const int id = std::clamp(static_cast<int>(hd.theta_d / (kPi / 2) * nd), 0, nd - 1);
-    double pd = std::fmod(hd.phi_d, kPi);
-    if (pd < 0) pd += kPi;
-    const int ip = std::clamp(static_cast<int>(pd / kPi * np), 0, np - 1);
-    cell[i] = (ih * nd + id) * np + ip;
-    ++count[static_cast<std::size_t>(cell[i])];
-  }
+  parallel_for((n + 8191) / 8192, 0, [&](std::size_t b) {
+    for (std::size_t i = b * 8192; i < std::min(n, (b + 1) * 8192); ++i) {
+      const DirectionPair dp = data.direction(i);
+      const HalfDiff hd = to_half_diff(dp.wi(), dp.wo());
+      const double u = std::sqrt(std::max(0.0, hd.theta_h) / (kPi / 2));
+      const int ih = std::clamp(static_cast<int>(u * nh), 0, nh - 1);
+      const int id = std::clamp(static_cast<int>(hd.theta_d / (kPi / 2) * nd), 0, nd - 1);
+      double pd = std::fmod(hd.phi_d, kPi);
+      if (pd < 0) pd += kPi;
+      const int ip = std::clamp(static_cast<int>(pd / kPi * np), 0, np - 1);
+      cell[i] = (ih * nd + id) * np + ip;
+    }
+  });
+  for (std::size_t i = 0; i < n; ++i) ++count[static_cast<std::size_t>(cell[i])];
+  // dwi dwo = 4 cos(theta_d) sin(theta_h) sin(theta_d) dtheta_h dphi_h dtheta_d dphi_d,
+  // integrated over each cell's theta_h and theta_d ranges (the phi factors are constant).
+  std::vector<double> mh(static_cast<std::size_t>(nh)), md(static_cast<std::size_t>(nd));
+  for (int i = 0; i < nh; ++i)
+    mh[static_cast<std::size_t>(i)] = std::cos(std::pow(static_cast<double>(i) / nh, 2) * kPi / 2) -
+                                      std::cos(std::pow((i + 1.0) / nh, 2) * kPi / 2);
+  for (int i = 0; i < nd; ++i)
+    md[static_cast<std::size_t>(i)] =
+        (std::pow(std::sin((i + 1.0) / nd * kPi / 2), 2) -
+         std::pow(std::sin(static_cast<double>(i) / nd * kPi / 2), 2)) /
+        2;
   double total = 0;
   for (std::size_t i = 0; i < n; ++i) {
     const int c = cell[i];
-    const int ih = c / (nd * np), id = (c / np) % nd;
-    const double h0 = std::pow(static_cast<double>(ih) / nh, 2) * kPi / 2,
-                 h1 = std::pow(static_cast<double>(ih + 1) / nh, 2) * kPi / 2;
-    const double d0 = static_cast<double>(id) / nd * kPi / 2, d1 = (id + 1.0) / nd * kPi / 2;
-    // dwi dwo = 4 cos(theta_d) sin(theta_h) sin(theta_d) dtheta_h dphi_h dtheta_d dphi_d.
-    const double measure =
-        (std::cos(h0) - std::cos(h1)) * (std::pow(std::sin(d1), 2) - std::pow(std::sin(d0), 2)) / 2;
-    w[i] = measure / count[static_cast<std::size_t>(c)];
+    const auto ih = static_cast<std::size_t>(c / (nd * np)),
+               id = static_cast<std::size_t>((c / np) % nd);
+    w[i] = mh[ih] * md[id] / count[static_cast<std::size_t>(c)];
     total += w[i];
   }
   if (total > 0)

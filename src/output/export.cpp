@@ -22,23 +22,27 @@ namespace {
 // "known: ..." messages follow from the row.
 constexpr ExportFormatInfo kExportFormats[] = {
     {ExportFormat::Mtl, "mtl", ".mtl", "",
-     "Wavefront MTL (with obj: also a UV-sphere OBJ using it)", "classic Phong",
-     exporters::write_mtl},
+     "Wavefront MTL (with obj: also a UV-sphere OBJ using it)",
+     "Lambert + Blinn-Phong as three.js renders MTL", "mtl", exporters::write_mtl},
     {ExportFormat::Mitsuba, "mitsuba", ".xml", "", "Mitsuba 0.6 scene XML with a phong BSDF",
-     "normalized Phong", exporters::write_mitsuba},
+     "normalized Phong", "phong-normalized", exporters::write_mitsuba},
     {ExportFormat::Mitsuba3, "mitsuba3", ".xml", "",
-     "Mitsuba 3 scene XML with a roughplastic or roughconductor BSDF", "Lambert + GGX",
-     exporters::write_mitsuba3},
-    {ExportFormat::Pbrt, "pbrt", ".pbrt", "", "pbrt-v4 named material, coateddiffuse or conductor",
-     "Lambert + GGX", exporters::write_pbrt},
+     "Mitsuba 3 scene XML with a blendbsdf of diffuse and roughconductor",
+     "Lambert + GGX conductor (Mitsuba 3's own formulas)", "mitsuba3", exporters::write_mitsuba3},
+    {ExportFormat::Pbrt, "pbrt", ".pbrt", "",
+     "pbrt-v4 named materials: a mix of diffuse and conductor",
+     "Lambert + Trowbridge-Reitz conductor (pbrt-v4's own formulas)", "pbrt",
+     exporters::write_pbrt},
     {ExportFormat::Gltf, "gltf", ".gltf", ".glb",
      "glTF 2.0 sphere with a metallic-roughness material (.glb: the binary container)",
-     "Lambert + GGX (KHR_materials_specular, KHR_materials_ior)", exporters::write_gltf},
+     "metallic-roughness (Appendix B) with KHR_materials_specular, KHR_materials_ior", "gltf",
+     exporters::write_gltf},
     {ExportFormat::BrdfExplorer, "brdf-explorer", ".brdf", "",
-     "Disney BRDF Explorer analytic shader", "the source's own Phong or GGX model",
+     "Disney BRDF Explorer analytic shader",
+     "the source's own Phong or GGX model (from data: Lambert + GGX)", "",
      exporters::write_brdf_explorer},
     {ExportFormat::Merl, "merl", ".binary", "", "MERL table of 90 x 90 x 180 cells",
-     "the source tabulated", exporters::write_merl},
+     "the source tabulated", "", exporters::write_merl},
 };
 
 constexpr bool table_follows_enumeration() {
@@ -110,7 +114,10 @@ nlohmann::json ExportReport::to_json() const {
   nlohmann::json j = {{"format", to_string(format)}, {"notes", notes}};
   j["files"] = nlohmann::json::array();
   for (const auto& f : files) j["files"].push_back(f.string());
-  if (conversion) j["conversion"] = conversion->to_json();
+  if (conversion) {
+    j["conversion"] = conversion->to_json();
+    if (conversion->fidelity >= 0) j["fidelity"] = conversion->fidelity;
+  }
   return j;
 }
 
@@ -129,12 +136,37 @@ std::array<double, 3> to_rgb(const std::vector<double>& v, const std::vector<Cha
               " channels; renderer colours need channels R, G, B, three channels or one");
 }
 
+const std::vector<Channel>& ExportSource::channels() const {
+  if (data) return data->channels();
+  if (material) return material->channels;
+  throw Error("export: nothing to export");
+}
+
 ExportReport export_material(const MaterialDoc& doc, ExportFormat format,
                              const std::filesystem::path& out, const ExportOptions& opts) {
   opts.validate(format);
   ExportReport rep;
   rep.format = format;
-  export_format_info(format).write(doc, out, opts, rep);
+  ExportSource src;
+  src.material = &doc;
+  export_format_info(format).write(src, out, opts, rep);
+  return rep;
+}
+
+ExportReport export_data(const SampleSet& data, std::string_view name, ExportFormat format,
+                         const std::filesystem::path& out, const ExportOptions& opts) {
+  opts.validate(format);
+  if (format == ExportFormat::Merl)
+    throw Error(
+        "the merl format tabulates a material; measured data is converted to a MERL "
+        "table as a sample file, not exported");
+  if (data.empty()) throw Error(std::string(name) + ": no samples to export");
+  ExportReport rep;
+  rep.format = format;
+  ExportSource src;
+  src.data = &data;
+  src.name = std::string(name);
+  export_format_info(format).write(src, out, opts, rep);
   return rep;
 }
 

@@ -4,9 +4,12 @@
 #include <cmath>
 #include <fstream>
 #include <iomanip>
+#include <memory>
 #include <sstream>
 
 #include "gonio/core/error.hpp"
+#include "gonio/fit/model_fit.hpp"
+#include "gonio/output/export.hpp"
 #include "gonio/output/image.hpp"
 #include "gonio/output/markup.hpp"
 #include "gonio/output/mesh.hpp"
@@ -221,6 +224,36 @@ std::string report_html(const ReportInputs& in, const ReportOptions& opts) {
     if (in.measured) {
       ro.shading = Shading::Phong;
       os << img_tag(render_image(sphere, *in.measured, ro), "measured (table lookup)");
+    }
+    os << "</div>\n";
+  }
+
+  // Each renderer's own model fitted to the data, rendered beside the measurement by table lookup
+  // with the same light and camera, and its fidelity E (docs/models.md).
+  if (opts.previews && in.measured && !in.data.empty() &&
+      in.measured->channels().size() == in.data.channel_count()) {
+    os << "<h2>Exports against the measurement</h2>\n"
+          "<p>Left: the measured data by table lookup; right: the export, each renderer's own "
+          "model fitted to the data. E is the fidelity measure (cube-root, cosine-weighted, polar "
+          "angles up to 80&#176;, uniform in solid angle; 0 is the measurement).</p>\n"
+          "<div class=\"previews\">\n";
+    RenderOptions ro;
+    ro.width = ro.height = opts.preview_size;
+    const Mesh sphere = make_uv_sphere();
+    for (const ExportFormatInfo& f : export_formats()) {
+      if (f.fit_model.empty()) continue;
+      fit::ModelFitOptions fo;
+      fo.model = std::string(f.fit_model);
+      if (f.fit_model == "phong" || f.fit_model == "phong-normalized") fo.fixed = {{"ka", 0.0}};
+      try {
+        const fit::ModelFitResult r = fit::fit_model(in.data, fo);
+        const BrdfPtr exported = std::make_shared<fit::ModelBrdf>(r.model, in.data.channels());
+        os << img_tag(render_side_by_side(sphere, {in.measured, exported}, ro),
+                      std::string(f.name) + ": E " + fmt(r.fidelity, 3));
+      } catch (const Error& e) {
+        os << "<p>" << markup_escape(std::string(f.name)) << ": " << markup_escape(e.what())
+           << "</p>\n";
+      }
     }
     os << "</div>\n";
   }

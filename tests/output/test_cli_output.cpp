@@ -145,10 +145,12 @@ TEST(CliOutput, ExportRejectsBadInput) {
   EXPECT_EQ(r.status, 1);
   expect_one_line_error(r, "missing.json");
   EXPECT_FALSE(fs::exists(dir / "x.mtl"));
-  // A file of the wrong kind: a CSV where a material JSON is expected.
-  r = run_gonio("export " + q(data_file()) + " --to mtl -o " + q(dir / "x.mtl"));
+  // A file of the wrong kind: neither a material JSON nor a sample file (a CSV of samples is
+  // measured data, which export fits the format's model to).
+  { std::ofstream(dir / "notes.txt") << "not samples\n"; }
+  r = run_gonio("export " + q(dir / "notes.txt") + " --to mtl -o " + q(dir / "x.mtl"));
   EXPECT_EQ(r.status, 1);
-  expect_one_line_error(r, "data.csv");
+  expect_one_line_error(r, "notes.txt");
   EXPECT_FALSE(fs::exists(dir / "x.mtl"));
   // An output folder that does not exist.
   r = run_gonio("export " + q(fit_file()) + " --to pbrt -o " + q(dir / "no" / "such" / "x.pbrt"));

@@ -165,7 +165,7 @@ TEST(ExportMtl, AssimpLoadsMaterialAndSphere) {
   opts.obj = dir / "sphere.obj";
   const ExportReport rep = export_material(doc, ExportFormat::Mtl, dir / "mat.mtl", opts);
   ASSERT_TRUE(rep.conversion);
-  EXPECT_TRUE(rep.conversion->exact);
+  EXPECT_FALSE(rep.conversion->exact);  // MTL's consumers render Lambert + Blinn-Phong
   ASSERT_EQ(rep.files.size(), 2u);
 
   const aiScene* scene =
@@ -186,13 +186,16 @@ TEST(ExportMtl, AssimpLoadsMaterialAndSphere) {
   ASSERT_EQ(mat->Get(AI_MATKEY_COLOR_AMBIENT, ka), AI_SUCCESS);
   ASSERT_EQ(mat->Get(AI_MATKEY_SHININESS, shininess), AI_SUCCESS);
   ASSERT_EQ(mat->Get(AI_MATKEY_SHADING_MODEL, model), AI_SUCCESS);
-  EXPECT_FLOAT_EQ(kd.r, 0.5f);
-  EXPECT_FLOAT_EQ(kd.g, 0.3f);
-  EXPECT_FLOAT_EQ(kd.b, 0.2f);
-  EXPECT_FLOAT_EQ(ks.r, 0.4f);
-  EXPECT_FLOAT_EQ(ks.b, 0.3f);
-  EXPECT_FLOAT_EQ(ka.g, 0.01f);
-  EXPECT_FLOAT_EQ(shininess, 40.0f);
+  // The hue of the source's diffuse colour, within [0, 1]; no ambient; Ns in MTL's range.
+  EXPECT_GT(kd.r, kd.g);
+  EXPECT_GT(kd.g, kd.b);
+  EXPECT_GT(kd.b, 0.1f);
+  EXPECT_LE(kd.r, 1.0f);
+  EXPECT_LE(ks.r, 1.0f);
+  EXPECT_GE(ks.b, 0.0f);
+  EXPECT_FLOAT_EQ(ka.g, 0.0f);
+  EXPECT_GE(shininess, 1.0f);
+  EXPECT_LE(shininess, 1000.0f);
   EXPECT_EQ(model, aiShadingMode_Phong);  // illum 2
   aiReleaseImport(scene);
 }
@@ -211,8 +214,9 @@ TEST(ExportMtl, NormalizedSourceIsFittedAndTheErrorRecorded) {
 
 TEST(ExportMitsuba, NormalizedIsExactAndParses) {
   const auto dir = temp_dir();
-  const ExportReport rep = export_material(phong_doc(PhongVariant::Normalized, 55),
-                                           ExportFormat::Mitsuba, dir / "m.xml");
+  MaterialDoc doc = phong_doc(PhongVariant::Normalized, 55);
+  doc.params["ka"] = {0.0, 0.0, 0.0};  // no ambient term: exactly Mitsuba 0.6's phong
+  const ExportReport rep = export_material(doc, ExportFormat::Mitsuba, dir / "m.xml");
   EXPECT_TRUE(rep.conversion->exact);
   const auto root = parse_xml(slurp(dir / "m.xml"));
   EXPECT_EQ(root->name, "scene");
@@ -242,16 +246,19 @@ TEST(ExportMitsuba, ClassicIsFittedAndTheRecordedErrorMatchesARecomputation) {
   m.ks = numbers(bsdf->named("specularReflectance")->attrs.at("value"));
   m.ns = {std::stod(bsdf->named("exponent")->attrs.at("value"))};
   const PhongBrdf parsed(m, rgb_channels());
-  const auto src = without_ambient(make_brdf(doc));
+  // The source with its ambient term: the fit takes the light ka stands for into kd.
+  const auto src = make_brdf(doc);
   const double recomputed = relative_rms(*src, parsed, hemisphere_sampling());
   const double recorded = recorded_error(text);
   ASSERT_GT(recorded, 0);
   EXPECT_NEAR(recomputed, recorded, 0.01 * recorded + 1e-4);
   EXPECT_LT(recorded, 0.3);
-  EXPECT_NE(text.find("ambient ka dropped"), std::string::npos);
+  EXPECT_NE(text.find("ambient term ka went into the fit"), std::string::npos);
+  EXPECT_NE(text.find("exporting from the measured data does better"), std::string::npos);
+  EXPECT_NE(text.find("fidelity E"), std::string::npos);
 }
 
-TEST(ExportMitsuba3, RoughPlasticParses) {
+TEST(ExportMitsuba3, BlendOfDiffuseAndRoughConductorParses) {
   const auto dir = temp_dir();
   const ExportReport rep =
       export_material(phong_doc(PhongVariant::Classic), ExportFormat::Mitsuba3, dir / "m3.xml");
@@ -259,46 +266,67 @@ TEST(ExportMitsuba3, RoughPlasticParses) {
   EXPECT_EQ(root->attrs.at("version"), "3.0.0");
   const XmlNode* bsdf = root->child("bsdf");
   ASSERT_NE(bsdf, nullptr);
-  EXPECT_EQ(bsdf->attrs.at("type"), "roughplastic");
-  EXPECT_EQ(bsdf->named("distribution")->attrs.at("value"), "ggx");
-  const double alpha = std::stod(bsdf->named("alpha")->attrs.at("value"));
+  EXPECT_EQ(bsdf->attrs.at("type"), "blendbsdf");
+  const double weight = std::stod(bsdf->named("weight")->attrs.at("value"));
+  EXPECT_GE(weight, 0.0);
+  EXPECT_LE(weight, 1.0);
+  ASSERT_EQ(bsdf->children.size(), 3u);  // weight, diffuse, roughconductor
+  const XmlNode* diffuse = bsdf->children[1].get();
+  const XmlNode* conductor = bsdf->children[2].get();
+  EXPECT_EQ(diffuse->attrs.at("type"), "diffuse");
+  EXPECT_EQ(conductor->attrs.at("type"), "roughconductor");
+  EXPECT_EQ(conductor->named("distribution")->attrs.at("value"), "ggx");
+  const double alpha = std::stod(conductor->named("alpha")->attrs.at("value"));
   EXPECT_GT(alpha, 0.05);
   EXPECT_LT(alpha, 0.5);
-  EXPECT_GT(std::stod(bsdf->named("int_ior")->attrs.at("value")), 1.0);
-  const auto kd = numbers(bsdf->named("diffuse_reflectance")->attrs.at("value"));
+  EXPECT_GT(std::stod(conductor->named("eta")->attrs.at("value")), 1.0);
+  const auto kd = numbers(diffuse->named("reflectance")->attrs.at("value"));
   ASSERT_EQ(kd.size(), 3u);
   EXPECT_GT(kd[0], kd[1]);
   EXPECT_GT(kd[1], kd[2]);
+  for (double v : kd) EXPECT_LE(v, 1.0);
   EXPECT_FALSE(rep.conversion->exact);
   EXPECT_GT(recorded_error(slurp(dir / "m3.xml")), 0);
 }
 
-TEST(ExportPbrt, CoatedDiffuseStatement) {
+TEST(ExportPbrt, MixOfDiffuseAndConductorStatements) {
   const auto dir = temp_dir();
   export_material(phong_doc(PhongVariant::Classic), ExportFormat::Pbrt, dir / "m.pbrt");
   const std::string text = slurp(dir / "m.pbrt");
-  // Every non-comment line: the MakeNamedMaterial statement, then "type name" [ values ].
+  // Every non-comment line: a MakeNamedMaterial statement, then "type name" [ values ].
   std::istringstream is(text);
-  std::string line;
-  std::map<std::string, std::string> params;
-  bool statement = false;
+  std::string line, current;
+  std::map<std::string, std::map<std::string, std::string>> materials;
+  const std::regex statement("^MakeNamedMaterial \"(\\w+)\"$");
   const std::regex param("^\\s+\"(\\w+) ([\\w.]+)\" \\[ (.+) \\]$");
   while (std::getline(is, line)) {
     if (line.empty() || line[0] == '#') continue;
-    if (line.rfind("MakeNamedMaterial \"gonio_material\"", 0) == 0) {
-      statement = true;
+    std::smatch m;
+    if (std::regex_match(line, m, statement)) {
+      current = m[1];
       continue;
     }
-    std::smatch m;
     ASSERT_TRUE(std::regex_match(line, m, param)) << line;
-    params[m[1].str() + " " + m[2].str()] = m[3];
+    ASSERT_FALSE(current.empty()) << line;
+    materials[current][m[1].str() + " " + m[2].str()] = m[3];
   }
-  EXPECT_TRUE(statement);
-  EXPECT_EQ(params["string type"], "\"coateddiffuse\"");
-  EXPECT_EQ(numbers(params["rgb reflectance"]).size(), 3u);
-  EXPECT_EQ(params["bool remaproughness"], "false");
-  EXPECT_GT(numbers(params["float roughness"]).at(0), 0.0);
-  EXPECT_GT(numbers(params["float eta"]).at(0), 1.0);
+  ASSERT_EQ(materials.size(), 3u);
+  auto& mix = materials["gonio_material"];
+  EXPECT_EQ(mix["string type"], "\"mix\"");
+  EXPECT_EQ(mix["string materials"], "\"gonio_material_diffuse\" \"gonio_material_conductor\"");
+  const double amount = numbers(mix["float amount"]).at(0);
+  EXPECT_GE(amount, 0.0);
+  EXPECT_LE(amount, 1.0);
+  auto& diffuse = materials["gonio_material_diffuse"];
+  EXPECT_EQ(diffuse["string type"], "\"diffuse\"");
+  const auto kd = numbers(diffuse["rgb reflectance"]);
+  ASSERT_EQ(kd.size(), 3u);
+  EXPECT_GT(kd[0], kd[2]);
+  auto& conductor = materials["gonio_material_conductor"];
+  EXPECT_EQ(conductor["string type"], "\"conductor\"");
+  EXPECT_EQ(conductor["bool remaproughness"], "false");
+  EXPECT_GT(numbers(conductor["float roughness"]).at(0), 0.0);
+  for (double r : numbers(conductor["rgb reflectance"])) EXPECT_LE(r, 1.0);
 }
 
 namespace {
@@ -348,9 +376,16 @@ TEST(ExportGltf, KhronosValidatorReportsNoErrors) {
   }
   const nlohmann::json g = nlohmann::json::parse(slurp(dir / "m.gltf"));
   const auto& mat = g["materials"][0];
-  EXPECT_EQ(mat["pbrMetallicRoughness"]["metallicFactor"], 0.0);
+  EXPECT_GE(mat["pbrMetallicRoughness"]["metallicFactor"].get<double>(), 0.0);
+  EXPECT_LE(mat["pbrMetallicRoughness"]["metallicFactor"].get<double>(), 1.0);
   EXPECT_TRUE(mat["extensions"].contains("KHR_materials_specular"));
+  EXPECT_TRUE(mat["extensions"].contains("KHR_materials_ior"));
   EXPECT_GT(mat["extras"]["gonio_conversion"]["rms_relative"].get<double>(), 0.0);
+  EXPECT_GT(mat["extras"]["gonio_fidelity"].get<double>(), 0.0);
+  // The red-orange source stays red-orange.
+  const auto base = mat["pbrMetallicRoughness"]["baseColorFactor"];
+  EXPECT_GT(base[0].get<double>(), base[1].get<double>());
+  EXPECT_GT(base[1].get<double>(), base[2].get<double>());
   // The validator must also catch a broken asset: an accessor past the end of its buffer.
   nlohmann::json bad = g;
   bad["accessors"][0]["count"] = 1000000;
@@ -535,8 +570,8 @@ TEST(Export, EveryFormatHasADistinctDefaultFileName) {
 }
 
 TEST(Export, MetalLikeSourcesBecomeConductors) {
-  // No diffuse term: Mitsuba 3 roughconductor, pbrt-v4 conductor, a glTF metal; the fitted
-  // roughness is the GGX source's own.
+  // No diffuse term: the Mitsuba 3 blend all roughconductor, the pbrt-v4 mix all conductor, a
+  // glTF metal; the fitted roughness is the GGX source's own.
   GgxModel g;
   g.kd = {0, 0, 0};
   g.ks = {1, 1, 1};
@@ -548,22 +583,117 @@ TEST(Export, MetalLikeSourcesBecomeConductors) {
   const auto root = parse_xml(slurp(dir / "metal.xml"));
   const XmlNode* bsdf = root->child("bsdf");
   ASSERT_NE(bsdf, nullptr);
-  EXPECT_EQ(bsdf->attrs.at("type"), "roughconductor");
-  EXPECT_NEAR(std::stod(bsdf->named("alpha")->attrs.at("value")), 0.2, 1e-4);
-  EXPECT_EQ(numbers(bsdf->named("specular_reflectance")->attrs.at("value")),
-            (std::vector<double>{0.9, 0.6, 0.3}));
+  EXPECT_GT(std::stod(bsdf->named("weight")->attrs.at("value")), 0.95);
+  const XmlNode* conductor = bsdf->children.at(2).get();
+  EXPECT_NEAR(std::stod(conductor->named("alpha")->attrs.at("value")), 0.2, 0.03);
 
   export_material(doc, ExportFormat::Pbrt, dir / "metal.pbrt");
   const std::string pbrt = slurp(dir / "metal.pbrt");
-  EXPECT_NE(pbrt.find("\"string type\" [ \"conductor\" ]"), std::string::npos) << pbrt;
-  EXPECT_NE(pbrt.find("\"rgb reflectance\" [ 0.9 0.6 0.3 ]"), std::string::npos) << pbrt;
+  const std::regex amount("\"float amount\" \\[ ([0-9.e-]+) \\]");
+  std::smatch m;
+  ASSERT_TRUE(std::regex_search(pbrt, m, amount)) << pbrt;
+  EXPECT_GT(std::stod(m[1]), 0.8) << pbrt;  // amount and reflectance trade off without diffuse
 
-  export_material(doc, ExportFormat::Gltf, dir / "metal.gltf");
+  const ExportReport rep = export_material(doc, ExportFormat::Gltf, dir / "metal.gltf");
   const nlohmann::json gl = nlohmann::json::parse(slurp(dir / "metal.gltf"));
   const auto& pbr = gl["materials"][0]["pbrMetallicRoughness"];
-  EXPECT_EQ(pbr["metallicFactor"], 1.0);
-  EXPECT_NEAR(pbr["baseColorFactor"][0].get<double>(), 0.9, 1e-6);
-  EXPECT_NEAR(pbr["roughnessFactor"].get<double>(), std::sqrt(0.2), 1e-4);
+  EXPECT_NEAR(pbr["metallicFactor"].get<double>(), 1.0, 1e-3);
+  EXPECT_NEAR(pbr["baseColorFactor"][0].get<double>(), 0.9, 1e-3);
+  EXPECT_NEAR(pbr["baseColorFactor"][2].get<double>(), 0.3, 1e-3);
+  EXPECT_NEAR(pbr["roughnessFactor"].get<double>(), std::sqrt(0.2), 1e-3);
+  EXPECT_LT(rep.conversion->fidelity, 1e-3);  // glTF's metal is this GGX exactly
   const nlohmann::json r = validate_gltf(dir / "metal.gltf");
   EXPECT_EQ(r["issues"]["numErrors"], 0) << r["issues"].dump(2);
+}
+
+namespace {
+
+// Measured-like data: a coloured Lambert + GGX with a dielectric Fresnel and a rise towards
+// grazing angles, on a plan uniform in solid angle.
+SampleSet red_plastic(std::size_t n) {
+  GgxModel g;
+  g.kd = {0.42, 0.18, 0.07};
+  g.ks = {1, 1, 1};
+  g.alpha = {0.1};
+  g.fresnel = FresnelKind::Dielectric;
+  g.eta = 1.5;
+  SampleSet s(rgb_channels(), false);
+  std::vector<double> fr(3);
+  std::uint64_t state = 12345;
+  auto uniform = [&] {
+    state = state * 6364136223846793005ull + 1442695040888963407ull;
+    return static_cast<double>(state >> 11) * 0x1.0p-53;
+  };
+  for (std::size_t k = 0; k < n; ++k) {
+    const DirectionPair d{std::acos(uniform()), 2 * kPi * uniform(), std::acos(uniform()),
+                          2 * kPi * uniform()};
+    g.eval(d.wi(), d.wo(), fr);
+    const double rise = 0.3 * std::pow(1 - std::cos(d.theta_o), 3);
+    for (std::size_t c = 0; c < 3; ++c) fr[c] *= 1 + rise;
+    s.push_back(d, fr);
+  }
+  return s;
+}
+
+}  // namespace
+
+TEST(ExportFromData, EveryFormatFitsItsModelKeepsTheHueAndRecordsE) {
+  const auto dir = temp_dir() / "data";
+  fs::create_directories(dir);
+  const SampleSet data = red_plastic(20000);
+  for (ExportFormat f : kAllExportFormats) {
+    SCOPED_TRACE(to_string(f));
+    const fs::path out = dir / default_file_name(f);
+    if (f == ExportFormat::Merl) {
+      EXPECT_THROW(export_data(data, "red.csv", f, out), Error);
+      EXPECT_FALSE(fs::exists(out));
+      continue;
+    }
+    const ExportReport rep = export_data(data, "red.csv", f, out);
+    ASSERT_TRUE(rep.conversion);
+    EXPECT_TRUE(rep.conversion->from_data);
+    EXPECT_GT(rep.conversion->fidelity, 0.0);
+    EXPECT_LT(rep.conversion->fidelity, 0.25);
+    EXPECT_EQ(rep.to_json()["fidelity"].get<double>(), rep.conversion->fidelity);
+    const std::string text = slurp(out);
+    EXPECT_NE(text.find(f == ExportFormat::Gltf ? "gonio_fidelity" : "fidelity E"),
+              std::string::npos);
+    EXPECT_NE(text.find("measured data red.csv"), std::string::npos);
+  }
+  const nlohmann::json g = nlohmann::json::parse(slurp(dir / "material.gltf"));
+  const auto& pbr = g["materials"][0]["pbrMetallicRoughness"];
+  const auto base = pbr["baseColorFactor"];
+  EXPECT_GT(base[0].get<double>(), base[1].get<double>());
+  EXPECT_GT(base[1].get<double>(), base[2].get<double>());
+  EXPECT_GT(base[0].get<double>(), 0.3);  // not the dark grey of a Phong detour
+  EXPECT_LT(pbr["metallicFactor"].get<double>(), 0.2);
+  EXPECT_GT(g["materials"][0]["extras"]["gonio_fidelity"].get<double>(), 0.0);
+  const nlohmann::json r = validate_gltf(dir / "material.gltf");
+  EXPECT_EQ(r["issues"]["numErrors"], 0) << r["issues"].dump(2);
+
+  // MTL: colours within [0, 1] in the measured order, Ns in range.
+  std::istringstream is(slurp(dir / "material.mtl"));
+  std::string line;
+  std::map<std::string, std::vector<double>> keys;
+  while (std::getline(is, line)) {
+    std::istringstream ls(line);
+    std::string key;
+    ls >> key;
+    double v;
+    while (ls >> v) keys[key].push_back(v);
+  }
+  ASSERT_EQ(keys["Kd"].size(), 3u);
+  EXPECT_GT(keys["Kd"][0], keys["Kd"][1]);
+  EXPECT_GT(keys["Kd"][1], keys["Kd"][2]);
+  for (const char* k : {"Kd", "Ks", "Ka"})
+    for (double v : keys[k]) {
+      EXPECT_GE(v, 0.0) << k;
+      EXPECT_LE(v, 1.0) << k;
+    }
+  EXPECT_LE(keys["Ns"].at(0), 1000.0);
+  EXPECT_GE(keys["Ns"].at(0), 1.0);
+
+  SampleSet empty(rgb_channels(), false);
+  EXPECT_THROW(export_data(empty, "empty.csv", ExportFormat::Gltf, dir / "e.gltf"), Error);
+  EXPECT_FALSE(fs::exists(dir / "e.gltf"));
 }

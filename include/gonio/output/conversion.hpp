@@ -1,7 +1,7 @@
 // Model conversions for export: when a renderer's model is not the source model (classic to
-// normalized Phong, Phong to a GGX microfacet roughness), the target model is fitted with Ceres
-// to the source model's values over a deterministic hemisphere sampling, and the fit's error is
-// reported with the result.
+// normalized Phong, Phong to a GGX microfacet roughness), the target model is fitted by the fit
+// layer (fit/model_fit.hpp) to the source model's values over a deterministic hemisphere
+// sampling, and the fit's error is reported with the result.
 #pragma once
 
 #include <cstddef>
@@ -41,6 +41,10 @@ struct ConversionReport {
   bool converged = true;
   double seconds = 0;
   std::string note;  // e.g. "ambient ka dropped: the target has no ambient term"
+  // The fidelity E (fit/model_fit.hpp) of the result against the measured data (from_data) or
+  // against the source material; negative when not computed.
+  double fidelity = -1;
+  bool from_data = false;
 
   nlohmann::json to_json() const;
   // One line for stderr and file comments.

@@ -1,8 +1,10 @@
 // Exporting a fitted (or any analytic) material to renderers: Wavefront MTL (+ sphere OBJ),
 // Mitsuba 0.6 phong, Mitsuba 3 roughplastic / roughconductor, pbrt-v4 coateddiffuse / conductor,
 // glTF 2.0 (metallic-roughness + KHR_materials_specular / KHR_materials_ior), Disney BRDF
-// Explorer .brdf, and a tabulated MERL .binary. Conversions between models are fitted over the
-// hemisphere (conversion.hpp) and their error is recorded in the output.
+// Explorer .brdf, and a tabulated MERL .binary. Each renderer format fits the renderer's own
+// model (fit/models.hpp) to what is exported: measured data directly (export_data), or a
+// material document sampled over the hemisphere (a conversion, export_material); the fidelity E
+// of the result (fit/model_fit.hpp) is recorded in the file and in the report.
 //
 // The formats are one table (export_formats(), defined in src/output/export.cpp): their names,
 // extensions, descriptions and writers, from which every name, list and message is derived.
@@ -35,12 +37,21 @@ inline constexpr std::array<ExportFormat, kExportFormatCount> kAllExportFormats 
   return all;
 }();
 
+// What is exported: a material document (a FIT.json or a simulated truth) or measured data.
+struct ExportSource {
+  const MaterialDoc* material = nullptr;
+  const SampleSet* data = nullptr;
+  std::string name;  // the data's file name (for comments), or empty
+  const std::vector<Channel>& channels() const;
+};
+
 struct ExportOptions {
   // mtl only: also write a UV-sphere OBJ here that uses the material (mtllib + usemtl).
   std::optional<std::filesystem::path> obj;
   // The material's name in the output: non-empty, without white space, quotes or <, >, &.
   std::string material_name = "gonio_material";
   ConversionOptions conversion;
+  int threads = 0;  // for the fit; 0: all cores
 
   // Throws InvalidOption naming the field out of its domain when writing `format`:
   // material_name (every format), obj (mtl only).
@@ -57,7 +68,7 @@ struct ExportReport {
 
 // A format's writer: writes `doc` to `out` (options already validated) and records the files
 // written, the conversion and its notes in the report.
-using ExportWriter = void (*)(const MaterialDoc& doc, const std::filesystem::path& out,
+using ExportWriter = void (*)(const ExportSource& source, const std::filesystem::path& out,
                               const ExportOptions& opts, ExportReport& report);
 
 // One row of the format table.
@@ -68,6 +79,7 @@ struct ExportFormatInfo {
   std::string_view other_extensions;  // further extensions it writes (space-separated), or ""
   std::string_view description;       // one line: the target and what it holds
   std::string_view model;             // the reflectance model written
+  std::string_view fit_model;         // the fit model (fit/models.hpp) it fits, or "" for none
   ExportWriter write;
 };
 
@@ -94,6 +106,11 @@ std::string default_file_name(ExportFormat f, std::string_view stem = "material"
 // naming the file for I/O failures and for materials the target cannot hold.
 ExportReport export_material(const MaterialDoc& doc, ExportFormat format,
                              const std::filesystem::path& out, const ExportOptions& opts = {});
+// Fits the format's model to measured data and writes it; `name` (the data's file name) goes
+// into the file's comments. Throws Error for data without usable samples (nothing is written),
+// and for the merl format (a sample file format: the data itself is what a MERL table holds).
+ExportReport export_data(const SampleSet& data, std::string_view name, ExportFormat format,
+                         const std::filesystem::path& out, const ExportOptions& opts = {});
 
 // The three colour components of a per-channel quantity: channels named R, G, B are taken by
 // name, one channel is repeated, three unnamed channels are taken in order. Throws Error

@@ -2,6 +2,7 @@
 // Phong or GGX model itself, its parameters as sliders.
 #include <algorithm>
 #include <cmath>
+#include <optional>
 #include <sstream>
 
 #include "common.hpp"
@@ -12,13 +13,31 @@ namespace gonio::output::exporters {
 
 // BRDF Explorer analytic file evaluating the source model itself (Phong or GGX), so no
 // conversion is needed.
-void write_brdf_explorer(const MaterialDoc& doc, const std::filesystem::path& out,
-                         const ExportOptions& /*opts*/, ExportReport& rep) {
+void write_brdf_explorer(const ExportSource& source, const std::filesystem::path& out,
+                         const ExportOptions& opts, ExportReport& rep) {
+  // From measured data: Lambert + GGX fitted to it, written as a ggx material.
+  MaterialDoc fitted;
+  std::optional<ConversionReport> from_data;
+  if (source.data) {
+    const Target t = fit_target(source, "ggx", opts, rep.notes);
+    GgxModel g;
+    g.kd = t.values.per_channel("kd");
+    g.f0 = t.values.per_channel("f0");
+    g.ks.assign(g.kd.size(), 1.0);
+    g.alpha = {t.values.value("alpha")};
+    fitted = material_from_ggx(g, t.channels);
+    from_data = t.conversion;
+  }
+  const MaterialDoc& doc = source.data ? fitted : *source.material;
   const BrdfPtr src = make_brdf(doc);
   std::ostringstream os;
   os << "analytic\n\n";
   os << "# gonio " << GONIO_VERSION << ": " << describe_source(doc) << " material\n";
-  os << "# f_r in 1/sr; L towards the light, V towards the viewer.\n\n";
+  os << "# f_r in 1/sr; L towards the light, V towards the viewer.\n";
+  if (from_data)
+    os << "# fitted to " << from_data->source << ": fidelity E " << num(from_data->fidelity, 4)
+       << "\n";
+  os << "\n";
   os << "::begin parameters\n";
   ConversionReport conv;
   conv.source = describe_source(doc);
@@ -129,7 +148,7 @@ void write_brdf_explorer(const MaterialDoc& doc, const std::filesystem::path& ou
   os << "::end parameters\n\n::begin shader\n\n" << shader << "\n::end shader\n";
   write_file(out, os.str());
   rep.files.push_back(out);
-  rep.conversion = conv;
+  rep.conversion = from_data ? *from_data : conv;
 }
 
 }  // namespace gonio::output::exporters

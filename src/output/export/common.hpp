@@ -1,7 +1,7 @@
 // Private to the export writers (src/output/export/*.cpp): the writer of every format, as named
 // in the format table of src/output/export.cpp, and the pieces they share: number formatting,
-// the Phong and GGX targets that the model conversions (conversion.hpp) fit, and the dielectric
-// relations between f0 and the index of refraction.
+// the dielectric relations between f0 and the index of refraction, and the target: the
+// renderer's own model fitted (by the fit layer) to the data or to a source material.
 #pragma once
 
 #include <array>
@@ -13,28 +13,30 @@
 #include "gonio/core/ggx.hpp"
 #include "gonio/core/material.hpp"
 #include "gonio/core/phong.hpp"
+#include "gonio/fit/models.hpp"
 #include "gonio/output/conversion.hpp"
 #include "gonio/output/export.hpp"
 
 namespace gonio::output::exporters {
 
 // --- the writers (one file each) -------------------------------------------------------------
-// Each writes `doc` to `out` and records in `rep` the files written, the conversion and its notes.
+// Each writes the source to `out` and records in `rep` the files written, the conversion and its
+// notes.
 
-void write_mtl(const MaterialDoc& doc, const std::filesystem::path& out, const ExportOptions& opts,
+void write_mtl(const ExportSource& src, const std::filesystem::path& out, const ExportOptions& opts,
                ExportReport& rep);
-void write_mitsuba(const MaterialDoc& doc, const std::filesystem::path& out,
+void write_mitsuba(const ExportSource& src, const std::filesystem::path& out,
                    const ExportOptions& opts, ExportReport& rep);
-void write_mitsuba3(const MaterialDoc& doc, const std::filesystem::path& out,
+void write_mitsuba3(const ExportSource& src, const std::filesystem::path& out,
                     const ExportOptions& opts, ExportReport& rep);
-void write_pbrt(const MaterialDoc& doc, const std::filesystem::path& out, const ExportOptions& opts,
-                ExportReport& rep);
-void write_gltf(const MaterialDoc& doc, const std::filesystem::path& out, const ExportOptions& opts,
-                ExportReport& rep);
-void write_brdf_explorer(const MaterialDoc& doc, const std::filesystem::path& out,
+void write_pbrt(const ExportSource& src, const std::filesystem::path& out,
+                const ExportOptions& opts, ExportReport& rep);
+void write_gltf(const ExportSource& src, const std::filesystem::path& out,
+                const ExportOptions& opts, ExportReport& rep);
+void write_brdf_explorer(const ExportSource& src, const std::filesystem::path& out,
                          const ExportOptions& opts, ExportReport& rep);
-void write_merl(const MaterialDoc& doc, const std::filesystem::path& out, const ExportOptions& opts,
-                ExportReport& rep);
+void write_merl(const ExportSource& src, const std::filesystem::path& out,
+                const ExportOptions& opts, ExportReport& rep);
 
 // --- shared pieces (common.cpp) ---------------------------------------------------------------
 
@@ -54,26 +56,18 @@ const PhongBrdf* as_phong(const BrdfPtr& b);
 // "model variant" of the document, as the conversion reports name their source.
 std::string describe_source(const MaterialDoc& doc);
 
-// The source as a Phong model of one variant with one shared exponent.
-struct PhongTarget {
-  PhongModel model;
-  ConversionReport conversion;
+// The renderer's own model fitted to what is exported: the measured data itself, or (from a
+// FIT.json) the source material sampled uniformly in solid angle, which is a conversion.
+struct Target {
+  fit::ModelValues values;
+  std::vector<Channel> channels;
+  ConversionReport conversion;  // what was fitted to what, and its fidelity E
+  std::array<double, 3> rgb(std::string_view param) const;
+  double value(std::string_view param) const { return values.value(param); }
 };
-// Exact when the source already is such a model, fitted otherwise; what was approximated is
-// appended to `notes`.
-PhongTarget phong_target(const MaterialDoc& doc, PhongVariant variant, const ExportOptions& opts,
-                         std::vector<std::string>& notes);
-
-// The source as Lambert + GGX with a Schlick f0 and one roughness, in R, G, B.
-struct GgxTarget {
-  std::array<double, 3> kd, f0;
-  double alpha = 0.1;
-  ConversionReport conversion;
-};
-GgxTarget ggx_target(const MaterialDoc& doc, const ExportOptions& opts);
-
-// Below this diffuse albedo a GGX target is written as a conductor.
-inline constexpr double kMetalKd = 0.01;
-bool metal_like(const GgxTarget& t);
+// Fits `model` (a name of fit::fit_models()) to the source. From a material document that
+// already is that model (a phong document for phong / phong-normalized) the values are copied.
+Target fit_target(const ExportSource& src, std::string_view model, const ExportOptions& opts,
+                  std::vector<std::string>& notes);
 
 }  // namespace gonio::output::exporters

@@ -1,6 +1,6 @@
-// The glTF 2.0 export: a UV sphere with a metallic-roughness material carrying the GGX fit
-// (KHR_materials_specular, KHR_materials_ior), as .gltf JSON with an embedded buffer or as a
-// binary .glb container.
+// The glTF 2.0 export: a UV sphere with a metallic-roughness material (fit model "gltf": the
+// specification's Appendix B with KHR_materials_specular and KHR_materials_ior) fitted to the
+// source, as .gltf JSON with an embedded buffer or as a binary .glb container.
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
@@ -15,9 +15,9 @@
 namespace gonio::output::exporters {
 
 // glTF 2.0: a UV sphere (POSITION, NORMAL, TEXCOORD_0, uint16 indices) with the material.
-void write_gltf(const MaterialDoc& doc, const std::filesystem::path& out, const ExportOptions& opts,
-                ExportReport& rep) {
-  GgxTarget t = ggx_target(doc, opts);
+void write_gltf(const ExportSource& src, const std::filesystem::path& out,
+                const ExportOptions& opts, ExportReport& rep) {
+  const Target t = fit_target(src, "gltf", opts, rep.notes);
   const Mesh mesh = make_uv_sphere(32, 64);
   const std::size_t nv = mesh.vertex_count();
   std::vector<std::uint8_t> buf;
@@ -56,31 +56,22 @@ void write_gltf(const MaterialDoc& doc, const std::filesystem::path& out, const 
   while (buf.size() % 4) buf.push_back(0);
 
   using nlohmann::json;
-  const double f0m = std::max(1e-4, mean3(t.f0));
-  const double ior = eta_from_f0(f0m);
-  const double f0e = f0_from_eta(ior);
-  auto clamp01 = [](double v) { return std::clamp(v, 0.0, 1.0); };
+  const auto base = t.rgb("base_color");
   json conv = t.conversion.to_json();
+  json extras = {{"gonio_conversion", conv}};
+  if (t.conversion.fidelity >= 0) extras["gonio_fidelity"] = t.conversion.fidelity;
+  if (src.material) extras["gonio_source"] = to_json(*src.material);
   json material = {
       {"name", opts.material_name},
       {"pbrMetallicRoughness",
-       {{"baseColorFactor", {clamp01(t.kd[0]), clamp01(t.kd[1]), clamp01(t.kd[2]), 1.0}},
-        {"metallicFactor", 0.0},
-        {"roughnessFactor", clamp01(std::sqrt(t.alpha))}}},
+       {{"baseColorFactor", {base[0], base[1], base[2], 1.0}},
+        {"metallicFactor", t.value("metallic")},
+        {"roughnessFactor", t.value("roughness")}}},
       {"extensions",
-       {{"KHR_materials_ior", {{"ior", ior}}},
+       {{"KHR_materials_ior", {{"ior", t.value("ior")}}},
         {"KHR_materials_specular",
-         {{"specularFactor", 1.0},
-          {"specularColorFactor", {t.f0[0] / f0e, t.f0[1] / f0e, t.f0[2] / f0e}}}}}},
-      {"extras", {{"gonio_conversion", conv}, {"gonio_source", to_json(doc)}}}};
-  if (metal_like(t)) {
-    material["pbrMetallicRoughness"]["baseColorFactor"] = {clamp01(t.f0[0]), clamp01(t.f0[1]),
-                                                           clamp01(t.f0[2]), 1.0};
-    material["pbrMetallicRoughness"]["metallicFactor"] = 1.0;
-    material.erase("extensions");
-    rep.notes.push_back("diffuse albedo below " + num(kMetalKd) +
-                        ": written as a metal with base colour f0");
-  }
+         {{"specularFactor", t.value("specular")}, {"specularColorFactor", {1.0, 1.0, 1.0}}}}}},
+      {"extras", extras}};
   const bool glb = out.extension() == ".glb";
   json buffer = {{"byteLength", buf.size()}};
   if (!glb) buffer["uri"] = data_uri("application/octet-stream", buf);
@@ -122,7 +113,7 @@ void write_gltf(const MaterialDoc& doc, const std::filesystem::path& out, const 
          {"componentType", 5123},
          {"count", mesh.triangles.size() * 3},
          {"type", "SCALAR"}}}}};
-  if (!metal_like(t)) gltf["extensionsUsed"] = {"KHR_materials_ior", "KHR_materials_specular"};
+  gltf["extensionsUsed"] = {"KHR_materials_ior", "KHR_materials_specular"};
   if (!rep.notes.empty()) gltf["asset"]["extras"]["gonio_notes"] = rep.notes;
   if (!glb) {
     write_file(out, gltf.dump(2) + "\n");

@@ -1,11 +1,14 @@
 // The MERL export: the source tabulated at the cell centres of a MERL .binary (merl_export.hpp).
 #include "common.hpp"
+#include "gonio/core/error.hpp"
 #include "gonio/output/merl_export.hpp"
 
 namespace gonio::output::exporters {
 
-void write_merl(const MaterialDoc& doc, const std::filesystem::path& out,
+void write_merl(const ExportSource& source, const std::filesystem::path& out,
                 const ExportOptions& /*opts*/, ExportReport& rep) {
+  if (!source.material) throw Error("the merl format tabulates a material, not measured data");
+  const MaterialDoc& doc = *source.material;
   const BrdfPtr src = make_brdf(doc);
   write_merl_table(out, *src);
   ConversionReport conv;

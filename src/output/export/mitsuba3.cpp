@@ -1,5 +1,5 @@
-// The Mitsuba 3 export: a scene XML holding a GGX roughplastic BSDF, or a roughconductor for
-// materials without a diffuse part.
+// The Mitsuba 3 export: a scene XML holding a blendbsdf of a diffuse BSDF and a GGX
+// roughconductor (fit model "mitsuba3": Mitsuba 3's own formulas), fitted to the source.
 #include <algorithm>
 #include <sstream>
 
@@ -9,42 +9,47 @@
 
 namespace gonio::output::exporters {
 
-void write_mitsuba3(const MaterialDoc& doc, const std::filesystem::path& out,
+void write_mitsuba3(const ExportSource& src, const std::filesystem::path& out,
                     const ExportOptions& opts, ExportReport& rep) {
-  GgxTarget t = ggx_target(doc, opts);
-  std::ostringstream body;
-  const std::string id = markup_escape(opts.material_name);
-  if (metal_like(t)) {
-    body << "  <bsdf type=\"roughconductor\" id=\"" << id << "\">\n";
-    body << "    <string name=\"distribution\" value=\"ggx\"/>\n";
-    body << "    <float name=\"alpha\" value=\"" << num(t.alpha) << "\"/>\n";
-    body << "    <string name=\"material\" value=\"none\"/>\n";
-    body << "    <rgb name=\"specular_reflectance\" value=\"" << rgb_text(t.f0, ", ") << "\"/>\n";
-    body << "  </bsdf>\n";
-    rep.notes.push_back("diffuse albedo below " + num(kMetalKd) +
-                        ": written as a perfect conductor scaled by f0 (no Fresnel rise)");
-  } else {
-    const double f0m = std::max(1e-4, mean3(t.f0));
-    const double eta = eta_from_f0(f0m);
-    const double f0e = f0_from_eta(eta);
-    const std::array<double, 3> tint = {t.f0[0] / f0e, t.f0[1] / f0e, t.f0[2] / f0e};
-    body << "  <bsdf type=\"roughplastic\" id=\"" << id << "\">\n";
-    body << "    <string name=\"distribution\" value=\"ggx\"/>\n";
-    body << "    <float name=\"alpha\" value=\"" << num(t.alpha) << "\"/>\n";
-    body << "    <float name=\"int_ior\" value=\"" << num(eta) << "\"/>\n";
-    body << "    <float name=\"ext_ior\" value=\"1\"/>\n";
-    body << "    <rgb name=\"diffuse_reflectance\" value=\"" << rgb_text(t.kd, ", ") << "\"/>\n";
-    body << "    <rgb name=\"specular_reflectance\" value=\"" << rgb_text(tint, ", ") << "\"/>\n";
-    body << "    <boolean name=\"nonlinear\" value=\"false\"/>\n";
-    body << "  </bsdf>\n";
-    rep.notes.push_back(
-        "int_ior from the mean f0; specular_reflectance carries the f0 tint; "
-        "roughplastic's internal scattering differs from a plain Lambert base");
+  const Target t = fit_target(src, "mitsuba3", opts, rep.notes);
+  const auto diffuse = t.rgb("diffuse"), specular = t.rgb("specular");
+  // The fit holds the products (1 - weight) reflectance and weight specular_reflectance: the
+  // weight that keeps both reflectances within [0, 1] when max diffuse + max specular <= 1.
+  const double dmax = std::max({diffuse[0], diffuse[1], diffuse[2]});
+  const double smax = std::max({specular[0], specular[1], specular[2]});
+  const double weight = dmax + smax > 0 ? smax / (dmax + smax) : 0.5;
+  std::array<double, 3> reflectance{}, spec_refl{};
+  for (int c = 0; c < 3; ++c) {
+    reflectance[c] = weight < 1 ? diffuse[c] / (1 - weight) : 0.0;
+    spec_refl[c] = weight > 0 ? specular[c] / weight : 0.0;
   }
+  if (dmax + smax > 1)
+    rep.notes.push_back(
+        "diffuse and specular reflectance sum above 1: the reflectances exceed 1 "
+        "(Mitsuba renders them as written)");
+  const std::string id = markup_escape(opts.material_name);
+  std::ostringstream body;
+  body << "  <bsdf type=\"blendbsdf\" id=\"" << id << "\">\n";
+  body << "    <float name=\"weight\" value=\"" << num(weight) << "\"/>\n";
+  body << "    <bsdf type=\"diffuse\">\n";
+  body << "      <rgb name=\"reflectance\" value=\"" << rgb_text(reflectance, ", ") << "\"/>\n";
+  body << "    </bsdf>\n";
+  body << "    <bsdf type=\"roughconductor\">\n";
+  body << "      <string name=\"distribution\" value=\"ggx\"/>\n";
+  body << "      <float name=\"alpha\" value=\"" << num(t.value("alpha")) << "\"/>\n";
+  body << "      <float name=\"eta\" value=\"" << num(t.value("eta")) << "\"/>\n";
+  body << "      <float name=\"k\" value=\"0\"/>\n";
+  body << "      <rgb name=\"specular_reflectance\" value=\"" << rgb_text(spec_refl, ", ")
+       << "\"/>\n";
+  body << "    </bsdf>\n";
+  body << "  </bsdf>\n";
   std::ostringstream os;
   os << "<?xml version=\"1.0\" encoding=\"utf-8\"?>\n";
-  os << "<!-- gonio " << GONIO_VERSION << ": GGX microfacet material fitted to the source -->\n";
+  os << "<!-- gonio " << GONIO_VERSION << ": "
+     << markup_comment_text(std::string(t.values.model->formula)) << " -->\n";
   os << "<!-- conversion: " << markup_comment_text(t.conversion.summary()) << " -->\n";
+  if (t.conversion.fidelity >= 0)
+    os << "<!-- fidelity E " << num(t.conversion.fidelity, 4) << " -->\n";
   for (const auto& n : rep.notes) os << "<!-- note: " << markup_comment_text(n) << " -->\n";
   os << "<scene version=\"3.0.0\">\n" << body.str() << "</scene>\n";
   write_file(out, os.str());

@@ -1,4 +1,5 @@
-// The Wavefront MTL export: the source as a classic Phong material (Ka, Kd, Ks, Ns; illum 2),
+// The Wavefront MTL export: the MTL model as its consumers render it (fit model "mtl": three.js's
+// Lambert + Blinn-Phong; Kd, Ks in [0, 1], Ns in [1, 1000], Ka 0, illum 2) fitted to the source,
 // and on request a UV-sphere OBJ that uses it.
 #include <filesystem>
 #include <sstream>
@@ -10,25 +11,21 @@
 
 namespace gonio::output::exporters {
 
-void write_mtl(const MaterialDoc& doc, const std::filesystem::path& out, const ExportOptions& opts,
+void write_mtl(const ExportSource& src, const std::filesystem::path& out, const ExportOptions& opts,
                ExportReport& rep) {
-  PhongTarget t = phong_target(doc, PhongVariant::Classic, opts, rep.notes);
-  const auto ka = to_rgb(t.model.ka, doc.channels), kd = to_rgb(t.model.kd, doc.channels),
-             ks = to_rgb(t.model.ks, doc.channels);
-  double ns = t.model.ns[0];
-  if (ns > 1000) {
-    rep.notes.push_back("Ns " + num(ns) + " clamped to 1000, the conventional MTL range");
-    ns = 1000;
-  }
+  const Target t = fit_target(src, "mtl", opts, rep.notes);
   std::ostringstream os;
-  os << "# gonio " << GONIO_VERSION << ": classic Phong, y = Ka + Kd cos_i + Ks cos_r^Ns\n";
+  os << "# gonio " << GONIO_VERSION << ": " << t.values.model->formula << "\n";
   os << "# conversion: " << t.conversion.summary() << "\n";
+  if (t.conversion.fidelity >= 0)
+    os << "# fidelity E " << num(t.conversion.fidelity, 4) << " against the "
+       << (t.conversion.from_data ? "measured data" : "source material") << "\n";
   for (const auto& n : rep.notes) os << "# note: " << n << "\n";
   os << "newmtl " << opts.material_name << "\n";
-  os << "Ka " << rgb_text(ka) << "\n";
-  os << "Kd " << rgb_text(kd) << "\n";
-  os << "Ks " << rgb_text(ks) << "\n";
-  os << "Ns " << num(ns) << "\n";
+  os << "Ka 0 0 0\n";
+  os << "Kd " << rgb_text(t.rgb("kd")) << "\n";
+  os << "Ks " << rgb_text(t.rgb("ks")) << "\n";
+  os << "Ns " << num(t.value("ns")) << "\n";
   os << "d 1\n";
   os << "illum 2\n";
   // Both files or neither: the sphere's path is checked before the material is written.

@@ -1,6 +1,7 @@
-// The pbrt-v4 export: a MakeNamedMaterial of type coateddiffuse (GGX coat over a diffuse base),
-// or conductor for materials without a diffuse part.
-#include <algorithm>
+// The pbrt-v4 export: three named materials, a diffuse, a conductor given by its reflectance and
+// Trowbridge-Reitz roughness, and the "mix" of the two that the shape uses (fit model "pbrt":
+// pbrt-v4's own formulas; coateddiffuse is not used: pbrt evaluates it by a stochastic random
+// walk, which no closed form matches).
 #include <sstream>
 
 #include "common.hpp"
@@ -8,31 +9,27 @@
 
 namespace gonio::output::exporters {
 
-void write_pbrt(const MaterialDoc& doc, const std::filesystem::path& out, const ExportOptions& opts,
-                ExportReport& rep) {
-  GgxTarget t = ggx_target(doc, opts);
+void write_pbrt(const ExportSource& src, const std::filesystem::path& out,
+                const ExportOptions& opts, ExportReport& rep) {
+  const Target t = fit_target(src, "pbrt", opts, rep.notes);
+  const std::string& name = opts.material_name;
   std::ostringstream os;
-  os << "# gonio " << GONIO_VERSION << ": pbrt-v4 material fitted to the source\n";
+  os << "# gonio " << GONIO_VERSION << ": " << t.values.model->formula << "\n";
   os << "# conversion: " << t.conversion.summary() << "\n";
-  std::ostringstream body;
-  body << "MakeNamedMaterial \"" << opts.material_name << "\"\n";
-  if (metal_like(t)) {
-    body << "    \"string type\" [ \"conductor\" ]\n";
-    body << "    \"rgb reflectance\" [ " << rgb_text(t.f0) << " ]\n";
-    rep.notes.push_back("diffuse albedo below " + num(kMetalKd) +
-                        ": written as a conductor with reflectance f0");
-  } else {
-    const double eta = eta_from_f0(std::max(1e-4, mean3(t.f0)));
-    body << "    \"string type\" [ \"coateddiffuse\" ]\n";
-    body << "    \"rgb reflectance\" [ " << rgb_text(t.kd) << " ]\n";
-    body << "    \"float eta\" [ " << num(eta) << " ]\n";
-    body << "    \"float thickness\" [ 0.01 ]\n";
-    rep.notes.push_back("coateddiffuse has an uncoloured dielectric coat: eta from the mean f0");
-  }
-  body << "    \"float roughness\" [ " << num(t.alpha) << " ]\n";
-  body << "    \"bool remaproughness\" [ false ]\n";
+  if (t.conversion.fidelity >= 0) os << "# fidelity E " << num(t.conversion.fidelity, 4) << "\n";
   for (const auto& n : rep.notes) os << "# note: " << n << "\n";
-  os << body.str();
+  os << "MakeNamedMaterial \"" << name << "_diffuse\"\n";
+  os << "    \"string type\" [ \"diffuse\" ]\n";
+  os << "    \"rgb reflectance\" [ " << rgb_text(t.rgb("diffuse")) << " ]\n";
+  os << "MakeNamedMaterial \"" << name << "_conductor\"\n";
+  os << "    \"string type\" [ \"conductor\" ]\n";
+  os << "    \"rgb reflectance\" [ " << rgb_text(t.rgb("reflectance")) << " ]\n";
+  os << "    \"float roughness\" [ " << num(t.value("roughness")) << " ]\n";
+  os << "    \"bool remaproughness\" [ false ]\n";
+  os << "MakeNamedMaterial \"" << name << "\"\n";
+  os << "    \"string type\" [ \"mix\" ]\n";
+  os << "    \"string materials\" [ \"" << name << "_diffuse\" \"" << name << "_conductor\" ]\n";
+  os << "    \"float amount\" [ " << num(t.value("amount")) << " ]\n";
   write_file(out, os.str());
   rep.files.push_back(out);
   rep.conversion = t.conversion;
