@@ -10,6 +10,7 @@
 #include <cmath>
 #include <cstdio>
 #include <cstring>
+#include <ctime>
 #include <filesystem>
 #include <fstream>
 #include <nlohmann/json.hpp>
@@ -27,6 +28,12 @@
 namespace {
 
 using namespace gonio;
+
+double cpu_now() {
+  timespec ts{};
+  clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &ts);
+  return static_cast<double>(ts.tv_sec) + 1e-9 * static_cast<double>(ts.tv_nsec);
+}
 
 double now() {
   return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();
@@ -236,10 +243,11 @@ fit::ModelValues dense_search(const SampleSet& data, const std::vector<double>& 
   const View small = view_of(data, weights, 4096), large = view_of(data, weights, 32768);
   fit::ModelValues base(model, 3);
   std::vector<double> lo, hi;
+  // Renderers have no ambient term: the exports hold ka at 0, and so does the search.
   for (const auto& p : model.params)
     for (int k = 0; k < (p.per_channel ? 3 : 1); ++k) {
-      lo.push_back(p.lower);
-      hi.push_back(p.upper);
+      lo.push_back(p.name == "ka" ? 0.0 : p.lower);
+      hi.push_back(p.name == "ka" ? 0.0 : p.upper);
     }
   std::mt19937 rng(seed);
   std::uniform_real_distribution<double> u(0, 1);
@@ -305,8 +313,8 @@ int main(int argc, char** argv) {
   const std::vector<Network> nets = load_networks();
   const auto dir = std::filesystem::temp_directory_path() / "gonio_bench_fidelity";
   std::filesystem::create_directories(dir);
-  std::printf("%-28s %-14s %10s %10s %7s %8s\n", "material", "target", "E export", "E search",
-              "ratio", "time s");
+  std::printf("%-28s %-14s %10s %10s %7s %8s %8s\n", "material", "target", "E export", "E search",
+              "ratio", "time s", "cpu s");
   double worst_ratio = 0, worst_time = 0;
   std::size_t done = 0, over_ratio = 0, over_time = 0;
   for (const Network& net : nets) {
@@ -316,10 +324,10 @@ int main(int argc, char** argv) {
     const std::vector<double> weights = fit::solid_angle_weights(data);
     for (const TargetRow& t : kTargets) {
       const output::ExportFormat f = output::parse_export_format(t.format);
-      const double t0 = now();
+      const double t0 = now(), c0 = cpu_now();
       const output::ExportReport rep =
           output::export_data(data, net.name, f, dir / output::default_file_name(f, net.name));
-      const double seconds = now() - t0;
+      const double seconds = now() - t0, cpu = cpu_now() - c0;
       const double e_export = rep.conversion ? rep.conversion->fidelity : -1;
       double e_best = -1, ratio = 0;
       if (search) {
@@ -327,13 +335,20 @@ int main(int argc, char** argv) {
             dense_search(data, weights, *fit::find_fit_model(t.model), starts, 1234);
         e_best = fit::fidelity(data, best);
         ratio = e_export / std::min(e_best, e_export);
+        if (ratio > 1.1) {  // what the search found, to compare with the export's file
+          std::printf("  search's values:");
+          const auto names = best.names(rgb_channels());
+          for (std::size_t i = 0; i < best.size(); ++i)
+            std::printf(" %s=%.4g", names[i].c_str(), best.values[i]);
+          std::printf("\n");
+        }
         worst_ratio = std::max(worst_ratio, ratio);
         over_ratio += ratio > 1.1 ? 1 : 0;
       }
       worst_time = std::max(worst_time, seconds);
       over_time += seconds > 1.0 ? 1 : 0;
-      std::printf("%-28s %-14s %10.5f %10.5f %7.3f %8.3f\n", net.name.c_str(), t.format, e_export,
-                  e_best, ratio, seconds);
+      std::printf("%-28s %-14s %10.5f %10.5f %7.3f %8.3f %8.3f\n", net.name.c_str(), t.format,
+                  e_export, e_best, ratio, seconds, cpu);
       std::fflush(stdout);
     }
   }

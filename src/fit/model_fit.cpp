@@ -10,6 +10,7 @@
 #include <chrono>
 #include <cmath>
 #include <cstdint>
+#include <cstring>
 #include <iomanip>
 #include <iostream>
 #include <limits>
@@ -26,8 +27,25 @@ namespace {
 using fit_detail::reduce_blocks;
 using fit_detail::resolve_threads;
 constexpr double kInf = std::numeric_limits<double>::infinity();
-constexpr std::size_t kScanSamples = 2048;
-constexpr std::size_t kCandidateSamples = 8192;
+constexpr std::size_t kScanSamples = 1024;
+constexpr std::size_t kCandidateSamples = 4096;
+
+// cbrt(x) for finite x within a few ulp, inline and without a library call: the exponent divided
+// by three on the bits gives a start within 4%, three Newton steps converge (the hot loops of the
+// fidelity and the residuals take one per sample and channel).
+inline double fast_cbrt(double x) {
+  if (x == 0 || !std::isfinite(x)) return std::cbrt(x);
+  const double a = std::abs(x);
+  if (a < 1e-290 || a > 1e290) return std::cbrt(x);
+  std::uint64_t bits;
+  std::memcpy(&bits, &a, sizeof bits);
+  bits = bits / 3 + 0x2A9F7893782DA1CEull;
+  double y;
+  std::memcpy(&y, &bits, sizeof y);
+  for (int i = 0; i < 3; ++i) y = y - (y - a / (y * y)) / 3.0;
+  y = y - (y * y * y - a) / (3.0 * y * y);
+  return x < 0 ? -y : y;
+}
 
 std::string fmt(double v, int digits = 4) {
   std::ostringstream os;
@@ -104,7 +122,7 @@ Prepared prepare(const SampleSet& data, double max_theta_deg, bool solid_angle, 
       d.geo[k] = PairGeometry::from(dp.wi(), dp.wo());
       for (std::size_t c = 0; c < d.channels; ++c) {
         const double y = kPi * data.value(c)[i] * std::cos(dp.theta_i);
-        d.target[k * d.channels + c] = cbrt ? std::cbrt(y) : y;
+        d.target[k * d.channels + c] = cbrt ? fast_cbrt(y) : y;
       }
       d.weight[k] = all_w[i];
     }
@@ -163,7 +181,7 @@ inline double residual(const Prepared& d, double ym, double t, double* dr_dy) {
     if (dr_dy) *dr_dy = 1.0;
     return ym - t;
   }
-  const double cy = std::cbrt(ym);
+  const double cy = fast_cbrt(ym);
   if (dr_dy) *dr_dy = 1.0 / (3.0 * std::max(cy * cy, 1e-12));
   return cy - t;
 }
@@ -327,7 +345,7 @@ std::vector<std::vector<double>> search(const Prepared& d, const Layout& lay,
       if (!lay.free[g]) x[j] = held_x[g];
       mask[j] = m.params[j].per_channel && lay.free[g];
     }
-    const LmResult r = levenberg_marquardt(single[c], one, x, mask, 12, 1);
+    const LmResult r = levenberg_marquardt(single[c], one, x, mask, 8, 1);
     best_local[task] = r.x;
     cost[task] = r.cost;
   });
@@ -426,7 +444,7 @@ double fidelity_of(const Prepared& d, const ModelValues& m, int threads) {
       reduce_blocks(d.n, 2, threads, [&](std::size_t b, std::size_t e, double* acc) {
         for (std::size_t k = b; k < e; ++k)
           for (std::size_t c = 0; c < C; ++c) {
-            const double cm = std::cbrt(m.model->value(locals[c].data(), d.geo[k]));
+            const double cm = fast_cbrt(m.model->value(locals[c].data(), d.geo[k]));
             const double t = d.target[k * C + c];
             acc[0] += d.weight[k] * (cm - t) * (cm - t);
             acc[1] += d.weight[k] * t * t;
@@ -565,7 +583,7 @@ ModelFitResult fit_model(const SampleSet& data, const ModelFitOptions& opts) {
   LmResult pick;
   int iterations = 0;
   for (const auto& cand : candidates) {
-    LmResult r = levenberg_marquardt(mid, lay, cand, lay.free, 40, threads);
+    LmResult r = levenberg_marquardt(mid, lay, cand, lay.free, 25, threads);
     iterations += r.iterations;
     if (r.cost < pick.cost) pick = std::move(r);
   }

@@ -124,7 +124,11 @@ std::string ConversionReport::summary() const {
   } else {
     os << "fitted over " << samples << (from_data ? " measured samples" : " hemisphere samples");
     if (fidelity >= 0) os << ", fidelity E " << fidelity;
-    if (!from_data) os << ", RMS relative error " << rms_relative * 100 << "%";
+    if (!from_data) {
+      os.precision(4);
+      os << ", RMS relative error " << rms_relative * 100 << "%";
+      os.precision(3);
+    }
     os << " (" << iterations << " iterations" << (converged ? "" : ", not converged") << ")";
   }
   if (!note.empty()) os << "; " << note;

@@ -37,7 +37,7 @@ struct ModelFitOptions {
   int max_iterations = 100;
   // The search and the refinement use a stratified subsample of at most this many samples (the
   // fidelity is always computed on every sample used); 0: all samples.
-  std::size_t fit_samples = 65536;
+  std::size_t fit_samples = 32768;
   bool print_warnings = false;  // also write each warning to stderr
 
   // Throws InvalidOption naming the field out of its domain: model (unknown), loss, max_theta_deg

@@ -21,7 +21,7 @@ struct BlinnPhong {
     return g.cos_i * (p[0] + p[1] * (p[2] + 8.0) * 0.125 * pow_lobe(g.cos_h, p[2]));
   }
   static std::vector<std::vector<double>> starts() {
-    return product({{0.3}, {0.05}, {2, 5, 10, 20, 50, 100, 200, 500, 1000, 3000, 1e4, 3e4}});
+    return product({{0.3}, {0.05}, {1, 2, 5, 10, 20, 50, 100, 200, 500, 1000, 3000, 1e4, 3e4}});
   }
 };
 

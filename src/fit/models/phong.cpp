@@ -23,7 +23,7 @@ struct Phong {
     return p[0] + p[1] * g.cos_i + p[2] * pow_lobe(g.cos_r, p[3]);
   }
   static std::vector<std::vector<double>> starts() {
-    return product({{0.0}, {0.3}, {0.1}, {2, 5, 10, 20, 50, 100, 200, 500, 1000, 3000, 1e4}});
+    return product({{0.0}, {0.3}, {0.1}, {1, 2, 5, 10, 20, 50, 100, 200, 500, 1000, 3000, 1e4}});
   }
 };
 

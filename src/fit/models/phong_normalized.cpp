@@ -24,7 +24,7 @@ struct PhongNormalized {
     return p[0] + g.cos_i * (p[1] + p[2] * (p[3] + 2.0) * 0.5 * pow_lobe(g.cos_r, p[3]));
   }
   static std::vector<std::vector<double>> starts() {
-    return product({{0.0}, {0.3}, {0.05}, {2, 5, 10, 20, 50, 100, 200, 500, 1000, 3000, 1e4}});
+    return product({{0.0}, {0.3}, {0.05}, {1, 2, 5, 10, 20, 50, 100, 200, 500, 1000, 3000, 1e4}});
   }
 };
 
