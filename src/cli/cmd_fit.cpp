@@ -224,7 +224,8 @@ void run_fit(const FitArgs& a) {
 
 void register_fit(CLI::App& app) {
   auto args = std::make_shared<FitArgs>();
-  CLI::App* cmd = app.add_subcommand("fit", "Fit the Phong model to sample files");
+  CLI::App* cmd = app.add_subcommand(
+      "fit", "Fit the Phong model, or any model of the family (--model), to sample files");
   cmd->add_option("DATA", args->data, "Sample files (store, CSV, MERL, ALTA)")->required();
   // Models, variants and losses come from their tables (core/material.hpp, fit/fit.hpp).
   std::string variants, losses;
