@@ -18,6 +18,9 @@
 #include "gonio/fit/model_fit.hpp"
 #include "gonio/store/io.hpp"
 
+using namespace gonio::store;
+using namespace gonio::fit;
+
 namespace gonio::cli {
 namespace {
 
