@@ -24,8 +24,8 @@ namespace gonio::fit {
 
 namespace {
 
-using fit_detail::reduce_blocks;
-using fit_detail::resolve_threads;
+using detail::reduce_blocks;
+using detail::resolve_threads;
 constexpr double kInf = std::numeric_limits<double>::infinity();
 constexpr std::size_t kScanSamples = 1024;
 constexpr std::size_t kCandidateSamples = 4096;
