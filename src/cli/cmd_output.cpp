@@ -159,7 +159,7 @@ void register_export(CLI::App& app) {
       const ExportReport rep = export_one(input, f, a->out, opts, stem);
       if (a->json) {
         nlohmann::json j = rep.to_json();
-        j["input"] = input;
+        if (a->inputs.size() > 1) j["input"] = input;  // one input: the library's report as is
         reports.push_back(j);
         continue;
       }
