@@ -19,6 +19,7 @@
 #include "gonio/core/material.hpp"
 #include "gonio/core/output_file.hpp"
 #include "gonio/core/phong.hpp"
+#include "gonio/core/samples.hpp"
 #include "gonio/fit/fit.hpp"
 #include "gonio/output/export.hpp"
 #include "gonio/output/image.hpp"
@@ -157,7 +158,10 @@ void run_demo(const DemoArgs& a) {
   if (truth_phong) write_material(out / "truth.json", truth_doc);
 
   step("plan " + a.plan + " on the simulated rig");
-  const Rig rig = default_sim_rig();
+  // The default rig with an R, G, B meter, so the colour path runs end to end: the coloured
+  // material is measured, fitted and exported per channel.
+  Rig rig = default_sim_rig();
+  rig.radiometer.channels = rgb_channels();
   PlanningOptions popts;
   popts.seed = a.seed;
   const RigPlan rig_plan = make_rig_plan(a.plan, rig, popts);
