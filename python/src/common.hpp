@@ -19,6 +19,7 @@
 #include "gonio/core/material.hpp"
 #include "gonio/core/samples.hpp"
 #include "gonio/fit/fit.hpp"
+#include "gonio/fit/model_fit.hpp"
 
 namespace gonio::python {
 
@@ -112,8 +113,12 @@ struct Material {
 };
 
 // gonio.FitResult: the fitter's result and its FIT.json document.
+// What gonio.FitResult shows of a fit by the Phong fitter or by the model family's fitter.
 struct FitOutcome {
-  fit::FitResult result;
+  std::vector<std::string> parameter_names;
+  std::vector<double> stddev;
+  std::vector<std::vector<double>> correlation;
+  FitInfo info;
   MaterialDoc doc;
   nlohmann::json json;  // to_json(doc)
 };

@@ -16,6 +16,8 @@
 #include "gonio/core/error.hpp"
 #include "gonio/core/plan.hpp"
 #include "gonio/core/synth.hpp"
+#include "gonio/fit/model_fit.hpp"
+#include "gonio/fit/models.hpp"
 #include "gonio/store/material_file.hpp"
 
 using namespace gonio::store;
@@ -32,21 +34,18 @@ bool is_path(const py::handle& h) {
   return py::isinstance<py::str>(h) || py::hasattr(h, "__fspath__");
 }
 
-// The options of `gonio fit` from the keyword arguments, refused in the library's words.
-FitOptions fit_options(const std::string& model, const std::string& variant,
-                       const std::string& loss, const std::optional<std::string>& robust,
-                       double max_theta, const std::string& ns, const py::object& fix,
+// Whether the model family's fitter takes the request, as `gonio fit` decides (cmd_fit.cpp): any
+// model but phong, and phong with held parameters.
+bool uses_model_fitter(const std::string& model, const py::object& fix) {
+  return model != "phong" || (!fix.is_none() && py::len(fix) > 0);
+}
+
+// The options of `gonio fit` for the Phong fitter from the keyword arguments, refused in the
+// library's words.
+FitOptions fit_options(const std::string& variant, const std::optional<std::string>& loss,
+                       const std::optional<std::string>& robust, std::optional<double> max_theta,
+                       const std::string& ns,
                        const std::optional<std::pair<double, double>>& ns_range, int threads) {
-  if (const MaterialModel* m = find_material_model(model); !m || !m->fittable)
-    throw BadArgument("unknown model '" + model + "' (expected " + material_model_names(true) +
-                      ")");
-  // fit_phong is the one fitter this module calls: a model the table makes fittable later needs
-  // its own call here (and in src/cli/cmd_fit.cpp) before it is fitted.
-  if (model != "phong")
-    throw BadArgument("model '" + model + "': gonio.fit fits phong only (the fitter's models: " +
-                      material_model_names(true) + ")");
-  if (!fix.is_none() && py::len(fix) > 0)
-    throw BadArgument("fix: the fitter of this version fits every parameter (fix must be None)");
   FitOptions o;
   try {
     o.variant = parse_phong_variant(variant);
@@ -55,9 +54,9 @@ FitOptions fit_options(const std::string& model, const std::string& variant,
   } catch (const gonio::Error& e) {
     throw BadArgument(e.what());
   }
-  o.loss = loss;
+  if (loss) o.loss = *loss;
   if (robust && !robust->empty()) o.robust = parse_robust_loss(*robust);
-  o.max_theta_deg = max_theta;
+  if (max_theta) o.max_theta_deg = *max_theta;
   if (ns != "shared" && ns != "per-channel")
     throw BadArgument("ns must be shared or per-channel, got '" + ns + "'");
   o.shared_ns = ns == "shared";
@@ -75,10 +74,51 @@ FitOptions fit_options(const std::string& model, const std::string& variant,
   return o;
 }
 
-std::shared_ptr<FitOutcome> make_outcome(FitResult result) {
+// The options of `gonio fit --model NAME [--fix NAME=VALUE]` (cmd_fit.cpp's model_options_from):
+// the model's own defaults unless loss or max_theta is given.
+ModelFitOptions model_fit_options(const std::string& model, const std::string& variant,
+                                  const std::optional<std::string>& loss,
+                                  const std::optional<std::string>& robust,
+                                  std::optional<double> max_theta, const std::string& ns,
+                                  const py::object& fix,
+                                  const std::optional<std::pair<double, double>>& ns_range,
+                                  int threads) {
+  ModelFitOptions o;
+  o.model = model;
+  if (model == "phong") {
+    try {
+      o.model =
+          parse_phong_variant(variant) == PhongVariant::Classic ? "phong" : "phong-normalized";
+    } catch (const gonio::Error& e) {
+      throw BadArgument(e.what());
+    }
+  }
+  if (loss) o.loss = *loss;
+  if (max_theta) o.max_theta_deg = *max_theta;
+  if ((robust && !robust->empty()) || ns_range || ns != "shared")
+    throw BadArgument("robust, ns_range and ns apply to the phong fitter without fix only");
+  if (!fix.is_none()) {
+    if (!py::isinstance<py::dict>(fix)) throw BadArgument("fix must be a dict name -> value");
+    for (const auto& [name, value] : py::reinterpret_borrow<py::dict>(fix)) {
+      if (!py::isinstance<py::str>(name)) throw BadArgument("fix: names must be strings");
+      o.fixed.push_back({name.cast<std::string>(), value.cast<double>()});
+    }
+  }
+  if (threads < 0 || threads > 1024) throw BadArgument("threads must be in [0, 1024]");
+  o.threads = threads;
+  o.validate();
+  return o;
+}
+
+// FitResult (the Phong fitter) or ModelFitResult (the model family): both have these fields.
+template <class Result>
+std::shared_ptr<FitOutcome> make_outcome(const Result& result) {
   auto out = std::make_shared<FitOutcome>();
-  out->result = std::move(result);
-  out->doc = to_material(out->result);
+  out->parameter_names = result.parameter_names;
+  out->stddev = result.stddev;
+  out->correlation = result.correlation;
+  out->info = result.info;
+  out->doc = to_material(result);
   out->json = to_json(out->doc);
   return out;
 }
@@ -263,36 +303,34 @@ void bind_fit(py::module_& m) {
       "stddev", [](const FitOutcome& f) { return parameter_arrays(f.json["stddev"]); },
       "1-sigma of each parameter, as params (inf where the data does not determine it).");
   cls.def_property_readonly(
-      "parameter_names", [](const FitOutcome& f) { return f.result.parameter_names; },
+      "parameter_names", [](const FitOutcome& f) { return f.parameter_names; },
       "The k parameter names in the covariance's order ('ka[R]', ..., 'ns').");
   cls.def_property_readonly(
       "covariance",
       [](const FitOutcome& f) {
-        const auto k = static_cast<py::ssize_t>(f.result.stddev.size());
+        const auto k = static_cast<py::ssize_t>(f.stddev.size());
         py::array_t<double> c({k, k});
         auto o = c.mutable_unchecked<2>();
         for (py::ssize_t i = 0; i < k; ++i)
           for (py::ssize_t j = 0; j < k; ++j) {
             const auto a = static_cast<std::size_t>(i), b = static_cast<std::size_t>(j);
-            const double corr =
-                a < f.result.correlation.size() && b < f.result.correlation[a].size()
-                    ? f.result.correlation[a][b]
-                    : (a == b ? 1.0 : 0.0);
-            o(i, j) = corr * f.result.stddev[a] * f.result.stddev[b];
+            const double corr = a < f.correlation.size() && b < f.correlation[a].size()
+                                    ? f.correlation[a][b]
+                                    : (a == b ? 1.0 : 0.0);
+            o(i, j) = corr * f.stddev[a] * f.stddev[b];
           }
         return c;
       },
       "The (k, k) covariance of the parameters (from stddev and the correlation).");
   cls.def_property_readonly(
-      "cost", [](const FitOutcome& f) { return f.result.info.cost; }, "The final cost.");
+      "cost", [](const FitOutcome& f) { return f.info.cost; }, "The final cost.");
   cls.def_property_readonly(
-      "converged", [](const FitOutcome& f) { return f.result.info.converged; },
+      "converged", [](const FitOutcome& f) { return f.info.converged; },
       "Whether the solver converged.");
   cls.def_property_readonly(
-      "iterations", [](const FitOutcome& f) { return f.result.info.iterations; },
-      "Solver iterations.");
+      "iterations", [](const FitOutcome& f) { return f.info.iterations; }, "Solver iterations.");
   cls.def_property_readonly(
-      "warnings", [](const FitOutcome& f) { return f.result.info.warnings; },
+      "warnings", [](const FitOutcome& f) { return f.info.warnings; },
       "What the fitter found doubtful, one sentence each.");
   cls.def_property_readonly(
       "goodness",
@@ -316,8 +354,8 @@ void bind_fit(py::module_& m) {
       },
       py::arg("path"), "Writes FIT.json, as gonio fit -o does.");
   cls.def("__repr__", [](const FitOutcome& f) {
-    return "<gonio.FitResult cost=" + std::to_string(f.result.info.cost) +
-           (f.result.info.converged ? " converged>" : " not converged>");
+    return "<gonio.FitResult cost=" + std::to_string(f.info.cost) +
+           (f.info.converged ? " converged>" : " not converged>");
   });
 
   // For python/bench/bench_python.py: the same fit timed inside C++, without Python around it.
@@ -343,24 +381,39 @@ void bind_fit(py::module_& m) {
   m.def(
       "fit",
       [](const py::object& source, const std::string& model, const std::string& variant,
-         const std::string& loss, const std::optional<std::string>& robust, double max_theta,
-         const std::string& ns, const py::object& fix,
-         const std::optional<std::pair<double, double>>& ns_range, int threads) {
+         const std::optional<std::string>& loss, const std::optional<std::string>& robust,
+         std::optional<double> max_theta, const std::string& ns, const py::object& fix,
+         const std::optional<std::pair<double, double>>& ns_range,
+         int threads) -> std::shared_ptr<FitOutcome> {
+        if (model != "phong" && !find_fit_model(model))
+          throw BadArgument("unknown model '" + model + "' (known: " + fit_model_names() + ")");
+        if (uses_model_fitter(model, fix)) {
+          const ModelFitOptions opts = model_fit_options(model, variant, loss, robust, max_theta,
+                                                         ns, fix, ns_range, threads);
+          const auto data = samples_argument(source, "samples_or_path");
+          py::gil_scoped_release unlocked;
+          return make_outcome(fit_model(*data, opts));
+        }
         const FitOptions opts =
-            fit_options(model, variant, loss, robust, max_theta, ns, fix, ns_range, threads);
+            fit_options(variant, loss, robust, max_theta, ns, ns_range, threads);
         const auto data = samples_argument(source, "samples_or_path");
         py::gil_scoped_release unlocked;
         return make_outcome(fit_phong(*data, opts));
       },
       py::arg("samples_or_path"), py::arg("model") = "phong", py::arg("variant") = "classic",
-      py::arg("loss") = "linear", py::arg("robust") = py::none(), py::arg("max_theta") = 90.0,
-      py::arg("ns") = "shared", py::arg("fix") = py::none(), py::arg("ns_range") = py::none(),
-      py::arg("threads") = 0,
+      py::arg("loss") = py::none(), py::arg("robust") = py::none(),
+      py::arg("max_theta") = py::none(), py::arg("ns") = "shared", py::arg("fix") = py::none(),
+      py::arg("ns_range") = py::none(), py::arg("threads") = 0,
       "Fits a model to Samples or a sample file, with the options and defaults of gonio fit: "
-      "model ('phong'), variant ('classic' or 'normalized'), loss ('linear', 'log', 'cbrt'), "
-      "robust ('huber:S' or 'cauchy:S'), max_theta (degrees), ns ('shared' or 'per-channel'), "
-      "ns_range ((min, max)), threads (0: all cores). Releases the GIL while it runs. Bad "
-      "options raise ValueError.");
+      "model (phong, or any name of the model family: phong-normalized, blinn-phong, ggx, gltf, "
+      "mitsuba3, pbrt, mtl), variant of phong ('classic' or 'normalized'), fix (a dict name -> "
+      "value of parameters held; phong with fix, and the other models, use the model family's "
+      "fitter as gonio fit --model/--fix does), loss (None: gonio fit's default, linear for "
+      "phong and cbrt for the others; 'linear', 'log', 'cbrt'), robust ('huber:S' or "
+      "'cauchy:S'), max_theta (degrees; None: 90 for phong, 80 for the others), ns ('shared' or "
+      "'per-channel'), ns_range ((min, max)); robust, ns and ns_range apply to the phong fitter "
+      "only; threads (0: all cores). Releases the GIL while it runs. Bad options raise "
+      "ValueError.");
 }
 
 }  // namespace gonio::python

@@ -52,6 +52,31 @@ def test_fit_of_samples_in_memory_is_the_clis(name):
     assert_same_fit(gonio.fit(gonio.read(path)), cli_fit(path, []))
 
 
+# The model family's fitter (gonio fit --model / --fix), bit for bit as the CLI's.
+MODEL_OPTIONS = [
+    ({"model": "ggx"}, ["--model", "ggx"]),
+    ({"model": "gltf", "loss": "linear"}, ["--model", "gltf", "--loss", "linear"]),
+    ({"model": "phong", "fix": {"ka": 0.0}}, ["--fix", "ka=0"]),
+    ({"model": "blinn-phong", "max_theta": 70.0, "threads": 1},
+     ["--model", "blinn-phong", "--max-theta", "70", "--threads", "1"]),
+]
+
+
+@pytest.mark.parametrize("options,flags", MODEL_OPTIONS)
+def test_a_model_fit_is_the_clis_bit_for_bit(options, flags):
+    path = DATA / "plastic.csv"
+    doc = cli_fit(path, flags)
+    result = gonio.fit(path, **options)
+    assert doc["model"] == json.loads(result.to_json())["model"]
+    assert result.cost == doc["fit"]["cost"]
+    assert result.parameter_names == doc["fit"]["parameters"]
+    for name, value in doc["params"].items():
+        assert result.params[name].tolist() == value, name
+    assert json.loads(result.to_json())["params"] == doc["params"]
+    k = len(result.parameter_names)
+    assert result.covariance.shape == (k, k)
+
+
 def test_fit_of_a_merl_file_is_the_clis(merl_file):
     assert_same_fit(gonio.fit(merl_file), cli_fit(merl_file, []))
 

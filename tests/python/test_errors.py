@@ -15,8 +15,8 @@ def test_the_exception_classes():
 
 
 def test_an_unknown_model_names_the_known_ones():
-    with pytest.raises(ValueError, match=r"unknown model 'ggx' \(expected phong"):
-        gonio.fit(DATA / "plastic.csv", model="ggx")
+    with pytest.raises(ValueError, match=r"unknown model 'cook-torrance' \(known: .*ggx"):
+        gonio.fit(DATA / "plastic.csv", model="cook-torrance")
 
 
 @pytest.mark.parametrize("options,message", [
@@ -27,7 +27,10 @@ def test_an_unknown_model_names_the_known_ones():
     ({"ns": "both"}, "ns must be shared or per-channel"),
     ({"ns_range": (5.0, 1.0)}, "ns_range"),
     ({"threads": -1}, "threads"),
-    ({"fix": {"ns": 10.0}}, "fix"),
+    ({"fix": {"nu": 10.0}}, "fixed|nu"),
+    ({"fix": {"ns": -5.0}}, "fixed|ns"),
+    ({"model": "ggx", "robust": "huber:1"}, "robust"),
+    ({"model": "gltf", "loss": "log"}, "loss"),
 ])
 def test_bad_fit_options(options, message):
     with pytest.raises(ValueError, match=message):
