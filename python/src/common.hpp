@@ -112,7 +112,6 @@ struct Material {
   std::string source;
 };
 
-// gonio.FitResult: the fitter's result and its FIT.json document.
 // What gonio.FitResult shows of a fit by the Phong fitter or by the model family's fitter.
 struct FitOutcome {
   std::vector<std::string> parameter_names;
@@ -121,6 +120,7 @@ struct FitOutcome {
   FitInfo info;
   MaterialDoc doc;
   nlohmann::json json;  // to_json(doc)
+  BrdfPtr brdf;         // the model family's fitted model; null: core evaluates `doc`
 };
 
 // A Material from a Python argument: a Material, a FitResult or a path to a material file.

@@ -9,6 +9,7 @@
 #include <cmath>
 #include <filesystem>
 #include <limits>
+#include <type_traits>
 
 #include "common.hpp"
 #include "gonio/acquisition/planning.hpp"
@@ -120,7 +121,21 @@ std::shared_ptr<FitOutcome> make_outcome(const Result& result) {
   out->info = result.info;
   out->doc = to_material(result);
   out->json = to_json(out->doc);
+  if constexpr (std::is_same_v<Result, ModelFitResult>)
+    out->brdf = std::make_shared<ModelBrdf>(result.model, result.channels);
   return out;
+}
+
+std::shared_ptr<Material> material_of_doc(MaterialDoc doc, std::string source);
+
+// The fitted material: evaluated by the fit layer's model when the fit came from the family.
+std::shared_ptr<Material> material_of_outcome(const FitOutcome& f) {
+  if (!f.brdf) return material_of_doc(f.doc, "fit result");
+  auto m = std::make_shared<Material>();
+  m->doc = f.doc;
+  m->brdf = f.brdf;
+  m->source = "fit result";
+  return m;
 }
 
 // A params or stddev block of FIT.json as name -> float64 array (a scalar array for shared ns).
@@ -190,7 +205,7 @@ std::shared_ptr<const Material> material_argument(const py::handle& source, cons
   if (py::isinstance<Material>(source)) return source.cast<std::shared_ptr<Material>>();
   if (py::isinstance<FitOutcome>(source)) {
     const auto& f = source.cast<FitOutcome&>();
-    return material_of_doc(f.doc, "fit result");
+    return material_of_outcome(f);
   }
   if (is_path(source)) {
     const auto path = source.cast<fs::path>();
@@ -341,7 +356,7 @@ void bind_fit(py::module_& m) {
       },
       "Goodness of fit as in FIT.json ('channels' by name and 'overall').");
   cls.def_property_readonly(
-      "material", [](const FitOutcome& f) { return material_of_doc(f.doc, "fit result"); },
+      "material", [](const FitOutcome& f) { return material_of_outcome(f); },
       "The fitted material (a gonio.Material).");
   cls.def(
       "to_json", [](const FitOutcome& f) { return f.json.dump(2) + "\n"; },

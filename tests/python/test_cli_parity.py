@@ -75,6 +75,23 @@ def test_a_model_fit_is_the_clis_bit_for_bit(options, flags):
     assert json.loads(result.to_json())["params"] == doc["params"]
     k = len(result.parameter_names)
     assert result.covariance.shape == (k, k)
+    # The fitted material evaluates the fitted model: at the data's own directions it is close to
+    # the data in the fits' cube-root, cosine-weighted measure (unweighted here, so above the
+    # recorded E, which weights to uniform solid angle; zeros or another model give E near 1).
+    s = gonio.read(path)
+    wi = np.stack(spherical(s.theta_i_rad, s.phi_i_rad), axis=1)
+    wo = np.stack(spherical(s.theta_o_rad, s.phi_o_rad), axis=1)
+    f = result.material.eval(wi, wo)
+    assert f.shape == s.values.shape and (f >= 0).all()
+    used = (s.theta_i < 70) & (s.theta_o < 70)
+    cos_i = np.cos(s.theta_i_rad[used])[:, None]
+    model, data = np.cbrt(cos_i * f[used]), np.cbrt(cos_i * s.values[used])
+    e = np.sqrt(((model - data) ** 2).sum() / (data ** 2).sum())
+    assert e < 0.2, e
+
+
+def spherical(theta, phi):
+    return np.sin(theta) * np.cos(phi), np.sin(theta) * np.sin(phi), np.cos(theta)
 
 
 def test_fit_of_a_merl_file_is_the_clis(merl_file):
