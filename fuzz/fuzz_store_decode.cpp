@@ -15,13 +15,13 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   try {
     switch (data[0] % 3) {
       case 0:
-        (void)gonio::decode_isotropic_table(payload, "fuzz");
+        (void)gonio::store::decode_isotropic_table(payload, "fuzz");
         break;
       case 1:
-        (void)gonio::decode_anisotropic_table(payload, "fuzz");
+        (void)gonio::store::decode_anisotropic_table(payload, "fuzz");
         break;
       default:
-        (void)gonio::decode_samples(payload, "fuzz");
+        (void)gonio::store::decode_samples(payload, "fuzz");
         break;
     }
   } catch (const gonio::Error&) {

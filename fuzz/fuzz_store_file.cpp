@@ -11,7 +11,7 @@ using namespace gonio::store;
 
 extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   try {
-    (void)gonio::parse_store(std::span<const uint8_t>(data, size), "fuzz");
+    (void)gonio::store::parse_store(std::span<const uint8_t>(data, size), "fuzz");
   } catch (const gonio::Error&) {
   }
   return 0;

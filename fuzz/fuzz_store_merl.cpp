@@ -10,7 +10,7 @@ using namespace gonio::store;
 
 extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   try {
-    (void)gonio::parse_merl(std::span<const uint8_t>(data, size), "fuzz");
+    (void)gonio::store::parse_merl(std::span<const uint8_t>(data, size), "fuzz");
   } catch (const gonio::Error&) {
   }
   return 0;

@@ -27,15 +27,15 @@ namespace {
 using Bytes = std::vector<std::uint8_t>;
 
 // Replays fuzzer-chosen bulk IN chunks; anything written is dropped.
-class FuzzTransport final : public gonio::UsbTransport {
+class FuzzTransport final : public gonio::drivers::UsbTransport {
  public:
   explicit FuzzTransport(std::deque<Bytes> chunks) : chunks_(std::move(chunks)) {
     id_.vid = 0x1313;
     id_.pid = 0x8072;
     id_.serial = "FUZZ";
   }
-  const gonio::UsbIdentity& identity() const override { return id_; }
-  gonio::UsbEndpoints endpoints() const override { return {0x02, 0x81, 0, 64}; }
+  const gonio::drivers::UsbIdentity& identity() const override { return id_; }
+  gonio::drivers::UsbEndpoints endpoints() const override { return {0x02, 0x81, 0, 64}; }
   std::size_t control(std::uint8_t, std::uint8_t, std::uint16_t, std::uint16_t,
                       std::span<std::uint8_t> data, std::chrono::milliseconds) override {
     return next_into(data);
@@ -50,14 +50,15 @@ class FuzzTransport final : public gonio::UsbTransport {
 
  private:
   std::size_t next_into(std::span<std::uint8_t> buffer) {
-    if (chunks_.empty()) throw gonio::DeviceError(gonio::DeviceError::Kind::Timeout, "fuzz: empty");
+    if (chunks_.empty())
+      throw gonio::drivers::DeviceError(gonio::drivers::DeviceError::Kind::Timeout, "fuzz: empty");
     Bytes c = std::move(chunks_.front());
     chunks_.pop_front();
     const std::size_t n = std::min(c.size(), buffer.size());
     std::copy(c.begin(), c.begin() + static_cast<std::ptrdiff_t>(n), buffer.begin());
     return n;
   }
-  gonio::UsbIdentity id_;
+  gonio::drivers::UsbIdentity id_;
   std::deque<Bytes> chunks_;
 };
 
@@ -102,13 +103,13 @@ void fuzz_reply(const std::uint8_t* data, std::size_t size) {
 
 void fuzz_device_read(const std::uint8_t* data, std::size_t size) {
   if (size < 2) return;
-  gonio::UsbtmcOptions options;
+  gonio::drivers::UsbtmcOptions options;
   options.read_chunk = 1 + data[0] % 64;
   options.max_reply = 1 + data[1] * 4u;
   options.max_status_polls = 4;
   options.status_poll_interval = std::chrono::milliseconds(0);
-  gonio::UsbtmcDevice device(std::make_unique<FuzzTransport>(chunks_of(data + 2, size - 2)),
-                             options, "fuzz");
+  gonio::drivers::UsbtmcDevice device(
+      std::make_unique<FuzzTransport>(chunks_of(data + 2, size - 2)), options, "fuzz");
   const auto message = device.read();
   if (message.size() > options.max_reply) __builtin_trap();
 }
