@@ -26,29 +26,11 @@ fs::path temp_dir() {
 }
 using test::slurp;
 
-struct CmdResult {
-  int status = -1;
-  std::string out, err;
-};
+using test::CmdResult;
+using test::q;
 
 CmdResult run_gonio(const std::string& args) {
-  const fs::path dir = temp_dir();
-  const fs::path out = dir / "stdout.txt", err = dir / "stderr.txt";
-  const std::string cmd = std::string("'") + GONIO_EXE + "' " + args + " > '" + out.string() +
-                          "' 2> '" + err.string() + "'";
-  const int rc = std::system(cmd.c_str());
-  CmdResult r;
-  r.status = WIFEXITED(rc) ? WEXITSTATUS(rc) : 128 + (WIFSIGNALED(rc) ? WTERMSIG(rc) : 0);
-  r.out = slurp(out);
-  r.err = slurp(err);
-  return r;
-}
-
-std::string q(const fs::path& p) {
-  std::string s(1, '\'');
-  s += p.string();
-  s += '\'';
-  return s;
+  return test::run_gonio_in(temp_dir(), args);
 }
 
 // A coloured material with a rise towards grazing angles (which a constant ka mimics), sampled
