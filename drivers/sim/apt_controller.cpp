@@ -5,6 +5,7 @@
 #include <cmath>
 #include <limits>
 
+#include "gonio/core/motion_profile.hpp"
 #include "gonio/drivers/ftdi.hpp"
 #include "gonio/sim/apt_controller.hpp"
 
@@ -257,36 +258,19 @@ void SimAptController::release_delayed(drivers::Clock::Duration now) {
 
 double SimAptController::move_duration() const {
   if (motion_ == Motion::Stopping) return move_v_ / move_a_;
-  const double distance = std::abs(move_to_ - move_from_);
-  const double v = move_v_, a = move_a_;
-  const double d_acc = v * v / (2 * a);
-  if (2 * d_acc >= distance) return 2 * std::sqrt(distance / a);
-  return 2 * (v / a) + (distance - 2 * d_acc) / v;
+  return profile_duration(std::abs(move_to_ - move_from_), move_v_, move_a_);
 }
 
 double SimAptController::profile_position(double t) const {
   const double distance = std::abs(move_to_ - move_from_);
   const double sign = move_to_ >= move_from_ ? 1.0 : -1.0;
-  const double v = move_v_, a = move_a_;
-  const double total = move_duration();
   double s;
   if (motion_ == Motion::Stopping) {
     // Decelerating from move_v_ to rest: the distance left is v^2 / 2a.
-    const double tc = std::clamp(t, 0.0, total);
-    s = std::min(distance, v * tc - 0.5 * a * tc * tc);
-  } else if (t <= 0) {
-    s = 0;
-  } else if (t >= total) {
-    s = distance;
+    const double tc = std::clamp(t, 0.0, move_duration());
+    s = std::min(distance, move_v_ * tc - 0.5 * move_a_ * tc * tc);
   } else {
-    const double d_acc = v * v / (2 * a);
-    const double t_acc = 2 * d_acc >= distance ? total / 2 : v / a;
-    if (t < t_acc)
-      s = 0.5 * a * t * t;
-    else if (t <= total - t_acc)
-      s = 0.5 * a * t_acc * t_acc + a * t_acc * (t - t_acc);
-    else
-      s = distance - 0.5 * a * (total - t) * (total - t);
+    s = profile_distance(distance, move_v_, move_a_, t);
   }
   return move_from_ + sign * s;
 }

@@ -9,6 +9,7 @@
 
 #include "gonio/acquisition/adaptive.hpp"
 #include "gonio/core/error.hpp"
+#include "gonio/core/motion_profile.hpp"
 
 namespace gonio::acquisition {
 
@@ -83,22 +84,10 @@ std::optional<std::pair<double, double>> ray_interval(const Ray& ray, double max
 
 double profile_position(double from, double to, double velocity, double acceleration, double t) {
   const double distance = std::abs(to - from);
-  const double sign = to >= from ? 1.0 : -1.0;
   if (distance == 0 || t <= 0) return from;
-  const double v = velocity, a = acceleration;
-  const double d_acc = v * v / (2 * a);
-  const bool triangle = 2 * d_acc >= distance;
-  const double total = triangle ? 2 * std::sqrt(distance / a) : distance / v + v / a;
-  if (t >= total) return to;
-  const double t_acc = triangle ? total / 2 : v / a;
-  double s;
-  if (t < t_acc)
-    s = 0.5 * a * t * t;
-  else if (t <= total - t_acc)
-    s = 0.5 * a * t_acc * t_acc + a * t_acc * (t - t_acc);
-  else
-    s = distance - 0.5 * a * (total - t) * (total - t);
-  return from + sign * s;
+  if (t >= profile_duration(distance, velocity, acceleration)) return to;
+  const double sign = to >= from ? 1.0 : -1.0;
+  return from + sign * profile_distance(distance, velocity, acceleration, t);
 }
 
 std::optional<std::size_t> Sweep::point_of(std::size_t k) const {
