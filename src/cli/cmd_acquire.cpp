@@ -149,9 +149,12 @@ void run_acquire(const AcquireArgs& a) {
     opts.sync.every_records = 200;
     opts.sync.interval = std::chrono::milliseconds(500);
   }
+  // Installed once and held until the process exits: a second signal that arrives after the
+  // session has stopped then counts as a request instead of killing the process before it has
+  // said how to continue.
+  static StopSignals signals;
   SessionResult result;
   try {
-    StopSignals signals;
     result = run_session(plan, rig, devices, opts);
   } catch (const SessionExists& e) {
     throw UsageError(std::string(e.what()) + "; continue it with --resume or pick a new folder");

@@ -232,9 +232,9 @@ TEST_F(CliAcquire, SigintDuringCalibrationStopsItAndExitsAsInterrupted) {
 
 TEST_F(CliAcquire, SecondSigintDuringCalibrationAlsoEndsItAsInterrupted) {
   const Interrupted r = interrupt_calibration(dir_, 2);
-  // The first signal may already have ended the run, and the handlers with it, when the second
-  // arrives: that one then ends the process (130) on its way out, after the same message.
-  EXPECT_TRUE(r.status == 1 || r.status == 128 + SIGINT) << r.status << ": " << r.err;
+  // The second signal may arrive after the first has ended the run: it must not kill the process
+  // before the message saying how to continue.
+  EXPECT_EQ(r.status, 1) << r.err;
   EXPECT_TRUE(contains(r.err, "interrupted during calibration")) << r.err;
   EXPECT_FALSE(fs::exists(path("session/calibration.json")));
   EXPECT_LT(r.seconds_to_exit, 10.0);
