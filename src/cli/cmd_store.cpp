@@ -12,6 +12,7 @@
 
 #include "commands.hpp"
 #include "gonio/core/error.hpp"
+#include "gonio/core/json_file.hpp"
 #include "gonio/store/io.hpp"
 #include "gonio/store/store.hpp"
 
@@ -20,16 +21,6 @@ using namespace gonio::store;
 namespace gonio::cli {
 
 namespace {
-
-nlohmann::json channel_list(const std::vector<Channel>& ch) {
-  nlohmann::json a = nlohmann::json::array();
-  for (const auto& c : ch) {
-    nlohmann::json j{{"name", c.name}};
-    if (c.wavelength_nm) j["wavelength_nm"] = *c.wavelength_nm;
-    a.push_back(j);
-  }
-  return a;
-}
 
 nlohmann::json range_of(std::span<const double> v, bool valid_only) {
   double lo = std::numeric_limits<double>::infinity(), hi = -lo;
@@ -74,7 +65,7 @@ nlohmann::json describe(const std::filesystem::path& path) {
   if (!d.metadata.empty() && !j.contains("metadata")) j["metadata"] = d.metadata;
   auto table_info = [&](const char* kind, const std::vector<Channel>& ch,
                         const std::vector<std::vector<double>>& values, nlohmann::json dims) {
-    nlohmann::json t{{"kind", kind}, {"dims", dims}, {"channels", channel_list(ch)}};
+    nlohmann::json t{{"kind", kind}, {"dims", dims}, {"channels", channels_json(ch)}};
     // Cells valid in every channel.
     std::size_t valid = 0;
     if (!values.empty())
@@ -102,7 +93,7 @@ nlohmann::json describe(const std::filesystem::path& path) {
   if (!tables.empty()) j["tables"] = tables;
 
   const SampleSet s = d.to_samples();
-  j["channels"] = channel_list(s.channels());
+  j["channels"] = channels_json(s.channels());
   j["samples"] = s.size();
   j["samples_from"] = d.samples ? "scattered samples" : "valid table cells (cell centres)";
   j["has_sigma"] = s.has_sigma();

@@ -21,4 +21,14 @@ nlohmann::json read_json_file(const std::filesystem::path& path, std::string_vie
   }
 }
 
+nlohmann::json channels_json(std::span<const Channel> channels) {
+  nlohmann::json a = nlohmann::json::array();
+  for (const Channel& c : channels) {
+    nlohmann::json j{{"name", c.name}};
+    if (c.wavelength_nm) j["wavelength_nm"] = *c.wavelength_nm;
+    a.push_back(std::move(j));
+  }
+  return a;
+}
+
 }  // namespace gonio

@@ -24,6 +24,7 @@
 #include <utility>
 
 #include "gonio/core/error.hpp"
+#include "gonio/core/json_file.hpp"
 #include "gonio/core/output_file.hpp"
 
 namespace gonio::store {
@@ -53,16 +54,6 @@ std::vector<uint32_t> to_words(const std::vector<uint8_t>& b) {
   for (std::size_t i = 0; i < b.size(); ++i)
     w[i / 4] |= static_cast<uint32_t>(b[i]) << (8 * (i % 4));
   return w;
-}
-
-nlohmann::json channels_json(const std::vector<Channel>& ch) {
-  nlohmann::json a = nlohmann::json::array();
-  for (const auto& c : ch) {
-    nlohmann::json j{{"name", c.name}};
-    if (c.wavelength_nm) j["wavelength_nm"] = *c.wavelength_nm;
-    a.push_back(j);
-  }
-  return a;
 }
 
 struct Payload {
