@@ -124,11 +124,10 @@ void SweepOptions::validate() const {
   if (!(std::isfinite(max_theta_deg) && max_theta_deg > 0 && max_theta_deg <= 90))
     throw InvalidOption("max_theta_deg",
                         "must be in (0, 90] degrees, got " + std::to_string(max_theta_deg));
-  if (axis && *axis != Axis::Delta)
+  if (axis && *axis == Axis::Phi)
     throw InvalidOption("axis",
-                        "must be delta (the detector arm: the only axis that sweeps with "
-                        "the light direction held), got " +
-                            to_string(*axis));
+                        "must be omega, tau or delta (phi spins the sample about its normal, "
+                        "which an isotropic material does not see), got phi");
 }
 
 SweepOptions parse_sweep_spec(std::string_view spec) {
@@ -157,10 +156,11 @@ SweepOptions parse_sweep_spec(std::string_view spec) {
         } catch (const Error&) {
           bad_spec(spec, ": axis must be one of omega, tau, phi, delta, got '" + value + "'");
         }
-        if (*o.axis != Axis::Delta)
-          bad_spec(spec, ": axis=" + value +
-                             " cannot sweep an isogrid (only delta, the detector arm, sweeps "
-                             "with the light direction held)");
+        if (*o.axis == Axis::Phi)
+          bad_spec(spec,
+                   ": axis=phi cannot sweep an isogrid (it spins the sample about its "
+                   "normal, which an isotropic material does not see; use omega, tau or "
+                   "delta)");
       } else if (key == "adaptive") {
         std::size_t n = 0;
         const auto r = std::from_chars(value.data(), value.data() + value.size(), n);
@@ -182,57 +182,53 @@ SweepOptions parse_sweep_spec(std::string_view spec) {
   return o;
 }
 
-SweepPlan make_sweep_plan(const SweepOptions& options, const Rig& rig_in) {
-  options.validate();
-  Rig rig = rig_in;
-  rig.isotropic_only = true;  // phi held at 0: rotations about the normal are equivalent
-  const AxisConfig& arm = rig.axis(Axis::Delta);
-  const double reading = reading_time(rig);
-  // Readings every STEP degrees or finer, as fast as the arm goes.
-  const double velocity = std::min(arm.max_velocity_deg_s, options.step_deg / reading);
-  const double acceleration = arm.acceleration_deg_s2;
-  const double separation = rig.source.min_detector_separation_deg;
-  const std::vector<double> thetas = grid_thetas(options.step_deg, options.max_theta_deg);
-  const double max_theta_o = thetas.empty() ? 0.0 : thetas.back();
-  // Rays at most sqrt(2) STEP apart: then no geometry is farther from a reading than from the
-  // nearest point of isogrid:STEP at worst (half the diagonal of a STEP x STEP cell).
-  const double spacing = std::sqrt(2.0) * options.step_deg;
+namespace {
 
-  SweepPlan out;
-  AxisAngles at = home_position();
-  std::size_t requested = 0;
-  // A sweep of the arm from lo to hi (degrees, either way round) with the other axes at `held`,
-  // started from the end nearer the arm, and its readings' points.
-  auto make_sweep = [&](const AxisAngles& held, double lo, double hi) {
+// Builds a sweep plan sweep by sweep: each sweep starts from the end of its range nearer the
+// moving axis's position, its readings' nominal geometries become the plan's points.
+class SweepBuilder {
+ public:
+  SweepBuilder(const Rig& rig, double step_deg)
+      : rig_(rig),
+        step_deg_(step_deg),
+        reading_(reading_time(rig)),
+        separation_(rig.source.min_detector_separation_deg) {}
+
+  // A sweep of `axis` from lo to hi (degrees, either way round) with the other axes at `held`.
+  Sweep make(Axis axis, const AxisAngles& held, double lo, double hi) const {
+    const AxisConfig& cfg = rig_.axis(axis);
     Sweep s;
-    s.axis = Axis::Delta;
-    s.velocity_deg_s = velocity;
-    s.acceleration_deg_s2 = acceleration;
-    s.reading_s = reading;
+    s.axis = axis;
+    // Readings every STEP degrees or finer, as fast as the axis goes.
+    s.velocity_deg_s = std::min(cfg.max_velocity_deg_s, step_deg_ / reading_);
+    s.acceleration_deg_s2 = cfg.acceleration_deg_s2;
+    s.reading_s = reading_;
     s.held = held;
-    if (std::abs(at.delta - lo) <= std::abs(at.delta - hi)) {
+    if (std::abs(at_[axis] - lo) <= std::abs(at_[axis] - hi)) {
       s.from_deg = lo;
       s.to_deg = hi;
     } else {
       s.from_deg = hi;
       s.to_deg = lo;
     }
-    s.held.delta = s.from_deg;
+    s.held[axis] = s.from_deg;
     // Back-to-back readings until shortly before the move ends: the host's exchanges between
     // readings (the status it follows) take some of the time.
     const double read_for = s.duration_s() * (1 - kSweepSlack) - kSweepSlackS;
-    s.readings = read_for > 0 ? static_cast<std::size_t>(std::floor(read_for / reading + 1e-9)) : 0;
+    s.readings =
+        read_for > 0 ? static_cast<std::size_t>(std::floor(read_for / reading_ + 1e-9)) : 0;
     return s;
-  };
-  auto add_sweep = [&](const AxisAngles& held, double lo, double hi) {
-    Sweep s = make_sweep(held, lo, hi);
+  }
+
+  void add(Axis axis, const AxisAngles& held, double lo, double hi) {
+    Sweep s = make(axis, held, lo, hi);
     if (s.readings == 0) return;
     s.first = out.plan.points.size();
     // Readings while the arm passes the source measure nothing: taken, not recorded.
     s.blind_from = s.blind_to = s.readings;
     for (std::size_t r = 0; r < s.readings; ++r) {
-      const AxisAngles p = s.angles_at((static_cast<double>(r) + 0.5) * reading);
-      if (std::abs(p.delta) < separation - kReachTolerance) {
+      const AxisAngles p = s.angles_at((static_cast<double>(r) + 0.5) * reading_);
+      if (std::abs(p.delta) < separation_ - kReachTolerance) {
         if (s.blind_from == s.readings) s.blind_from = r;
         s.blind_to = r + 1;
         continue;
@@ -241,59 +237,92 @@ SweepPlan make_sweep_plan(const SweepOptions& options, const Rig& rig_in) {
       out.plan.points.push_back(forward_kinematics(p));
     }
     if (s.blind_from == s.readings) s.blind_from = s.blind_to = 0;
-    at = s.angles_at(s.duration_s());
+    at_ = s.angles_at(s.duration_s());
     out.sweeps.push_back(s);
+  }
+
+  const AxisAngles& at() const { return at_; }
+
+  SweepPlan out;
+  std::size_t requested = 0;  // sweeps asked for (some may be unreachable or empty)
+
+ private:
+  const Rig& rig_;
+  double step_deg_, reading_, separation_;
+  AxisAngles at_ = home_position();
+};
+
+// What every family needs to know: the rig (phi held), the options, the isogrid's polar angles.
+struct FamilyContext {
+  const Rig& rig;
+  const SweepOptions& options;
+  std::vector<double> thetas;  // isogrid:STEP's polar angles
+  double cap = 0;              // the largest of them: the domain both directions stay within
+  // How far beyond `cap` the sweeps of omega and tau go (0.2 STEP, within max_theta and below
+  // the horizon): readings just outside the domain cover its edge where the sweeps end.
+  double reach = 0;
+  double separation = 0;
+};
+
+// Whether axis angles are reachable with both directions at most `cap` from the normal.
+bool within(const Rig& rig, const AxisAngles& a, double cap) {
+  if (!check_reachable(rig, a).reachable) return false;
+  const DirectionPair d = forward_kinematics(a);
+  return rad_to_deg(d.theta_i) <= cap + 1e-9 && rad_to_deg(d.theta_o) <= cap + 1e-9;
+}
+
+// The longest interval of `axis` positions in [from, to] (from < to) where the angles `held`
+// with that axis moved are `within` the cap: found on a half-degree grid, its ends refined by
+// bisection. With `from_start`, only the interval that begins at `from` (none when `from` is
+// not within). Nullopt when it is shorter than a tenth of a degree.
+std::optional<std::pair<double, double>> valid_interval(const Rig& rig, AxisAngles held, Axis axis,
+                                                        double from, double to, double cap,
+                                                        bool from_start) {
+  auto ok = [&](double x) {
+    held[axis] = x;
+    return within(rig, held, cap);
   };
-  // adaptive=N: a short sweep (the arm +/- 2 STEP) through each geometry of adaptive:N, where a
-  // Phong fit is least certain (mostly the specular lobe), nearest first.
-  auto add_adaptive_sweeps = [&] {
-    AdaptiveOptions ao;
-    ao.budget = options.adaptive;
-    ao.max_theta_deg = std::min(80.0, options.max_theta_deg);
-    const Plan targets = make_adaptive_plan(ao, rig);
-    out.plan.extra["adaptive"] = targets.extra.value("adaptive", json::object());
-    out.plan.extra["adaptive"]["sweeps"] = "a short arm sweep through each of its geometries";
-    struct Candidate {
-      AxisAngles held;
-      double lo, hi;
-    };
-    std::vector<Candidate> todo;
-    const double half = 2 * options.step_deg;
-    for (const DirectionPair& d : targets.points) {
-      const Solution sol = solve(rig, d);
-      if (!sol.angles) continue;
-      const AxisAngles a = *sol.angles;
-      const double sign = a.delta > 0 ? 1.0 : -1.0;
-      const double limit = sign > 0 ? arm.max_deg : -arm.min_deg;
-      double lo = std::max(separation, std::abs(a.delta) - half);
-      double hi = std::min(limit, std::abs(a.delta) + half);
-      auto fits = [&](double r) {
-        AxisAngles t = a;
-        t.delta = sign * r;
-        return check_reachable(rig, t).reachable &&
-               rad_to_deg(forward_kinematics(t).theta_o) <= options.max_theta_deg + 1e-9;
-      };
-      // Trim the ends (horizon, max_theta) in tenths of a degree; the target itself fits.
-      while (hi - lo > 0.1 && !fits(lo)) lo = std::min(lo + 0.1, std::abs(a.delta));
-      while (hi - lo > 0.1 && !fits(hi)) hi = std::max(hi - 0.1, std::abs(a.delta));
-      if (!(hi - lo > 0.1)) continue;
-      todo.push_back({a, sign * lo, sign * hi});
+  // Between a valid and an invalid position: the boundary, to well below an encoder count.
+  auto boundary = [&](double good, double bad) {
+    for (int k = 0; k < 40; ++k) {
+      const double mid = 0.5 * (good + bad);
+      (ok(mid) ? good : bad) = mid;
     }
-    while (!todo.empty()) {
-      std::size_t best = 0;
-      double best_t = 0;
-      for (std::size_t k = 0; k < todo.size(); ++k) {
-        const double t =
-            move_time(rig, at, make_sweep(todo[k].held, todo[k].lo, todo[k].hi).start()).total();
-        if (k == 0 || t < best_t) {
-          best = k;
-          best_t = t;
-        }
-      }
-      add_sweep(todo[best].held, todo[best].lo, todo[best].hi);
-      todo.erase(todo.begin() + static_cast<std::ptrdiff_t>(best));
-    }
+    return good;
   };
+  constexpr double kGrid = 0.5;
+  const auto n = static_cast<long>(std::floor((to - from) / kGrid + 1e-9));
+  auto grid = [&](long k) { return k == n + 1 ? to : from + static_cast<double>(k) * kGrid; };
+  std::optional<std::pair<double, double>> best;
+  long run_start = -1;  // the first grid point of the current run of valid ones, or -1
+  for (long k = 0; k <= n + 1; ++k) {
+    const bool good = ok(grid(k));
+    if (good && run_start < 0) run_start = k;
+    if (run_start >= 0 && (!good || k == n + 1)) {
+      const long last = good ? k : k - 1;
+      const double lo = run_start == 0 ? from : boundary(grid(run_start), grid(run_start - 1));
+      const double hi = good ? grid(last) : boundary(grid(last), grid(k));
+      if (!best || hi - lo > best->second - best->first) best = std::make_pair(lo, hi);
+      run_start = -1;
+      if (from_start) break;
+    }
+    if (from_start && k == 0 && !good) break;
+  }
+  if (!best || !(best->second - best->first > 0.1)) return std::nullopt;
+  if (from_start && best->first != from) return std::nullopt;
+  return best;
+}
+
+// Sweeps of the detector arm: great circles of detector directions through the light direction.
+void arm_sweeps(SweepBuilder& b, const FamilyContext& c) {
+  const Rig& rig = c.rig;
+  const AxisConfig& arm = rig.axis(Axis::Delta);
+  const double separation = c.separation;
+  const std::vector<double>& thetas = c.thetas;
+  const double max_theta_o = c.cap;
+  // Rays at most sqrt(2) STEP apart: then no geometry is farther from a reading than from the
+  // nearest point of isogrid:STEP at worst (half the diagonal of a STEP x STEP cell).
+  const double spacing = std::sqrt(2.0) * c.options.step_deg;
   for (std::size_t ti = 0; ti < thetas.size(); ++ti) {
     // Great circles through the light direction, turned by psi about it: the arm on its + side
     // sweeps the ray psi, on its - side the ray psi + 180, the mirror image of the ray 180 - psi;
@@ -318,7 +347,7 @@ SweepPlan make_sweep_plan(const SweepOptions& options, const Rig& rig_in) {
     if (ti % 2 == 1) std::reverse(circles.begin(), circles.end());  // serpentine through psi
     for (long k : circles) {
       const double psi = static_cast<double>(k) * dpsi;
-      requested += (pole || 2 * k == n) ? 1 : 2;
+      b.requested += (pole || 2 * k == n) ? 1 : 2;
       const Ray plus = make_ray(thetas[ti], psi);
       const Ray minus = make_ray(thetas[ti], psi + 180.0);
       // The arm's range on each side (empty when the ray starts below max_theta_o: rays
@@ -351,10 +380,205 @@ SweepPlan make_sweep_plan(const SweepOptions& options, const Rig& rig_in) {
         }
       }
       if (!held) continue;
-      add_sweep(*held, lo, hi);
+      b.add(Axis::Delta, *held, lo, hi);
     }
   }
-  if (options.adaptive > 0) add_adaptive_sweeps();
+}
+
+// Sweeps of the tilt: the sample turns about a horizontal axis perpendicular to its normal, so
+// light and detector move together at a fixed separation delta, from the plane of incidence
+// (tau = 0) up to where one of them leaves the domain. The sweeps start on a hexagonal lattice in
+// (omega, omega - delta), the polar angles of light and detector in the plane of incidence at
+// tau = 0 (signed), with neighbours 1.2 STEP apart; lattice points less than half a spacing
+// inside the source's separation are moved onto it. The sweeps converge as the normal rises, so
+// the odd rows of the lattice end at tau = 60 degrees and every fourth row at 75.
+void tau_sweeps(SweepBuilder& b, const FamilyContext& c) {
+  const Rig& rig = c.rig;
+  const AxisConfig& tau = rig.axis(Axis::Tau);
+  const AxisConfig& arm = rig.axis(Axis::Delta);
+  const double h = 1.2 * c.options.step_deg;
+  const double top = std::min(tau.max_deg, 90.0);
+  // Lattice positions from -cap in steps of h up to cap, and cap itself when the last one falls
+  // short of it by more than 0.4 h (the edge of the domain would be left uncovered).
+  auto positions = [&](double first) {
+    std::vector<double> out;
+    for (long k = 0;; ++k) {
+      const double x = first + static_cast<double>(k) * h;
+      if (x > c.cap + 1e-9) break;
+      out.push_back(x);
+    }
+    if (out.empty() || c.cap - out.back() > 0.4 * h) out.push_back(c.cap);
+    return out;
+  };
+  std::vector<std::vector<std::pair<AxisAngles, std::pair<double, double>>>> rows;
+  const std::vector<double> as = positions(-c.cap);
+  for (std::size_t i = 0; i < as.size(); ++i) {
+    const double a = as[i];
+    rows.emplace_back();
+    for (double bo : positions(-c.cap + (i % 2 == 1 ? 0.5 * h : 0.0))) {
+      double delta = a - bo;
+      if (delta < c.separation && delta > c.separation - 0.5 * h) delta = c.separation;
+      if (delta < c.separation - 1e-9 || delta > arm.max_deg + 1e-9) continue;
+      ++b.requested;
+      const AxisAngles held{a, 0, 0, delta};
+      auto range = valid_interval(rig, held, Axis::Tau, 0.0, top, c.reach, true);
+      if (!range) continue;
+      if (i % 2 == 1) range->second = std::min(range->second, 60.0);
+      if (i % 4 == 2) range->second = std::min(range->second, 75.0);
+      if (!(range->second - range->first > 0.1)) continue;
+      rows.back().push_back({held, *range});
+    }
+  }
+  // Row by row, serpentine along each.
+  for (std::size_t r = 0; r < rows.size(); ++r) {
+    auto& row = rows[r];
+    if (r % 2 == 1) std::reverse(row.begin(), row.end());
+    for (const auto& [held, range] : row) b.add(Axis::Tau, held, range.first, range.second);
+  }
+}
+
+// Sweeps of the stage's turn about the vertical: light and detector move together at a fixed
+// separation delta about the vertical seen from the sample, at a tilt tau. The sweeps lie on a
+// lattice of (tau, delta): tau every STEP from 0, delta every 1.2 STEP from the source's
+// separation, shifted by half of that on every other row of tau.
+void omega_sweeps(SweepBuilder& b, const FamilyContext& c) {
+  const Rig& rig = c.rig;
+  const AxisConfig& omega = rig.axis(Axis::Omega);
+  const AxisConfig& tau = rig.axis(Axis::Tau);
+  const AxisConfig& arm = rig.axis(Axis::Delta);
+  const double ht = c.options.step_deg, hd = 1.2 * c.options.step_deg;
+  for (long i = 0;; ++i) {
+    const double t = static_cast<double>(i) * ht;
+    if (t > std::min(tau.max_deg, 90.0) + 1e-9) break;
+    const double offset = i % 2 == 1 ? 0.5 * hd : 0.0;
+    std::vector<std::pair<AxisAngles, std::pair<double, double>>> row;
+    for (long j = 0;; ++j) {
+      const double delta = c.separation + offset + static_cast<double>(j) * hd;
+      if (delta > arm.max_deg + 1e-9) break;
+      ++b.requested;
+      const AxisAngles held{0, t, 0, delta};
+      const auto range =
+          valid_interval(rig, held, Axis::Omega, omega.min_deg, omega.max_deg, c.reach, false);
+      if (range) row.push_back({held, *range});
+    }
+    if (i % 2 == 1) std::reverse(row.begin(), row.end());
+    for (const auto& [held, range] : row) b.add(Axis::Omega, held, range.first, range.second);
+  }
+}
+
+// adaptive=N: a short sweep (the arm +/- 2 STEP) through each geometry of adaptive:N, where a
+// Phong fit is least certain (mostly the specular lobe), nearest first.
+void add_adaptive_sweeps(SweepBuilder& b, const FamilyContext& c) {
+  const Rig& rig = c.rig;
+  const SweepOptions& options = c.options;
+  const AxisConfig& arm = rig.axis(Axis::Delta);
+  const double separation = c.separation;
+  AdaptiveOptions ao;
+  ao.budget = options.adaptive;
+  ao.max_theta_deg = std::min(80.0, options.max_theta_deg);
+  const Plan targets = make_adaptive_plan(ao, rig);
+  b.out.plan.extra["adaptive"] = targets.extra.value("adaptive", json::object());
+  b.out.plan.extra["adaptive"]["sweeps"] = "a short arm sweep through each of its geometries";
+  struct Candidate {
+    AxisAngles held;
+    double lo, hi;
+  };
+  std::vector<Candidate> todo;
+  const double half = 2 * options.step_deg;
+  for (const DirectionPair& d : targets.points) {
+    const Solution sol = solve(rig, d);
+    if (!sol.angles) continue;
+    const AxisAngles a = *sol.angles;
+    const double sign = a.delta > 0 ? 1.0 : -1.0;
+    const double limit = sign > 0 ? arm.max_deg : -arm.min_deg;
+    double lo = std::max(separation, std::abs(a.delta) - half);
+    double hi = std::min(limit, std::abs(a.delta) + half);
+    auto fits = [&](double r) {
+      AxisAngles t = a;
+      t.delta = sign * r;
+      return check_reachable(rig, t).reachable &&
+             rad_to_deg(forward_kinematics(t).theta_o) <= options.max_theta_deg + 1e-9;
+    };
+    // Trim the ends (horizon, max_theta) in tenths of a degree; the target itself fits.
+    while (hi - lo > 0.1 && !fits(lo)) lo = std::min(lo + 0.1, std::abs(a.delta));
+    while (hi - lo > 0.1 && !fits(hi)) hi = std::max(hi - 0.1, std::abs(a.delta));
+    if (!(hi - lo > 0.1)) continue;
+    todo.push_back({a, sign * lo, sign * hi});
+  }
+  while (!todo.empty()) {
+    std::size_t best = 0;
+    double best_t = 0;
+    for (std::size_t k = 0; k < todo.size(); ++k) {
+      const double t =
+          move_time(rig, b.at(), b.make(Axis::Delta, todo[k].held, todo[k].lo, todo[k].hi).start())
+              .total();
+      if (k == 0 || t < best_t) {
+        best = k;
+        best_t = t;
+      }
+    }
+    b.add(Axis::Delta, todo[best].held, todo[best].lo, todo[best].hi);
+    todo.erase(todo.begin() + static_cast<std::ptrdiff_t>(best));
+  }
+}
+
+const char* family_order(Axis axis) {
+  switch (axis) {
+    case Axis::Delta:
+      return "sweeps of the detector arm, theta_i ascending, serpentine in the sweep's turn about "
+             "the light direction, each from its end nearer the arm";
+    case Axis::Tau:
+      return "sweeps of tau from the plane of incidence, row by row of omega, serpentine in "
+             "omega - delta, each from its end nearer the stage";
+    case Axis::Omega:
+      return "sweeps of omega, row by row of tau, serpentine in delta, each from its end nearer "
+             "the stage";
+    case Axis::Phi:
+      break;
+  }
+  return "";
+}
+
+// The sweeps of one family, without the adaptive ones.
+SweepBuilder family_sweeps(Axis axis, const FamilyContext& c) {
+  SweepBuilder b(c.rig, c.options.step_deg);
+  if (axis == Axis::Delta) arm_sweeps(b, c);
+  if (axis == Axis::Tau) tau_sweeps(b, c);
+  if (axis == Axis::Omega) omega_sweeps(b, c);
+  return b;
+}
+
+}  // namespace
+
+SweepPlan make_sweep_plan(const SweepOptions& options, const Rig& rig_in) {
+  options.validate();
+  Rig rig = rig_in;
+  rig.isotropic_only = true;  // phi held at 0: rotations about the normal are equivalent
+  FamilyContext c{rig, options, grid_thetas(options.step_deg, options.max_theta_deg)};
+  c.cap = c.thetas.empty() ? 0.0 : c.thetas.back();
+  c.reach = std::min({c.cap + 0.2 * options.step_deg, options.max_theta_deg, 89.5});
+  c.separation = rig.source.min_detector_separation_deg;
+
+  // The family asked for, or the fastest of the three.
+  json candidates = json::object();
+  std::optional<SweepBuilder> best;
+  Axis axis = Axis::Delta;
+  for (Axis a : {Axis::Delta, Axis::Tau, Axis::Omega}) {
+    if (options.axis && *options.axis != a) continue;
+    SweepBuilder b = family_sweeps(a, c);
+    const double total = estimate_sweeps(rig, b.out.sweeps).total_s();
+    candidates[to_string(a)] = total;
+    if (!b.out.sweeps.empty() &&
+        (!best || total < estimate_sweeps(rig, best->out.sweeps).total_s())) {
+      best.emplace(std::move(b));
+      axis = a;
+    }
+  }
+  if (!best) best.emplace(family_sweeps(axis, c));
+  SweepBuilder& b = *best;
+  if (options.adaptive > 0) add_adaptive_sweeps(b, c);
+  SweepPlan out = std::move(b.out);
+  const std::size_t requested = b.requested;
   out.estimate = estimate_sweeps(rig, out.sweeps);
 
   char spec[96];
@@ -378,9 +602,9 @@ SweepPlan make_sweep_plan(const SweepOptions& options, const Rig& rig_in) {
   out.plan.extra["rig"] = rig.name;
   out.plan.extra["requested"] = requested;
   out.plan.extra["unreachable"] = json::array();
-  out.plan.extra["order"] =
-      "sweeps of the detector arm, theta_i ascending, serpentine in the sweep's turn about the "
-      "light direction, each from its end nearer the arm";
+  out.plan.extra["sweep_axis"] = to_string(axis);
+  if (!options.axis) out.plan.extra["sweep_axis_estimates_s"] = std::move(candidates);
+  out.plan.extra["order"] = family_order(axis);
   if (options.adaptive > 0)
     out.plan.extra["order"] = out.plan.extra["order"].get<std::string>() +
                               "; then short sweeps through adaptive:N's geometries, nearest first";

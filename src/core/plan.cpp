@@ -331,10 +331,12 @@ Plan make_plan(std::string_view spec, std::uint64_t seed) {
 namespace {
 
 // How to add one: see plan_extra_keys() in gonio/core/plan.hpp.
-constexpr std::string_view kPlanExtraKeys[] = {"seed",       "max_theta", "skipped",  // plan kinds
-                                               "rig",        "requested", "unreachable", "order",
-                                               "isotropic",  "estimate",  // planning on a rig
-                                               "axes_order", "axes",      "adaptive",    "sweeps"};
+constexpr std::string_view kPlanExtraKeys[] = {
+    "seed",       "max_theta",  "skipped",  // plan kinds
+    "rig",        "requested",  "unreachable",
+    "order",      "isotropic",  "estimate",  // planning on a rig
+    "axes_order", "axes",       "adaptive",
+    "sweeps",     "sweep_axis", "sweep_axis_estimates_s"};
 constexpr std::string_view kPlanFileKeys[] = {"format", "version", "spec", "angles", "points"};
 
 bool listed(std::span<const std::string_view> keys, const std::string& key) {

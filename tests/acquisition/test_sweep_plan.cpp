@@ -1,12 +1,14 @@
-// Sweep plans: the SPEC's grammar, sweeps within the stages' limits with readings every STEP or
-// finer, every isogrid geometry within half a STEP of a sweep's reading, the time model and the
-// plan file's record of the sweeps.
+// Sweep plans: the SPEC's grammar, sweeps of each family within the stages' limits with readings
+// every STEP or finer, the arm's every isogrid geometry within half a STEP of a reading, the tilt
+// sweeps covering the domain as the isogrid does, the planner's choice of family, the time model
+// and the plan file's record of the sweeps.
 #include <gtest/gtest.h>
 
 #include <cmath>
 #include <optional>
 
 #include "gonio/acquisition/adaptive.hpp"
+#include "gonio/acquisition/coverage.hpp"
 #include "gonio/acquisition/planning.hpp"
 #include "gonio/acquisition/sweep.hpp"
 #include "gonio/core/error.hpp"
@@ -39,9 +41,12 @@ TEST(SweepPlan, SpecGrammar) {
   EXPECT_DOUBLE_EQ(o.step_deg, 2.5);
   EXPECT_EQ(o.axis, Axis::Delta);
   EXPECT_DOUBLE_EQ(o.max_theta_deg, 60);
-  for (const char* bad : {"sweep:", "sweep:0", "sweep:-1", "sweep:5,axis=foo", "sweep:5,axis=omega",
-                          "sweep:5,speed=3", "sweep:5,6", "sweep:5,max_theta=95",
-                          "sweep:5,adaptive=0", "sweep:5,adaptive=x"}) {
+  EXPECT_EQ(parse_sweep_spec("sweep:5,axis=tau").axis, Axis::Tau);
+  EXPECT_EQ(parse_sweep_spec("sweep:5,axis=omega").axis, Axis::Omega);
+  EXPECT_FALSE(parse_sweep_spec("sweep:5").axis.has_value());
+  for (const char* bad :
+       {"sweep:", "sweep:0", "sweep:-1", "sweep:5,axis=foo", "sweep:5,axis=phi", "sweep:5,speed=3",
+        "sweep:5,6", "sweep:5,max_theta=95", "sweep:5,adaptive=0", "sweep:5,adaptive=x"}) {
     try {
       parse_sweep_spec(bad);
       ADD_FAILURE() << bad << " was accepted";
@@ -52,11 +57,19 @@ TEST(SweepPlan, SpecGrammar) {
   SweepOptions wrong;
   wrong.step_deg = 0;
   EXPECT_THROW(wrong.validate(), InvalidOption);
+  SweepOptions spin;
+  spin.axis = Axis::Phi;
+  try {
+    spin.validate();
+    ADD_FAILURE() << "axis phi was accepted";
+  } catch (const InvalidOption& e) {
+    EXPECT_EQ(e.field(), "axis");
+  }
 }
 
 TEST(SweepPlan, SweepsWithinLimitsReadingEveryStep) {
   const Rig rig = default_sim_rig();
-  const auto sp = make_sweep_plan(parse_sweep_spec("sweep:5"), rig);
+  const auto sp = make_sweep_plan(parse_sweep_spec("sweep:5,axis=delta"), rig);
   ASSERT_FALSE(sp.sweeps.empty());
   ASSERT_EQ(sp.angles.size(), sp.plan.points.size());
   std::size_t next = 0, blind = 0;
@@ -102,10 +115,70 @@ TEST(SweepPlan, SweepsWithinLimitsReadingEveryStep) {
   EXPECT_EQ(next, sp.plan.points.size());
 }
 
-TEST(SweepPlan, CoversTheIsogridWithinHalfAStep) {
+// Sweeps of tau and of omega: the other axes held, light and detector a fixed delta apart (never
+// in front of the source), readings within the domain and its reach and every STEP or finer.
+TEST(SweepPlan, TiltAndTurnSweepsWithinLimitsReadingEveryStep) {
+  const Rig rig = default_sim_rig();
+  for (const char* spec : {"sweep:10,axis=tau", "sweep:10,axis=omega"}) {
+    const auto sp = make_sweep_plan(parse_sweep_spec(spec), rig);
+    const Axis axis = *parse_sweep_spec(spec).axis;
+    EXPECT_EQ(sp.plan.extra.at("sweep_axis"), to_string(axis)) << spec;
+    ASSERT_FALSE(sp.sweeps.empty()) << spec;
+    std::size_t next = 0;
+    for (const Sweep& s : sp.sweeps) {
+      EXPECT_EQ(s.first, next);
+      next += s.points();
+      EXPECT_EQ(s.axis, axis) << spec;
+      EXPECT_EQ(s.points(), s.readings) << spec << ": no reading is blind";
+      EXPECT_LE(s.velocity_deg_s, rig.axis(axis).max_velocity_deg_s);
+      EXPECT_LE(s.acceleration_deg_s2, rig.axis(axis).acceleration_deg_s2);
+      EXPECT_GE(s.held.delta, rig.source.min_detector_separation_deg - 1e-9);
+      std::optional<double> last;
+      for (std::size_t k = 0; k < s.readings; ++k) {
+        const AxisAngles at = s.angles_at((static_cast<double>(k) + 0.5) * s.reading_s);
+        if (last) {
+          EXPECT_LE(std::abs(at[axis] - *last), 10.0);
+        }
+        last = at[axis];
+        const AxisAngles& a = sp.angles[s.first + k];
+        EXPECT_DOUBLE_EQ(a[axis], at[axis]);
+        for (Axis other : {Axis::Omega, Axis::Tau, Axis::Phi, Axis::Delta})
+          if (other != axis) {
+            EXPECT_DOUBLE_EQ(a[other], s.held[other]);
+          }
+        EXPECT_DOUBLE_EQ(a.phi, 0.0);
+        const DirectionPair& d = sp.plan.points[s.first + k];
+        // The domain (isogrid:10's polar angles reach 80) and 0.2 STEP beyond its edge.
+        EXPECT_LE(rad_to_deg(d.theta_i), 82 + 1e-6) << spec;
+        EXPECT_LE(rad_to_deg(d.theta_o), 82 + 1e-6) << spec;
+        EXPECT_TRUE(check_reachable(rig, a).reachable) << spec;
+      }
+    }
+    EXPECT_EQ(next, sp.plan.points.size());
+  }
+}
+
+// "Covers the same directions as isogrid:STEP": no geometry of the domain farther from a reading
+// than from isogrid:STEP's points, at worst and at the 99.9th percentile (coverage.hpp).
+TEST(SweepPlan, TiltSweepsCoverTheDomainAsTheIsogridDoes) {
+  const Rig rig = default_sim_rig();
+  const auto sp = make_sweep_plan(parse_sweep_spec("sweep:10,axis=tau"), rig);
+  const Plan grid = make_plan("isogrid:10");
+  CoverageOptions co;
+  co.max_theta_deg = 80;  // isogrid:10's largest polar angle
+  co.samples = 40000;
+  const Coverage swept = measure_coverage(sp.plan.points, rig, co);
+  const Coverage gridded = measure_coverage(grid.points, rig, co);
+  EXPECT_LE(swept.worst_deg, gridded.worst_deg);
+  EXPECT_LE(swept.p999_deg, gridded.p999_deg);
+  // And not by much: the sweeps are spaced for it.
+  EXPECT_GT(swept.p999_deg, 0.9 * gridded.p999_deg);
+}
+
+TEST(SweepPlan, ArmSweepsCoverTheIsogridWithinHalfAStep) {
   const Rig rig = default_sim_rig();
   const double step = 10;
-  const auto sp = make_sweep_plan(parse_sweep_spec("sweep:10"), rig);
+  const auto sp = make_sweep_plan(parse_sweep_spec("sweep:10,axis=delta"), rig);
   const RigPlan grid = make_rig_plan("isogrid:10", rig);
   ASSERT_FALSE(grid.plan.points.empty());
   double worst = 0;
@@ -142,6 +215,26 @@ TEST(SweepPlan, EstimateHasTheRampsAndBeatsStopAndGo) {
   EXPECT_EQ(sp.estimate.samples, sp.plan.points.size());
   const RigPlan grid = make_rig_plan("isogrid:10", rig);
   EXPECT_LT(sp.estimate.total_s(), grid.estimate.total_s());
+}
+
+// Without axis= the planner builds every family and keeps the one with the shortest estimate.
+TEST(SweepPlan, PlannerPicksTheFastestFamily) {
+  const Rig rig = default_sim_rig();
+  const auto sp = make_sweep_plan(parse_sweep_spec("sweep:5"), rig);
+  const auto& estimates = sp.plan.extra.at("sweep_axis_estimates_s");
+  ASSERT_EQ(estimates.size(), 3u);
+  double fastest = 1e300;
+  for (const auto& [axis, total] : estimates.items())
+    fastest = std::min(fastest, total.get<double>());
+  EXPECT_DOUBLE_EQ(sp.estimate.total_s(), fastest);
+  EXPECT_EQ(sp.plan.extra.at("sweep_axis"), "tau");
+  EXPECT_EQ(sp.sweeps.front().axis, Axis::Tau);
+  EXPECT_LT(sp.estimate.total_s(), estimates.at("delta").get<double>());
+  // isogrid:5 stop-and-go takes 3 h 12 min 07 s on this rig (11527 s): the goal is a third.
+  EXPECT_LE(sp.estimate.total_s(), 11527.0 / 3);
+  const auto arm = make_sweep_plan(parse_sweep_spec("sweep:5,axis=delta"), rig);
+  EXPECT_DOUBLE_EQ(arm.estimate.total_s(), estimates.at("delta").get<double>());
+  EXPECT_FALSE(arm.plan.extra.contains("sweep_axis_estimates_s"));
 }
 
 TEST(SweepPlan, AdaptiveSweepsPassThroughTheAdaptiveGeometries) {

@@ -1,7 +1,8 @@
-// Sweep sessions on the simulated rig: the readings placed along the sweeps with their smear, the
-// rig time against the estimate, sigmas that account for the smear and the timing (z-scores
-// against the truth on a broad and a sharp lobe), a stop and a resume, and a session killed with
-// SIGKILL at random points and resumed packing the same bytes as an uninterrupted one.
+// Sweep sessions on the simulated rig, for sweeps of the detector arm and of the tilt: the
+// readings placed along the sweeps with their smear, the rig time against the estimate, sigmas
+// that account for the smear and the timing (z-scores against the truth on a broad and a sharp
+// lobe), a stop and a resume, and a session killed with SIGKILL at random points and resumed
+// packing the same bytes as an uninterrupted one.
 #include <gtest/gtest.h>
 
 #include <signal.h>
@@ -41,9 +42,15 @@ SessionOptions sweep_options(const fs::path& dir) {
   return o;
 }
 
-Plan small_sweep_plan() {
-  return make_rig_plan("sweep:30,max_theta=60", default_sim_rig()).plan;
+// A small plan of the sweeps of `axis` (delta: the detector arm, 1401 readings in 7 sweeps; tau:
+// the tilt, 2402 readings in 21 sweeps).
+Plan small_sweep_plan(const std::string& axis) {
+  const std::string step = axis == "tau" ? "15" : "30";
+  return make_rig_plan("sweep:" + step + ",max_theta=60,axis=" + axis, default_sim_rig()).plan;
 }
+
+// The families the session tests run: the arm's and the tilt's.
+const char* const kSweepAxes[] = {"delta", "tau"};
 
 RigDevices sweep_devices(const Rig& rig, const std::string& material, std::uint64_t seed) {
   SimulationConfig sim;
@@ -55,41 +62,51 @@ RigDevices sweep_devices(const Rig& rig, const std::string& material, std::uint6
 
 TEST(SweepSession, ReadingsAlongTheSweepsWithTheirSmear) {
   const Rig rig = default_sim_rig();
-  const Plan plan = small_sweep_plan();
-  const auto sweeps = acquisition::plan_sweeps(plan);
-  ASSERT_FALSE(sweeps.empty());
-  const fs::path dir = fresh_dir("smear");
-  RigDevices dev = sweep_devices(rig, "plastic", 3);
-  const SessionOptions o = sweep_options(dir);
-  const SessionResult r = run_session(plan, rig, dev, o);
-  ASSERT_EQ(r.outcome, SessionOutcome::Complete) << r.message;
-  EXPECT_EQ(r.summary.measured, plan.points.size());
-  // The rig time of the samples is the estimate's (the set-up aside).
-  const double estimate = acquisition::estimate_sweeps(rig, sweeps).total_s();
-  EXPECT_NEAR(r.summary.rig_seconds - r.summary.setup_rig_seconds, estimate, 0.01 * estimate);
+  for (const std::string axis_name : kSweepAxes) {
+    SCOPED_TRACE(axis_name);
+    const Axis axis = parse_axis(axis_name);
+    const Plan plan = small_sweep_plan(axis_name);
+    const auto sweeps = acquisition::plan_sweeps(plan);
+    ASSERT_FALSE(sweeps.empty());
+    for (const auto& s : sweeps) EXPECT_EQ(s.axis, axis);
+    const fs::path dir = fresh_dir("smear_" + axis_name);
+    RigDevices dev = sweep_devices(rig, "plastic", 3);
+    const SessionOptions o = sweep_options(dir);
+    const SessionResult r = run_session(plan, rig, dev, o);
+    ASSERT_EQ(r.outcome, SessionOutcome::Complete) << r.message;
+    EXPECT_EQ(r.summary.measured, plan.points.size());
+    // The rig time of the samples is the estimate's (the set-up aside).
+    const double estimate = acquisition::estimate_sweeps(rig, sweeps).total_s();
+    EXPECT_NEAR(r.summary.rig_seconds - r.summary.setup_rig_seconds, estimate, 0.01 * estimate);
 
-  const JournalScan scan = scan_journal(SessionPaths{dir}.journal(), 1);
-  ASSERT_EQ(scan.records.size(), plan.points.size());
-  const auto axes = plan_axis_angles(plan, rig);
-  double worst = 0;
-  for (const SampleRecord& rec : scan.records) {
-    // At constant speed a reading sweeps 10 deg/s x 50 ms; less on the ramps.
-    EXPECT_GT(rec.smear_deg, 0.0);
-    EXPECT_LE(rec.smear_deg, 0.5 + 1e-9);
-    EXPECT_GT(rec.position_sigma_deg, 0.0);
-    EXPECT_LT(rec.position_sigma_deg, 1e-3);
-    // The position is the profile's at the middle of the window: the nominal one.
-    ASSERT_TRUE(axes[rec.index]);
-    worst = std::max(worst, std::abs(rec.encoder.delta - axes[rec.index]->delta));
-    EXPECT_NEAR(rec.encoder.omega, axes[rec.index]->omega, 1e-8);
+    const JournalScan scan = scan_journal(SessionPaths{dir}.journal(), 1);
+    ASSERT_EQ(scan.records.size(), plan.points.size());
+    const auto axes = plan_axis_angles(plan, rig);
+    double worst = 0;
+    for (const SampleRecord& rec : scan.records) {
+      // At constant speed a reading sweeps 10 deg/s x 50 ms; less on the ramps.
+      EXPECT_GT(rec.smear_deg, 0.0);
+      EXPECT_LE(rec.smear_deg, 0.5 + 1e-9);
+      EXPECT_GT(rec.position_sigma_deg, 0.0);
+      EXPECT_LT(rec.position_sigma_deg, 1e-3);
+      // The position is the profile's at the middle of the window: the nominal one; the other
+      // axes are where they were held.
+      ASSERT_TRUE(axes[rec.index]);
+      worst = std::max(worst, std::abs(rec.encoder[axis] - (*axes[rec.index])[axis]));
+      for (Axis other : {Axis::Omega, Axis::Tau, Axis::Phi, Axis::Delta})
+        if (other != axis) {
+          EXPECT_NEAR(rec.encoder[other], (*axes[rec.index])[other], 1e-8);
+        }
+    }
+    // The host's exchanges between readings (a status every 10) make the readings drift behind
+    // their nominal times, by less than the time the plan leaves unread at the end of a sweep
+    // (1% of it and 50 ms): positions are where the axis really was, every reading during the
+    // move.
+    EXPECT_GT(worst, 0.0);
+    EXPECT_LT(worst, 0.8);
+    EXPECT_EQ(pack_session(dir).size(), plan.points.size());
+    fs::remove_all(dir);
   }
-  // The host's exchanges between readings (a status every 10) make the readings drift behind
-  // their nominal times, by less than the time the plan leaves unread at the end of a sweep
-  // (1% of it and 50 ms): positions are where the arm really was, every reading during the move.
-  EXPECT_GT(worst, 0.0);
-  EXPECT_LT(worst, 0.8);
-  EXPECT_EQ(pack_session(dir).size(), plan.points.size());
-  fs::remove_all(dir);
 }
 
 // z-scores of the packed samples against the ground truth at their geometry.
@@ -112,31 +129,33 @@ double z_std(const SampleSet& s, const Brdf& truth, double* mean_out = nullptr) 
 
 TEST(SweepSession, SigmaAccountsForSmearAndTimingOnBroadAndSharpLobes) {
   const Rig rig = default_sim_rig();
-  const Plan plan = make_rig_plan("sweep:15,max_theta=60", rig).plan;
-  for (const std::string material : {"plastic", "glossy"}) {
-    const fs::path dir = fresh_dir("z_" + material);
-    RigDevices dev = sweep_devices(rig, material, 11);
-    SessionOptions o = sweep_options(dir);
-    // A calibration precise enough that its common scale error stays well below the noise.
-    o.calibration.dark_readings = 64;
-    o.calibration.reference_readings = 256;
-    const SessionResult r = run_session(plan, rig, dev, o);
-    ASSERT_EQ(r.outcome, SessionOutcome::Complete) << r.message;
-    const SampleSet s = pack_session(dir);
-    const BrdfPtr truth = load_sim_material(material);
-    double mean = 0;
-    const double sd = z_std(s, *truth, &mean);
-    std::printf("%s: z-scores against the truth: std %.3f, mean %.3f, %zu samples\n",
-                material.c_str(), sd, mean, s.size());
-    EXPECT_GE(sd, 0.8) << material;
-    EXPECT_LE(sd, 1.25) << material << " (mean " << mean << ")";
-    fs::remove_all(dir);
-  }
+  for (const std::string axis : kSweepAxes)
+    for (const std::string material : {"plastic", "glossy"}) {
+      SCOPED_TRACE(axis);
+      const Plan plan = make_rig_plan("sweep:15,max_theta=60,axis=" + axis, rig).plan;
+      const fs::path dir = fresh_dir("z_" + axis + "_" + material);
+      RigDevices dev = sweep_devices(rig, material, 11);
+      SessionOptions o = sweep_options(dir);
+      // A calibration precise enough that its common scale error stays well below the noise.
+      o.calibration.dark_readings = 64;
+      o.calibration.reference_readings = 256;
+      const SessionResult r = run_session(plan, rig, dev, o);
+      ASSERT_EQ(r.outcome, SessionOutcome::Complete) << r.message;
+      const SampleSet s = pack_session(dir);
+      const BrdfPtr truth = load_sim_material(material);
+      double mean = 0;
+      const double sd = z_std(s, *truth, &mean);
+      std::printf("%s sweeps, %s: z-scores against the truth: std %.3f, mean %.3f, %zu samples\n",
+                  axis.c_str(), material.c_str(), sd, mean, s.size());
+      EXPECT_GE(sd, 0.8) << material;
+      EXPECT_LE(sd, 1.25) << material << " (mean " << mean << ")";
+      fs::remove_all(dir);
+    }
 }
 
 TEST(SweepSession, StoppedDuringASweepAndResumedPacksTheSameBytes) {
   const Rig rig = default_sim_rig();
-  const Plan plan = small_sweep_plan();
+  const Plan plan = small_sweep_plan("delta");
   const fs::path ref = fresh_dir("stop_ref");
   {
     RigDevices dev = sweep_devices(rig, "glossy", 5);
@@ -212,14 +231,16 @@ int run_child(const Plan& plan, const fs::path& dir, std::size_t records, std::s
   return status;
 }
 
-TEST(SweepSession, KilledAtRandomPointsAndResumedPacksTheSameBytes) {
-  const Plan plan = small_sweep_plan();
-  const fs::path ref = fresh_dir("kill_ref");
+class SweepKill : public ::testing::TestWithParam<std::string> {};
+
+TEST_P(SweepKill, KilledAtRandomPointsAndResumedPacksTheSameBytes) {
+  const Plan plan = small_sweep_plan(GetParam());
+  const fs::path ref = fresh_dir("kill_ref_" + GetParam());
   ASSERT_EQ(run_child(plan, ref, 0, 0), 0);
   pack_session(ref, ref / "packed.csv");
   const std::string want = slurp(ref / "packed.csv");
 
-  const fs::path dir = fresh_dir("killed");
+  const fs::path dir = fresh_dir("killed_" + GetParam());
   std::mt19937_64 rng(20261218);
   int kills = 0, runs = 0;
   bool complete = false;
@@ -254,6 +275,8 @@ TEST(SweepSession, KilledAtRandomPointsAndResumedPacksTheSameBytes) {
   fs::remove_all(ref);
   fs::remove_all(dir);
 }
+
+INSTANTIATE_TEST_SUITE_P(SweepSession, SweepKill, ::testing::Values("delta", "tau"));
 
 }  // namespace
 }  // namespace gonio

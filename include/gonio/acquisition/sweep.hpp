@@ -62,7 +62,7 @@ struct SweepOptions {
   std::size_t adaptive = 0;
 
   // Throws InvalidOption naming the field out of its domain (step_deg in (0, 90], max_theta_deg
-  // in (0, 90], axis delta: the only axis whose sweeps hold the light direction).
+  // in (0, 90], axis omega, tau or delta: phi only spins the sample about its normal).
   void validate() const;
 };
 // Throws InvalidOption (field "plan_spec") for a malformed SPEC.
@@ -75,8 +75,11 @@ struct SweepPlan {
   TimeEstimate estimate;
 };
 
-// The sweeps covering the geometries of isogrid:STEP on the rig, ordered for the shortest rig
-// time, with their velocities within the stages' limits (readings every STEP degrees or finer).
+// The sweeps covering the geometries of isogrid:STEP on the rig (docs/sessions.md, "Sweeps":
+// as measured by coverage.hpp), ordered for the shortest rig time, with their velocities within
+// the stages' limits (readings every STEP degrees or finer). The moving axis is options.axis, or
+// when unset that of the family (delta, tau or omega) with the shortest estimate; the plan
+// records it under "sweep_axis" and the candidates' estimates under "sweep_axis_estimates_s".
 SweepPlan make_sweep_plan(const SweepOptions& options, const Rig& rig);
 
 // The rig time of a sequence of sweeps from `start`: the moves between them (motion, settling) and

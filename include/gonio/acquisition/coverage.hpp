@@ -1,0 +1,44 @@
+// How well a plan's readings cover the isotropic domain, whatever shape its readings take (a grid
+// or sweeps): each geometry is brought to a canonical form (rotated about the normal to phi_i = 0,
+// phi_o folded to [0, 180]) and embedded as (wi, wo) in R^6; the coverage is the distance from
+// random geometries of the domain to the nearest reading (docs/sessions.md, "Sweeps").
+#pragma once
+
+#include <array>
+#include <cstddef>
+#include <cstdint>
+#include <vector>
+
+#include "gonio/acquisition/rig.hpp"
+#include "gonio/core/geometry.hpp"
+
+namespace gonio::acquisition {
+
+// (wi, wo) of the geometry mirrored to phi_o - phi_i in [0, 180] and rotated about the normal so
+// that the azimuths' mean, weighted by sin^2 theta, is 0: the same for every geometry an
+// isotropic material cannot tell apart.
+std::array<double, 6> isotropic_embedding(const DirectionPair& d);
+// The distance (radians, in R^6) between two embedded geometries after the best rotation of one
+// about the normal and mirror image: how far apart they are for an isotropic material.
+double isotropic_distance(const std::array<double, 6>& a, const std::array<double, 6>& b);
+
+struct CoverageOptions {
+  // The domain: both polar angles at most this, the detector at least the rig's source
+  // separation from the light, reachable on the rig.
+  double max_theta_deg = 85;
+  std::size_t samples = 100000;
+  std::uint64_t seed = 1;
+};
+
+// Distances (degrees: the R^6 distance of the embeddings, in radians, converted) from random
+// geometries of the domain, uniform in solid angle for each direction, to the nearest reading.
+struct Coverage {
+  double worst_deg = 0, p999_deg = 0, p99_deg = 0, mean_deg = 0;
+  std::size_t samples = 0;
+  DirectionPair worst_at;  // the geometry farthest from a reading
+};
+
+Coverage measure_coverage(const std::vector<DirectionPair>& readings, const Rig& rig,
+                          const CoverageOptions& options = {});
+
+}  // namespace gonio::acquisition
