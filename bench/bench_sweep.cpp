@@ -1,7 +1,8 @@
 // Sweep acquisition against stop-and-go on the default simulated rig (virtual clock, the full
-// protocol stack): the rig time of sweep:STEP against that of isogrid:STEP (goal: at most a
-// third), and the Phong parameters fitted from the data of each, for the plastic (ns 60) and
-// glossy (ns 300) materials (goal: within 0.5% of each other).
+// protocol stack): the rig time of sweep:STEP (the planner's family) and of the arm's sweeps
+// against that of isogrid:STEP (goal: at most a third), and the Phong parameters fitted from the
+// data of each, for the plastic (ns 60) and glossy (ns 300) materials (goal: within 0.5% of the
+// stop-and-go fit). The estimates of every family are printed too.
 //
 //   bench_sweep [STEP]     (default: 5)
 #include <unistd.h>
@@ -84,51 +85,72 @@ int main(int argc, char** argv) {
     const Rig rig = default_sim_rig();
     std::snprintf(spec, sizeof spec, "isogrid:%g", step);
     const RigPlan grid = make_rig_plan(spec, rig);
+    // The planner's choice (the family with the shortest estimate) and the arm's sweeps.
     std::snprintf(spec, sizeof spec, "sweep:%g", step);
     const RigPlan sweep = make_rig_plan(spec, rig);
+    std::snprintf(spec, sizeof spec, "sweep:%g,axis=delta", step);
+    const RigPlan arm = make_rig_plan(spec, rig);
+    const std::string chosen = sweep.plan.extra.at("sweep_axis").get<std::string>();
     std::printf("sweep acquisition against stop-and-go, default simulated rig, virtual clock\n");
     std::printf(
-        "  plans                   isogrid:%g %zu points, sweep:%g %zu readings in %zu sweeps\n",
-        step, grid.plan.points.size(), step, sweep.plan.points.size(),
-        sweep.plan.extra.at("sweeps").size());
-    std::printf("  estimates               stop-and-go %s, sweeps %s (ratio %.3f)\n",
-                format_duration(grid.estimate.total_s()).c_str(),
-                format_duration(sweep.estimate.total_s()).c_str(),
-                sweep.estimate.total_s() / grid.estimate.total_s());
+        "  plans                   isogrid:%g %zu points; sweep:%g (%s) %zu readings in %zu "
+        "sweeps; sweep:%g,axis=delta %zu readings in %zu sweeps\n",
+        step, grid.plan.points.size(), step, chosen.c_str(), sweep.plan.points.size(),
+        sweep.plan.extra.at("sweeps").size(), step, arm.plan.points.size(),
+        arm.plan.extra.at("sweeps").size());
+    std::printf("  estimates               stop-and-go %s\n",
+                format_duration(grid.estimate.total_s()).c_str());
+    for (const auto& [axis, total] : sweep.plan.extra.at("sweep_axis_estimates_s").items())
+      std::printf("                          sweeps of %-5s %s (ratio %.3f)%s\n", axis.c_str(),
+                  format_duration(total.get<double>()).c_str(),
+                  total.get<double>() / grid.estimate.total_s(),
+                  axis == chosen ? "  <- the planner's choice" : "");
     bool time_met = true, fit_met = true;
     double worst = 0;
     for (const std::string material : {"plastic", "glossy"}) {
       const Run sg = acquire_and_fit(grid.plan, rig, material, "grid_" + material);
-      const Run sw = acquire_and_fit(sweep.plan, rig, material, "sweep_" + material);
-      const double t_sg = sg.rig_s - sg.setup_s, t_sw = sw.rig_s - sw.setup_s;
+      const double t_sg = sg.rig_s - sg.setup_s;
       std::printf("%s\n", material.c_str());
       std::printf("  stop-and-go rig time    %s for %zu samples (wall %.1f s)\n",
                   format_duration(t_sg).c_str(), sg.samples, sg.wall_s);
-      std::printf("  sweep rig time          %s for %zu samples (wall %.1f s)\n",
-                  format_duration(t_sw).c_str(), sw.samples, sw.wall_s);
-      const double ratio = t_sw / t_sg;
-      std::printf("  ratio                   %.3f (goal <= 0.333: %s)\n", ratio,
-                  ratio <= 1.0 / 3.0 ? "met" : "NOT met");
-      time_met = time_met && ratio <= 1.0 / 3.0;
       const PhongModel& a = sg.model;
-      const PhongModel& b = sw.model;
-      for (std::size_t c = 0; c < a.channels(); ++c) {
-        const double dkd = rel(b.kd[c], a.kd[c]), dks = rel(b.ks[c], a.ks[c]);
-        const double dns = rel(b.ns_of(c), a.ns_of(c));
+      for (std::size_t c = 0; c < a.channels(); ++c)
         std::printf("  stop-and-go fit         kd %.5f  ks %.5f  ns %.2f\n", a.kd[c], a.ks[c],
                     a.ns_of(c));
-        std::printf("  sweep fit               kd %.5f  ks %.5f  ns %.2f\n", b.kd[c], b.ks[c],
-                    b.ns_of(c));
-        std::printf("  difference              kd %+.3f%%  ks %+.3f%%  ns %+.3f%%\n", 100 * dkd,
-                    100 * dks, 100 * dns);
-        const double m = std::max({std::abs(dkd), std::abs(dks), std::abs(dns)});
-        worst = std::max(worst, m);
-        std::printf("  goal <= 0.5%%            %s\n", m <= 0.005 ? "met" : "NOT met");
-        fit_met = fit_met && m <= 0.005;
+      for (const RigPlan* p : {&sweep, &arm}) {
+        const std::string axis = p->plan.extra.at("sweep_axis").get<std::string>();
+        const bool goal = p == &sweep;  // the goals are the planner's sweep:STEP's
+        const Run sw = acquire_and_fit(p->plan, rig, material, "sweep_" + axis + "_" + material);
+        const double t_sw = sw.rig_s - sw.setup_s;
+        std::printf("  %-22s  %s for %zu samples (wall %.1f s)\n", ("sweeps of " + axis).c_str(),
+                    format_duration(t_sw).c_str(), sw.samples, sw.wall_s);
+        const double ratio = t_sw / t_sg;
+        std::printf(
+            "  ratio                   %.3f%s\n", ratio,
+            goal ? (ratio <= 1.0 / 3.0 ? " (goal <= 0.333: met)" : " (goal <= 0.333: NOT met)")
+                 : "");
+        if (goal) time_met = time_met && ratio <= 1.0 / 3.0;
+        const PhongModel& b = sw.model;
+        for (std::size_t c = 0; c < a.channels(); ++c) {
+          const double dkd = rel(b.kd[c], a.kd[c]), dks = rel(b.ks[c], a.ks[c]);
+          const double dns = rel(b.ns_of(c), a.ns_of(c));
+          std::printf("  fit                     kd %.5f  ks %.5f  ns %.2f\n", b.kd[c], b.ks[c],
+                      b.ns_of(c));
+          std::printf("  difference              kd %+.3f%%  ks %+.3f%%  ns %+.3f%%\n", 100 * dkd,
+                      100 * dks, 100 * dns);
+          const double m = std::max({std::abs(dkd), std::abs(dks), std::abs(dns)});
+          std::printf("  within 0.5%%             %s\n", m <= 0.005 ? "yes" : "NO");
+          if (goal) {
+            worst = std::max(worst, m);
+            fit_met = fit_met && m <= 0.005;
+          }
+        }
       }
     }
-    std::printf("rig time goal (<= 1/3 of stop-and-go) %s; fit goal (<= 0.5%%, worst %.3f%%) %s\n",
-                time_met ? "met" : "NOT met", 100 * worst, fit_met ? "met" : "NOT met");
+    std::printf(
+        "sweep:%g: rig time goal (<= 1/3 of stop-and-go) %s; fit goal (<= 0.5%%, worst "
+        "%.3f%%) %s\n",
+        step, time_met ? "met" : "NOT met", 100 * worst, fit_met ? "met" : "NOT met");
     return 0;
   } catch (const gonio::Error& e) {
     std::fprintf(stderr, "bench_sweep: %s\n", e.what());

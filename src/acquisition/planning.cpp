@@ -74,8 +74,8 @@ constexpr RigPlanKind kRigPlanKinds[] = {
      "candidates=, variant=)",
      adaptive_plan, nullptr},
     {"sweep", "sweep:STEP",
-     "the geometries of isogrid:STEP measured while the detector arm sweeps (axis=delta, "
-     "adaptive=N: sweeps through adaptive:N's geometries too, max_theta=)",
+     "the geometries of isogrid:STEP measured while one axis sweeps (axis=tau|omega|delta, "
+     "else the fastest; adaptive=N: sweeps through adaptive:N's geometries too, max_theta=)",
      sweep_plan, plan_sweeps_on_rig},
 };
 

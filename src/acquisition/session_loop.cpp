@@ -61,12 +61,17 @@ constexpr std::size_t kNone = ~std::size_t{0};
 
 // Ranges during a sweep: the signal can rise by a large factor from one reading to the next
 // (a lobe's flank), so the next reading's range is chosen for the reading extrapolated by the
-// last growth: up one range when that would use more than 80% of the range, down one when it
-// would use less than 5% of the range below; never below `floor`.
+// last growth, and by how much the growth itself grew from the one before (the flank of a sharp
+// lobe steepens as a sweep comes onto it): up one range when that would use more than 80% of the
+// range, down one when it would use less than 5% of the range below; never below `floor`.
 std::size_t sweep_range_index(const std::vector<double>& ranges, std::size_t current,
-                              double reading, double previous, std::size_t floor) {
-  const double growth = previous > 0 && reading > 0 ? std::max(1.0, reading / previous) : 1.0;
-  const double predicted = reading * growth;
+                              double reading, double previous, double before, std::size_t floor) {
+  auto growth_of = [](double now, double then) {
+    return then > 0 && now > 0 ? std::max(1.0, now / then) : 1.0;
+  };
+  const double growth = growth_of(reading, previous);
+  const double steepening = std::max(1.0, growth / growth_of(previous, before));
+  const double predicted = reading * growth * steepening;
   if (current + 1 < ranges.size() && predicted > 0.8 * ranges[current]) return current + 1;
   if (current > floor && predicted < 0.05 * ranges[current - 1]) return current - 1;
   return std::max(current, floor);
@@ -461,14 +466,18 @@ bool Acquisition::measure_sweep(const acquisition::Sweep& s, const std::vector<b
     policy_->run(
         label, "set the sweep's velocity",
         [&] { st->set_velocity(s.velocity_deg_s, s.acceleration_deg_s2); }, reopen);
+    // The first reading one range above what the previous point's record suggests: a sweep may
+    // start on a lobe the previous one ended far from (the ranges then follow the signal).
     start_ranges(s.first);
     for (std::size_t c = 0; c < channels_.size(); ++c)
-      range_index_[c] = std::max(range_index_[c], floor[c]);
+      range_index_[c] =
+          std::max(std::min(range_index_[c] + 1, calibrated_ranges(cal_, c).size() - 1), floor[c]);
     std::vector<SweepReading> readings;
     readings.reserve(s.readings);
     // (seconds from the move's start when the status was asked for, rig degrees)
     std::vector<std::pair<double, double>> followed;
-    std::vector<double> previous(channels_.size(), 0.0);
+    // The last two readings of each channel, for the range of the next.
+    std::vector<double> previous(channels_.size(), 0.0), before(channels_.size(), 0.0);
     bool saturated = false;
     policy_->run(
         label, [&] { return "start a sweep to " + std::to_string(s.to_deg) + " deg"; },
@@ -510,7 +519,9 @@ bool Acquisition::measure_sweep(const acquisition::Sweep& s, const std::vector<b
           if (c == 0) first_begin = begin;
           r.record.range_w.push_back(want);
           r.record.reading_w.push_back(v);
-          range_index_[c] = sweep_range_index(ranges, range_index_[c], v, previous[c], floor[c]);
+          range_index_[c] =
+              sweep_range_index(ranges, range_index_[c], v, previous[c], before[c], floor[c]);
+          before[c] = previous[c];
           previous[c] = v;
         } catch (const drivers::DeviceError& e) {
           if (e.kind() != drivers::DeviceError::Kind::OverRange) throw;

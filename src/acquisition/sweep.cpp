@@ -391,7 +391,7 @@ void arm_sweeps(SweepBuilder& b, const FamilyContext& c) {
 // (omega, omega - delta), the polar angles of light and detector in the plane of incidence at
 // tau = 0 (signed), with neighbours 1.2 STEP apart; lattice points less than half a spacing
 // inside the source's separation are moved onto it. The sweeps converge as the normal rises, so
-// the odd rows of the lattice end at tau = 60 degrees and every fourth row at 75.
+// the odd rows of the lattice end at tau = 60 degrees and every fourth row at 73.
 void tau_sweeps(SweepBuilder& b, const FamilyContext& c) {
   const Rig& rig = c.rig;
   const AxisConfig& tau = rig.axis(Axis::Tau);
@@ -424,7 +424,7 @@ void tau_sweeps(SweepBuilder& b, const FamilyContext& c) {
       auto range = valid_interval(rig, held, Axis::Tau, 0.0, top, c.reach, true);
       if (!range) continue;
       if (i % 2 == 1) range->second = std::min(range->second, 60.0);
-      if (i % 4 == 2) range->second = std::min(range->second, 75.0);
+      if (i % 4 == 2) range->second = std::min(range->second, 73.0);
       if (!(range->second - range->first > 0.1)) continue;
       rows.back().push_back({held, *range});
     }

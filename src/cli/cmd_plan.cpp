@@ -53,6 +53,14 @@ void run_plan(const PlanArgs& a) {
       std::cout << format_estimate(rp.estimate, rig);
       std::cout << "  (in the order generated: " << format_duration(rp.generated_estimate.total_s())
                 << ")\n";
+      // A sweep plan whose moving axis the planner chose: the candidates it compared.
+      if (const auto c = rp.plan.extra.find("sweep_axis_estimates_s"); c != rp.plan.extra.end()) {
+        std::cout << "  sweeps of " << rp.plan.extra.value("sweep_axis", std::string())
+                  << ", the fastest of:";
+        for (const auto& [axis, total] : c->items())
+          std::cout << " " << axis << " " << format_duration(total.get<double>());
+        std::cout << "\n";
+      }
     }
   }
 }
