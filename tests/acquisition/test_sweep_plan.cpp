@@ -230,8 +230,10 @@ TEST(SweepPlan, PlannerPicksTheFastestFamily) {
   EXPECT_EQ(sp.plan.extra.at("sweep_axis"), "tau");
   EXPECT_EQ(sp.sweeps.front().axis, Axis::Tau);
   EXPECT_LT(sp.estimate.total_s(), estimates.at("delta").get<double>());
-  // isogrid:5 stop-and-go takes 3 h 12 min 07 s on this rig (11527 s): the goal is a third.
-  EXPECT_LE(sp.estimate.total_s(), 11527.0 / 3);
+  // The goal: at most a third of isogrid:5 stop-and-go (3 h 12 min 07 s on this rig).
+  const double stop_and_go = make_rig_plan("isogrid:5", rig).estimate.total_s();
+  EXPECT_NEAR(stop_and_go, 11527, 1);
+  EXPECT_LE(sp.estimate.total_s(), stop_and_go / 3);
   const auto arm = make_sweep_plan(parse_sweep_spec("sweep:5,axis=delta"), rig);
   EXPECT_DOUBLE_EQ(arm.estimate.total_s(), estimates.at("delta").get<double>());
   EXPECT_FALSE(arm.plan.extra.contains("sweep_axis_estimates_s"));
