@@ -399,7 +399,10 @@ void tau_sweeps(SweepBuilder& b, const FamilyContext& c) {
   const double h = 1.2 * c.options.step_deg;
   const double top = std::min(tau.max_deg, 90.0);
   // Lattice positions from -cap in steps of h up to cap, and cap itself when the last one falls
-  // short of it by more than 0.4 h (the edge of the domain would be left uncovered).
+  // short of it by more than 0.4 h (the edge of the domain would be left uncovered). When the
+  // sweeps cannot go beyond the edge (max_theta on it), a sweep starting on the edge ends there
+  // at once: the positions then stay a quarter spacing inside it.
+  const double edge = c.reach - c.cap < 0.1 * h ? c.cap - 0.25 * h : c.cap;
   auto positions = [&](double first) {
     std::vector<double> out;
     for (long k = 0;; ++k) {
@@ -408,6 +411,8 @@ void tau_sweeps(SweepBuilder& b, const FamilyContext& c) {
       out.push_back(x);
     }
     if (out.empty() || c.cap - out.back() > 0.4 * h) out.push_back(c.cap);
+    for (double& x : out) x = std::clamp(x, -edge, edge);
+    out.erase(std::unique(out.begin(), out.end()), out.end());
     return out;
   };
   std::vector<std::vector<std::pair<AxisAngles, std::pair<double, double>>>> rows;

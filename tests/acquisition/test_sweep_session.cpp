@@ -43,7 +43,7 @@ SessionOptions sweep_options(const fs::path& dir) {
 }
 
 // A small plan of the sweeps of `axis` (delta: the detector arm, 1401 readings in 7 sweeps; tau:
-// the tilt, 2402 readings in 21 sweeps).
+// the tilt, 3142 readings in 31 sweeps).
 Plan small_sweep_plan(const std::string& axis) {
   const std::string step = axis == "tau" ? "15" : "30";
   return make_rig_plan("sweep:" + step + ",max_theta=60,axis=" + axis, default_sim_rig()).plan;
