@@ -59,6 +59,19 @@ TEST(Coverage, NearestReadingAsByBruteForce) {
   EXPECT_LE(c.mean_deg, c.p99_deg);
   EXPECT_EQ(c.samples, 300u);
   EXPECT_GT(c.mean_deg, 0);
+  // One sample at a time (the worst is that sample): every one's nearest reading is the brute
+  // force one.
+  for (std::uint64_t seed = 1; seed <= 200; ++seed) {
+    CoverageOptions one;
+    one.samples = 1;
+    one.seed = seed;
+    const Coverage s = measure_coverage(readings, rig, one);
+    const auto e = isotropic_embedding(s.worst_at);
+    double nearest = 1e9;
+    for (const DirectionPair& r : readings)
+      nearest = std::min(nearest, isotropic_distance(e, isotropic_embedding(r)));
+    EXPECT_NEAR(s.worst_deg, rad_to_deg(nearest), 1e-9) << "seed " << seed;
+  }
 }
 
 TEST(Coverage, AFinerGridCoversCloser) {
