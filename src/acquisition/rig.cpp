@@ -109,12 +109,6 @@ AxisConfig axis_from_json(const json& j, const std::string& source, std::size_t 
   return a;
 }
 
-json channel_to_json(const Channel& c) {
-  json j = {{"name", c.name}};
-  if (c.wavelength_nm) j["wavelength_nm"] = *c.wavelength_nm;
-  return j;
-}
-
 AxisConfig k10cr1_axis(Axis axis, std::string serial, double min_deg, double max_deg) {
   AxisConfig a;
   a.axis = axis;
@@ -337,8 +331,7 @@ json to_json(const Rig& rig) {
                     {"settle_s", a.settle_s},
                     {"backlash_deg", a.backlash_deg}});
   }
-  json channels = json::array();
-  for (const auto& c : rig.radiometer.channels) channels.push_back(channel_to_json(c));
+  const json channels = channels_json(rig.radiometer.channels);
   return {{"name", rig.name},
           {"isotropic_only", rig.isotropic_only},
           {"tau_singularity_margin_deg", rig.tau_singularity_margin_deg},

@@ -34,16 +34,6 @@ void refuse_unknown_keys(const json& j, const std::set<std::string>& known,
       throw Error(source + ": unknown key \"" + item.key() + "\" in " + where);
 }
 
-json channels_json(const std::vector<Channel>& channels) {
-  json a = json::array();
-  for (const auto& c : channels) {
-    json jc = {{"name", c.name}};
-    if (c.wavelength_nm) jc["wavelength_nm"] = *c.wavelength_nm;
-    a.push_back(jc);
-  }
-  return a;
-}
-
 std::vector<Channel> channels_from_json(const json& a, const std::string& source) {
   if (!a.is_array() || a.empty()) throw Error(source + ": 'channels' is missing or empty");
   std::vector<Channel> out;
