@@ -769,10 +769,18 @@ namespace {
 constexpr double kMaxThetaIDeg = 87.0;
 
 // The parts of a file that do not depend on the value grid: NDF, sigma and the incident grid.
+// The exporter builds two kinds and keeps the one a coarse file reproduces best:
+// - the paper's: the VNDF of each incident elevation as the warp, D floored by 2 % (kPaperFloor),
+//   elevations placed over candidates uniform in cos theta;
+// - a shared warp (shared_warp): the VNDF at normal incidence as the warp of every elevation, D
+//   floored by 30 % (kSharedFloor), candidates uniform in theta. For lobes so sharp that their
+//   tail gets a few percent of the nodes (black-obsidian, the steels, chrome); vndf_slice and
+//   place_elevations say why.
 struct Parameterisation {
   int wn = 128;                   // ndf / sigma columns (u_theta)
   std::vector<float> ndf, sigma;  // [2, wn] each (the row repeated)
   Warp2D ndf_warp, sigma_warp;
+  bool shared_warp = false;
 };
 
 // Weights of the channels for one "luminance" value: Rec. 709 Y of R, G, B; the mean otherwise.
@@ -810,15 +818,26 @@ double projected_area(const std::vector<double>& d_nodes, double theta_w) {
   return sum;
 }
 
+// The share of the NDF spread uniformly (in projected area) over the hemisphere, so that D covers
+// every direction: the warped grid puts about that share of its nodes outside the lobe. With a
+// shared warp, a larger share: there a sharp lobe's material is small or exactly zero, and the
+// cube root of the measure makes every leak of the interpolation count.
+constexpr double kPaperFloor = 0.02;
+constexpr double kSharedFloor = 0.3;
+
 // D by power iteration (Dupuy et al. 2015: the retro-reflection f(w, w) is proportional to
 // D(w) / (4 cos(w) sigma(w)), so D = f_retro cos sigma[D], normalised to unit projected area),
-// floored so it covers every direction (0.98 D + 0.02 / pi). With lobe_theta_d > 0 the lobe's
-// profile in theta_h at that difference angle (phi_d = 90 deg) takes the retro-reflection's place:
-// real materials' lobes widen towards grazing, and a D as wide as them there keeps the stored
-// values smooth where they are largest.
-Parameterisation make_parameterisation(const Brdf& material, int wn, double lobe_theta_d) {
+// floored so it covers every direction ((1 - floor) D + floor / pi). With lobe_theta_d > 0
+// the lobe's profile in theta_h at that difference angle (phi_d = 90 deg) takes the
+// retro-reflection's place: real materials' lobes widen towards grazing, and a D as wide as them
+// there keeps the stored values smooth where they are largest.
+
+Parameterisation make_parameterisation(const Brdf& material, int wn, double lobe_theta_d,
+                                       bool shared_warp) {
   Parameterisation p;
   p.wn = wn;
+  p.shared_warp = shared_warp;
+  const double floor = shared_warp ? kSharedFloor : kPaperFloor;
   const std::vector<double> weights = luminance_weights(material.channels().size());
   std::vector<double> retro(wn), fr(material.channels().size());
   for (int k = 0; k < wn; ++k) {
@@ -855,7 +874,7 @@ Parameterisation make_parameterisation(const Brdf& material, int wn, double lobe
     }
     normalise(d);
   }
-  for (double& v : d) v = 0.98 * v + 0.02 / kPi;
+  for (double& v : d) v = (1 - floor) * v + floor / kPi;
   p.ndf.resize(2 * static_cast<std::size_t>(wn));
   p.sigma.resize(2 * static_cast<std::size_t>(wn));
   for (int k = 0; k < wn; ++k) {
@@ -869,9 +888,19 @@ Parameterisation make_parameterisation(const Brdf& material, int wn, double lobe
   return p;
 }
 
-// The VNDF of one incident elevation on its [vn, vn] grid over u_m (columns u_theta, rows
-// u_phi relative to phi_i), with the Jacobian of the u-parameterisation.
+// The warp's density of one incident elevation on its [vn, vn] grid over u_m (columns u_theta,
+// rows u_phi relative to phi_i), with the Jacobian of the u-parameterisation: the VNDF
+// D(m) max(0, wi.m) / sigma(wi) of that elevation (the paper's), or with a shared warp the VNDF
+// at normal incidence for every elevation. The readers interpolate the values of two elevations
+// at the same warped point; with the VNDF of each elevation that point is a different half
+// vector in each of them wherever the warp is compressed (a sharp lobe leaves its tail a few
+// percent of the nodes, and a small change of the lobe's share between elevations moves the
+// tail's nodes by tens of degrees), so the readers blend values of unrelated directions there.
+// One warp for every elevation keeps each node at the same half vector; any density is valid for
+// the readers (their sampling pdf is the warp's own), and at normal incidence it covers every
+// half vector of the upper hemisphere.
 std::vector<float> vndf_slice(const Parameterisation& p, float theta_i, int vn) {
+  if (p.shared_warp) theta_i = 0.f;
   std::vector<float> out(static_cast<std::size_t>(vn) * vn);
   const float sigma_i = p.sigma_warp.eval(theta2u(theta_i), 0.5f, nullptr);
   const float wi[3] = {std::sin(theta_i), 0.f, std::cos(theta_i)};
@@ -935,9 +964,12 @@ Slice value_slice(const Brdf& material, const Parameterisation& p, const Warp2D&
   return s;
 }
 
-// Incident elevations where the material changes: a density over candidate elevations that is
-// half uniform in cos theta and half proportional to how much the (cube-rooted) values on a
-// coarse warped grid change from one candidate to the next; the elevations sit at its quantiles.
+// Incident elevations where the material changes: a density over candidate elevations (uniform
+// in cos theta, or in theta with a shared warp) that is half uniform and half proportional to
+// how much the (cube-rooted) values on a coarse warped grid change from one candidate to the
+// next; the elevations sit at its quantiles. (With a shared warp, candidates uniform in cos theta
+// left the first gap near 20 degrees, where a sharp lobe's neighbourhood changes with theta_d:
+// black-obsidian E 0.035 against 0.032.)
 std::vector<float> place_elevations(const Brdf& material, const Parameterisation& p, int count,
                                     std::size_t channels, const std::vector<double>& weights,
                                     int vn) {
@@ -945,8 +977,9 @@ std::vector<float> place_elevations(const Brdf& material, const Parameterisation
   const double max_theta = deg_to_rad(kMaxThetaIDeg);
   std::vector<float> theta(candidates);
   for (int k = 0; k < candidates; ++k)
-    theta[k] =
-        static_cast<float>(std::acos(1.0 - (1.0 - std::cos(max_theta)) * k / (candidates - 1.0)));
+    theta[k] = static_cast<float>(
+        p.shared_warp ? max_theta * k / (candidates - 1.0)
+                      : std::acos(1.0 - (1.0 - std::cos(max_theta)) * k / (candidates - 1.0)));
   const int coarse = 16;
   std::vector<std::vector<float>> feature(candidates);
   parallel_for(candidates, resolve_threads(0), [&](std::size_t k) {
@@ -994,10 +1027,192 @@ std::size_t file_bytes(int n, int elevations, std::size_t channels, int vn, int 
          4096;
 }
 
+// The fit of the stored values (fit_values): pairs drawn per node (at most this many target
+// values in all), iterations, and the floor of its weights relative to the data's scale.
+constexpr std::size_t kFitPairsPerNode = 5;
+constexpr std::size_t kFitSampleBudget = 12'000'000;
+constexpr int kFitIterations = 8;
+constexpr double kFitWeightFloor = 1e-2;
+
+// The cube root to 1e-5 relative (the fit's weights need no more): a first guess from the
+// float's exponent bits, refined by two Newton steps.
+double approximate_cbrt(double v) {
+  const float x = static_cast<float>(v);
+  if (!(x >= 1e-30f)) return v > 0 ? std::cbrt(v) : 0.0;
+  float y = std::bit_cast<float>(std::bit_cast<uint32_t>(x) / 3 + 709921077u);
+  y = (2.f * y + x / (y * y)) * (1.f / 3.f);
+  y = (2.f * y + x / (y * y)) * (1.f / 3.f);
+  return static_cast<double>(y);
+}
+
+// The stored values fitted to the fidelity measure rather than point-sampled at the nodes: the
+// readers interpolate the values bilinearly within a slice and linearly between the incident
+// elevations around theta_i, so next to a region where the material is exactly zero a
+// point-sampled node leaks into it, and the cube root makes that leak count. Over direction pairs
+// drawn as the measure draws them (uniform in solid angle, both polar angles up to 80 degrees;
+// other pairs than the exporter's estimate), the values minimise sum cbrt(cos_i f_file) -
+// cbrt(cos_i f) squared, non-negative: iteratively reweighted least squares whose weights make
+// the weighted residuals' gradient that of the cube-root measure at the current values (so its
+// fixed points are the measure's stationary points), each step a projected simultaneous (SIRT)
+// update of every node from the pairs it takes part in.
+// Nodes no pair reaches (directions beyond 80 degrees) keep their sampled values. The order of
+// the sums does not depend on the threads (a slice's pairs are summed by one thread).
+void fit_values(const Brdf& material, const Parameterisation& p, const Warp2D& vndf,
+                const std::vector<float>& theta, std::size_t channels, int n,
+                std::vector<float>& values, int threads) {
+  const std::size_t nn = static_cast<std::size_t>(n) * n, slices = theta.size();
+  if (slices < 2) return;
+  const std::size_t nodes = slices * nn;
+  const std::size_t pairs =
+      std::min<std::size_t>(kFitPairsPerNode * nodes, kFitSampleBudget / channels);
+  struct Pair {
+    uint32_t node;  // ix + iy n within the lower slice
+    float w, fx, fy, scale, cos_weight;
+  };
+  // The pairs of each lower slice k, drawn in fixed blocks with their own seeds.
+  const std::size_t blocks = 64, per_block = (pairs + blocks - 1) / blocks;
+  std::vector<std::vector<Pair>> block_pairs(blocks);
+  std::vector<std::vector<uint32_t>> block_slice(blocks);
+  std::vector<std::vector<float>> block_target(blocks);
+  const double cos_max = std::cos(deg_to_rad(80.0));
+  parallel_for(blocks, resolve_threads(threads), [&](std::size_t b) {
+    std::mt19937_64 rng(0x6a09e667f3bcc908ull + b);
+    std::uniform_real_distribution<double> uniform(0.0, 1.0);
+    std::vector<double> fr(material.channels().size());
+    const auto direction = [&](double phi) {
+      const double z = cos_max + (1.0 - cos_max) * uniform(rng);
+      const double r = std::sqrt(std::max(0.0, 1 - z * z));
+      return Vec3(r * std::cos(phi), r * std::sin(phi), z);
+    };
+    for (std::size_t k = 0; k < per_block; ++k) {
+      const Vec3 wi = direction(0.0), wo = direction(2 * kPi * uniform(rng));
+      // As RglMaterial::eval finds the warped point, the slices and the scale.
+      const float wi_f[3] = {static_cast<float>(wi.x()), static_cast<float>(wi.y()),
+                             static_cast<float>(wi.z())};
+      float wm[3] = {static_cast<float>(wi.x() + wo.x()), static_cast<float>(wi.y() + wo.y()),
+                     static_cast<float>(wi.z() + wo.z())};
+      const float len = std::sqrt(wm[0] * wm[0] + wm[1] * wm[1] + wm[2] * wm[2]);
+      if (!(len > 0)) continue;
+      for (float& c : wm) c /= len;
+      const float theta_i = elevation(wi_f[0], wi_f[1], wi_f[2]);
+      const float phi_i = std::atan2(wi_f[1], wi_f[0]);
+      const float theta_m = elevation(wm[0], wm[1], wm[2]);
+      const float phi_m = std::atan2(wm[1], wm[0]);
+      float u_wm[2] = {theta2u(theta_m), phi2u(phi_m - phi_i)};
+      u_wm[1] -= std::floor(u_wm[1]);
+      const float params[2] = {phi_i, theta_i};
+      const Warp2D::Point s = vndf.invert(u_wm[0], u_wm[1], params);
+      const float scale = p.ndf_warp.eval(u_wm[0], u_wm[1], nullptr) /
+                          (4.f * p.sigma_warp.eval(theta2u(theta_i), phi2u(phi_i), nullptr));
+      const uint32_t slice = find_interval(static_cast<uint32_t>(slices),
+                                           [&](uint32_t i) { return theta[i] <= theta_i; });
+      const float w =
+          std::clamp((theta_i - theta[slice]) / (theta[slice + 1] - theta[slice]), 0.f, 1.f);
+      const float px = s.x * static_cast<float>(n - 1), py = s.y * static_cast<float>(n - 1);
+      const uint32_t ix =
+          std::min(static_cast<uint32_t>(std::max(px, 0.f)), static_cast<uint32_t>(n - 2));
+      const uint32_t iy =
+          std::min(static_cast<uint32_t>(std::max(py, 0.f)), static_cast<uint32_t>(n - 2));
+      material.eval(wi, wo, fr);
+      block_pairs[b].push_back({ix + iy * static_cast<uint32_t>(n), w, px - static_cast<float>(ix),
+                                py - static_cast<float>(iy), scale,
+                                static_cast<float>(std::cbrt(wi.z() * wi.z()))});
+      block_slice[b].push_back(slice);
+      for (std::size_t c = 0; c < channels; ++c)
+        block_target[b].push_back(static_cast<float>(std::max(0.0, fr[fr.size() == 1 ? 0 : c])));
+    }
+  });
+  // Gathered by lower slice, in block order.
+  std::vector<std::vector<Pair>> by_slice(slices);
+  std::vector<std::vector<float>> target(slices);
+  for (std::size_t b = 0; b < blocks; ++b)
+    for (std::size_t i = 0; i < block_pairs[b].size(); ++i) {
+      const uint32_t k = block_slice[b][i];
+      by_slice[k].push_back(block_pairs[b][i]);
+      target[k].insert(target[k].end(), block_target[b].begin() + i * channels,
+                       block_target[b].begin() + (i + 1) * channels);
+    }
+  block_pairs.clear();
+  block_target.clear();
+  // Each slice's pairs in the order of their nodes, so that the sweeps below walk the value
+  // grids in order; the target values' cube roots beside the values.
+  std::vector<std::vector<float>> target_cbrt(slices);
+  parallel_for(slices, resolve_threads(threads), [&](std::size_t k) {
+    std::vector<uint32_t> order(by_slice[k].size());
+    std::iota(order.begin(), order.end(), 0u);
+    std::stable_sort(order.begin(), order.end(), [&](uint32_t a, uint32_t b) {
+      return by_slice[k][a].node < by_slice[k][b].node;
+    });
+    std::vector<Pair> pairs_sorted(order.size());
+    std::vector<float> sorted(order.size() * channels);
+    for (std::size_t i = 0; i < order.size(); ++i) {
+      pairs_sorted[i] = by_slice[k][order[i]];
+      for (std::size_t c = 0; c < channels; ++c)
+        sorted[i * channels + c] = target[k][order[i] * channels + c];
+    }
+    by_slice[k] = std::move(pairs_sorted);
+    target[k] = std::move(sorted);
+    target_cbrt[k].resize(target[k].size());
+    for (std::size_t i = 0; i < target[k].size(); ++i) target_cbrt[k][i] = std::cbrt(target[k][i]);
+  });
+  // The weights' floor: a small fraction of the mean squared cube root of the data.
+  double mean_square = 0;
+  std::size_t count = 0;
+  for (const auto& t : target)
+    for (float f : t) {
+      mean_square += std::cbrt(static_cast<double>(f) * f);
+      ++count;
+    }
+  const double floor = kFitWeightFloor * (count ? mean_square / count : 1.0);
+  std::vector<double> step(values.size()), norm(values.size());
+  for (int iteration = 0; iteration < kFitIterations; ++iteration) {
+    std::fill(step.begin(), step.end(), 0.0);
+    std::fill(norm.begin(), norm.end(), 0.0);
+    // Pairs of lower slice k touch slices k and k + 1: the even k, then the odd k, in parallel.
+    for (std::size_t parity = 0; parity < 2; ++parity) {
+      const std::size_t groups = (slices - 1 + 1 - parity) / 2;
+      parallel_for(groups, resolve_threads(threads), [&](std::size_t g) {
+        const std::size_t k = 2 * g + parity;
+        if (k + 1 >= slices) return;
+        for (std::size_t i = 0; i < by_slice[k].size(); ++i) {
+          const Pair& q = by_slice[k][i];
+          const double a00 = (1 - q.fx) * (1 - q.fy), a10 = q.fx * (1 - q.fy);
+          const double a01 = (1 - q.fx) * q.fy, a11 = q.fx * q.fy;
+          const std::size_t at[4] = {q.node, q.node + 1, q.node + static_cast<std::size_t>(n),
+                                     q.node + static_cast<std::size_t>(n) + 1};
+          const double bilinear[4] = {a00, a10, a01, a11};
+          for (std::size_t c = 0; c < channels; ++c) {
+            const std::size_t lower = (k * channels + c) * nn, upper = lower + channels * nn;
+            double v0 = 0, v1 = 0;
+            for (int j = 0; j < 4; ++j) {
+              v0 += bilinear[j] * values[lower + at[j]];
+              v1 += bilinear[j] * values[upper + at[j]];
+            }
+            const double fit = q.scale * ((1 - q.w) * v0 + q.w * v1);
+            const double f = target[k][i * channels + c];
+            const double x = approximate_cbrt(fit), y = target_cbrt[k][i * channels + c];
+            const double d = x * x + x * y + y * y + floor;
+            const double weight = q.cos_weight / (d * (3 * x * x + floor));
+            const double r = weight * (f - fit) * q.scale, s = weight * q.scale * q.scale;
+            for (int j = 0; j < 4; ++j) {
+              step[lower + at[j]] += (1 - q.w) * bilinear[j] * r;
+              norm[lower + at[j]] += (1 - q.w) * bilinear[j] * s;
+              step[upper + at[j]] += q.w * bilinear[j] * r;
+              norm[upper + at[j]] += q.w * bilinear[j] * s;
+            }
+          }
+        }
+      });
+    }
+    for (std::size_t i = 0; i < values.size(); ++i)
+      if (norm[i] > 0) values[i] = static_cast<float>(std::max(0.0, values[i] + step[i] / norm[i]));
+  }
+}
+
 std::vector<uint8_t> build_once(const Brdf& material, const Parameterisation& p,
                                 const RglExportOptions& opts, int n, int elevations,
                                 const std::vector<Channel>& out_channels,
-                                std::vector<float>* theta_out) {
+                                std::vector<float>* theta_out, bool fit) {
   const std::size_t channels = out_channels.size();
   const std::vector<double> weights = luminance_weights(channels);
   const int vn = opts.vndf_resolution;
@@ -1020,6 +1235,21 @@ std::vector<uint8_t> build_once(const Brdf& material, const Parameterisation& p,
     std::copy(s.luminance.begin(), s.luminance.end(),
               luminance.begin() + static_cast<std::ptrdiff_t>(k * nn));
   });
+  if (fit) {
+    fit_values(material, p, vndf_warp, theta, channels, n, values, opts.threads);
+    for (std::size_t k = 0; k < theta.size(); ++k) {
+      float* lum = luminance.data() + k * nn;
+      float peak = 0;
+      for (std::size_t i = 0; i < nn; ++i) {
+        double y = 0;
+        for (std::size_t c = 0; c < channels; ++c)
+          y += weights[c] * values[(k * channels + c) * nn + i];
+        lum[i] = static_cast<float>(std::max(y, 0.0));
+        peak = std::max(peak, lum[i]);
+      }
+      for (std::size_t i = 0; i < nn; ++i) lum[i] += std::max(peak * 1e-4f, 1e-12f);
+    }
+  }
   TensorFile file;
   TensorField description;
   description.name = "description";
@@ -1265,26 +1495,26 @@ std::vector<uint8_t> build_rgl(const Brdf& material, const RglExportOptions& opt
     return fidelity_error(file, view, 40000);
   };
 
-  // The NDF: from the retro-reflection (the paper's) or from the lobe nearer grazing, whichever
-  // a coarse file reproduces best.
+  // The NDF: from the retro-reflection (the paper's) or from the lobe nearer grazing, with the
+  // paper's warps or a shared one, whichever a coarse file reproduces best.
   std::vector<double> lobe_candidates = {0.0, 45.0, 70.0};
   if (opts.ndf_lobe_theta_d_deg) lobe_candidates = {*opts.ndf_lobe_theta_d_deg};
   Parameterisation p;
   double lobe_theta_d = lobe_candidates[0];
-  if (lobe_candidates.size() == 1) {
-    p = make_parameterisation(view, opts.ndf_resolution, deg_to_rad(lobe_theta_d));
-  } else {
-    double best = 0;
+  double best_coarse = 0;
+  bool first = true;
+  for (const bool shared_warp : {false, true})
     for (double candidate : lobe_candidates) {
-      Parameterisation pc = make_parameterisation(view, opts.ndf_resolution, deg_to_rad(candidate));
-      const double e = estimate(build_once(view, pc, opts, 64, 12, out_channels, nullptr));
-      if (candidate == lobe_candidates[0] || e < best) {
-        best = e;
+      Parameterisation pc =
+          make_parameterisation(view, opts.ndf_resolution, deg_to_rad(candidate), shared_warp);
+      const double e = estimate(build_once(view, pc, opts, 64, 12, out_channels, nullptr, false));
+      if (first || e < best_coarse) {
+        best_coarse = e;
         p = std::move(pc);
         lobe_theta_d = candidate;
+        first = false;
       }
     }
-  }
 
   // The ladder of (N, elevations) tried when not given, smallest first.
   struct Rung {
@@ -1306,7 +1536,8 @@ std::vector<uint8_t> build_rgl(const Brdf& material, const RglExportOptions& opt
   std::vector<float> best_theta;
   for (const Rung& r : ladder) {
     std::vector<float> theta;
-    std::vector<uint8_t> bytes = build_once(view, p, opts, r.n, r.elevations, out_channels, &theta);
+    std::vector<uint8_t> bytes =
+        build_once(view, p, opts, r.n, r.elevations, out_channels, &theta, false);
     const double e = ladder.size() > 1 || report ? estimate(bytes) : 0.0;
     if (best.empty() || e < best_error) {
       best = std::move(bytes);
@@ -1316,9 +1547,25 @@ std::vector<uint8_t> build_rgl(const Brdf& material, const RglExportOptions& opt
     }
     if (e <= 0.8 * opts.target_error) break;
   }
+  // The values fitted to the measure (fit_values): asked for, or no rung's sampled values met
+  // the target; the best rung rebuilt with them, kept when its estimate is lower (or when asked).
+  const bool chosen = !opts.resolution && !opts.incident_elevations;
+  bool fitted = false;
+  if (opts.fit_values.value_or(chosen && best_error > 0.8 * opts.target_error)) {
+    std::vector<uint8_t> bytes =
+        build_once(view, p, opts, best_rung.n, best_rung.elevations, out_channels, nullptr, true);
+    const double e = ladder.size() > 1 || report ? estimate(bytes) : 0.0;
+    if (opts.fit_values.value_or(false) || e < best_error) {
+      best = std::move(bytes);
+      best_error = e;
+      fitted = true;
+    }
+  }
   if (report) {
     report->resolution = best_rung.n;
     report->ndf_lobe_theta_d_deg = lobe_theta_d;
+    report->shared_warp = p.shared_warp;
+    report->fitted = fitted;
     report->theta_i_deg.clear();
     for (float t : best_theta) report->theta_i_deg.push_back(rad_to_deg(t));
     report->bytes = best.size();

@@ -173,6 +173,40 @@ TEST(RglExport, RealisticMaterialsWithinTheErrorTargetThroughAnIndependentReader
   }
 }
 
+// black-obsidian: a lobe falling by four decades within 5 degrees of the mirror direction, next
+// to wide regions where the material is exactly zero; once 0.109 (the paper's VNDF per elevation,
+// values sampled at the nodes). As `gonio export TABLE.binary --to rgl` sees it (tabulated as a
+// MERL table, E against the table), at the resolution the exporter chooses for it (N 144, 22
+// elevations, the NDF of the lobe at theta_d 45 degrees) with the values fitted to the measure,
+// as it then does: fixed here to bound the test's time.
+TEST(RglExport, SharpLobeNextToZeroRegionsThroughAnIndependentReader) {
+  const test::NeuralBrdf network(kNbrdf / "black-obsidian.json");
+  IsotropicTable t = IsotropicTable::make(rgb_channels());
+  std::vector<double> fr(3);
+  Vec3 wi, wo;
+  for (int h = 0; h < t.n_theta_h; ++h)
+    for (int d = 0; d < t.n_theta_d; ++d)
+      for (int p = 0; p < t.n_phi_d; ++p) {
+        if (!t.cell_directions(h, d, p, wi, wo)) continue;
+        network.eval_angles(t.theta_h_centre(h), t.theta_d_centre(d), t.phi_d_centre(p), fr);
+        for (int c = 0; c < 3; ++c) t.values[c][t.index(h, d, p)] = fr[c];
+      }
+  const TabulatedBrdf table(t);
+  RglExportOptions o;
+  o.resolution = 144;
+  o.incident_elevations = 22;
+  o.ndf_lobe_theta_d_deg = 45;
+  o.fit_values = true;
+  RglExportReport rep;
+  const auto bytes = build_rgl(table, o, &rep);
+  EXPECT_LE(bytes.size(), 8'000'000u);
+  const test::ReferenceRglReader reader(bytes);
+  const double e = fidelity_error(reader, table, 60000, 80.0, 12345);
+  // bench_rgl: 0.032 (docs/rgl.md); above the 0.02 of the other materials.
+  EXPECT_LE(e, 0.04);
+  EXPECT_NEAR(e, rep.error, 0.2 * rep.error);
+}
+
 TEST(RglExport, ExplicitResolutionAndGreyData) {
   GgxModel m;
   m.kd = {0.3};

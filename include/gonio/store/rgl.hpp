@@ -118,6 +118,12 @@ struct RglExportOptions {
   std::optional<double> ndf_lobe_theta_d_deg;
   // The fidelity E the exporter aims for (estimated through the lookup on random pairs).
   double target_error = 0.02;
+  // Whether the stored values are fitted to the fidelity measure (minimising E through the
+  // readers' interpolation, non-negative) rather than the material sampled at the grid nodes.
+  // Unset: fitted when the exporter chooses the resolution and no rung of its ladder meets
+  // target_error with sampled values (and kept only if its estimate is lower); sampled when the
+  // resolution or the elevations are given.
+  std::optional<bool> fit_values;
   // No file larger than this is chosen by the exporter (an explicit resolution may exceed it).
   std::size_t max_bytes = 8'000'000;
   // Write `spectra` + `wavelengths` (pbrt-v4, Mitsuba 3 spectral variants) instead of `rgb`.
@@ -133,6 +139,10 @@ struct RglExportReport {
   std::filesystem::path file;
   int resolution = 0;
   double ndf_lobe_theta_d_deg = 0;  // the NDF's source (0: retro-reflection)
+  // One VNDF warp (normal incidence's) for every incident elevation rather than the VNDF of
+  // each (the exporter's choice, docs/rgl.md).
+  bool shared_warp = false;
+  bool fitted = false;  // the values fitted to the measure (RglExportOptions::fit_values)
   std::vector<double> theta_i_deg;  // the incident elevations chosen
   std::size_t bytes = 0;
   double error = 0;    // fidelity E estimated through the lookup against the data
