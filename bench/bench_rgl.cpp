@@ -3,8 +3,11 @@
 // `gonio export TABLE.binary --to rgl` starts from), exported with the default options, then
 // measured: the file's size, the export time, its fidelity E against the table through the
 // test-only independent reader (other pairs than the exporter's own estimate), and the round trip
-// (gonio's reader tabulating the file back into a MERL table). Targets: E <= 0.02 at <= 8 MB,
-// except the mirror-like metals (chrome, ss440, tungsten-carbide: aim below 0.05).
+// (gonio's reader tabulating the file back into a MERL table), and what the exporter chose: N,
+// the incident elevations, the NDF's source (lobe theta_d), the warp (the paper's VNDF per
+// elevation, or one shared) and whether the values were fitted to the measure. Targets:
+// E <= 0.02 at <= 8 MB, except the mirror-like metals (chrome, ss440, tungsten-carbide: aim below
+// 0.05).
 // bench_rgl [MATERIAL...] (default: all 40).
 #include <algorithm>
 #include <chrono>
@@ -60,10 +63,10 @@ int main(int argc, char** argv) {
   }
   const fs::path out_dir = fs::temp_directory_path() / "gonio_bench_rgl";
   fs::create_directories(out_dir);
-  std::printf("%-26s %5s %4s %5s %8s %8s %8s %8s %7s  %s\n", "material", "N", "nti", "lobe", "MB",
-              "E est", "E indep", "E trip", "time s", "target");
+  std::printf("%-26s %5s %4s %5s %6s %4s %8s %8s %8s %8s %7s  %s\n", "material", "N", "nti", "lobe",
+              "warp", "fit", "MB", "E est", "E indep", "E trip", "time s", "target");
   int failures = 0;
-  double worst = 0;
+  double worst = 0, fastest = 1e30, slowest = 0;
   for (const std::string& name : names) {
     const test::NeuralBrdf network(dir / (name + ".json"));
     Dataset data;
@@ -84,8 +87,11 @@ int main(int argc, char** argv) {
     const bool ok = e_indep <= target && rep.bytes <= 8'000'000;
     failures += !ok;
     if (!mirror_like(name)) worst = std::max(worst, e_indep);
-    std::printf("%-26s %5d %4zu %5.0f %8.2f %8.4f %8.4f %8.4f %7.2f  %s\n", name.c_str(),
+    fastest = std::min(fastest, rep.seconds);
+    slowest = std::max(slowest, rep.seconds);
+    std::printf("%-26s %5d %4zu %5.0f %6s %4s %8.2f %8.4f %8.4f %8.4f %7.2f  %s\n", name.c_str(),
                 rep.resolution, rep.theta_i_deg.size(), rep.ndf_lobe_theta_d_deg,
+                rep.shared_warp ? "shared" : "paper", rep.fitted ? "yes" : "no",
                 static_cast<double>(rep.bytes) / 1e6, rep.error, e_indep, e_trip, rep.seconds,
                 ok ? "ok" : (target < 0.03 ? "ABOVE 0.02" : "ABOVE 0.05"));
     std::fflush(stdout);
@@ -93,7 +99,7 @@ int main(int argc, char** argv) {
   }
   std::printf(
       "worst E (independent reader) of the non-mirror materials: %.4f; %d of %zu above "
-      "their target\n",
-      worst, failures, names.size());
+      "their target; export %.2f - %.2f s\n",
+      worst, failures, names.size(), fastest, slowest);
   return 0;
 }
