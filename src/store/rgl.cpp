@@ -831,7 +831,6 @@ constexpr double kSharedFloor = 0.3;
 // the lobe's profile in theta_h at that difference angle (phi_d = 90 deg) takes the
 // retro-reflection's place: real materials' lobes widen towards grazing, and a D as wide as them
 // there keeps the stored values smooth where they are largest.
-
 Parameterisation make_parameterisation(const Brdf& material, int wn, double lobe_theta_d,
                                        bool shared_warp) {
   Parameterisation p;

@@ -11,6 +11,7 @@
 
 #include "gonio/core/error.hpp"
 #include "gonio/core/ggx.hpp"
+#include "gonio/core/parallel.hpp"
 #include "gonio/store/io.hpp"
 #include "gonio/store/rgl.hpp"
 #include "gonio/store/tabulated.hpp"
@@ -182,15 +183,17 @@ TEST(RglExport, RealisticMaterialsWithinTheErrorTargetThroughAnIndependentReader
 TEST(RglExport, SharpLobeNextToZeroRegionsThroughAnIndependentReader) {
   const test::NeuralBrdf network(kNbrdf / "black-obsidian.json");
   IsotropicTable t = IsotropicTable::make(rgb_channels());
-  std::vector<double> fr(3);
-  Vec3 wi, wo;
-  for (int h = 0; h < t.n_theta_h; ++h)
+  parallel_for(static_cast<std::size_t>(t.n_theta_h), resolve_threads(0), [&](std::size_t h) {
+    const int th = static_cast<int>(h);
+    std::vector<double> fr(3);
+    Vec3 wi, wo;
     for (int d = 0; d < t.n_theta_d; ++d)
       for (int p = 0; p < t.n_phi_d; ++p) {
-        if (!t.cell_directions(h, d, p, wi, wo)) continue;
-        network.eval_angles(t.theta_h_centre(h), t.theta_d_centre(d), t.phi_d_centre(p), fr);
-        for (int c = 0; c < 3; ++c) t.values[c][t.index(h, d, p)] = fr[c];
+        if (!t.cell_directions(th, d, p, wi, wo)) continue;
+        network.eval_angles(t.theta_h_centre(th), t.theta_d_centre(d), t.phi_d_centre(p), fr);
+        for (int c = 0; c < 3; ++c) t.values[c][t.index(th, d, p)] = fr[c];
       }
+  });
   const TabulatedBrdf table(t);
   RglExportOptions o;
   o.resolution = 144;
