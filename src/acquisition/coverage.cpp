@@ -1,5 +1,5 @@
 // Coverage of the isotropic domain by a plan's readings (coverage.hpp): canonical embeddings, a
-// k-d tree over the readings and the distances from random geometries of the domain.
+// k-d tree over the readings' invariants and the distances from random geometries of the domain.
 #include "gonio/acquisition/coverage.hpp"
 
 #include <algorithm>
@@ -9,86 +9,135 @@
 
 #include "gonio/acquisition/kinematics.hpp"
 #include "gonio/core/error.hpp"
+#include "gonio/core/parallel.hpp"
 
 namespace gonio::acquisition {
 
 namespace {
 
-using Point = std::array<double, 6>;
+// What the nearest search knows of a geometry: its polar angles' cosines and sines and the
+// azimuth difference's (folded to [0, 180]), from which the isotropic distance follows without a
+// turn to search for.
+struct Invariants {
+  double zi, ri, zo, ro, cd, sd;
+};
 
-// A k-d tree over points, split at the median of the widest coordinate.
+Invariants invariants_of(const DirectionPair& d) {
+  const double dphi = std::abs(std::remainder(d.phi_o - d.phi_i, 2 * M_PI));
+  return {std::cos(d.theta_i), std::sin(d.theta_i), std::cos(d.theta_o),
+          std::sin(d.theta_o), std::cos(dphi),      std::sin(dphi)};
+}
+
+// The squared isotropic distance: |a - R b|^2 = 4 - 2 (zi zi' + zo zo') - 2 |S| with |S|^2 =
+// (ri ri')^2 + (ro ro')^2 + 2 ri ri' ro ro' cos(dphi - dphi') after the best turn and mirror
+// image (the same as isotropic_distance() of the embeddings).
+double distance2(const Invariants& a, const Invariants& b) {
+  const double pi = a.ri * b.ri, po = a.ro * b.ro;
+  const double s2 = pi * pi + po * po + 2 * pi * po * (a.cd * b.cd + a.sd * b.sd);
+  return std::max(0.0, 4 - 2 * (a.zi * b.zi + a.zo * b.zo) - 2 * std::sqrt(std::max(0.0, s2)));
+}
+
+// Coordinates of a geometry that no turn about the normal nor mirror image changes, each of
+// which differs between two geometries by at most their isotropic distance: cos and sin of both
+// polar angles (|wi - R wi'| bounds them), and wi . wo and |(wi x wo)_z|, divided by sqrt(2)
+// (they change by at most |wi - R wi'| + |wo - R wo'|). A subtree beyond a split of any of them
+// by more than the best distance so far holds no nearer reading: the search is exact.
+using Key = std::array<double, 6>;
+
+Key key_of(const Invariants& v) {
+  return {v.zi,
+          v.ri,
+          v.zo,
+          v.ro,
+          (v.zi * v.zo + v.ri * v.ro * v.cd) / std::sqrt(2.0),
+          v.ri * v.ro * v.sd / std::sqrt(2.0)};
+}
+
+// A k-d tree over the readings' keys, split at the median of the widest coordinate.
 class KdTree {
  public:
-  explicit KdTree(std::vector<Point> points) : points_(std::move(points)) {
-    order_.resize(points_.size());
+  explicit KdTree(const std::vector<DirectionPair>& readings) {
+    points_.reserve(readings.size());
+    keys_.reserve(readings.size());
+    for (const DirectionPair& d : readings) {
+      points_.push_back(invariants_of(d));
+      keys_.push_back(key_of(points_.back()));
+    }
+    std::vector<std::size_t> order(points_.size());
+    std::iota(order.begin(), order.end(), std::size_t{0});
     nodes_.resize(points_.size());
-    std::iota(order_.begin(), order_.end(), std::size_t{0});
-    if (!order_.empty()) build(0, order_.size());
+    if (!order.empty()) build(order, 0, order.size());
+    // The readings in tree order: the leaves' points side by side.
+    std::vector<Invariants> p;
+    std::vector<Key> k;
+    p.reserve(order.size());
+    k.reserve(order.size());
+    for (std::size_t i : order) {
+      p.push_back(points_[i]);
+      k.push_back(keys_[i]);
+    }
+    points_ = std::move(p);
+    keys_ = std::move(k);
   }
 
-  double nearest2(const Point& q) const {
+  // The squared isotropic distance to the nearest reading.
+  double nearest2(const DirectionPair& d) const {
     double best = INFINITY;
-    if (!order_.empty()) search(0, order_.size(), q, best);
+    const Invariants q = invariants_of(d);
+    if (!points_.empty()) search(0, points_.size(), q, key_of(q), best);
     return best;
   }
 
  private:
   static constexpr std::size_t kLeaf = 8;
-  // The tree is built on the embeddings, the distances are the isotropic ones (never larger):
-  // subtrees are searched up to twice the best distance so far, which the embedding's
-  // distortion stays within (tests/acquisition/test_coverage.cpp checks against brute force).
-  static constexpr double kReach2 = 4.0;
   struct Node {
     std::size_t dim = 0;
     double split = 0;
   };
 
-  void build(std::size_t lo, std::size_t hi) {
+  void build(std::vector<std::size_t>& order, std::size_t lo, std::size_t hi) {
     if (hi - lo <= kLeaf) return;
-    Point mn, mx;
+    Key mn, mx;
     mn.fill(INFINITY);
     mx.fill(-INFINITY);
     for (std::size_t i = lo; i < hi; ++i)
       for (std::size_t k = 0; k < 6; ++k) {
-        mn[k] = std::min(mn[k], points_[order_[i]][k]);
-        mx[k] = std::max(mx[k], points_[order_[i]][k]);
+        mn[k] = std::min(mn[k], keys_[order[i]][k]);
+        mx[k] = std::max(mx[k], keys_[order[i]][k]);
       }
     std::size_t dim = 0;
     for (std::size_t k = 1; k < 6; ++k)
       if (mx[k] - mn[k] > mx[dim] - mn[dim]) dim = k;
     const std::size_t mid = lo + (hi - lo) / 2;
-    std::nth_element(
-        order_.begin() + static_cast<std::ptrdiff_t>(lo),
-        order_.begin() + static_cast<std::ptrdiff_t>(mid),
-        order_.begin() + static_cast<std::ptrdiff_t>(hi),
-        [&](std::size_t a, std::size_t b) { return points_[a][dim] < points_[b][dim]; });
-    nodes_[mid] = {dim, points_[order_[mid]][dim]};
-    build(lo, mid);
-    build(mid, hi);
+    std::nth_element(order.begin() + static_cast<std::ptrdiff_t>(lo),
+                     order.begin() + static_cast<std::ptrdiff_t>(mid),
+                     order.begin() + static_cast<std::ptrdiff_t>(hi),
+                     [&](std::size_t a, std::size_t b) { return keys_[a][dim] < keys_[b][dim]; });
+    nodes_[mid] = {dim, keys_[order[mid]][dim]};
+    build(order, lo, mid);
+    build(order, mid, hi);
   }
 
-  void search(std::size_t lo, std::size_t hi, const Point& q, double& best) const {
+  void search(std::size_t lo, std::size_t hi, const Invariants& q, const Key& key,
+              double& best) const {
     if (hi - lo <= kLeaf) {
-      for (std::size_t i = lo; i < hi; ++i) {
-        const double d = isotropic_distance(points_[order_[i]], q);
-        best = std::min(best, d * d);
-      }
+      for (std::size_t i = lo; i < hi; ++i) best = std::min(best, distance2(points_[i], q));
       return;
     }
     const std::size_t mid = lo + (hi - lo) / 2;
     const Node& n = nodes_[mid];
-    const double d = q[n.dim] - n.split;
+    const double d = key[n.dim] - n.split;
     if (d < 0) {
-      search(lo, mid, q, best);
-      if (d * d < kReach2 * best) search(mid, hi, q, best);
+      search(lo, mid, q, key, best);
+      if (d * d < best) search(mid, hi, q, key, best);
     } else {
-      search(mid, hi, q, best);
-      if (d * d < kReach2 * best) search(lo, mid, q, best);
+      search(mid, hi, q, key, best);
+      if (d * d < best) search(lo, mid, q, key, best);
     }
   }
 
-  std::vector<Point> points_;
-  std::vector<std::size_t> order_;
+  std::vector<Invariants> points_;
+  std::vector<Key> keys_;
   // The split of each range, at its middle's index (the middles of the ranges are distinct).
   std::vector<Node> nodes_;
 };
@@ -138,37 +187,52 @@ double isotropic_distance(const std::array<double, 6>& a, const std::array<doubl
   return std::sqrt(std::max(0.0, 4 - 2 * (a[2] * b[2] + a[5] * b[5]) - 2 * s));
 }
 
-Coverage measure_coverage(const std::vector<DirectionPair>& readings, const Rig& rig,
-                          const CoverageOptions& options) {
-  if (!(options.max_theta_deg > 0 && options.max_theta_deg <= 90))
-    throw InvalidOption("max_theta_deg",
-                        "must be in (0, 90] degrees, got " + std::to_string(options.max_theta_deg));
-  if (options.samples == 0) throw InvalidOption("samples", "must be at least 1, got 0");
-  if (readings.empty()) throw Error("coverage: the plan has no readings");
-  std::vector<Point> points;
-  points.reserve(readings.size());
-  for (const DirectionPair& d : readings) points.push_back(isotropic_embedding(d));
-  const KdTree tree(std::move(points));
+std::vector<DirectionPair> coverage_samples(const Rig& rig, const CoverageOptions& options) {
+  options.validate();
   Random rng{options.seed};
   const double cos_max = std::cos(deg_to_rad(options.max_theta_deg));
   const double min_separation = std::cos(deg_to_rad(rig.source.min_detector_separation_deg));
-  std::vector<double> distances;
-  distances.reserve(options.samples);
-  Coverage c;
+  std::vector<DirectionPair> out;
+  out.reserve(options.samples);
   std::size_t tries = 0;
-  while (distances.size() < options.samples) {
+  while (out.size() < options.samples) {
     if (++tries > 100 * options.samples + 1000)
       throw Error("coverage: the domain has almost no reachable geometries");
     const Vec3 wi = random_direction(rng, cos_max), wo = random_direction(rng, cos_max);
     if (wi.dot(wo) > min_separation) continue;  // the detector in front of the source
     const DirectionPair d = DirectionPair::from_vectors(wi, wo);
     if (!solve(rig, d).angles) continue;
-    distances.push_back(rad_to_deg(std::sqrt(tree.nearest2(isotropic_embedding(d)))));
-    if (distances.back() > c.worst_deg) {
-      c.worst_deg = distances.back();
-      c.worst_at = d;
-    }
+    out.push_back(d);
   }
+  return out;
+}
+
+void CoverageOptions::validate() const {
+  if (!(max_theta_deg > 0 && max_theta_deg <= 90))
+    throw InvalidOption("max_theta_deg",
+                        "must be in (0, 90] degrees, got " + std::to_string(max_theta_deg));
+  if (samples == 0) throw InvalidOption("samples", "must be at least 1, got 0");
+}
+
+Coverage measure_coverage(const std::vector<DirectionPair>& readings,
+                          const std::vector<DirectionPair>& samples, int threads) {
+  if (readings.empty()) throw Error("coverage: the plan has no readings");
+  if (samples.empty()) throw Error("coverage: no geometries to measure it at");
+  const KdTree tree(readings);
+  std::vector<double> distances(samples.size());
+  // In blocks of samples, each distance in its own slot: the same result on any thread count.
+  constexpr std::size_t kBlock = 1024;
+  parallel_for((samples.size() + kBlock - 1) / kBlock, threads, [&](std::size_t block) {
+    const std::size_t end = std::min(samples.size(), (block + 1) * kBlock);
+    for (std::size_t i = block * kBlock; i < end; ++i)
+      distances[i] = rad_to_deg(std::sqrt(tree.nearest2(samples[i])));
+  });
+  Coverage c;
+  for (std::size_t i = 0; i < distances.size(); ++i)
+    if (distances[i] > c.worst_deg) {
+      c.worst_deg = distances[i];
+      c.worst_at = samples[i];
+    }
   std::sort(distances.begin(), distances.end());
   c.samples = distances.size();
   auto quantile = [&](double q) {
@@ -180,6 +244,13 @@ Coverage measure_coverage(const std::vector<DirectionPair>& readings, const Rig&
   c.mean_deg = std::accumulate(distances.begin(), distances.end(), 0.0) /
                static_cast<double>(distances.size());
   return c;
+}
+
+Coverage measure_coverage(const std::vector<DirectionPair>& readings, const Rig& rig,
+                          const CoverageOptions& options) {
+  options.validate();
+  if (readings.empty()) throw Error("coverage: the plan has no readings");
+  return measure_coverage(readings, coverage_samples(rig, options), options.threads);
 }
 
 }  // namespace gonio::acquisition

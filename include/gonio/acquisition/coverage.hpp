@@ -28,6 +28,12 @@ struct CoverageOptions {
   double max_theta_deg = 85;
   std::size_t samples = 100000;
   std::uint64_t seed = 1;
+  // Threads for the nearest-reading search (0: every core); the result is the same on any.
+  int threads = 1;
+
+  // Throws InvalidOption naming the field out of its domain (max_theta_deg in (0, 90],
+  // samples at least 1).
+  void validate() const;
 };
 
 // Distances (degrees: the R^6 distance of the embeddings, in radians, converted) from random
@@ -40,5 +46,13 @@ struct Coverage {
 
 Coverage measure_coverage(const std::vector<DirectionPair>& readings, const Rig& rig,
                           const CoverageOptions& options = {});
+
+// The random geometries measure_coverage() draws for `options` (fixed by its seed): drawn once,
+// they measure several plans alike.
+std::vector<DirectionPair> coverage_samples(const Rig& rig, const CoverageOptions& options);
+// The coverage of `readings` at the geometries `samples` (from coverage_samples()), the search
+// on up to `threads` threads (0: every core).
+Coverage measure_coverage(const std::vector<DirectionPair>& readings,
+                          const std::vector<DirectionPair>& samples, int threads = 1);
 
 }  // namespace gonio::acquisition
