@@ -3,6 +3,7 @@
 #include "gonio/acquisition/coverage.hpp"
 
 #include <algorithm>
+#include <atomic>
 #include <cmath>
 #include <complex>
 #include <numeric>
@@ -37,11 +38,14 @@ double distance2(const Invariants& a, const Invariants& b) {
   return std::max(0.0, 4 - 2 * (a.zi * b.zi + a.zo * b.zo) - 2 * std::sqrt(std::max(0.0, s2)));
 }
 
-// Coordinates of a geometry that no turn about the normal nor mirror image changes, each of
-// which differs between two geometries by at most their isotropic distance: cos and sin of both
-// polar angles (|wi - R wi'| bounds them), and wi . wo and |(wi x wo)_z|, divided by sqrt(2)
-// (they change by at most |wi - R wi'| + |wo - R wo'|). A subtree beyond a split of any of them
-// by more than the best distance so far holds no nearer reading: the search is exact.
+// Coordinates of a geometry that no turn about the normal nor mirror image changes, in two
+// groups each of which differs between two geometries by at most their isotropic distance d
+// (Euclidean norm within the group): cos and sin of both polar angles (|wi - R wi'| and
+// |wo - R wo'| bound them, the best turn R's d^2 their squares' sum), and wi . wo and
+// |(wi x wo)_z| divided by sqrt(2) (each change of a direction by a vector a moves them by its
+// parts along two orthogonal directions of norm at most 1, so together by at most |a|). A range
+// of readings farther than the best distance so far in either group holds no nearer one: the
+// search is exact.
 using Key = std::array<double, 6>;
 
 Key key_of(const Invariants& v) {
@@ -80,11 +84,13 @@ class KdTree {
     keys_ = std::move(k);
   }
 
-  // The squared isotropic distance to the nearest reading.
-  double nearest2(const DirectionPair& d) const {
-    double best = INFINITY;
+  // The squared isotropic distance to the nearest reading, or `bound` when none is nearer; or
+  // as soon as a reading within sqrt(stop) is found, that one's.
+  double nearest2(const DirectionPair& d, double bound = INFINITY, double stop = -1) const {
+    double best = bound;
     const Invariants q = invariants_of(d);
-    if (!points_.empty()) search(0, points_.size(), q, key_of(q), best);
+    Key off{};
+    if (!points_.empty()) search(0, points_.size(), q, key_of(q), stop, off, {0.0, 0.0}, best);
     return best;
   }
 
@@ -118,8 +124,12 @@ class KdTree {
     build(order, mid, hi);
   }
 
-  void search(std::size_t lo, std::size_t hi, const Invariants& q, const Key& key,
-              double& best) const {
+  // `off` holds the query's distance to the current range along each coordinate it was split
+  // on, `sums` their squares summed over the polar angles' coordinates and over the other two:
+  // each sum is at most the squared isotropic distance to any reading of the range.
+  void search(std::size_t lo, std::size_t hi, const Invariants& q, const Key& key, double stop,
+              Key& off, std::array<double, 2> sums, double& best) const {
+    if (best <= stop) return;
     if (hi - lo <= kLeaf) {
       for (std::size_t i = lo; i < hi; ++i) best = std::min(best, distance2(points_[i], q));
       return;
@@ -127,12 +137,15 @@ class KdTree {
     const std::size_t mid = lo + (hi - lo) / 2;
     const Node& n = nodes_[mid];
     const double d = key[n.dim] - n.split;
-    if (d < 0) {
-      search(lo, mid, q, key, best);
-      if (d * d < best) search(mid, hi, q, key, best);
-    } else {
-      search(mid, hi, q, key, best);
-      if (d * d < best) search(lo, mid, q, key, best);
+    const bool left_first = d < 0;
+    search(left_first ? lo : mid, left_first ? mid : hi, q, key, stop, off, sums, best);
+    const double old = off[n.dim];
+    const std::size_t group = n.dim < 4 ? 0 : 1;
+    sums[group] += d * d - old * old;
+    if (std::max(sums[0], sums[1]) < best) {
+      off[n.dim] = std::abs(d);
+      search(left_first ? mid : lo, left_first ? hi : mid, q, key, stop, off, sums, best);
+      off[n.dim] = old;
     }
   }
 
@@ -244,6 +257,41 @@ Coverage measure_coverage(const std::vector<DirectionPair>& readings,
   c.mean_deg = std::accumulate(distances.begin(), distances.end(), 0.0) /
                static_cast<double>(distances.size());
   return c;
+}
+
+bool covers_within(const std::vector<DirectionPair>& readings,
+                   const std::vector<DirectionPair>& samples, double worst_deg, double p999_deg,
+                   int threads) {
+  if (readings.empty()) throw Error("coverage: the plan has no readings");
+  if (samples.empty()) throw Error("coverage: no geometries to measure it at");
+  const KdTree tree(readings);
+  // measure_coverage()'s 99.9th percentile is the distance at rank floor(0.999 n): it is at most
+  // p999_deg unless `allowed` + 1 distances exceed it.
+  const std::size_t n = samples.size();
+  const std::size_t allowed =
+      n - 1 - std::min(n - 1, static_cast<std::size_t>(0.999 * static_cast<double>(n)));
+  // A search stops at the first reading clearly within p999_deg; when there is none it has
+  // searched every reading a little beyond it (or beyond worst_deg, searching again) and found
+  // the nearest exactly when it is within; its distance is then converted as
+  // measure_coverage() does.
+  const double p999_stop = std::pow(deg_to_rad(p999_deg) * (1 - 1e-6), 2);
+  const double p999_bound = std::pow(deg_to_rad(p999_deg) * (1 + 1e-6), 2);
+  const double worst_bound = std::pow(deg_to_rad(worst_deg) * (1 + 1e-6), 2);
+  std::atomic<bool> fails{false};
+  std::atomic<std::size_t> beyond{0};
+  constexpr std::size_t kBlock = 1024;
+  parallel_for((n + kBlock - 1) / kBlock, threads, [&](std::size_t block) {
+    const std::size_t end = std::min(n, (block + 1) * kBlock);
+    for (std::size_t i = block * kBlock; i < end && !fails; ++i) {
+      double d2 = tree.nearest2(samples[i], p999_bound, p999_stop);
+      if (d2 <= p999_stop) continue;
+      if (d2 >= p999_bound) d2 = tree.nearest2(samples[i], worst_bound);
+      const double d = rad_to_deg(std::sqrt(d2));
+      if (d2 >= worst_bound || d > worst_deg) fails = true;
+      if (d > p999_deg && ++beyond > allowed) fails = true;
+    }
+  });
+  return !fails;
 }
 
 Coverage measure_coverage(const std::vector<DirectionPair>& readings, const Rig& rig,

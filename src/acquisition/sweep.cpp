@@ -6,8 +6,12 @@
 #include <charconv>
 #include <cmath>
 #include <cstdio>
+#include <memory>
+#include <mutex>
+#include <numeric>
 
 #include "gonio/acquisition/adaptive.hpp"
+#include "gonio/acquisition/coverage.hpp"
 #include "gonio/core/error.hpp"
 #include "gonio/core/motion_profile.hpp"
 
@@ -45,6 +49,22 @@ constexpr double kSweepSlack = 0.01, kSweepSlackS = 0.05;
 
 double round9(double v) {
   return std::round(v * 1e9) / 1e9;
+}
+
+// A number as a SPEC writes it ("5", "2.5").
+std::string format_number(double v) {
+  char text[48];
+  std::snprintf(text, sizeof text, "%g", v);
+  return text;
+}
+
+double round6(double v) {
+  return std::round(v * 1e6) / 1e6;
+}
+
+// A coverage as the plan records it (degrees to a millionth).
+json coverage_json(const Coverage& m) {
+  return {{"worst_deg", round6(m.worst_deg)}, {"p999_deg", round6(m.p999_deg)}};
 }
 
 // A ray of detector directions from the light direction: wo(r) = cos r wi + sin r t(psi), with
@@ -128,6 +148,9 @@ void SweepOptions::validate() const {
     throw InvalidOption("axis",
                         "must be omega, tau or delta (phi spins the sample about its normal, "
                         "which an isotropic material does not see), got phi");
+  if (max_tightening < 0 || max_tightening > 20)
+    throw InvalidOption("max_tightening",
+                        "must be in [0, 20], got " + std::to_string(max_tightening));
 }
 
 SweepOptions parse_sweep_spec(std::string_view spec) {
@@ -252,6 +275,10 @@ class SweepBuilder {
   AxisAngles at_ = home_position();
 };
 
+// Each tightening of a family's lattice that misses the coverage criterion shrinks its spacings
+// by this (up to SweepOptions::max_tightening times).
+constexpr double kTighten = 0.92;
+
 // What every family needs to know: the rig (phi held), the options, the isogrid's polar angles.
 struct FamilyContext {
   const Rig& rig;
@@ -262,6 +289,10 @@ struct FamilyContext {
   // the horizon): readings just outside the domain cover its edge where the sweeps end.
   double reach = 0;
   double separation = 0;
+  // How far the family's lattice is tightened (0: as designed): every spacing times
+  // kTighten^tightening (make_sweep_plan, "Keeping the promise").
+  int tightening = 0;
+  double scale() const { return std::pow(kTighten, tightening); }
 };
 
 // Whether axis angles are reachable with both directions at most `cap` from the normal.
@@ -319,10 +350,11 @@ void arm_sweeps(SweepBuilder& b, const FamilyContext& c) {
   const AxisConfig& arm = rig.axis(Axis::Delta);
   const double separation = c.separation;
   const std::vector<double>& thetas = c.thetas;
-  const double max_theta_o = c.cap;
+  // Tightened, the rays go on beyond the domain's edge as the tilt's and turn's sweeps do.
+  const double max_theta_o = c.tightening > 0 ? c.reach : c.cap;
   // Rays at most sqrt(2) STEP apart: then no geometry is farther from a reading than from the
   // nearest point of isogrid:STEP at worst (half the diagonal of a STEP x STEP cell).
-  const double spacing = std::sqrt(2.0) * c.options.step_deg;
+  const double spacing = std::sqrt(2.0) * c.options.step_deg * c.scale();
   for (std::size_t ti = 0; ti < thetas.size(); ++ti) {
     // Great circles through the light direction, turned by psi about it: the arm on its + side
     // sweeps the ray psi, on its - side the ray psi + 180, the mirror image of the ray 180 - psi;
@@ -396,7 +428,7 @@ void tau_sweeps(SweepBuilder& b, const FamilyContext& c) {
   const Rig& rig = c.rig;
   const AxisConfig& tau = rig.axis(Axis::Tau);
   const AxisConfig& arm = rig.axis(Axis::Delta);
-  const double h = 1.2 * c.options.step_deg;
+  const double h = 1.2 * c.options.step_deg * c.scale();
   const double top = std::min(tau.max_deg, 90.0);
   // Lattice positions from -cap in steps of h up to cap, and cap itself when the last one falls
   // short of it by more than 0.4 h (the edge of the domain would be left uncovered). When the
@@ -451,7 +483,7 @@ void omega_sweeps(SweepBuilder& b, const FamilyContext& c) {
   const AxisConfig& omega = rig.axis(Axis::Omega);
   const AxisConfig& tau = rig.axis(Axis::Tau);
   const AxisConfig& arm = rig.axis(Axis::Delta);
-  const double ht = c.options.step_deg, hd = 1.2 * c.options.step_deg;
+  const double ht = c.options.step_deg * c.scale(), hd = 1.2 * c.options.step_deg * c.scale();
   for (long i = 0;; ++i) {
     const double t = static_cast<double>(i) * ht;
     if (t > std::min(tau.max_deg, 90.0) + 1e-9) break;
@@ -544,6 +576,36 @@ const char* family_order(Axis axis) {
   return "";
 }
 
+// What a plan's coverage is judged against: the random geometries of the domain and the
+// isogrid's coverage at them. The same for every plan of a rig, STEP and max_theta, so kept for
+// the process's later plans (the last few).
+struct Reference {
+  std::vector<DirectionPair> samples;
+  Coverage grid;
+};
+
+std::shared_ptr<const Reference> reference_for(const Rig& rig, const CoverageOptions& co,
+                                               const std::string& grid_spec) {
+  static std::mutex mutex;
+  static std::vector<std::pair<std::string, std::shared_ptr<const Reference>>> kept;
+  char limits[96];
+  std::snprintf(limits, sizeof limits, " %.17g %zu %llu ", co.max_theta_deg, co.samples,
+                static_cast<unsigned long long>(co.seed));
+  const std::string key = grid_spec + limits + to_json(rig).dump();
+  {
+    const std::lock_guard lock(mutex);
+    for (const auto& [k, r] : kept)
+      if (k == key) return r;
+  }
+  auto r = std::make_shared<Reference>();
+  r->samples = coverage_samples(rig, co);
+  r->grid = measure_coverage(make_plan(grid_spec).points, r->samples, co.threads);
+  const std::lock_guard lock(mutex);
+  if (kept.size() >= 4) kept.erase(kept.begin());
+  kept.emplace_back(key, r);
+  return r;
+}
+
 // The sweeps of one family, without the adaptive ones.
 SweepBuilder family_sweeps(Axis axis, const FamilyContext& c) {
   SweepBuilder b(c.rig, c.options.step_deg);
@@ -564,22 +626,109 @@ SweepPlan make_sweep_plan(const SweepOptions& options, const Rig& rig_in) {
   c.reach = std::min({c.cap + 0.2 * options.step_deg, options.max_theta_deg, 89.5});
   c.separation = rig.source.min_detector_separation_deg;
 
-  // The family asked for, or the fastest of the three.
-  json candidates = json::object();
-  std::optional<SweepBuilder> best;
-  Axis axis = Axis::Delta;
+  // The promise: the coverage of isogrid:STEP (coverage.hpp), measured at the same random
+  // geometries for the isogrid and every lattice tried.
+  CoverageOptions co;
+  co.max_theta_deg = c.cap > 0 ? c.cap : options.max_theta_deg;
+  co.threads = 0;
+  std::string grid_spec = "isogrid:" + format_number(options.step_deg);
+  if (options.max_theta_deg != 90.0)
+    grid_spec += ",max_theta=" + format_number(options.max_theta_deg);
+  const std::shared_ptr<const Reference> reference = reference_for(rig_in, co, grid_spec);
+  const std::vector<DirectionPair>& samples = reference->samples;
+  const Coverage& grid = reference->grid;
+  auto covers = [&](const Coverage& m) {
+    return m.worst_deg <= grid.worst_deg && m.p999_deg <= grid.p999_deg;
+  };
+
+  // Each family (the one asked for, or all three) tightened until it covers as the isogrid does
+  // or the tries run out (then planned as designed); then the fastest family that covers, or
+  // when none does the fastest. Tightening only makes a family slower: without axis= a family
+  // (or a tightening of it) already slower than one that covers is not checked. Only the plan
+  // chosen is measured; the others are checked (covers_within).
+  struct Family {
+    Axis axis;
+    std::optional<SweepBuilder> built;
+    bool covers;
+    int tightening;
+    double total_s;
+  };
+  std::vector<Family> families;
   for (Axis a : {Axis::Delta, Axis::Tau, Axis::Omega}) {
     if (options.axis && *options.axis != a) continue;
     SweepBuilder b = family_sweeps(a, c);
+    if (b.out.sweeps.empty()) continue;
     const double total = estimate_sweeps(rig, b.out.sweeps).total_s();
-    candidates[to_string(a)] = total;
-    if (!b.out.sweeps.empty() &&
-        (!best || total < estimate_sweeps(rig, best->out.sweeps).total_s())) {
-      best.emplace(std::move(b));
-      axis = a;
-    }
+    families.push_back(Family{a, std::move(b), false, 0, total});
   }
-  if (!best) best.emplace(family_sweeps(axis, c));
+  std::vector<std::size_t> by_estimate(families.size());
+  std::iota(by_estimate.begin(), by_estimate.end(), std::size_t{0});
+  std::stable_sort(by_estimate.begin(), by_estimate.end(), [&](std::size_t x, std::size_t y) {
+    return families[x].total_s < families[y].total_s;
+  });
+  double covering_s = INFINITY;  // the fastest family that covers so far
+  json candidates = json::object(), family_records = json::object();
+  for (std::size_t k : by_estimate) {
+    Family& f = families[k];
+    json record = json::object();
+    json tries = json::array({round6(f.total_s)});
+    candidates[to_string(f.axis)] = f.total_s;
+    if (!options.axis && f.total_s >= covering_s) {
+      record["checked"] = false;
+      record["estimate_s"] = round6(f.total_s);
+      family_records[to_string(f.axis)] = std::move(record);
+      continue;
+    }
+    f.covers =
+        covers_within(f.built->out.plan.points, samples, grid.worst_deg, grid.p999_deg, co.threads);
+    for (int t = 1; !f.covers && t <= options.max_tightening; ++t) {
+      FamilyContext ct = c;
+      ct.tightening = t;
+      SweepBuilder b = family_sweeps(f.axis, ct);
+      if (b.out.sweeps.empty()) break;
+      const double total = estimate_sweeps(rig, b.out.sweeps).total_s();
+      tries.push_back(round6(total));
+      if (!options.axis && total >= covering_s) {
+        record["stopped"] = "slower than a family that covers";
+        break;
+      }
+      if (covers_within(b.out.plan.points, samples, grid.worst_deg, grid.p999_deg, co.threads)) {
+        f.built.emplace(std::move(b));
+        f.covers = true;
+        f.tightening = t;
+        f.total_s = total;
+        candidates[to_string(f.axis)] = total;
+      }
+    }
+    if (f.covers) covering_s = std::min(covering_s, f.total_s);
+    record["checked"] = true;
+    record["covers"] = f.covers;
+    record["tightening"] = f.tightening;
+    record["estimate_s"] = round6(f.total_s);
+    record["tries_estimates_s"] = std::move(tries);
+    family_records[to_string(f.axis)] = std::move(record);
+  }
+  std::optional<std::size_t> pick;
+  for (std::size_t k = 0; k < families.size(); ++k) {
+    const Family& f = families[k];
+    if (!pick || (f.covers && !families[*pick].covers) ||
+        (f.covers == families[*pick].covers && f.total_s < families[*pick].total_s))
+      pick = k;
+  }
+  std::optional<SweepBuilder> best;
+  Axis axis = options.axis.value_or(Axis::Delta);
+  int tightening = 0;
+  if (pick) {
+    Family& f = families[*pick];
+    axis = f.axis;
+    tightening = f.tightening;
+    best.emplace(std::move(*f.built));
+  } else {
+    best.emplace(family_sweeps(axis, c));
+  }
+  const Coverage chosen = best->out.plan.points.empty()
+                              ? Coverage{}
+                              : measure_coverage(best->out.plan.points, samples, co.threads);
   SweepBuilder& b = *best;
   if (options.adaptive > 0) add_adaptive_sweeps(b, c);
   SweepPlan out = std::move(b.out);
@@ -609,6 +758,23 @@ SweepPlan make_sweep_plan(const SweepOptions& options, const Rig& rig_in) {
   out.plan.extra["unreachable"] = json::array();
   out.plan.extra["sweep_axis"] = to_string(axis);
   if (!options.axis) out.plan.extra["sweep_axis_estimates_s"] = std::move(candidates);
+  out.coverage = chosen;
+  out.isogrid_coverage = grid;
+  out.covers = !out.plan.points.empty() && covers(chosen);
+  json coverage = coverage_json(chosen);
+  coverage["covers"] = out.covers;
+  coverage["tightening"] = tightening;
+  coverage["isogrid"] = coverage_json(grid);
+  coverage["isogrid"]["spec"] = grid_spec;
+  coverage["criterion"] =
+      "worst and 99.9th percentile distance from a random reachable geometry to the nearest "
+      "reading no larger than the isogrid's (degrees; the sweeps of the family without adaptive "
+      "ones)";
+  coverage["samples"] = co.samples;
+  coverage["seed"] = co.seed;
+  coverage["max_theta_deg"] = co.max_theta_deg;
+  coverage["families"] = std::move(family_records);
+  out.plan.extra["sweep_coverage"] = std::move(coverage);
   out.plan.extra["order"] = family_order(axis);
   if (options.adaptive > 0)
     out.plan.extra["order"] = out.plan.extra["order"].get<std::string>() +

@@ -1,7 +1,9 @@
 // `gonio plan SPEC -o PLAN.json [--estimate] [--rig RIG.json]`: makes a scan plan for a rig
 // (reachable targets in the order that takes the least rig time), reports unreachable targets
-// and, with --estimate, prints the predicted acquisition time.
+// and, with --estimate, prints the predicted acquisition time (and a sweep plan's coverage beside
+// its isogrid's).
 #include <cstdint>
+#include <cstdio>
 #include <iostream>
 #include <memory>
 #include <string>
@@ -38,6 +40,22 @@ void run_plan(const PlanArgs& a) {
   if (!rp.unreachable.empty()) std::cerr << format_unreachable(rp.unreachable);
   if (rp.plan.points.empty())
     throw Error("plan '" + a.spec + "': no target is reachable on rig '" + rig.name + "'");
+  // A sweep plan that does not cover as its isogrid does (an axis= that cannot): said, not
+  // refused.
+  const auto coverage = rp.plan.extra.find("sweep_coverage");
+  auto figures = [](const nlohmann::json& c) {
+    char text[96];
+    std::snprintf(text, sizeof text, "worst %.2f deg, 99.9%% %.2f deg", c.value("worst_deg", 0.0),
+                  c.value("p999_deg", 0.0));
+    return std::string(text);
+  };
+  const nlohmann::json grid = coverage != rp.plan.extra.end()
+                                  ? coverage->value("isogrid", nlohmann::json::object())
+                                  : nlohmann::json::object();
+  if (coverage != rp.plan.extra.end() && !coverage->value("covers", true))
+    std::cerr << "warning: plan '" << a.spec << "' does not cover the directions of "
+              << grid.value("spec", std::string()) << ": " << figures(*coverage) << " against its "
+              << figures(grid) << "\n";
   write_plan(a.output, rp.plan);
   std::cerr << "wrote " << a.output << ": " << rp.plan.points.size() << " points ("
             << rp.unreachable.size()
@@ -48,6 +66,7 @@ void run_plan(const PlanArgs& a) {
       j["rig"] = rig.name;
       j["generated_order_total_s"] = rp.generated_estimate.total_s();
       j["unreachable"] = rp.unreachable.size();
+      if (coverage != rp.plan.extra.end()) j["sweep_coverage"] = *coverage;
       std::cout << j.dump(2) << "\n";
     } else {
       std::cout << format_estimate(rp.estimate, rig);
@@ -56,11 +75,25 @@ void run_plan(const PlanArgs& a) {
       // A sweep plan whose moving axis the planner chose: the candidates it compared.
       if (const auto c = rp.plan.extra.find("sweep_axis_estimates_s"); c != rp.plan.extra.end()) {
         std::cout << "  sweeps of " << rp.plan.extra.value("sweep_axis", std::string())
-                  << ", the fastest of:";
-        for (const auto& [axis, total] : c->items())
+                  << ", the fastest that covers of:";
+        for (const auto& [axis, total] : c->items()) {
           std::cout << " " << axis << " " << format_duration(total.get<double>());
+          if (coverage != rp.plan.extra.end()) {
+            const nlohmann::json f = coverage->value("families", nlohmann::json::object())
+                                         .value(axis, nlohmann::json::object());
+            if (!f.value("checked", true))
+              std::cout << " (slower as designed: not checked)";
+            else if (!f.value("covers", false))
+              std::cout << " (does not cover)";
+          }
+        }
         std::cout << "\n";
       }
+      if (coverage != rp.plan.extra.end())
+        std::cout << "  coverage: " << figures(*coverage) << " ("
+                  << (coverage->value("covers", false) ? "covers" : "does NOT cover")
+                  << ") against " << grid.value("spec", std::string()) << "'s " << figures(grid)
+                  << "\n";
     }
   }
 }

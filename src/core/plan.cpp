@@ -332,11 +332,12 @@ namespace {
 
 // How to add one: see plan_extra_keys() in gonio/core/plan.hpp.
 constexpr std::string_view kPlanExtraKeys[] = {
-    "seed",       "max_theta",  "skipped",  // plan kinds
-    "rig",        "requested",  "unreachable",
-    "order",      "isotropic",  "estimate",  // planning on a rig
-    "axes_order", "axes",       "adaptive",
-    "sweeps",     "sweep_axis", "sweep_axis_estimates_s"};
+    "seed",          "max_theta",  "skipped",  // plan kinds
+    "rig",           "requested",  "unreachable",
+    "order",         "isotropic",  "estimate",  // planning on a rig
+    "axes_order",    "axes",       "adaptive",
+    "sweeps",        "sweep_axis", "sweep_axis_estimates_s",
+    "sweep_coverage"};
 constexpr std::string_view kPlanFileKeys[] = {"format", "version", "spec", "angles", "points"};
 
 bool listed(std::span<const std::string_view> keys, const std::string& key) {

@@ -1,6 +1,6 @@
 // The coverage measure of a plan's readings: the isotropic embedding and distance (the same for a
 // geometry turned about the normal or mirrored), the nearest reading found as by brute force, and
-// the distances a regular grid leaves.
+// the distances a regular grid leaves, the quick check against given figures.
 #include <gtest/gtest.h>
 
 #include <algorithm>
@@ -71,6 +71,31 @@ TEST(Coverage, NearestReadingAsByBruteForce) {
     for (const DirectionPair& r : readings)
       nearest = std::min(nearest, isotropic_distance(e, isotropic_embedding(r)));
     EXPECT_NEAR(s.worst_deg, rad_to_deg(nearest), 1e-9) << "seed " << seed;
+  }
+}
+
+// The check gives the answer of the figures, whatever the thread count; so do the figures.
+TEST(Coverage, CheckAgreesWithTheFiguresOnAnyThreadCount) {
+  const Rig rig = default_sim_rig();
+  CoverageOptions o;
+  o.max_theta_deg = 80;
+  o.samples = 20000;
+  const std::vector<DirectionPair> samples = coverage_samples(rig, o);
+  ASSERT_EQ(samples.size(), 20000u);
+  const std::vector<DirectionPair> readings = make_plan("isogrid:10").points;
+  const Coverage c = measure_coverage(readings, samples);
+  const Coverage threaded = measure_coverage(readings, samples, 2);
+  EXPECT_EQ(c.worst_deg, threaded.worst_deg);
+  EXPECT_EQ(c.p999_deg, threaded.p999_deg);
+  EXPECT_EQ(c.mean_deg, threaded.mean_deg);
+  const Coverage direct = measure_coverage(readings, rig, o);
+  EXPECT_EQ(c.worst_deg, direct.worst_deg);
+  EXPECT_EQ(c.p999_deg, direct.p999_deg);
+  for (int threads : {1, 2}) {
+    EXPECT_TRUE(covers_within(readings, samples, c.worst_deg, c.p999_deg, threads));
+    EXPECT_FALSE(covers_within(readings, samples, c.worst_deg - 1e-6, c.p999_deg, threads));
+    EXPECT_FALSE(covers_within(readings, samples, c.worst_deg, c.p999_deg - 1e-6, threads));
+    EXPECT_TRUE(covers_within(readings, samples, c.worst_deg + 1, c.p999_deg + 1e-6, threads));
   }
 }
 

@@ -1,7 +1,8 @@
 // Sweep plans: the SPEC's grammar, sweeps of each family within the stages' limits with readings
 // every STEP or finer, the arm's every isogrid geometry within half a STEP of a reading, the tilt
-// sweeps covering the domain as the isogrid does, the planner's choice of family, the time model
-// and the plan file's record of the sweeps.
+// sweeps covering the domain as the isogrid does, the planner's choice of family (tightened until
+// it covers, or reported when it cannot), the time model and the plan file's record of the
+// sweeps.
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -71,6 +72,12 @@ TEST(SweepPlan, SweepsWithinLimitsReadingEveryStep) {
   const Rig rig = default_sim_rig();
   const auto sp = make_sweep_plan(parse_sweep_spec("sweep:5,axis=delta"), rig);
   ASSERT_FALSE(sp.sweeps.empty());
+  // The arm's circles as designed do not cover as isogrid:5 does: tightened, they do, and the
+  // rays go on 0.2 STEP beyond the domain's edge.
+  EXPECT_TRUE(sp.covers);
+  EXPECT_GT(sp.plan.extra.at("sweep_coverage").at("tightening").get<int>(), 0);
+  const double edge =
+      85 + (sp.plan.extra.at("sweep_coverage").at("tightening").get<int>() > 0 ? 1.0 : 0.0);
   ASSERT_EQ(sp.angles.size(), sp.plan.points.size());
   std::size_t next = 0, blind = 0;
   for (const Sweep& s : sp.sweeps) {
@@ -107,7 +114,7 @@ TEST(SweepPlan, SweepsWithinLimitsReadingEveryStep) {
       EXPECT_DOUBLE_EQ(a.tau, s.held.tau);
       EXPECT_DOUBLE_EQ(a.phi, 0.0);
       const DirectionPair& d = sp.plan.points[*point];
-      EXPECT_LE(rad_to_deg(d.theta_o), 85 + 1e-6);
+      EXPECT_LE(rad_to_deg(d.theta_o), edge + 1e-6);
       EXPECT_TRUE(check_reachable(rig, a).reachable);
     }
   }
@@ -217,7 +224,8 @@ TEST(SweepPlan, EstimateHasTheRampsAndBeatsStopAndGo) {
   EXPECT_LT(sp.estimate.total_s(), grid.estimate.total_s());
 }
 
-// Without axis= the planner builds every family and keeps the one with the shortest estimate.
+// Without axis= the planner builds every family and keeps the one with the shortest estimate
+// among those that cover as the isogrid does.
 TEST(SweepPlan, PlannerPicksTheFastestFamily) {
   const Rig rig = default_sim_rig();
   const auto sp = make_sweep_plan(parse_sweep_spec("sweep:5"), rig);
@@ -234,9 +242,73 @@ TEST(SweepPlan, PlannerPicksTheFastestFamily) {
   const double stop_and_go = make_rig_plan("isogrid:5", rig).estimate.total_s();
   EXPECT_NEAR(stop_and_go, 11527, 1);
   EXPECT_LE(sp.estimate.total_s(), stop_and_go / 3);
-  const auto arm = make_sweep_plan(parse_sweep_spec("sweep:5,axis=delta"), rig);
+  EXPECT_TRUE(sp.covers);
+  // The arm's lattice as designed is slower than the tilt's that covers: not checked, its
+  // estimate a lower bound of what axis=delta plans (tightened until it covers).
+  const auto& families = sp.plan.extra.at("sweep_coverage").at("families");
+  EXPECT_FALSE(families.at("delta").at("checked").get<bool>());
+  EXPECT_TRUE(families.at("tau").at("covers").get<bool>());
+  EXPECT_EQ(families.at("tau").at("tightening"), 0);
+  SweepOptions as_designed = parse_sweep_spec("sweep:5,axis=delta");
+  as_designed.max_tightening = 0;
+  const auto arm = make_sweep_plan(as_designed, rig);
   EXPECT_DOUBLE_EQ(arm.estimate.total_s(), estimates.at("delta").get<double>());
   EXPECT_FALSE(arm.plan.extra.contains("sweep_axis_estimates_s"));
+}
+
+// The promise kept where the lattice as designed misses it: with max_theta on the isogrid's
+// edge the tilt's sweeps left the edge covered nearly but not quite as the isogrid's own points
+// cover it (worst 11.5 against 11.3 degrees); the planner tightens them until they cover, and
+// the plan records the figures measure_coverage() gives.
+TEST(SweepPlan, PlannerTightensAFamilyUntilItCovers) {
+  const Rig rig = default_sim_rig();
+  const auto sp = make_sweep_plan(parse_sweep_spec("sweep:15,max_theta=60"), rig);
+  ASSERT_TRUE(sp.covers);
+  const auto& record = sp.plan.extra.at("sweep_coverage");
+  EXPECT_GT(record.at("tightening").get<int>(), 0);
+  EXPECT_EQ(record.at("isogrid").at("spec"), "isogrid:15,max_theta=60");
+  CoverageOptions co;
+  co.max_theta_deg = 60;
+  const Coverage swept = measure_coverage(sp.plan.points, rig, co);
+  const Coverage gridded = measure_coverage(make_plan("isogrid:15,max_theta=60").points, rig, co);
+  EXPECT_LE(swept.worst_deg, gridded.worst_deg);
+  EXPECT_LE(swept.p999_deg, gridded.p999_deg);
+  EXPECT_NEAR(record.at("worst_deg").get<double>(), swept.worst_deg, 1e-6);
+  EXPECT_NEAR(record.at("p999_deg").get<double>(), swept.p999_deg, 1e-6);
+  EXPECT_NEAR(record.at("isogrid").at("worst_deg").get<double>(), gridded.worst_deg, 1e-6);
+  EXPECT_DOUBLE_EQ(sp.coverage.worst_deg, swept.worst_deg);
+  EXPECT_DOUBLE_EQ(sp.isogrid_coverage.p999_deg, gridded.p999_deg);
+  // The lattice as designed does not cover: what the planner had to tighten.
+  SweepOptions as_designed = parse_sweep_spec("sweep:15,max_theta=60,axis=tau");
+  as_designed.max_tightening = 0;
+  const auto loose = make_sweep_plan(as_designed, rig);
+  EXPECT_FALSE(loose.covers);
+  EXPECT_GT(loose.coverage.worst_deg, gridded.worst_deg);
+}
+
+// An axis= whose family cannot cover as the isogrid does within its tries is planned as
+// designed, and the plan says so with the figures.
+TEST(SweepPlan, AnExplicitFamilyThatCannotCoverIsReported) {
+  const Rig rig = default_sim_rig();
+  SweepOptions o = parse_sweep_spec("sweep:10,axis=delta");
+  o.max_tightening = 0;  // no tightening: the arm's circles as designed miss the edge
+  const auto sp = make_sweep_plan(o, rig);
+  ASSERT_FALSE(sp.sweeps.empty());
+  EXPECT_FALSE(sp.covers);
+  EXPECT_EQ(sp.plan.extra.at("sweep_axis"), "delta");
+  const auto& record = sp.plan.extra.at("sweep_coverage");
+  EXPECT_FALSE(record.at("covers").get<bool>());
+  EXPECT_FALSE(record.at("families").at("delta").at("covers").get<bool>());
+  // worst 10.35 degrees against the isogrid's 7.62
+  EXPECT_GT(record.at("worst_deg").get<double>(),
+            record.at("isogrid").at("worst_deg").get<double>());
+  EXPECT_NEAR(record.at("isogrid").at("worst_deg").get<double>(), 7.62, 0.01);
+  EXPECT_NEAR(sp.coverage.worst_deg, 10.35, 0.01);
+  // The record survives the plan file.
+  const Plan back = plan_from_json(to_json(sp.plan), "test");
+  EXPECT_FALSE(back.extra.at("sweep_coverage").at("covers").get<bool>());
+  o.max_tightening = 21;
+  EXPECT_THROW(make_sweep_plan(o, rig), InvalidOption);
 }
 
 TEST(SweepPlan, AdaptiveSweepsPassThroughTheAdaptiveGeometries) {

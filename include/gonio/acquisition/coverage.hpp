@@ -54,5 +54,11 @@ std::vector<DirectionPair> coverage_samples(const Rig& rig, const CoverageOption
 // on up to `threads` threads (0: every core).
 Coverage measure_coverage(const std::vector<DirectionPair>& readings,
                           const std::vector<DirectionPair>& samples, int threads = 1);
+// Whether measure_coverage(readings, samples) would be at most `worst_deg` at worst and
+// `p999_deg` at the 99.9th percentile: the same answer, found faster (most searches stop at the
+// first reading within p999_deg, the check at the first sample that decides it).
+bool covers_within(const std::vector<DirectionPair>& readings,
+                   const std::vector<DirectionPair>& samples, double worst_deg, double p999_deg,
+                   int threads = 1);
 
 }  // namespace gonio::acquisition

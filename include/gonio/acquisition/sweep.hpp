@@ -14,6 +14,7 @@
 #include <string_view>
 #include <vector>
 
+#include "gonio/acquisition/coverage.hpp"
 #include "gonio/acquisition/estimate.hpp"
 #include "gonio/acquisition/kinematics.hpp"
 #include "gonio/acquisition/rig.hpp"
@@ -60,9 +61,14 @@ struct SweepOptions {
   // N > 0: also a short sweep through each geometry of adaptive:N (where a Phong fit is least
   // certain: mostly the specular lobe).
   std::size_t adaptive = 0;
+  // How many times a family's lattice that does not cover as isogrid:STEP does may be tightened
+  // (its spacings shrunk by 8% each time, the arm's rays taken beyond the domain's edge) before
+  // it counts as unable to.
+  int max_tightening = 5;
 
   // Throws InvalidOption naming the field out of its domain (step_deg in (0, 90], max_theta_deg
-  // in (0, 90], axis omega, tau or delta: phi only spins the sample about its normal).
+  // in (0, 90], axis omega, tau or delta: phi only spins the sample about its normal,
+  // max_tightening in [0, 20]).
   void validate() const;
 };
 // Throws InvalidOption (field "plan_spec") for a malformed SPEC.
@@ -73,6 +79,11 @@ struct SweepPlan {
   std::vector<Sweep> sweeps;
   std::vector<AxisAngles> angles;  // nominal axis angles of every point
   TimeEstimate estimate;
+  // The coverage of the family's sweeps (adaptive ones aside) and of isogrid:STEP at the same
+  // random geometries; `covers` when the sweeps' is no larger at worst and at the 99.9th
+  // percentile (the plan records them under "sweep_coverage").
+  Coverage coverage, isogrid_coverage;
+  bool covers = false;
 };
 
 // The sweeps covering the geometries of isogrid:STEP on the rig (docs/sessions.md, "Sweeps":
