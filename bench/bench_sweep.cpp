@@ -2,7 +2,8 @@
 // protocol stack): the rig time of sweep:STEP (the planner's family) and of the arm's sweeps
 // against that of isogrid:STEP (goal: at most a third), and the Phong parameters fitted from the
 // data of each, for the plastic (ns 60) and glossy (ns 300) materials (goal: within 0.5% of the
-// stop-and-go fit). The estimates of every family are printed too.
+// stop-and-go fit). The estimates of every family and the coverage of both plans against the
+// isogrid's are printed too.
 //
 //   bench_sweep [STEP]     (default: 5)
 #include <unistd.h>
@@ -14,7 +15,9 @@
 #include <cstdlib>
 #include <filesystem>
 #include <string>
+#include <vector>
 
+#include "gonio/acquisition/coverage.hpp"
 #include "gonio/acquisition/planning.hpp"
 #include "gonio/acquisition/session.hpp"
 #include "gonio/acquisition/simulated_rig.hpp"
@@ -100,11 +103,56 @@ int main(int argc, char** argv) {
         arm.plan.extra.at("sweeps").size());
     std::printf("  estimates               stop-and-go %s\n",
                 format_duration(grid.estimate.total_s()).c_str());
+    const auto& families = sweep.plan.extra.at("sweep_coverage").at("families");
     for (const auto& [axis, total] : sweep.plan.extra.at("sweep_axis_estimates_s").items())
       std::printf("                          sweeps of %-5s %s (ratio %.3f)%s\n", axis.c_str(),
                   format_duration(total.get<double>()).c_str(),
                   total.get<double>() / grid.estimate.total_s(),
-                  axis == chosen ? "  <- the planner's choice" : "");
+                  axis == chosen ? "  <- the planner's choice"
+                  : !families.at(axis).value("checked", true)
+                      ? "  (as designed: slower, not checked)"
+                      : "");
+    // The coverage each sweep plan records against the isogrid's (docs/sessions.md, "Sweeps").
+    for (const RigPlan* p : {&sweep, &arm}) {
+      const auto& c = p->plan.extra.at("sweep_coverage");
+      std::printf(
+          "  coverage  %-13s worst %.2f deg, 99.9%% %.2f deg (tightened %d times; %s) against "
+          "%s's %.2f, %.2f\n",
+          p->plan.extra.at("sweep_axis").get<std::string>().c_str(),
+          c.at("worst_deg").get<double>(), c.at("p999_deg").get<double>(),
+          c.at("tightening").get<int>(), c.at("covers").get<bool>() ? "covers" : "does NOT cover",
+          c.at("isogrid").at("spec").get<std::string>().c_str(),
+          c.at("isogrid").at("worst_deg").get<double>(),
+          c.at("isogrid").at("p999_deg").get<double>());
+    }
+    // What the planner's coverage check costs on one thread (docs/sessions.md, "Sweeps"):
+    // drawing the random geometries, measuring a plan (k-d tree and searches) and checking it
+    // against the isogrid's figures, for the plan chosen at STEP and at STEP / 2.
+    for (const double s : {step, step / 2}) {
+      std::snprintf(spec, sizeof spec, "sweep:%g", s);
+      const RigPlan p = s == step ? sweep : make_rig_plan(spec, rig);
+      const auto& c = p.plan.extra.at("sweep_coverage");
+      CoverageOptions co;
+      co.max_theta_deg = c.at("max_theta_deg").get<double>();
+      auto seconds = [](auto&& f) {
+        const auto t0 = std::chrono::steady_clock::now();
+        f();
+        return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+      };
+      std::vector<DirectionPair> samples;
+      const double t_samples = seconds([&] { samples = coverage_samples(rig, co); });
+      Coverage m;
+      const double t_measure = seconds([&] { m = measure_coverage(p.plan.points, samples); });
+      bool ok = false;
+      const double t_check = seconds([&] {
+        ok = covers_within(p.plan.points, samples, c.at("isogrid").at("worst_deg").get<double>(),
+                           c.at("isogrid").at("p999_deg").get<double>());
+      });
+      std::printf(
+          "  coverage check of %-9s %zu readings, one thread: geometries %.3f s, measure %.3f s, "
+          "check %.3f s (%s)\n",
+          spec, p.plan.points.size(), t_samples, t_measure, t_check, ok ? "covers" : "NOT");
+    }
     bool time_met = true, fit_met = true;
     double worst = 0;
     for (const std::string material : {"plastic", "glossy"}) {

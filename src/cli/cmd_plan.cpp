@@ -83,6 +83,8 @@ void run_plan(const PlanArgs& a) {
                                          .value(axis, nlohmann::json::object());
             if (!f.value("checked", true))
               std::cout << " (slower as designed: not checked)";
+            else if (f.contains("stopped"))
+              std::cout << " (does not cover; slower than that when tightened)";
             else if (!f.value("covers", false))
               std::cout << " (does not cover)";
           }
