@@ -235,11 +235,12 @@ Coverage measure_coverage(const std::vector<DirectionPair>& readings,
   std::vector<double> distances(samples.size());
   // In blocks of samples, each distance in its own slot: the same result on any thread count.
   constexpr std::size_t kBlock = 1024;
-  parallel_for((samples.size() + kBlock - 1) / kBlock, threads, [&](std::size_t block) {
-    const std::size_t end = std::min(samples.size(), (block + 1) * kBlock);
-    for (std::size_t i = block * kBlock; i < end; ++i)
-      distances[i] = rad_to_deg(std::sqrt(tree.nearest2(samples[i])));
-  });
+  parallel_for((samples.size() + kBlock - 1) / kBlock, resolve_threads(threads),
+               [&](std::size_t block) {
+                 const std::size_t end = std::min(samples.size(), (block + 1) * kBlock);
+                 for (std::size_t i = block * kBlock; i < end; ++i)
+                   distances[i] = rad_to_deg(std::sqrt(tree.nearest2(samples[i])));
+               });
   Coverage c;
   for (std::size_t i = 0; i < distances.size(); ++i)
     if (distances[i] > c.worst_deg) {
@@ -280,7 +281,7 @@ bool covers_within(const std::vector<DirectionPair>& readings,
   std::atomic<bool> fails{false};
   std::atomic<std::size_t> beyond{0};
   constexpr std::size_t kBlock = 1024;
-  parallel_for((n + kBlock - 1) / kBlock, threads, [&](std::size_t block) {
+  parallel_for((n + kBlock - 1) / kBlock, resolve_threads(threads), [&](std::size_t block) {
     const std::size_t end = std::min(n, (block + 1) * kBlock);
     for (std::size_t i = block * kBlock; i < end && !fails; ++i) {
       double d2 = tree.nearest2(samples[i], p999_bound, p999_stop);

@@ -88,9 +88,13 @@ struct SweepPlan {
 
 // The sweeps covering the geometries of isogrid:STEP on the rig (docs/sessions.md, "Sweeps":
 // as measured by coverage.hpp), ordered for the shortest rig time, with their velocities within
-// the stages' limits (readings every STEP degrees or finer). The moving axis is options.axis, or
-// when unset that of the family (delta, tau or omega) with the shortest estimate; the plan
-// records it under "sweep_axis" and the candidates' estimates under "sweep_axis_estimates_s".
+// the stages' limits (readings every STEP degrees or finer). Each family's lattice is tightened
+// until it covers as the isogrid does (at most options.max_tightening times). The moving axis is
+// options.axis, or when unset that of the family (delta, tau or omega) with the shortest estimate
+// among those that cover (of all when none does); the plan records it under "sweep_axis", the
+// candidates' estimates under "sweep_axis_estimates_s" and the coverage of the plan, of the
+// isogrid and of each family under "sweep_coverage". An options.axis that cannot cover is
+// planned as designed with `covers` false.
 SweepPlan make_sweep_plan(const SweepOptions& options, const Rig& rig);
 
 // The rig time of a sequence of sweeps from `start`: the moves between them (motion, settling) and
