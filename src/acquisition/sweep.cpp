@@ -290,7 +290,7 @@ struct FamilyContext {
   double reach = 0;
   double separation = 0;
   // How far the family's lattice is tightened (0: as designed): every spacing times
-  // kTighten^tightening (make_sweep_plan, "Keeping the promise").
+  // kTighten^tightening (make_sweep_plan tightens a lattice that does not cover).
   int tightening = 0;
   double scale() const { return std::pow(kTighten, tightening); }
 };
