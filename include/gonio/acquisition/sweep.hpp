@@ -14,6 +14,7 @@
 #include <string_view>
 #include <vector>
 
+#include "gonio/acquisition/coverage.hpp"
 #include "gonio/acquisition/estimate.hpp"
 #include "gonio/acquisition/kinematics.hpp"
 #include "gonio/acquisition/rig.hpp"
@@ -60,9 +61,14 @@ struct SweepOptions {
   // N > 0: also a short sweep through each geometry of adaptive:N (where a Phong fit is least
   // certain: mostly the specular lobe).
   std::size_t adaptive = 0;
+  // How many times a family's lattice that does not cover as isogrid:STEP does may be tightened
+  // (its spacings shrunk by 8% each time, the arm's rays taken beyond the domain's edge) before
+  // it counts as unable to.
+  int max_tightening = 5;
 
   // Throws InvalidOption naming the field out of its domain (step_deg in (0, 90], max_theta_deg
-  // in (0, 90], axis omega, tau or delta: phi only spins the sample about its normal).
+  // in (0, 90], axis omega, tau or delta: phi only spins the sample about its normal,
+  // max_tightening in [0, 20]).
   void validate() const;
 };
 // Throws InvalidOption (field "plan_spec") for a malformed SPEC.
@@ -73,13 +79,22 @@ struct SweepPlan {
   std::vector<Sweep> sweeps;
   std::vector<AxisAngles> angles;  // nominal axis angles of every point
   TimeEstimate estimate;
+  // The coverage of the family's sweeps (adaptive ones aside) and of isogrid:STEP at the same
+  // random geometries; `covers` when the sweeps' is no larger at worst and at the 99.9th
+  // percentile (the plan records them under "sweep_coverage").
+  Coverage coverage, isogrid_coverage;
+  bool covers = false;
 };
 
 // The sweeps covering the geometries of isogrid:STEP on the rig (docs/sessions.md, "Sweeps":
 // as measured by coverage.hpp), ordered for the shortest rig time, with their velocities within
-// the stages' limits (readings every STEP degrees or finer). The moving axis is options.axis, or
-// when unset that of the family (delta, tau or omega) with the shortest estimate; the plan
-// records it under "sweep_axis" and the candidates' estimates under "sweep_axis_estimates_s".
+// the stages' limits (readings every STEP degrees or finer). Each family's lattice is tightened
+// until it covers as the isogrid does (at most options.max_tightening times). The moving axis is
+// options.axis, or when unset that of the family (delta, tau or omega) with the shortest estimate
+// among those that cover (of all when none does); the plan records it under "sweep_axis", the
+// candidates' estimates under "sweep_axis_estimates_s" and the coverage of the plan, of the
+// isogrid and of each family under "sweep_coverage". An options.axis that cannot cover is
+// planned as designed with `covers` false.
 SweepPlan make_sweep_plan(const SweepOptions& options, const Rig& rig);
 
 // The rig time of a sequence of sweeps from `start`: the moves between them (motion, settling) and
