@@ -15,10 +15,10 @@
 #include "gonio/acquisition/planning.hpp"
 #include "gonio/acquisition/rig.hpp"
 #include "gonio/core/error.hpp"
+#include "gonio/core/models.hpp"
 #include "gonio/core/plan.hpp"
 #include "gonio/core/synth.hpp"
 #include "gonio/fit/model_fit.hpp"
-#include "gonio/fit/models.hpp"
 #include "gonio/store/material_file.hpp"
 
 using namespace gonio::store;
@@ -128,7 +128,8 @@ std::shared_ptr<FitOutcome> make_outcome(const Result& result) {
 
 std::shared_ptr<Material> material_of_doc(MaterialDoc doc, std::string source);
 
-// The fitted material: evaluated by the fit layer's model when the fit came from the family.
+// The fitted material: the fitted model itself (its ModelBrdf) when the fit came from the family,
+// else the document through make_brdf as Material.load reads it.
 std::shared_ptr<Material> material_of_outcome(const FitOutcome& f) {
   if (!f.brdf) return material_of_doc(f.doc, "fit result");
   auto m = std::make_shared<Material>();
@@ -400,8 +401,9 @@ void bind_fit(py::module_& m) {
          std::optional<double> max_theta, const std::string& ns, const py::object& fix,
          const std::optional<std::pair<double, double>>& ns_range,
          int threads) -> std::shared_ptr<FitOutcome> {
-        if (model != "phong" && !find_fit_model(model))
-          throw BadArgument("unknown model '" + model + "' (known: " + fit_model_names() + ")");
+        if (model != "phong" && !find_reflectance_model(model))
+          throw BadArgument("unknown model '" + model + "' (known: " + reflectance_model_names() +
+                            ")");
         if (uses_model_fitter(model, fix)) {
           const ModelFitOptions opts = model_fit_options(model, variant, loss, robust, max_theta,
                                                          ns, fix, ns_range, threads);

@@ -230,23 +230,21 @@ void register_fit(CLI::App& app) {
   CLI::App* cmd = app.add_subcommand(
       "fit", "Fit the Phong model, or any model of the family (--model), to sample files");
   cmd->add_option("DATA", args->data, "Sample files (store, CSV, MERL, ALTA)")->required();
-  // Models, variants and losses come from their tables (core/material.hpp, fit/fit.hpp).
+  // Models, variants and losses come from their tables (core/models.hpp, fit/fit.hpp).
   std::string variants, losses;
-  for (const MaterialModel& m : material_models())
-    if (m.fittable)
-      for (std::string_view v : m.variants)
-        variants += (variants.empty() ? "" : ", ") + std::string(v);
+  for (std::string_view v : material_variants("phong"))
+    variants += (variants.empty() ? "" : ", ") + std::string(v);
   for (const FitLoss& l : fit_losses())
     losses +=
         (losses.empty() ? "" : "; ") + std::string(l.name) + ": " + std::string(l.description);
   cmd->add_option("--model", args->model,
-                  "Model to fit (" + fit::fit_model_names() +
+                  "Model to fit (" + reflectance_model_names() +
                       "; phong without --fix: the dedicated Phong fitter)")
       ->capture_default_str()
       ->check([](const std::string& name) {
-        return fit::find_fit_model(name)
+        return find_reflectance_model(name)
                    ? std::string()
-                   : "unknown model '" + name + "' (known: " + fit::fit_model_names() + ")";
+                   : "unknown model '" + name + "' (known: " + reflectance_model_names() + ")";
       });
   cmd->add_option("--fix", args->fix,
                   "Hold a parameter at a value, NAME=VALUE (repeatable; e.g. ka=0)");

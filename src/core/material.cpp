@@ -1,5 +1,5 @@
-// Material and fit JSON: the table of analytic models, parsing with validation (unknown keys
-// refused), writing, and the typed model views.
+// Material and fit JSON: parsing with validation (unknown keys refused) for every model of the
+// reflectance model table through its document form, writing, and the typed Phong and GGX views.
 #include "gonio/core/material.hpp"
 
 #include <algorithm>
@@ -58,33 +58,9 @@ constexpr std::string_view kFitTypedKeys[] = {"loss",       "cost",      "rmse_y
                                               "iterations", "converged", "seconds", "warnings"};
 // How to add one: see fit_extra_keys() in gonio/core/material.hpp.
 constexpr std::string_view kFitExtraKeys[] = {
-    "parameters", "correlation",    "goodness",    "reduced_chi_square",
-    "variant",    "ns_mode",        "ns_range",    "max_theta_deg",
-    "robust",     "sigma_weighted", "stddev_from", "excluded_samples"};
-
-BrdfPtr make_phong_brdf(const MaterialDoc& doc) {
-  return std::make_shared<PhongBrdf>(phong_from_material(doc), doc.channels);
-}
-BrdfPtr make_ggx_brdf(const MaterialDoc& doc) {
-  return std::make_shared<GgxBrdf>(ggx_from_material(doc), doc.channels);
-}
-
-constexpr std::string_view kPhongVariants[] = {"classic", "normalized"};
-constexpr std::string_view kPhongParams[] = {"ka", "kd", "ks", "ns"};
-constexpr std::string_view kGgxParams[] = {"kd", "ks", "alpha", "f0", "eta"};
-
-// The analytic models. How to add one: see MaterialModel in gonio/core/material.hpp.
-constexpr MaterialModel kMaterialModels[] = {
-    {"phong", kPhongVariants, kPhongParams,
-     "Phong: ka + kd cos_i + ks lobe (classic, or energy-conserving normalized)", make_phong_brdf,
-     true},
-    {"ggx",
-     {},
-     kGgxParams,
-     "GGX microfacet specular (Schlick f0 or dielectric eta) over Lambert",
-     make_ggx_brdf,
-     false},
-};
+    "parameters",     "correlation", "goodness",        "reduced_chi_square", "fidelity",
+    "variant",        "ns_mode",     "ns_range",        "max_theta_deg",      "robust",
+    "sigma_weighted", "stddev_from", "excluded_samples"};
 
 // A per-channel array of non-negative numbers.
 std::vector<double> channel_array(const json& params, const char* key, std::size_t n,
@@ -207,23 +183,86 @@ FitInfo parse_fit(const json& f, const std::string& source) {
   return info;
 }
 
+// The keys a document of the model's form may hold in params and stddev.
+std::vector<std::string_view> document_keys(const ReflectanceModel& m) {
+  if (!m.document.keys.empty()) return {m.document.keys.begin(), m.document.keys.end()};
+  std::vector<std::string_view> out;
+  for (const ModelParam& p : m.params) out.push_back(p.name);
+  return out;
+}
+
+// The default document form: every parameter under its name, a per-channel one as an array of
+// one number per channel, a shared one as a number, each within its bounds.
+ModelValues default_form_values(const MaterialDoc& doc, const ReflectanceModel& m) {
+  const std::string source = "material";
+  if (!doc.params.is_object()) fail(source, "'params' must be an object");
+  const std::size_t n = doc.channels.size();
+  if (n == 0) fail(source, "no channels");
+  ModelValues v(m, n);
+  std::size_t at = 0;
+  for (const ModelParam& p : m.params) {
+    const std::string what = "params." + std::string(p.name);
+    const json* value = find(doc.params, std::string(p.name).c_str());
+    if (!value) fail(source, what + " is missing");
+    const std::size_t count = p.per_channel ? n : 1;
+    if (p.per_channel && (!value->is_array() || value->size() != n))
+      fail(source,
+           what + " must be an array with one number per channel (" + std::to_string(n) + ")");
+    for (std::size_t k = 0; k < count; ++k) {
+      const std::string where = p.per_channel ? what + "[" + std::to_string(k) + "]" : what;
+      const double x = number_at(p.per_channel ? (*value)[k] : *value, source, where);
+      if (!(x >= p.lower && x <= p.upper))
+        fail(source, where + " must be in [" + num(p.lower) + ", " + num(p.upper) + "] (got " +
+                         num(x) + ")");
+      v.values[at + k] = x;
+    }
+    at += count;
+  }
+  return v;
+}
+
+void default_form_write(const ModelValues& v, std::span<const double> sd, MaterialDoc& doc) {
+  auto sd_json = [&](std::size_t i) { return std::isfinite(sd[i]) ? json(sd[i]) : json(); };
+  for (const ModelParam& p : v.model->params) {
+    const std::string key(p.name);
+    if (!p.per_channel) {
+      doc.params[key] = v.value(p.name);
+      if (!sd.empty()) doc.stddev[key] = sd_json(v.index(p.name));
+      continue;
+    }
+    doc.params[key] = v.per_channel(p.name);
+    if (sd.empty()) continue;
+    json a = json::array();
+    for (std::size_t c = 0; c < v.channels; ++c) a.push_back(sd_json(v.index(p.name, c)));
+    doc.stddev[key] = a;
+  }
+}
+
 }  // namespace
 
-std::span<const MaterialModel> material_models() {
-  return kMaterialModels;
-}
-
-const MaterialModel* find_material_model(std::string_view name) {
-  for (const MaterialModel& m : kMaterialModels)
-    if (m.name == name) return &m;
-  return nullptr;
-}
-
-std::string material_model_names(bool fittable_only) {
+std::string material_model_names() {
+  std::vector<std::string_view> names;
+  for (const ReflectanceModel* m : reflectance_models())
+    if (std::find(names.begin(), names.end(), m->document_model()) == names.end())
+      names.push_back(m->document_model());
   std::string out;
-  for (const MaterialModel& m : kMaterialModels)
-    if (m.fittable || !fittable_only) out += (out.empty() ? "" : ", ") + std::string(m.name);
+  for (std::string_view n : names) out += (out.empty() ? "" : ", ") + std::string(n);
   return out;
+}
+
+std::vector<std::string_view> material_variants(std::string_view model) {
+  std::vector<std::string_view> out;
+  for (const ReflectanceModel* m : reflectance_models())
+    if (m->document_model() == model && !m->document.variant.empty())
+      out.push_back(m->document.variant);
+  return out;
+}
+
+const ReflectanceModel* find_document_model(std::string_view model, std::string_view variant) {
+  for (const ReflectanceModel* m : reflectance_models())
+    if (m->document_model() == model && (variant.empty() || m->document.variant == variant))
+      return m;
+  return nullptr;
 }
 
 std::span<const std::string_view> fit_extra_keys() {
@@ -238,20 +277,20 @@ MaterialDoc parse_material(const json& j, const std::string& source) {
   if (!model) fail(source, "'model' is missing");
   if (!model->is_string()) fail(source, "'model' must be a string");
   doc.model = model->get<std::string>();
-  const MaterialModel* entry = find_material_model(doc.model);
+  const ReflectanceModel* entry = find_document_model(doc.model);
   if (!entry)
     fail(source, "unknown model '" + doc.model + "' (known: " + material_model_names() + ")");
   if (const json* v = find(j, "variant"); v && !v->is_null()) {
     if (!v->is_string()) fail(source, "'variant' must be a string");
     doc.variant = v->get<std::string>();
   }
-  if (!entry->variants.empty()) {
-    if (doc.variant.empty()) doc.variant = std::string(entry->variants.front());
-    if (std::find(entry->variants.begin(), entry->variants.end(), doc.variant) ==
-        entry->variants.end()) {
+  const std::vector<std::string_view> variants = material_variants(doc.model);
+  if (!variants.empty()) {
+    if (doc.variant.empty()) doc.variant = std::string(variants.front());
+    entry = find_document_model(doc.model, doc.variant);
+    if (!entry) {
       std::string list;
-      for (std::string_view v : entry->variants)
-        list += (list.empty() ? "" : ", ") + std::string(v);
+      for (std::string_view v : variants) list += (list.empty() ? "" : ", ") + std::string(v);
       fail(source, "unknown variant '" + doc.variant + "' of model '" + doc.model +
                        "' (known: " + list + ")");
     }
@@ -262,17 +301,18 @@ MaterialDoc parse_material(const json& j, const std::string& source) {
   const json* params = find(j, "params");
   if (!params) fail(source, "'params' is missing");
   if (!params->is_object()) fail(source, "'params' must be an object");
-  refuse_unknown_keys(*params, entry->params, source, "'params' of model '" + doc.model + "'");
+  const std::vector<std::string_view> keys = document_keys(*entry);
+  refuse_unknown_keys(*params, keys, source, "'params' of model '" + doc.model + "'");
   doc.params = *params;
   if (const json* s = find(j, "stddev"); s && !s->is_null()) {
     if (!s->is_object()) fail(source, "'stddev' must be an object");
-    refuse_unknown_keys(*s, entry->params, source, "'stddev' of model '" + doc.model + "'");
+    refuse_unknown_keys(*s, keys, source, "'stddev' of model '" + doc.model + "'");
     doc.stddev = *s;
   }
   if (const json* f = find(j, "fit"); f && !f->is_null()) doc.fit = parse_fit(*f, source);
   // Typed validation with the file named in the message.
   try {
-    (void)entry->make_brdf(doc);
+    (void)make_brdf(doc);
   } catch (const Error& e) {
     const std::string msg = e.what();
     // Messages from the typed views start with "material: "; name the file instead.
@@ -399,10 +439,45 @@ MaterialDoc material_from_ggx(const GgxModel& model, const std::vector<Channel>&
   return doc;
 }
 
+std::optional<ModelValues> model_values(const MaterialDoc& doc) {
+  const ReflectanceModel* m = find_document_model(doc.model, doc.variant);
+  if (!m)
+    throw Error("material: unknown model '" + doc.model + "' (known: " + material_model_names() +
+                ")");
+  if (!m->document.values) return default_form_values(doc, *m);
+  ModelValues v;
+  if (!m->document.values(doc, v)) return std::nullopt;
+  return v;
+}
+
+MaterialDoc material_from_values(const ModelValues& values, const std::vector<Channel>& channels,
+                                 std::span<const double> stddev) {
+  values.validate();
+  if (channels.size() != values.channels)
+    throw Error("model " + std::string(values.model->name) + " has " +
+                std::to_string(values.channels) + " channel(s) but " +
+                std::to_string(channels.size()) + " channel description(s)");
+  if (!stddev.empty() && stddev.size() != values.size())
+    throw Error("model " + std::string(values.model->name) + ": " + std::to_string(stddev.size()) +
+                " standard deviation(s) for " + std::to_string(values.size()) + " values");
+  MaterialDoc doc;
+  doc.model = std::string(values.model->document_model());
+  doc.variant = std::string(values.model->document.variant);
+  doc.channels = channels;
+  doc.params = json::object();
+  if (!stddev.empty()) doc.stddev = json::object();
+  (values.model->document.write ? values.model->document.write : default_form_write)(values, stddev,
+                                                                                     doc);
+  return doc;
+}
+
 BrdfPtr make_brdf(const MaterialDoc& doc) {
-  if (const MaterialModel* m = find_material_model(doc.model)) return m->make_brdf(doc);
-  throw Error("no analytic BRDF for model '" + doc.model + "' (known: " + material_model_names() +
-              ")");
+  const ReflectanceModel* m = find_document_model(doc.model, doc.variant);
+  if (!m)
+    throw Error("no analytic BRDF for model '" + doc.model + "' (known: " + material_model_names() +
+                ")");
+  if (m->document.brdf) return m->document.brdf(doc);
+  return std::make_shared<ModelBrdf>(default_form_values(doc, *m), doc.channels);
 }
 
 }  // namespace gonio

@@ -137,14 +137,14 @@ Prepared prepare(const SampleSet& data, double max_theta_deg, bool solid_angle, 
 // Which global parameters are free, their bounds, and the global index of each local parameter
 // of each channel.
 struct Layout {
-  const FitModel* model = nullptr;
+  const ReflectanceModel* model = nullptr;
   std::size_t channels = 0, P = 0, L = 0;
   std::vector<std::size_t> global;  // C x L
   std::vector<double> lower, upper;
   std::vector<bool> free;
 };
 
-Layout layout_of(const FitModel& m, std::size_t C, const std::vector<FixedParam>& fixed,
+Layout layout_of(const ReflectanceModel& m, std::size_t C, const std::vector<FixedParam>& fixed,
                  std::vector<double>& x) {
   Layout lay;
   lay.model = &m;
@@ -316,7 +316,7 @@ LmResult levenberg_marquardt(const Prepared& d, const Layout& lay, std::vector<d
 std::vector<std::vector<double>> search(const Prepared& d, const Layout& lay,
                                         const std::vector<double>& held_x, int threads,
                                         std::size_t keep) {
-  const FitModel& m = *lay.model;
+  const ReflectanceModel& m = *lay.model;
   const std::size_t C = d.channels, L = lay.L;
   const auto starts = m.starts();
   // One channel's data as a single-channel problem.
@@ -475,10 +475,10 @@ FixedParam parse_fixed(std::string_view text) {
 }
 
 void ModelFitOptions::validate() const {
-  const FitModel* m = find_fit_model(model);
+  const ReflectanceModel* m = find_reflectance_model(model);
   if (!m)
-    throw InvalidOption(
-        "model", "names an unknown model '" + model + "' (known: " + fit_model_names() + ")");
+    throw InvalidOption("model", "names an unknown model '" + model +
+                                     "' (known: " + reflectance_model_names() + ")");
   if (loss != "cbrt" && loss != "linear")
     throw InvalidOption("loss",
                         "must be cbrt or linear for model " + model + ", got '" + loss + "'");
@@ -565,7 +565,7 @@ bool ambient_takes_diffuse(const std::vector<double>& ka, const std::vector<doub
 ModelFitResult fit_model(const SampleSet& data, const ModelFitOptions& opts) {
   opts.validate();
   const auto t0 = std::chrono::steady_clock::now();
-  const FitModel& m = *find_fit_model(opts.model);
+  const ReflectanceModel& m = *find_reflectance_model(opts.model);
   const int threads = resolve_threads(opts.threads);
   const Prepared full =
       prepare(data, opts.max_theta_deg, opts.solid_angle, opts.loss == "cbrt", threads);
@@ -649,11 +649,19 @@ ModelFitResult fit_model(const SampleSet& data, const ModelFitOptions& opts) {
                                    fmt(opts.max_theta_deg) + " deg, uniform in solid angle"},
                               {"fit_samples", fitset.n},
                               {"fixed", fixed}};
+  r.info.extra["fidelity"] = fidelity_json(r.fidelity, opts.max_theta_deg, full.n);
   r.info.extra["parameters"] = r.parameter_names;
   if (opts.print_warnings)
     for (const auto& w : warnings) std::cerr << "gonio fit: warning: " << w << "\n";
   r.info.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   return r;
+}
+
+nlohmann::json fidelity_json(double e, double max_theta_deg, std::size_t pairs) {
+  return {{"E", e},
+          {"max_theta_deg", max_theta_deg},
+          {"pairs", pairs},
+          {"measure", std::string(kFidelityMeasure)}};
 }
 
 double fidelity(const SampleSet& data, const ModelValues& model, double max_theta_deg,
@@ -667,51 +675,7 @@ double fidelity(const SampleSet& data, const ModelValues& model, double max_thet
 }
 
 MaterialDoc to_material(const ModelFitResult& r) {
-  MaterialDoc doc;
-  doc.channels = r.channels;
-  const ModelValues& v = r.model;
-  const std::string name(v.model->name);
-  auto sd = [&](std::string_view p, std::size_t c) {
-    const double s = r.stddev[v.index(p, c)];
-    return std::isfinite(s) ? nlohmann::json(s) : nlohmann::json();
-  };
-  auto sd_vec = [&](std::string_view p) {
-    nlohmann::json a = nlohmann::json::array();
-    for (std::size_t c = 0; c < v.channels; ++c) a.push_back(sd(p, c));
-    return a;
-  };
-  doc.stddev = nlohmann::json::object();
-  if (name == "phong" || name == "phong-normalized") {
-    doc.model = "phong";
-    doc.variant = name == "phong" ? "classic" : "normalized";
-    for (const char* p : {"ka", "kd", "ks"}) {
-      doc.params[p] = v.per_channel(p);
-      doc.stddev[p] = sd_vec(p);
-    }
-    doc.params["ns"] = v.value("ns");
-    doc.stddev["ns"] = sd("ns", 0);
-  } else if (name == "ggx") {
-    doc.model = "ggx";
-    doc.params["kd"] = v.per_channel("kd");
-    doc.params["ks"] = std::vector<double>(v.channels, 1.0);
-    doc.params["f0"] = v.per_channel("f0");
-    doc.params["alpha"] = v.value("alpha");
-    doc.stddev["kd"] = sd_vec("kd");
-    doc.stddev["ks"] = std::vector<double>(v.channels, 0.0);
-    doc.stddev["f0"] = sd_vec("f0");
-    doc.stddev["alpha"] = sd("alpha", 0);
-  } else {
-    doc.model = name;
-    for (const ModelParam& p : v.model->params) {
-      if (p.per_channel) {
-        doc.params[std::string(p.name)] = v.per_channel(p.name);
-        doc.stddev[std::string(p.name)] = sd_vec(p.name);
-      } else {
-        doc.params[std::string(p.name)] = v.value(p.name);
-        doc.stddev[std::string(p.name)] = sd(p.name, 0);
-      }
-    }
-  }
+  MaterialDoc doc = material_from_values(r.model, r.channels, r.stddev);
   FitInfo info = r.info;
   nlohmann::json corr = r.correlation;
   info.extra["correlation"] = corr;

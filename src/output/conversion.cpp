@@ -115,6 +115,23 @@ nlohmann::json ConversionReport::to_json() const {
   return j;
 }
 
+nlohmann::json ConversionReport::fidelity_json() const {
+  if (fidelity < 0) return nullptr;
+  nlohmann::json j = fit::fidelity_json(fidelity, fidelity_max_theta_deg, fidelity_pairs);
+  j["against"] = from_data ? "measured data" : "source material";
+  return j;
+}
+
+std::string ConversionReport::fidelity_text() const {
+  if (fidelity < 0) return "";
+  std::ostringstream os;
+  os.precision(4);
+  os << "fidelity E " << fidelity << " against the "
+     << (from_data ? "measured data" : "source material") << " (" << fidelity_pairs
+     << " direction pairs, polar angles <= " << fidelity_max_theta_deg << " deg)";
+  return os.str();
+}
+
 std::string ConversionReport::summary() const {
   std::ostringstream os;
   os.precision(3);

@@ -116,7 +116,7 @@ nlohmann::json ExportReport::to_json() const {
   for (const auto& f : files) j["files"].push_back(f.string());
   if (conversion) {
     j["conversion"] = conversion->to_json();
-    if (conversion->fidelity >= 0) j["fidelity"] = conversion->fidelity;
+    if (conversion->fidelity >= 0) j["fidelity"] = conversion->fidelity_json();
   }
   return j;
 }

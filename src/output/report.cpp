@@ -247,7 +247,7 @@ std::string report_html(const ReportInputs& in, const ReportOptions& opts) {
       if (f.fit_model == "phong" || f.fit_model == "phong-normalized") fo.fixed = {{"ka", 0.0}};
       try {
         const fit::ModelFitResult r = fit::fit_model(in.data, fo);
-        const BrdfPtr exported = std::make_shared<fit::ModelBrdf>(r.model, in.data.channels());
+        const BrdfPtr exported = std::make_shared<ModelBrdf>(r.model, in.data.channels());
         os << img_tag(render_side_by_side(sphere, {in.measured, exported}, ro),
                       std::string(f.name) + ": E " + fmt(r.fidelity, 3));
       } catch (const Error& e) {

@@ -107,15 +107,15 @@ TEST(Material, FitBlockExtraKeysReadBack) {
 
 // The model table drives parsing and the Brdf factory.
 TEST(Material, EveryModelOfTheTableMakesABrdf) {
-  EXPECT_EQ(material_model_names(), "phong, ggx");
-  EXPECT_EQ(material_model_names(true), "phong");
-  for (const MaterialModel& m : material_models()) {
-    EXPECT_EQ(find_material_model(m.name), &m);
-    EXPECT_FALSE(m.description.empty());
+  EXPECT_EQ(material_model_names(), "phong, blinn-phong, ggx, gltf, mitsuba3, pbrt, mtl");
+  EXPECT_EQ(material_variants("phong"), (std::vector<std::string_view>{"classic", "normalized"}));
+  for (const ReflectanceModel* m : reflectance_models()) {
+    EXPECT_EQ(find_document_model(m->document_model(), m->document.variant), m);
+    EXPECT_FALSE(m->description.empty());
   }
   const MaterialDoc doc = parse_material(phong_json(), "m.json");
   EXPECT_EQ(make_brdf(doc)->name(), "phong");
-  EXPECT_EQ(find_material_model("cook-torrance"), nullptr);
+  EXPECT_EQ(find_document_model("cook-torrance"), nullptr);
 }
 
 TEST(Material, UnknownModel) {

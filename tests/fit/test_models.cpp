@@ -1,7 +1,7 @@
-// The model family of the fit layer (fit/models.hpp, fit/model_fit.hpp): each model's gradient
-// against finite differences, its value against hand-computed ones, recovery of known parameters
-// from its own synthetic data within their sigma, the fitted optimum against a dense scan of the
-// shape parameters, E, --fix and the options' errors.
+// The reflectance models (core/models.hpp) and their fitting (fit/model_fit.hpp): each model's
+// gradient against finite differences, its value against hand-computed ones, recovery of known
+// parameters from its own synthetic data within their sigma, the fitted optimum against a dense
+// scan of the shape parameters, E, --fix and the options' errors.
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -10,24 +10,20 @@
 #include "fit_test_data.hpp"
 #include "gonio/core/error.hpp"
 #include "gonio/core/ggx.hpp"
+#include "gonio/core/models.hpp"
 #include "gonio/fit/model_fit.hpp"
-#include "gonio/fit/models.hpp"
 
 namespace gonio {
 namespace {
 
-using fit::FitModel;
-using fit::ModelValues;
-using fit::PairGeometry;
-
-const FitModel& model(std::string_view name) {
-  const FitModel* m = fit::find_fit_model(name);
+const ReflectanceModel& model(std::string_view name) {
+  const ReflectanceModel* m = find_reflectance_model(name);
   if (!m) throw std::runtime_error("no model " + std::string(name));
   return *m;
 }
 
 // A local vector inside the bounds, deterministic in seed.
-std::vector<double> random_local(const FitModel& m, std::mt19937& rng) {
+std::vector<double> random_local(const ReflectanceModel& m, std::mt19937& rng) {
   std::vector<double> p;
   for (const auto& q : m.params) {
     const double hi = std::min(q.upper, q.lower + (q.name == "ns" ? 200.0 : 1.0));
@@ -44,21 +40,21 @@ PairGeometry geometry(double ti_deg, double to_deg, double dphi_deg) {
 }
 
 TEST(FitModels, TableListsEveryModelOnce) {
-  EXPECT_EQ(fit::fit_model_names(),
+  EXPECT_EQ(reflectance_model_names(),
             "phong, phong-normalized, blinn-phong, ggx, gltf, mitsuba3, pbrt, mtl");
-  for (const FitModel* m : fit::fit_models()) {
-    EXPECT_EQ(fit::find_fit_model(m->name), m);
+  for (const ReflectanceModel* m : reflectance_models()) {
+    EXPECT_EQ(find_reflectance_model(m->name), m);
     EXPECT_FALSE(m->starts().empty()) << m->name;
     for (const auto& s : m->starts()) EXPECT_EQ(s.size(), m->params.size()) << m->name;
   }
-  EXPECT_EQ(fit::find_fit_model("nope"), nullptr);
+  EXPECT_EQ(find_reflectance_model("nope"), nullptr);
 }
 
 TEST(FitModels, GradientsMatchFiniteDifferences) {
   std::mt19937 rng(7);
   const PairGeometry geos[] = {geometry(30, 35, 175), geometry(10, 50, 120), geometry(60, 60, 180),
                                geometry(75, 20, 90), geometry(45, 45, 170)};
-  for (const FitModel* m : fit::fit_models()) {
+  for (const ReflectanceModel* m : reflectance_models()) {
     for (int trial = 0; trial < 4; ++trial) {
       const std::vector<double> p = random_local(*m, rng);
       for (const PairGeometry& g : geos) {
@@ -137,7 +133,7 @@ SampleSet samples_of(const ModelValues& v, std::size_t n, double rel, std::uint6
   return s;
 }
 
-ModelValues truth_of(const FitModel& m) {
+ModelValues truth_of(const ReflectanceModel& m) {
   ModelValues v(m, 3);
   const auto set = [&](std::string_view name, std::vector<double> rgb) {
     for (std::size_t c = 0; c < 3; ++c) v.values[v.index(name, c)] = rgb[c < rgb.size() ? c : 0];
@@ -165,7 +161,7 @@ ModelValues truth_of(const FitModel& m) {
 }
 
 TEST(FitModels, RecoversKnownParametersFromItsOwnDataWithinSigma) {
-  for (const FitModel* m : fit::fit_models()) {
+  for (const ReflectanceModel* m : reflectance_models()) {
     const ModelValues truth = truth_of(*m);
     const SampleSet data = samples_of(truth, test::scaled(20000), 0.02, 11);
     fit::ModelFitOptions o;
@@ -207,12 +203,12 @@ SampleSet foreign_data(std::size_t n) {
 
 TEST(FitModels, OptimumIsNoWorseThanADenseScanOfTheShapeParameters) {
   const SampleSet data = foreign_data(test::scaled(3000));
-  for (const FitModel* m : fit::fit_models()) {
+  for (const ReflectanceModel* m : reflectance_models()) {
     fit::ModelFitOptions o;
     o.model = std::string(m->name);
     const double fitted = fit::fit_model(data, o).fidelity;
     // The scan: the first shared parameter on a dense grid, held; the rest fitted.
-    const fit::ModelParam* shape = nullptr;
+    const ModelParam* shape = nullptr;
     for (const auto& p : m->params)
       if (!p.per_channel) {
         shape = &p;

@@ -106,11 +106,11 @@ TEST(CliFidelity, ExportFromDataRecordsFidelityInTheFileAndTheJson) {
       run_gonio("export " + q(data_file()) + " --to gltf --json -o " + q(dir / "red.gltf"));
   ASSERT_EQ(r.status, 0) << r.err;
   const nlohmann::json rep = nlohmann::json::parse(r.out);
-  const double e = rep["fidelity"].get<double>();
+  const double e = rep["fidelity"]["E"].get<double>();
   EXPECT_GT(e, 0.0);
   EXPECT_TRUE(rep["conversion"]["from_data"].get<bool>());
   const nlohmann::json g = nlohmann::json::parse(slurp(dir / "red.gltf"));
-  EXPECT_DOUBLE_EQ(g["materials"][0]["extras"]["gonio_fidelity"].get<double>(), e);
+  EXPECT_DOUBLE_EQ(g["materials"][0]["extras"]["fidelity"]["E"].get<double>(), e);
   const auto base = g["materials"][0]["pbrMetallicRoughness"]["baseColorFactor"];
   EXPECT_GT(base[0].get<double>(), base[1].get<double>());
   EXPECT_GT(base[1].get<double>(), base[2].get<double>());

@@ -383,7 +383,7 @@ TEST(ExportGltf, KhronosValidatorReportsNoErrors) {
   EXPECT_TRUE(mat["extensions"].contains("KHR_materials_specular"));
   EXPECT_TRUE(mat["extensions"].contains("KHR_materials_ior"));
   EXPECT_GT(mat["extras"]["gonio_conversion"]["rms_relative"].get<double>(), 0.0);
-  EXPECT_GT(mat["extras"]["gonio_fidelity"].get<double>(), 0.0);
+  EXPECT_GT(mat["extras"]["fidelity"]["E"].get<double>(), 0.0);
   // The red-orange source stays red-orange.
   const auto base = mat["pbrMetallicRoughness"]["baseColorFactor"];
   EXPECT_GT(base[0].get<double>(), base[1].get<double>());
@@ -656,9 +656,11 @@ TEST(ExportFromData, EveryFormatFitsItsModelKeepsTheHueAndRecordsE) {
     EXPECT_TRUE(rep.conversion->from_data);
     EXPECT_GT(rep.conversion->fidelity, 0.0);
     EXPECT_LT(rep.conversion->fidelity, 0.25);
-    EXPECT_EQ(rep.to_json()["fidelity"].get<double>(), rep.conversion->fidelity);
+    EXPECT_EQ(rep.to_json()["fidelity"]["E"].get<double>(), rep.conversion->fidelity);
+    EXPECT_EQ(rep.to_json()["fidelity"]["max_theta_deg"].get<double>(), 80.0);
+    EXPECT_GT(rep.to_json()["fidelity"]["pairs"].get<std::size_t>(), 0u);
     const std::string text = slurp(out);
-    EXPECT_NE(text.find(f == ExportFormat::Gltf ? "gonio_fidelity" : "fidelity E"),
+    EXPECT_NE(text.find(f == ExportFormat::Gltf ? "\"fidelity\"" : "fidelity E"),
               std::string::npos);
     EXPECT_NE(text.find("measured data red.csv"), std::string::npos);
   }
@@ -669,7 +671,7 @@ TEST(ExportFromData, EveryFormatFitsItsModelKeepsTheHueAndRecordsE) {
   EXPECT_GT(base[1].get<double>(), base[2].get<double>());
   EXPECT_GT(base[0].get<double>(), 0.3);  // not the dark grey of a Phong detour
   EXPECT_LT(pbr["metallicFactor"].get<double>(), 0.2);
-  EXPECT_GT(g["materials"][0]["extras"]["gonio_fidelity"].get<double>(), 0.0);
+  EXPECT_GT(g["materials"][0]["extras"]["fidelity"]["E"].get<double>(), 0.0);
   const nlohmann::json r = validate_gltf(dir / "material.gltf");
   EXPECT_EQ(r["issues"]["numErrors"], 0) << r["issues"].dump(2);
 

@@ -1,9 +1,11 @@
 // Material and fit JSON (docs/conventions.md): one envelope for simulated ground truths, fit
-// output and export input. Phong has typed accessors; other models keep their params as JSON.
+// output and export input, for every model of the reflectance model table (gonio/core/models.hpp):
+// each model's document form says how a document holds it. Phong and GGX have typed accessors.
 #pragma once
 
 #include <filesystem>
 #include <nlohmann/json.hpp>
+#include <optional>
 #include <span>
 #include <string>
 #include <string_view>
@@ -11,6 +13,7 @@
 
 #include "gonio/core/brdf.hpp"
 #include "gonio/core/ggx.hpp"
+#include "gonio/core/models.hpp"
 #include "gonio/core/phong.hpp"
 #include "gonio/core/samples.hpp"
 
@@ -38,23 +41,17 @@ struct MaterialDoc {
   std::optional<FitInfo> fit;
 };
 
-// One analytic model a material JSON can name ("model"). How to add one: its typed view
-// (X_from_material / material_from_X) and its Brdf, then a line in kMaterialModels
-// (src/core/material.cpp) with its variants and the keys of its params; parse_material (which
-// refuses other keys), make_brdf, and the command line's lists and help follow from the table.
-struct MaterialModel {
-  std::string_view name;
-  std::span<const std::string_view> variants;  // the "variant"s, the default first; empty: none
-  std::span<const std::string_view> params;    // the keys "params" (and "stddev") may hold
-  std::string_view description;
-  BrdfPtr (*make_brdf)(const MaterialDoc& doc);  // validates doc; throws Error
-  bool fittable;                                 // fit_phong fits it (`gonio fit --model`)
-};
-std::span<const MaterialModel> material_models();
-// The model named `name`, or nullptr.
-const MaterialModel* find_material_model(std::string_view name);
-// "phong, ggx"; with fittable_only only the models the fitter fits.
-std::string material_model_names(bool fittable_only = false);
+// The models a material document can name ("model"), one per document form of the reflectance
+// model table (reflectance_models()), in its order: "phong, blinn-phong, ggx, gltf, ...". How to
+// add one: a row in that table (gonio/core/models.hpp); parse_material (which refuses other
+// keys), make_brdf, and the command line's lists and help follow from it.
+std::string material_model_names();
+// The variants a document of `model` may name, the default first ("classic, normalized" for
+// phong); empty for a model without variants or not in the table.
+std::vector<std::string_view> material_variants(std::string_view model);
+// The row of the model table that a document's "model" and "variant" name (an empty variant: the
+// default), or nullptr.
+const ReflectanceModel* find_document_model(std::string_view model, std::string_view variant = "");
 
 // The keys a fit block ("fit") may hold besides the typed ones of FitInfo: those the fitter
 // writes into FitInfo::extra. How to add one: a line in kFitExtraKeys (src/core/material.cpp)
@@ -78,7 +75,17 @@ MaterialDoc material_from_phong(const PhongModel& model, const std::vector<Chann
 GgxModel ggx_from_material(const MaterialDoc& doc);
 MaterialDoc material_from_ggx(const GgxModel& model, const std::vector<Channel>& channels);
 
-// A Brdf for any analytic model of the table (material_models()).
+// The model's values a document holds (for phong and ggx documents only where the family's model
+// expresses them exactly: one ns, ks 1 and Schlick f0 for ggx), or nullopt. Throws Error for a
+// document that does not validate.
+std::optional<ModelValues> model_values(const MaterialDoc& doc);
+// The document of a model's values (in the model's document form), with their standard deviations
+// (global layout of `values`; infinite ones written as null) when `stddev` is not empty.
+MaterialDoc material_from_values(const ModelValues& values, const std::vector<Channel>& channels,
+                                 std::span<const double> stddev = {});
+
+// The Brdf of a document of any model of the table: the one function every reader of material
+// files (render, plot, report, export, the simulator, the Python module) evaluates them through.
 BrdfPtr make_brdf(const MaterialDoc& doc);
 
 }  // namespace gonio

@@ -1,5 +1,5 @@
-// Fitting any model of the family (models.hpp) to BRDF samples, and the fidelity E of a model
-// against measured data: the measure every export reports (docs/models.md):
+// Fitting any reflectance model (gonio/core/models.hpp) to BRDF samples, and the fidelity E of a
+// model against measured data: the measure every export reports (docs/models.md):
 //   E = sqrt( sum (cbrt(cos_i f_model) - cbrt(cos_i f_data))^2 / sum cbrt(cos_i f_data)^2 )
 // over direction pairs uniform in solid angle with both polar angles at most 80 degrees, summed
 // over pairs and channels. Measured samples are weighted towards uniform solid angle by the
@@ -12,8 +12,8 @@
 #include <vector>
 
 #include "gonio/core/material.hpp"
+#include "gonio/core/models.hpp"
 #include "gonio/core/samples.hpp"
-#include "gonio/fit/models.hpp"
 
 namespace gonio::fit {
 
@@ -26,7 +26,7 @@ struct FixedParam {
 FixedParam parse_fixed(std::string_view text);
 
 struct ModelFitOptions {
-  std::string model = "ggx";  // a name of fit_models()
+  std::string model = "ggx";  // a name of reflectance_models()
   // "cbrt": r = cbrt(y_model) - cbrt(y), the fidelity measure itself (the default);
   // "linear": r = y_model - y.
   std::string loss = "cbrt";
@@ -63,6 +63,14 @@ ModelFitResult fit_model(const SampleSet& data, const ModelFitOptions& opts);
 double fidelity(const SampleSet& data, const ModelValues& model, double max_theta_deg = 80,
                 bool solid_angle = true, int threads = 0);
 
+// What E is, in one line, for files and reports.
+inline constexpr std::string_view kFidelityMeasure =
+    "E = sqrt(sum (cbrt(cos_i f_model) - cbrt(cos_i f_data))^2 / sum cbrt(cos_i f_data)^2) over "
+    "direction pairs uniform in solid angle with both polar angles at most max_theta_deg";
+// The "fidelity" block a FIT.json's fit block and every export's report and extras hold:
+// {"E": e, "max_theta_deg": ..., "pairs": ..., "measure": kFidelityMeasure}.
+nlohmann::json fidelity_json(double e, double max_theta_deg, std::size_t pairs);
+
 // Per sample, the solid angle (in pairs of directions) that the sample stands for: the measure of
 // its cell on a MERL-like half/difference grid (coarser for sparse data) divided by the number of
 // samples in the cell, scaled to mean 1. On a MERL table each cell's own measure.
@@ -72,8 +80,9 @@ std::vector<double> solid_angle_weights(const SampleSet& data);
 // the channel sum (a constant ka mimics the rise towards grazing angles of real materials).
 bool ambient_takes_diffuse(const std::vector<double>& ka, const std::vector<double>& kd);
 
-// FIT.json: the phong and ggx models in core's schema (so that `gonio export` reads them), the
-// others under their own name; fidelity and the held parameters in the fit block.
+// FIT.json: the fitted values in the model's document form (material_from_values; a phong or
+// ggx fit as a phong or ggx document), so that every reader of material files reads it back;
+// fidelity and the held parameters in the fit block.
 MaterialDoc to_material(const ModelFitResult& result);
 
 // A readable table of the parameters, uncertainties, E and warnings.

@@ -45,6 +45,15 @@ struct ConversionReport {
   // against the source material; negative when not computed.
   double fidelity = -1;
   bool from_data = false;
+  // The measure's parameters: the direction pairs E was computed over and their polar limit.
+  std::size_t fidelity_pairs = 0;
+  double fidelity_max_theta_deg = 80;
+
+  // {"E", "max_theta_deg", "pairs", "against", "measure"}, or null when E was not computed.
+  nlohmann::json fidelity_json() const;
+  // "fidelity E 0.0512 against the measured data (7776 direction pairs, polar angles <= 80 deg)",
+  // or "" when E was not computed: the line files' comments carry.
+  std::string fidelity_text() const;
 
   nlohmann::json to_json() const;
   // One line for stderr and file comments.

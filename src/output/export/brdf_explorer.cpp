@@ -15,10 +15,13 @@ namespace gonio::output::exporters {
 // conversion is needed.
 void write_brdf_explorer(const ExportSource& source, const std::filesystem::path& out,
                          const ExportOptions& opts, ExportReport& rep) {
-  // From measured data: Lambert + GGX fitted to it, written as a ggx material.
+  // From measured data, or from a material of another model than phong and ggx (whose shaders
+  // this writer has): Lambert + GGX fitted to it, written as a ggx material.
   MaterialDoc fitted;
   std::optional<ConversionReport> from_data;
-  if (source.data) {
+  const bool own_shader =
+      source.material && (source.material->model == "phong" || source.material->model == "ggx");
+  if (!own_shader) {
     const Target t = fit_target(source, "ggx", opts, rep.notes);
     GgxModel g;
     g.kd = t.values.per_channel("kd");
@@ -28,15 +31,14 @@ void write_brdf_explorer(const ExportSource& source, const std::filesystem::path
     fitted = material_from_ggx(g, t.channels);
     from_data = t.conversion;
   }
-  const MaterialDoc& doc = source.data ? fitted : *source.material;
+  const MaterialDoc& doc = own_shader ? *source.material : fitted;
   const BrdfPtr src = make_brdf(doc);
   std::ostringstream os;
   os << "analytic\n\n";
   os << "# gonio " << GONIO_VERSION << ": " << describe_source(doc) << " material\n";
   os << "# f_r in 1/sr; L towards the light, V towards the viewer.\n";
   if (from_data)
-    os << "# fitted to " << from_data->source << ": fidelity E " << num(from_data->fidelity, 4)
-       << "\n";
+    os << "# fitted to " << from_data->source << ": " << from_data->fidelity_text() << "\n";
   os << "\n";
   os << "::begin parameters\n";
   ConversionReport conv;

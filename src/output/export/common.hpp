@@ -12,8 +12,8 @@
 
 #include "gonio/core/ggx.hpp"
 #include "gonio/core/material.hpp"
+#include "gonio/core/models.hpp"
 #include "gonio/core/phong.hpp"
-#include "gonio/fit/models.hpp"
 #include "gonio/output/conversion.hpp"
 #include "gonio/output/export.hpp"
 
@@ -59,13 +59,13 @@ std::string describe_source(const MaterialDoc& doc);
 // The renderer's own model fitted to what is exported: the measured data itself, or (from a
 // FIT.json) the source material sampled uniformly in solid angle, which is a conversion.
 struct Target {
-  fit::ModelValues values;
+  ModelValues values;
   std::vector<Channel> channels;
   ConversionReport conversion;  // what was fitted to what, and its fidelity E
   std::array<double, 3> rgb(std::string_view param) const;
   double value(std::string_view param) const { return values.value(param); }
 };
-// Fits `model` (a name of fit::fit_models()) to the source. From a material document that
+// Fits `model` (a name of reflectance_models()) to the source. From a material document that
 // already is that model (a phong document for phong / phong-normalized) the values are copied.
 Target fit_target(const ExportSource& src, std::string_view model, const ExportOptions& opts,
                   std::vector<std::string>& notes);

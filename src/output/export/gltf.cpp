@@ -59,7 +59,7 @@ void write_gltf(const ExportSource& src, const std::filesystem::path& out,
   const auto base = t.rgb("base_color");
   json conv = t.conversion.to_json();
   json extras = {{"gonio_conversion", conv}};
-  if (t.conversion.fidelity >= 0) extras["gonio_fidelity"] = t.conversion.fidelity;
+  if (t.conversion.fidelity >= 0) extras["fidelity"] = t.conversion.fidelity_json();
   if (src.material) extras["gonio_source"] = to_json(*src.material);
   json material = {
       {"name", opts.material_name},

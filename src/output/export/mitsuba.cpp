@@ -17,7 +17,7 @@ void write_mitsuba(const ExportSource& src, const std::filesystem::path& out,
      << ": normalized Phong, f_r = kd / pi + ks (n + 2) / (2 pi) cos_r^n -->\n";
   os << "<!-- conversion: " << markup_comment_text(t.conversion.summary()) << " -->\n";
   if (t.conversion.fidelity >= 0)
-    os << "<!-- fidelity E " << num(t.conversion.fidelity, 4) << " -->\n";
+    os << "<!-- " << markup_comment_text(t.conversion.fidelity_text()) << " -->\n";
   for (const auto& n : rep.notes) os << "<!-- note: " << markup_comment_text(n) << " -->\n";
   os << "<scene version=\"0.6.0\">\n";
   os << "  <bsdf type=\"phong\" id=\"" << markup_escape(opts.material_name) << "\">\n";

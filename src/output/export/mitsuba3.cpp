@@ -49,7 +49,7 @@ void write_mitsuba3(const ExportSource& src, const std::filesystem::path& out,
      << markup_comment_text(std::string(t.values.model->formula)) << " -->\n";
   os << "<!-- conversion: " << markup_comment_text(t.conversion.summary()) << " -->\n";
   if (t.conversion.fidelity >= 0)
-    os << "<!-- fidelity E " << num(t.conversion.fidelity, 4) << " -->\n";
+    os << "<!-- " << markup_comment_text(t.conversion.fidelity_text()) << " -->\n";
   for (const auto& n : rep.notes) os << "<!-- note: " << markup_comment_text(n) << " -->\n";
   os << "<scene version=\"3.0.0\">\n" << body.str() << "</scene>\n";
   write_file(out, os.str());

@@ -17,9 +17,7 @@ void write_mtl(const ExportSource& src, const std::filesystem::path& out, const 
   std::ostringstream os;
   os << "# gonio " << GONIO_VERSION << ": " << t.values.model->formula << "\n";
   os << "# conversion: " << t.conversion.summary() << "\n";
-  if (t.conversion.fidelity >= 0)
-    os << "# fidelity E " << num(t.conversion.fidelity, 4) << " against the "
-       << (t.conversion.from_data ? "measured data" : "source material") << "\n";
+  if (t.conversion.fidelity >= 0) os << "# " << t.conversion.fidelity_text() << "\n";
   for (const auto& n : rep.notes) os << "# note: " << n << "\n";
   os << "newmtl " << opts.material_name << "\n";
   os << "Ka 0 0 0\n";

@@ -16,7 +16,7 @@ void write_pbrt(const ExportSource& src, const std::filesystem::path& out,
   std::ostringstream os;
   os << "# gonio " << GONIO_VERSION << ": " << t.values.model->formula << "\n";
   os << "# conversion: " << t.conversion.summary() << "\n";
-  if (t.conversion.fidelity >= 0) os << "# fidelity E " << num(t.conversion.fidelity, 4) << "\n";
+  if (t.conversion.fidelity >= 0) os << "# " << t.conversion.fidelity_text() << "\n";
   for (const auto& n : rep.notes) os << "# note: " << n << "\n";
   os << "MakeNamedMaterial \"" << name << "_diffuse\"\n";
   os << "    \"string type\" [ \"diffuse\" ]\n";

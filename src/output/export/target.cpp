@@ -1,7 +1,9 @@
 // The target of every renderer export: the renderer's own model (fit/models.hpp) fitted by the
 // fit layer to the measured data, or to a source material sampled uniformly in solid angle (a
 // conversion, whose fidelity E against the source says what it cost).
+#include <algorithm>
 #include <cmath>
+#include <optional>
 
 #include "common.hpp"
 #include "gonio/core/error.hpp"
@@ -33,6 +35,25 @@ SampleSet sample_material(const Brdf& src, std::size_t n) {
 
 constexpr std::size_t kConversionSamples = 40000;
 
+bool all_zero(const std::vector<double>& v) {
+  return std::all_of(v.begin(), v.end(), [](double x) { return x == 0; });
+}
+
+// The fidelity E against its measured data that a FIT.json records (its "fidelity" block), into
+// the report; nothing when the document records none.
+void recorded_fidelity(const MaterialDoc& doc, ConversionReport& report) {
+  if (!doc.fit) return;
+  const nlohmann::json& extra = doc.fit->extra;
+  const auto f = extra.find("fidelity");
+  if (f == extra.end() || !f->is_object() || !f->contains("E") || !(*f)["E"].is_number()) return;
+  report.fidelity = (*f)["E"].get<double>();
+  report.from_data = true;
+  if (f->contains("pairs") && (*f)["pairs"].is_number_unsigned())
+    report.fidelity_pairs = (*f)["pairs"].get<std::size_t>();
+  if (f->contains("max_theta_deg") && (*f)["max_theta_deg"].is_number())
+    report.fidelity_max_theta_deg = (*f)["max_theta_deg"].get<double>();
+}
+
 }  // namespace
 
 std::array<double, 3> Target::rgb(std::string_view param) const {
@@ -41,7 +62,7 @@ std::array<double, 3> Target::rgb(std::string_view param) const {
 
 Target fit_target(const ExportSource& src, std::string_view model, const ExportOptions& opts,
                   std::vector<std::string>& notes) {
-  const fit::FitModel* m = fit::find_fit_model(model);
+  const ReflectanceModel* m = find_reflectance_model(model);
   if (!m) throw Error("export: no fit model '" + std::string(model) + "'");
   Target t;
   t.channels = src.channels();
@@ -61,21 +82,14 @@ Target fit_target(const ExportSource& src, std::string_view model, const ExportO
     t.conversion.source = describe_source(doc);
     const BrdfPtr b = make_brdf(doc);
     const PhongBrdf* ph = as_phong(b);
-    const bool same =
-        ph && ph->model().shared_ns() &&
-        ((model == "phong" && ph->model().variant == PhongVariant::Classic) ||
-         (model == "phong-normalized" && ph->model().variant == PhongVariant::Normalized));
-    if (same && std::all_of(ph->model().ka.begin(), ph->model().ka.end(),
-                            [](double v) { return v == 0; })) {
-      t.values = fit::ModelValues(*m, t.channels.size());
-      for (std::size_t c = 0; c < t.channels.size(); ++c) {
-        t.values.values[t.values.index("ka", c)] = 0;
-        t.values.values[t.values.index("kd", c)] = ph->model().kd[c];
-        t.values.values[t.values.index("ks", c)] = ph->model().ks[c];
-      }
-      t.values.values[t.values.index("ns")] = ph->model().ns[0];
+    // The target's own model, fitted: its values are written as they are, with the fidelity E
+    // the fit recorded against its data (renderers have no ambient term: a Phong source with
+    // ka > 0 is converted instead).
+    if (const std::optional<ModelValues> own = model_values(doc);
+        own && own->model == m && !(has_ka && !all_zero(own->per_channel("ka")))) {
+      t.values = *own;
       t.conversion.exact = true;
-      t.conversion.fidelity = 0;
+      recorded_fidelity(doc, t.conversion);
       return t;
     }
     if (ph &&
@@ -92,12 +106,14 @@ Target fit_target(const ExportSource& src, std::string_view model, const ExportO
   t.values = r.model;
   t.conversion.exact = false;
   t.conversion.fidelity = r.fidelity;
+  t.conversion.fidelity_pairs = r.info.samples;
+  t.conversion.fidelity_max_theta_deg = fo.max_theta_deg;
   t.conversion.samples = r.info.samples;
   t.conversion.iterations = r.info.iterations;
   t.conversion.converged = r.info.converged;
   t.conversion.seconds = r.info.seconds;
   if (!src.data) {
-    const fit::ModelBrdf fitted(t.values, t.channels);
+    const ModelBrdf fitted(t.values, t.channels);
     t.conversion.rms_relative =
         relative_rms(*make_brdf(*src.material), fitted, hemisphere_sampling());
     t.conversion.note =

@@ -8,7 +8,7 @@
 // (remaproughness false).
 #include "model_kit.hpp"
 
-namespace gonio::fit::models {
+namespace gonio::models {
 namespace {
 
 struct Pbrt {
@@ -43,8 +43,8 @@ struct Pbrt {
 
 }  // namespace
 
-const FitModel& pbrt_model() {
+const ReflectanceModel& pbrt_model() {
   return RowOf<Pbrt>::row();
 }
 
-}  // namespace gonio::fit::models
+}  // namespace gonio::models

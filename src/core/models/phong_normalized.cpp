@@ -2,7 +2,7 @@
 // f_r = kd / pi + ks (ns + 2) / (2 pi) max(0, V.R)^ns, y = ka + pi f_r cos_i.
 #include "model_kit.hpp"
 
-namespace gonio::fit::models {
+namespace gonio::models {
 namespace {
 
 struct PhongNormalized {
@@ -23,6 +23,8 @@ struct PhongNormalized {
     if (g.cos_i <= 0 || g.cos_o <= 0) return T(0.0);
     return p[0] + g.cos_i * (p[1] + p[2] * (p[3] + 2.0) * 0.5 * pow_lobe(g.cos_r, p[3]));
   }
+  // Held by a phong material document of its variant.
+  static DocumentForm document() { return phong_document("normalized"); }
   static std::vector<std::vector<double>> starts() {
     return product({{0.0}, {0.3}, {0.05}, {1, 2, 5, 10, 20, 50, 100, 200, 500, 1000, 3000, 1e4}});
   }
@@ -30,8 +32,8 @@ struct PhongNormalized {
 
 }  // namespace
 
-const FitModel& phong_normalized_model() {
+const ReflectanceModel& phong_normalized_model() {
   return RowOf<PhongNormalized>::row();
 }
 
-}  // namespace gonio::fit::models
+}  // namespace gonio::models

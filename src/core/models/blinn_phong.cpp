@@ -2,7 +2,7 @@
 // et al., Real-Time Rendering): f_r = kd / pi + ks (ns + 8) / (8 pi) max(0, N.h)^ns.
 #include "model_kit.hpp"
 
-namespace gonio::fit::models {
+namespace gonio::models {
 namespace {
 
 struct BlinnPhong {
@@ -27,8 +27,8 @@ struct BlinnPhong {
 
 }  // namespace
 
-const FitModel& blinn_phong_model() {
+const ReflectanceModel& blinn_phong_model() {
   return RowOf<BlinnPhong>::row();
 }
 
-}  // namespace gonio::fit::models
+}  // namespace gonio::models

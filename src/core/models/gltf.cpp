@@ -8,7 +8,7 @@
 //   f_r = (1 - metallic) dielectric + metallic metal.
 #include "model_kit.hpp"
 
-namespace gonio::fit::models {
+namespace gonio::models {
 namespace {
 
 struct Gltf {
@@ -46,8 +46,8 @@ struct Gltf {
 
 }  // namespace
 
-const FitModel& gltf_model() {
+const ReflectanceModel& gltf_model() {
   return RowOf<Gltf>::row();
 }
 
-}  // namespace gonio::fit::models
+}  // namespace gonio::models

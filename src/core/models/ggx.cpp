@@ -4,7 +4,7 @@
 //   f_r = kd / pi + D(h) G2(wi, wo) F(wi.h) / (4 cos_i cos_o), F = f0 + (1 - f0) (1 - wi.h)^5.
 #include "model_kit.hpp"
 
-namespace gonio::fit::models {
+namespace gonio::models {
 namespace {
 
 struct Ggx {
@@ -25,6 +25,8 @@ struct Ggx {
                    schlick(p[1], T(1.0), g.cos_d);
     return g.cos_i * (p[0] + kPi * spec);
   }
+  // Held by a ggx material document (ks 1, Schlick f0, one alpha).
+  static DocumentForm document() { return ggx_document(); }
   static std::vector<std::vector<double>> starts() {
     return product(
         {{0.3}, {0.04, 0.5}, {0.01, 0.03, 0.06, 0.1, 0.15, 0.22, 0.32, 0.45, 0.65, 0.9}});
@@ -33,8 +35,8 @@ struct Ggx {
 
 }  // namespace
 
-const FitModel& ggx_model() {
+const ReflectanceModel& ggx_model() {
   return RowOf<Ggx>::row();
 }
 
-}  // namespace gonio::fit::models
+}  // namespace gonio::models

@@ -8,7 +8,7 @@
 // weight so that both reflectances stay within [0, 1] where it can.
 #include "model_kit.hpp"
 
-namespace gonio::fit::models {
+namespace gonio::models {
 namespace {
 
 struct Mitsuba3 {
@@ -41,8 +41,8 @@ struct Mitsuba3 {
 
 }  // namespace
 
-const FitModel& mitsuba3_model() {
+const ReflectanceModel& mitsuba3_model() {
   return RowOf<Mitsuba3>::row();
 }
 
-}  // namespace gonio::fit::models
+}  // namespace gonio::models

@@ -1,4 +1,4 @@
-// Private to the model files of src/fit/models/: the pieces their formulas share (GGX, Smith,
+// Private to the model files of src/core/models/: the pieces their formulas share (GGX, Smith,
 // Schlick and conductor Fresnel as templates on the number type) and the helper that turns a
 // model type into its table row, with its gradient by forward-mode differentiation (Ceres's Jet)
 // of the very expression that gives its value.
@@ -12,9 +12,9 @@
 #include <vector>
 
 #include "gonio/core/geometry.hpp"
-#include "gonio/fit/models.hpp"
+#include "gonio/core/models.hpp"
 
-namespace gonio::fit::models {
+namespace gonio::models {
 
 using std::exp;
 using std::log;
@@ -124,21 +124,32 @@ struct RowOf {
     for (std::size_t k = 0; k < N; ++k) grad[k] = r.v[static_cast<int>(k)];
     return r.a;
   }
-  static const FitModel& row() {
-    static const FitModel m{M::kName,      M::kDescription,  M::kFormula, M::kParams,
-                            &RowOf::value, &RowOf::gradient, &M::starts};
+  static DocumentForm document() {
+    if constexpr (requires { M::document(); })
+      return M::document();
+    else
+      return DocumentForm{};
+  }
+  static const ReflectanceModel& row() {
+    static const ReflectanceModel m{M::kName,      M::kDescription,  M::kFormula, M::kParams,
+                                    &RowOf::value, &RowOf::gradient, &M::starts,  document()};
     return m;
   }
 };
 
-// Each model file defines its row accessor.
-const FitModel& phong_model();
-const FitModel& phong_normalized_model();
-const FitModel& blinn_phong_model();
-const FitModel& ggx_model();
-const FitModel& gltf_model();
-const FitModel& mitsuba3_model();
-const FitModel& pbrt_model();
-const FitModel& mtl_model();
+// The document forms of phong's and ggx's material documents (documents.cpp): the phong form for
+// the variant ("classic" or "normalized") and the ggx form.
+DocumentForm phong_document(std::string_view variant);
+DocumentForm ggx_document();
 
-}  // namespace gonio::fit::models
+// Each model file defines its row accessor.
+const ReflectanceModel& phong_model();
+const ReflectanceModel& phong_normalized_model();
+const ReflectanceModel& blinn_phong_model();
+const ReflectanceModel& ggx_model();
+const ReflectanceModel& gltf_model();
+const ReflectanceModel& mitsuba3_model();
+const ReflectanceModel& pbrt_model();
+const ReflectanceModel& mtl_model();
+
+}  // namespace gonio::models

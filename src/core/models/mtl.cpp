@@ -7,7 +7,7 @@
 // Ns in [1, 1000].
 #include "model_kit.hpp"
 
-namespace gonio::fit::models {
+namespace gonio::models {
 namespace {
 
 struct Mtl {
@@ -34,8 +34,8 @@ struct Mtl {
 
 }  // namespace
 
-const FitModel& mtl_model() {
+const ReflectanceModel& mtl_model() {
   return RowOf<Mtl>::row();
 }
 
-}  // namespace gonio::fit::models
+}  // namespace gonio::models

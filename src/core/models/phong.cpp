@@ -3,7 +3,7 @@
 // parameters (`--fix ka=0`) and the exports compare it with the others.
 #include "model_kit.hpp"
 
-namespace gonio::fit::models {
+namespace gonio::models {
 namespace {
 
 struct Phong {
@@ -22,6 +22,8 @@ struct Phong {
     if (g.cos_i <= 0 || g.cos_o <= 0) return T(0.0);
     return p[0] + p[1] * g.cos_i + p[2] * pow_lobe(g.cos_r, p[3]);
   }
+  // Held by a phong material document of its variant.
+  static DocumentForm document() { return phong_document("classic"); }
   static std::vector<std::vector<double>> starts() {
     return product({{0.0}, {0.3}, {0.1}, {1, 2, 5, 10, 20, 50, 100, 200, 500, 1000, 3000, 1e4}});
   }
@@ -29,8 +31,8 @@ struct Phong {
 
 }  // namespace
 
-const FitModel& phong_model() {
+const ReflectanceModel& phong_model() {
   return RowOf<Phong>::row();
 }
 
-}  // namespace gonio::fit::models
+}  // namespace gonio::models

@@ -5,36 +5,37 @@
 #include "gonio/core/error.hpp"
 #include "model_kit.hpp"
 
-namespace gonio::fit {
+namespace gonio {
 
 namespace {
-// The models, in the order the command line lists them. How to add one: see fit_models() in
-// gonio/fit/models.hpp.
-const FitModel* const* table() {
-  static const FitModel* const kFitModels[] = {
+// The models, in the order the command line lists them. How to add one: see reflectance_models() in
+// gonio/core/models.hpp.
+const ReflectanceModel* const* table() {
+  static const ReflectanceModel* const kModels[] = {
       &models::phong_model(),       &models::phong_normalized_model(),
       &models::blinn_phong_model(), &models::ggx_model(),
       &models::gltf_model(),        &models::mitsuba3_model(),
       &models::pbrt_model(),        &models::mtl_model(),
   };
-  return kFitModels;
+  return kModels;
 }
 constexpr std::size_t kModelCount = 8;
 }  // namespace
 
-std::span<const FitModel* const> fit_models() {
+std::span<const ReflectanceModel* const> reflectance_models() {
   return {table(), kModelCount};
 }
 
-const FitModel* find_fit_model(std::string_view name) {
-  for (const FitModel* m : fit_models())
+const ReflectanceModel* find_reflectance_model(std::string_view name) {
+  for (const ReflectanceModel* m : reflectance_models())
     if (m->name == name) return m;
   return nullptr;
 }
 
-std::string fit_model_names() {
+std::string reflectance_model_names() {
   std::string out;
-  for (const FitModel* m : fit_models()) out += (out.empty() ? "" : ", ") + std::string(m->name);
+  for (const ReflectanceModel* m : reflectance_models())
+    out += (out.empty() ? "" : ", ") + std::string(m->name);
   return out;
 }
 
@@ -51,7 +52,7 @@ PairGeometry PairGeometry::from(const Vec3& wi, const Vec3& wo) {
   return g;
 }
 
-ModelValues::ModelValues(const FitModel& m, std::size_t channel_count)
+ModelValues::ModelValues(const ReflectanceModel& m, std::size_t channel_count)
     : model(&m), channels(channel_count) {
   const auto starts = m.starts();
   for (std::size_t j = 0; j < m.params.size(); ++j) {
@@ -142,4 +143,4 @@ ModelBrdf::ModelBrdf(ModelValues values, std::vector<Channel> channels)
     throw Error("a fitted model needs one value per channel of its channels");
 }
 
-}  // namespace gonio::fit
+}  // namespace gonio
