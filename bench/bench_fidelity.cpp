@@ -1,13 +1,16 @@
-// Fidelity benchmark of the exports on 40 realistic materials (bench/data/nbrdf: neural fits of
-// MERL measurements, tabulated here as MERL tables of 90 x 90 x 180 cells). For each material and
-// export target: E of gonio's export fitted to the table (fit/model_fit.hpp), E of the best the
-// target's model reaches by an independent dense multi-start search in this file (random starts
-// over the whole parameter box, each refined by its own projected Gauss-Newton), their ratio
-// (target <= 1.1) and the wall time of the export (target <= 1 s).
+// Fidelity benchmark of the exports on the 40 realistic materials of data_realistic/nbrdf/
+// (neural fits of MERL measurements, evaluated by tests/support/nbrdf.hpp and tabulated here as
+// MERL tables of 90 x 90 x 180 cells). For each material and export target: E of gonio's export
+// fitted to the table (fit/model_fit.hpp), E of the best the target's model reaches by an
+// independent dense multi-start search in this file (random starts over the whole parameter box,
+// each refined by its own projected Gauss-Newton on the bench's own formulas of the targets'
+// models, written from their specifications and checked against core's on random points), their
+// ratio (target <= 1.1), and the wall time of the export with its ratio to the 1 s target.
 // Usage: bench_fidelity [--materials N] [--material NAME] [--starts K] [--no-search]
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <complex>
 #include <cstdio>
 #include <cstring>
 #include <ctime>
@@ -19,11 +22,13 @@
 #include <vector>
 
 #include "gonio/core/geometry.hpp"
+#include "gonio/core/models.hpp"
 #include "gonio/core/parallel.hpp"
 #include "gonio/core/samples.hpp"
 #include "gonio/fit/model_fit.hpp"
-#include "gonio/fit/models.hpp"
 #include "gonio/output/export.hpp"
+
+#include "../tests/support/nbrdf.hpp"
 
 namespace {
 
@@ -39,55 +44,22 @@ double now() {
   return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();
 }
 
-// One material's network: three dense layers.
-struct Network {
-  std::string name;
-  std::vector<std::vector<std::vector<double>>> w;  // layer, input, output
-  std::vector<std::vector<double>> b;
-
-  void eval(const Vec3& wi, const Vec3& wo, double* rgb) const {
-    const HalfDiff hd = to_half_diff(wi, wo);
-    double pd = std::fmod(hd.phi_d, kPi);
-    if (pd < 0) pd += kPi;
-    std::vector<double> x = {std::sin(hd.theta_h),
-                             0.0,
-                             std::cos(hd.theta_h),
-                             std::sin(hd.theta_d) * std::cos(pd),
-                             std::sin(hd.theta_d) * std::sin(pd),
-                             std::cos(hd.theta_d)};
-    for (std::size_t l = 0; l < w.size(); ++l) {
-      std::vector<double> y = b[l];
-      for (std::size_t i = 0; i < x.size(); ++i)
-        for (std::size_t o = 0; o < y.size(); ++o) y[o] += x[i] * w[l][i][o];
-      if (l + 1 < w.size())
-        for (double& v : y) v = std::max(0.0, v);
-      x = y;
-    }
-    for (int c = 0; c < 3; ++c) rgb[c] = std::max(0.0, std::exp(x[c]) - 1.0);
-  }
-};
-
-std::vector<Network> load_networks() {
-  const std::filesystem::path path =
-      std::filesystem::path(GONIO_SOURCE_DIR) / "bench/data/nbrdf/nbrdf_weights.json";
-  std::ifstream in(path);
-  if (!in) throw std::runtime_error(path.string() + ": cannot open");
-  const nlohmann::json j = nlohmann::json::parse(in);
-  std::vector<Network> out;
-  for (const auto& [name, layers] : j.at("materials").items()) {
-    Network n;
-    n.name = name;
-    for (const auto& l : layers) {
-      n.w.push_back(l.at("weights").get<std::vector<std::vector<double>>>());
-      n.b.push_back(l.at("bias").get<std::vector<double>>());
-    }
-    out.push_back(std::move(n));
-  }
+// The 40 materials of data_realistic/nbrdf/, in the order of their names.
+std::vector<test::NeuralBrdf> load_networks() {
+  const std::filesystem::path dir =
+      std::filesystem::path(GONIO_SOURCE_DIR) / "data_realistic" / "nbrdf";
+  std::vector<std::filesystem::path> files;
+  for (const auto& e : std::filesystem::directory_iterator(dir))
+    if (e.path().extension() == ".json") files.push_back(e.path());
+  if (files.empty()) throw std::runtime_error(dir.string() + ": no networks");
+  std::sort(files.begin(), files.end());
+  std::vector<test::NeuralBrdf> out;
+  for (const auto& f : files) out.emplace_back(f);
   return out;
 }
 
 // The network tabulated at the MERL cell centres; cells below the horizon are left out.
-SampleSet tabulate(const Network& net) {
+SampleSet tabulate(const test::NeuralBrdf& net) {
   std::vector<double> f(static_cast<std::size_t>(merl::kCells) * 3, -1.0);
   std::vector<DirectionPair> dirs(static_cast<std::size_t>(merl::kCells));
   parallel_for(merl::kThetaH, 0, [&](std::size_t ih) {
@@ -100,7 +72,7 @@ SampleSet tabulate(const Network& net) {
                         merl::phi_d_centre(ip)},
                        wi, wo);
         if (wi.z() <= 0 || wo.z() <= 0) continue;
-        net.eval(wi, wo, &f[cell * 3]);
+        net.eval(wi, wo, std::span<double>(&f[cell * 3], 3));
         dirs[cell] = DirectionPair::from_vectors(wi, wo);
       }
   });
@@ -111,10 +83,107 @@ SampleSet tabulate(const Network& net) {
   return s;
 }
 
+// --- The targets' formulas, written here from their specifications and renderers' sources -------
+// (docs/models.md cites them), independent of core's model code: the search below evaluates only
+// these, and main() checks them against core's models on random points. Each gives
+// y = pi f_r cos_i of one channel for the local parameter vector p (the parameters in the order
+// of the model's table row) and the directions wi (to the light) and wo (to the viewer), N = +z.
+namespace independent {
+
+struct Frame {
+  double nl, nv, nh, vh;  // N.wi, N.wo, N.h, wo.h with h the half vector
+  Vec3 wi, wo;
+};
+Frame frame(const Vec3& wi, const Vec3& wo) {
+  const Vec3 h = (wi + wo).normalized();
+  return {wi.z(), wo.z(), h.z(), wo.dot(h), wi, wo};
+}
+double pow5(double x) {
+  return x * x * x * x * x;
+}
+// Trowbridge-Reitz (GGX) distribution.
+double ggx_d(double nh, double a) {
+  const double a2 = a * a, d = nh * nh * (a2 - 1) + 1;
+  return nh > 0 ? a2 / (kPi * d * d) : 0.0;
+}
+// Smith's Lambda for GGX.
+double lambda(double c, double a) {
+  const double tan2 = (1 - c * c) / (c * c);
+  return 0.5 * (std::sqrt(1 + a * a * tan2) - 1);
+}
+// glTF Sample Renderer's V_GGX (height-correlated Smith over 4 N.L N.V).
+double gltf_v(double nl, double nv, double a) {
+  const double a2 = a * a;
+  return 0.5 / (nl * std::sqrt(nv * nv * (1 - a2) + a2) + nv * std::sqrt(nl * nl * (1 - a2) + a2));
+}
+// Fresnel reflectance of a dielectric of relative index eta > 1, from outside (Snell + Fresnel's
+// equations), which is Mitsuba 3's fresnel_conductor with k = 0.
+double fresnel_dielectric(double ci, double eta) {
+  const double ct = std::sqrt(std::max(0.0, 1 - (1 - ci * ci) / (eta * eta)));
+  const double rs = (ci - eta * ct) / (ci + eta * ct), rp = (eta * ci - ct) / (eta * ci + ct);
+  return 0.5 * (rs * rs + rp * rp);
+}
+// pbrt-v4's FrComplex (util/scattering.h) in complex arithmetic.
+double fr_complex(double ci, std::complex<double> eta) {
+  const double sin2_i = 1 - ci * ci;
+  const std::complex<double> sin2_t = sin2_i / (eta * eta), cos_t = std::sqrt(1.0 - sin2_t);
+  const std::complex<double> parl = (eta * ci - cos_t) / (eta * ci + cos_t);
+  const std::complex<double> perp = (ci - eta * cos_t) / (ci + eta * cos_t);
+  return 0.5 * (std::norm(parl) + std::norm(perp));
+}
+
+// glTF 2.0 Appendix B with KHR_materials_ior and KHR_materials_specular (white specularColor):
+// p = base_color, metallic, roughness, specular, ior.
+double gltf(const double* p, const Frame& f) {
+  const double a = p[2] * p[2], dv = ggx_d(f.nh, a) * gltf_v(f.nl, f.nv, a);
+  const double f0 = std::pow((p[4] - 1) / (p[4] + 1), 2), x = pow5(1 - std::abs(f.vh));
+  const double fr = f0 + (1 - f0) * x;
+  const double dielectric = (1 - p[3] * fr) * p[0] / kPi + p[3] * fr * dv;
+  const double metal = (p[0] + (1 - p[0]) * x) * dv;
+  return kPi * f.nl * ((1 - p[1]) * dielectric + p[1] * metal);
+}
+// three.js MeshPhongMaterial (BRDF_Lambert + BRDF_BlinnPhong): p = kd, ks, ns.
+double mtl(const double* p, const Frame& f) {
+  const double fresnel = p[1] + (1 - p[1]) * pow5(1 - f.vh);
+  const double blinn =
+      fresnel * 0.25 * (p[2] * 0.5 + 1) / kPi * std::pow(std::max(0.0, f.nh), p[2]);
+  return kPi * f.nl * (p[0] / kPi + blinn);
+}
+// Mitsuba 3 blendbsdf(diffuse, roughconductor GGX, k = 0): p = diffuse, specular, eta, alpha.
+double mitsuba3(const double* p, const Frame& f) {
+  auto g1 = [&](double c) { return 2 / (1 + std::sqrt(1 + p[3] * p[3] * (1 - c * c) / (c * c))); };
+  const double spec =
+      fresnel_dielectric(f.vh, p[2]) * ggx_d(f.nh, p[3]) * g1(f.nl) * g1(f.nv) / (4 * f.nl * f.nv);
+  return kPi * f.nl * (p[0] / kPi + p[1] * spec);
+}
+// pbrt-v4 mix(diffuse, conductor by reflectance): p = diffuse, reflectance, amount, roughness.
+double pbrt(const double* p, const Frame& f) {
+  const double r = std::clamp(p[1], 1e-12, 1 - 1e-12), k = 2 * std::sqrt(r) / std::sqrt(1 - r);
+  const double g2 = 1 / (1 + lambda(f.nl, p[3]) + lambda(f.nv, p[3]));
+  const double spec = fr_complex(f.vh, {1.0, k}) * ggx_d(f.nh, p[3]) * g2 / (4 * f.nl * f.nv);
+  return kPi * f.nl * ((1 - p[2]) * p[0] / kPi + p[2] * spec);
+}
+// Normalized Phong (Mitsuba 0.6 phong) plus the ambient term: p = ka, kd, ks, ns.
+double phong_normalized(const double* p, const Frame& f) {
+  const Vec3 mirror = 2 * f.wi.z() * Vec3::UnitZ() - f.wi;
+  const double lobe = std::pow(std::max(0.0, f.wo.dot(mirror)), p[3]);
+  return p[0] + kPi * f.nl * (p[1] / kPi + p[2] * (p[3] + 2) / (2 * kPi) * lobe);
+}
+// Lambert + GGX, height-correlated Smith, Schlick Fresnel: p = kd, f0, alpha.
+double ggx(const double* p, const Frame& f) {
+  const double g2 = 1 / (1 + lambda(f.nl, p[2]) + lambda(f.nv, p[2]));
+  const double fresnel = p[1] + (1 - p[1]) * pow5(1 - f.vh);
+  return kPi * f.nl * (p[0] / kPi + ggx_d(f.nh, p[2]) * g2 * fresnel / (4 * f.nl * f.nv));
+}
+
+}  // namespace independent
+
+using Formula = double (*)(const double* p, const independent::Frame& f);
+
 // The independent search's view of the data: geometry, cube-root targets and weights of a
 // stratified subsample (every k-th sample) within 80 degrees.
 struct View {
-  std::vector<fit::PairGeometry> geo;
+  std::vector<independent::Frame> geo;
   std::vector<double> t, w;  // t: 3 per sample
 };
 
@@ -128,7 +197,7 @@ View view_of(const SampleSet& data, const std::vector<double>& weights, std::siz
   for (double x = 0.5 * stride; x < static_cast<double>(used.size()); x += stride) {
     const std::size_t i = used[static_cast<std::size_t>(x)];
     const DirectionPair d = data.direction(i);
-    v.geo.push_back(fit::PairGeometry::from(d.wi(), d.wo()));
+    v.geo.push_back(independent::frame(d.wi(), d.wo()));
     for (std::size_t c = 0; c < 3; ++c)
       v.t.push_back(std::cbrt(kPi * data.value(c)[i] * std::cos(d.theta_i)));
     v.w.push_back(weights[i]);
@@ -136,8 +205,9 @@ View view_of(const SampleSet& data, const std::vector<double>& weights, std::siz
   return v;
 }
 
-// The cost 1/2 sum w (cbrt(y_model) - t)^2 and, with grad, J'r and J'J in the global layout.
-double cost_of(const View& v, const fit::ModelValues& m, std::vector<double>* g,
+// The cost 1/2 sum w (cbrt(y_model) - t)^2 and, with grad, J'r and J'J in the global layout; the
+// derivatives by forward differences of the bench's own formula.
+double cost_of(const View& v, Formula y_of, const ModelValues& m, std::vector<double>* g,
                std::vector<double>* H) {
   const std::size_t P = m.size(), L = m.model->params.size();
   std::vector<std::vector<double>> loc(3);
@@ -151,15 +221,21 @@ double cost_of(const View& v, const fit::ModelValues& m, std::vector<double>* g,
     }
   }
   if (g) g->assign(P, 0.0), H->assign(P * P, 0.0);
-  std::vector<double> grad(L);
+  std::vector<double> grad(L), p(L);
   double cost = 0;
   for (std::size_t k = 0; k < v.geo.size(); ++k)
     for (std::size_t c = 0; c < 3; ++c) {
-      const double y = g ? m.model->gradient(loc[c].data(), v.geo[k], grad.data())
-                         : m.model->value(loc[c].data(), v.geo[k]);
+      const double y = y_of(loc[c].data(), v.geo[k]);
       const double cy = std::cbrt(y), r = cy - v.t[k * 3 + c];
       cost += 0.5 * v.w[k] * r * r;
       if (!g) continue;
+      p = loc[c];
+      for (std::size_t a = 0; a < L; ++a) {
+        const double step = 1e-7 * (std::abs(p[a]) + 1e-3);
+        p[a] = loc[c][a] + step;
+        grad[a] = (y_of(p.data(), v.geo[k]) - y) / step;
+        p[a] = loc[c][a];
+      }
       const double d = 1.0 / (3.0 * std::max(cy * cy, 1e-12));
       for (std::size_t a = 0; a < L; ++a) {
         (*g)[gi[c][a]] += v.w[k] * d * grad[a] * r;
@@ -170,12 +246,27 @@ double cost_of(const View& v, const fit::ModelValues& m, std::vector<double>* g,
   return cost;
 }
 
+// E of the bench's formula at m over the view (every sample within 80 degrees, weighted towards
+// uniform solid angle).
+double fidelity_of(const View& v, Formula y_of, const ModelValues& m) {
+  double num = 0, den = 0;
+  std::vector<std::vector<double>> loc(3);
+  for (std::size_t c = 0; c < 3; ++c) loc[c] = m.local(c);
+  for (std::size_t k = 0; k < v.geo.size(); ++k)
+    for (std::size_t c = 0; c < 3; ++c) {
+      const double r = std::cbrt(y_of(loc[c].data(), v.geo[k])) - v.t[k * 3 + c];
+      num += v.w[k] * r * r;
+      den += v.w[k] * v.t[k * 3 + c] * v.t[k * 3 + c];
+    }
+  return std::sqrt(num / den);
+}
+
 // Projected Gauss-Newton with step halving (damped by a Levenberg term), from x.
-double refine(const View& v, fit::ModelValues& m, const std::vector<double>& lo,
+double refine(const View& v, Formula y_of, ModelValues& m, const std::vector<double>& lo,
               const std::vector<double>& hi, int iterations) {
   const std::size_t P = m.size();
   std::vector<double> g, H;
-  double cost = cost_of(v, m, &g, &H), mu = 1e-3;
+  double cost = cost_of(v, y_of, m, &g, &H), mu = 1e-3;
   for (int it = 0; it < iterations; ++it) {
     std::vector<std::size_t> act;
     for (std::size_t i = 0; i < P; ++i)
@@ -216,14 +307,14 @@ double refine(const View& v, fit::ModelValues& m, const std::vector<double>& lo,
         for (std::size_t k = i + 1; k < A; ++k) rhs[i] -= M[k * A + i] * rhs[k];
         rhs[i] /= M[i * A + i];
       }
-      fit::ModelValues trial = m;
+      ModelValues trial = m;
       for (std::size_t a = 0; a < A; ++a)
         trial.values[act[a]] = std::clamp(m.values[act[a]] + rhs[a], lo[act[a]], hi[act[a]]);
-      const double c = cost_of(v, trial, nullptr, nullptr);
+      const double c = cost_of(v, y_of, trial, nullptr, nullptr);
       if (c < cost) {
         const double gain = cost - c;
         m = trial;
-        cost = cost_of(v, m, &g, &H);
+        cost = cost_of(v, y_of, m, &g, &H);
         mu = std::max(mu * 0.3, 1e-9);
         better = true;
         if (gain < 1e-9 * cost) return cost;
@@ -238,10 +329,11 @@ double refine(const View& v, fit::ModelValues& m, const std::vector<double>& lo,
 
 // The best of `starts` random starting points (log-uniform for wide ranges, uniform otherwise),
 // each refined on a small subsample; the best few refined further on a larger one.
-fit::ModelValues dense_search(const SampleSet& data, const std::vector<double>& weights,
-                              const fit::FitModel& model, int starts, std::uint32_t seed) {
+ModelValues dense_search(const SampleSet& data, const std::vector<double>& weights,
+                         const ReflectanceModel& model, Formula y_of, int starts,
+                         std::uint32_t seed) {
   const View small = view_of(data, weights, 4096), large = view_of(data, weights, 32768);
-  fit::ModelValues base(model, 3);
+  ModelValues base(model, 3);
   std::vector<double> lo, hi;
   // Renderers have no ambient term: the exports hold ka at 0, and so does the search.
   for (const auto& p : model.params)
@@ -251,23 +343,23 @@ fit::ModelValues dense_search(const SampleSet& data, const std::vector<double>& 
     }
   std::mt19937 rng(seed);
   std::uniform_real_distribution<double> u(0, 1);
-  std::vector<std::pair<double, fit::ModelValues>> found;
+  std::vector<std::pair<double, ModelValues>> found;
   for (int s = 0; s < starts; ++s) {
-    fit::ModelValues m = base;
+    ModelValues m = base;
     for (std::size_t i = 0; i < m.size(); ++i) {
       const double a = lo[i], b = hi[i];
       m.values[i] = a > 0 && b / a > 100 ? a * std::pow(b / a, u(rng)) : a + (b - a) * u(rng);
     }
-    const double c = refine(small, m, lo, hi, 30);
+    const double c = refine(small, y_of, m, lo, hi, 30);
     found.emplace_back(c, m);
   }
   std::sort(found.begin(), found.end(),
             [](const auto& x, const auto& y) { return x.first < y.first; });
-  fit::ModelValues best = found[0].second;
+  ModelValues best = found[0].second;
   double best_cost = 1e300;
   for (std::size_t k = 0; k < found.size() && k < 3; ++k) {
-    fit::ModelValues m = found[k].second;
-    const double c = refine(large, m, lo, hi, 60);
+    ModelValues m = found[k].second;
+    const double c = refine(large, y_of, m, lo, hi, 60);
     if (c < best_cost) {
       best_cost = c;
       best = m;
@@ -279,13 +371,37 @@ fit::ModelValues dense_search(const SampleSet& data, const std::vector<double>& 
 struct TargetRow {
   const char* format;
   const char* model;
+  Formula formula;  // the bench's own
 };
-constexpr TargetRow kTargets[] = {{"gltf", "gltf"},
-                                  {"mtl", "mtl"},
-                                  {"mitsuba3", "mitsuba3"},
-                                  {"pbrt", "pbrt"},
-                                  {"mitsuba", "phong-normalized"},
-                                  {"brdf-explorer", "ggx"}};
+constexpr TargetRow kTargets[] = {{"gltf", "gltf", independent::gltf},
+                                  {"mtl", "mtl", independent::mtl},
+                                  {"mitsuba3", "mitsuba3", independent::mitsuba3},
+                                  {"pbrt", "pbrt", independent::pbrt},
+                                  {"mitsuba", "phong-normalized", independent::phong_normalized},
+                                  {"brdf-explorer", "ggx", independent::ggx}};
+
+// The largest relative difference between the bench's formula and core's model over random
+// parameters within the bounds and random direction pairs within 80 degrees.
+double formula_agreement(const TargetRow& t) {
+  const ReflectanceModel& m = *find_reflectance_model(t.model);
+  std::mt19937 rng(99);
+  std::uniform_real_distribution<double> u(0, 1);
+  const double c80 = std::cos(deg_to_rad(80.0));
+  double worst = 0;
+  for (int k = 0; k < 20000; ++k) {
+    std::vector<double> p;
+    for (const ModelParam& q : m.params) {
+      const double hi = std::min(q.upper, q.lower + (q.name == "ns" ? 500.0 : 10.0));
+      p.push_back(q.lower + (hi - q.lower) * u(rng));
+    }
+    const DirectionPair d{std::acos(c80 + (1 - c80) * u(rng)), 2 * kPi * u(rng),
+                          std::acos(c80 + (1 - c80) * u(rng)), 2 * kPi * u(rng)};
+    const double mine = t.formula(p.data(), independent::frame(d.wi(), d.wo()));
+    const double cores = m.value(p.data(), PairGeometry::from(d.wi(), d.wo()));
+    worst = std::max(worst, std::abs(mine - cores) / std::max(std::abs(cores), 1e-300));
+  }
+  return worst;
+}
 
 }  // namespace
 
@@ -310,30 +426,37 @@ int main(int argc, char** argv) {
       return 2;
     }
   }
-  const std::vector<Network> nets = load_networks();
+  const std::vector<test::NeuralBrdf> nets = load_networks();
   const auto dir = std::filesystem::temp_directory_path() / "gonio_bench_fidelity";
   std::filesystem::create_directories(dir);
-  std::printf("%-28s %-14s %10s %10s %7s %8s %8s\n", "material", "target", "E export", "E search",
-              "ratio", "time s", "cpu s");
+  // The bench's formulas against core's models: they must agree to rounding.
+  for (const TargetRow& t : kTargets)
+    std::printf(
+        "formula check %-14s (%s): bench vs core, worst relative difference %.2e over "
+        "20000 random points\n",
+        t.format, t.model, formula_agreement(t));
+  std::printf("%-28s %-14s %10s %10s %7s %8s %8s %8s\n", "material", "target", "E export",
+              "E search", "ratio", "time s", "/ 1 s", "cpu s");
   double worst_ratio = 0, worst_time = 0;
   std::size_t done = 0, over_ratio = 0, over_time = 0;
-  for (const Network& net : nets) {
-    if (!only.empty() && net.name != only) continue;
+  for (const test::NeuralBrdf& net : nets) {
+    if (!only.empty() && net.name() != only) continue;
     if (done++ >= max_materials) break;
     const SampleSet data = tabulate(net);
     const std::vector<double> weights = fit::solid_angle_weights(data);
+    const View everything = view_of(data, weights, data.size());
     for (const TargetRow& t : kTargets) {
       const output::ExportFormat f = output::parse_export_format(t.format);
       const double t0 = now(), c0 = cpu_now();
       const output::ExportReport rep =
-          output::export_data(data, net.name, f, dir / output::default_file_name(f, net.name));
+          output::export_data(data, net.name(), f, dir / output::default_file_name(f, net.name()));
       const double seconds = now() - t0, cpu = cpu_now() - c0;
       const double e_export = rep.conversion ? rep.conversion->fidelity : -1;
       double e_best = -1, ratio = 0;
       if (search) {
-        const fit::ModelValues best =
-            dense_search(data, weights, *fit::find_fit_model(t.model), starts, 1234);
-        e_best = fit::fidelity(data, best);
+        const ModelValues best =
+            dense_search(data, weights, *find_reflectance_model(t.model), t.formula, starts, 1234);
+        e_best = fidelity_of(everything, t.formula, best);
         ratio = e_export / std::min(e_best, e_export);
         if (ratio > 1.1) {  // what the search found, to compare with the export's file
           std::printf("  search's values:");
@@ -347,8 +470,8 @@ int main(int argc, char** argv) {
       }
       worst_time = std::max(worst_time, seconds);
       over_time += seconds > 1.0 ? 1 : 0;
-      std::printf("%-28s %-14s %10.5f %10.5f %7.3f %8.3f %8.3f\n", net.name.c_str(), t.format,
-                  e_export, e_best, ratio, seconds, cpu);
+      std::printf("%-28s %-14s %10.5f %10.5f %7.3f %8.3f %8.3f %8.3f\n", net.name().c_str(),
+                  t.format, e_export, e_best, ratio, seconds, seconds / 1.0, cpu);
       std::fflush(stdout);
     }
   }

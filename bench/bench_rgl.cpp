@@ -13,7 +13,7 @@
 #include <string>
 #include <vector>
 
-#include "../tests/store/nbrdf.hpp"
+#include "../tests/support/nbrdf.hpp"
 #include "../tests/store/rgl_reference_reader.hpp"
 #include "gonio/core/parallel.hpp"
 #include "gonio/store/io.hpp"
@@ -50,7 +50,7 @@ IsotropicTable tabulate(const test::NeuralBrdf& n) {
 }  // namespace
 
 int main(int argc, char** argv) {
-  const fs::path dir = fs::path(GONIO_SOURCE_DIR) / "tests" / "store" / "data" / "nbrdf";
+  const fs::path dir = fs::path(GONIO_SOURCE_DIR) / "data_realistic" / "nbrdf";
   std::vector<std::string> names;
   for (int k = 1; k < argc; ++k) names.emplace_back(argv[k]);
   if (names.empty()) {

@@ -14,7 +14,7 @@
 #include "gonio/store/io.hpp"
 #include "gonio/store/rgl.hpp"
 #include "gonio/store/tabulated.hpp"
-#include "nbrdf.hpp"
+#include "../support/nbrdf.hpp"
 #include "rgl_reference_reader.hpp"
 #include "store_test_util.hpp"
 
@@ -24,7 +24,7 @@ using namespace gonio::store;
 namespace {
 
 const std::filesystem::path kNbrdf =
-    std::filesystem::path(GONIO_SOURCE_DIR) / "tests" / "store" / "data" / "nbrdf";
+    std::filesystem::path(GONIO_SOURCE_DIR) / "data_realistic" / "nbrdf";
 
 // A glossy coloured material: Lambert + GGX, alpha 0.15.
 std::shared_ptr<const Brdf> make_ggx(const GgxModel& m) {

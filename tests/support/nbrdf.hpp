@@ -1,5 +1,5 @@
 // Realistic measured materials for tests and benches: the small neural networks Sztrajman et al.
-// fitted to 40 MERL measurements (tests/store/data/nbrdf/, README.md there), evaluated as a Brdf.
+// fitted to 40 MERL measurements (data_realistic/nbrdf/, README.md there), evaluated as a Brdf.
 // Inputs are the Rusinkiewicz half vector (phi_h set to 0) and difference vector, phi_d folded
 // into [0, pi) as a MERL table holds it; output f_r in 1/sr for R, G, B.
 #pragma once
