@@ -1,7 +1,8 @@
-// fit_model: preparation (geometry, cosine-weighted targets, solid-angle weights), a search over
-// each model's starting points that solves the per-channel parameters channel by channel, a
-// bounded Levenberg-Marquardt refinement on the normal equations summed in one multi-threaded
-// pass, the covariance, the fidelity E on every sample, and the warnings.
+// fit_model: preparation in one pass (every sample's solid-angle cell; geometry and cube-root
+// targets of a fixed number of stratified pairs), a search over each model's starting points that
+// solves the per-channel parameters channel by channel, a bounded Levenberg-Marquardt refinement
+// on the normal equations summed in one multi-threaded pass, the covariance, the fidelity E on the
+// prepared pairs, and the warnings.
 #include "gonio/fit/model_fit.hpp"
 
 #include <Eigen/Cholesky>
@@ -29,6 +30,9 @@ using detail::resolve_threads;
 constexpr double kInf = std::numeric_limits<double>::infinity();
 constexpr std::size_t kScanSamples = 1024;
 constexpr std::size_t kCandidateSamples = 4096;
+// Levenberg-Marquardt stops when a step lowers the cost by less than this fraction: E moves by
+// about half of it, far below what a renderer shows.
+constexpr double kRelativeGain = 1e-7;
 
 // cbrt(x) for finite x within a few ulp, inline and without a library call: the exponent divided
 // by three on the bits gives a start within 4%, three Newton steps converge (the hot loops of the
@@ -62,6 +66,7 @@ struct Prepared {
   std::vector<double> target;  // n x C, sample-major
   std::vector<double> weight;  // n
   std::size_t excluded = 0;
+  std::size_t valid = 0;  // the samples usable (n of them, stratified, are prepared)
 
   Prepared subset(std::size_t m) const {
     if (m == 0 || m >= n) return *this;
@@ -69,6 +74,8 @@ struct Prepared {
     s.n = m;
     s.channels = channels;
     s.cbrt = cbrt;
+    s.valid = valid;
+    s.excluded = excluded;
     s.geo.resize(m);
     s.target.resize(m * channels);
     s.weight.resize(m);
@@ -88,45 +95,153 @@ struct Prepared {
   }
 };
 
+// The half/difference grid of the solid-angle weights: the MERL grid for table-sized data, else
+// coarser so that cells hold a few samples.
+struct WeightGrid {
+  int nh = 2, nd = 2, np = 2;
+};
+
+WeightGrid weight_grid(std::size_t n) {
+  const double full = static_cast<double>(merl::kCells);
+  const double s = static_cast<double>(n) >= 0.5 * full
+                       ? 1.0
+                       : std::clamp(std::cbrt(static_cast<double>(n) / (4 * full)), 0.02, 1.0);
+  WeightGrid g;
+  g.nh = std::max(2, static_cast<int>(std::lround(merl::kThetaH * s)));
+  g.nd = std::max(2, static_cast<int>(std::lround(merl::kThetaD * s)));
+  g.np = std::max(2, static_cast<int>(std::lround(merl::kPhiD * s)));
+  return g;
+}
+
+// The grid cell of a direction pair: Rusinkiewicz's half/difference angles (core's to_half_diff)
+// computed without trigonometric rotations, whose cosines and sines are the half vector's own
+// components; phi_d folded into [0, pi) as a MERL table holds it.
+inline int weight_cell(const WeightGrid& g, const Vec3& wi, const Vec3& wo) {
+  const Vec3 s = wi + wo;
+  const double len = s.norm();
+  const Vec3 h = len > 0 ? Vec3(s / len) : Vec3::UnitZ();
+  const double rho = std::sqrt(h.x() * h.x() + h.y() * h.y());  // sin theta_h
+  const double theta_h = std::atan2(rho, h.z());
+  double cp = 1, sp = 0;  // cos phi_h, sin phi_h
+  if (rho > 0) {
+    cp = h.x() / rho;
+    sp = h.y() / rho;
+  } else {
+    const double phi_h = std::atan2(h.y(), h.x());
+    cp = std::cos(phi_h);
+    sp = std::sin(phi_h);
+  }
+  // d = rotate_y(rotate_z(wi, -phi_h), -theta_h)
+  const double x1 = cp * wi.x() + sp * wi.y(), y1 = -sp * wi.x() + cp * wi.y();
+  const double x2 = h.z() * x1 - rho * wi.z(), z2 = rho * x1 + h.z() * wi.z();
+  const double theta_d = std::atan2(std::sqrt(x2 * x2 + y1 * y1), z2);
+  double pd = std::fmod(std::atan2(y1, x2), kPi);
+  if (pd < 0) pd += kPi;
+  const double u = std::sqrt(std::max(0.0, theta_h) / (kPi / 2));
+  const int ih = std::clamp(static_cast<int>(u * g.nh), 0, g.nh - 1);
+  const int id = std::clamp(static_cast<int>(theta_d / (kPi / 2) * g.nd), 0, g.nd - 1);
+  const int ip = std::clamp(static_cast<int>(pd / kPi * g.np), 0, g.np - 1);
+  return (ih * g.nd + id) * g.np + ip;
+}
+
+// Per sample, the measure of its cell divided by the number of samples in the cell, scaled to
+// mean 1 (solid_angle_weights).
+std::vector<double> weights_of_cells(const std::vector<int>& cell, const WeightGrid& g) {
+  const std::size_t n = cell.size();
+  std::vector<double> w(n, 1.0);
+  std::vector<std::uint32_t> count(static_cast<std::size_t>(g.nh) * g.nd * g.np, 0);
+  for (std::size_t i = 0; i < n; ++i) ++count[static_cast<std::size_t>(cell[i])];
+  // dwi dwo = 4 cos(theta_d) sin(theta_h) sin(theta_d) dtheta_h dphi_h dtheta_d dphi_d,
+  // integrated over each cell's theta_h and theta_d ranges (the phi factors are constant).
+  std::vector<double> mh(static_cast<std::size_t>(g.nh)), md(static_cast<std::size_t>(g.nd));
+  for (int i = 0; i < g.nh; ++i)
+    mh[static_cast<std::size_t>(i)] =
+        std::cos(std::pow(static_cast<double>(i) / g.nh, 2) * kPi / 2) -
+        std::cos(std::pow((i + 1.0) / g.nh, 2) * kPi / 2);
+  for (int i = 0; i < g.nd; ++i)
+    md[static_cast<std::size_t>(i)] =
+        (std::pow(std::sin((i + 1.0) / g.nd * kPi / 2), 2) -
+         std::pow(std::sin(static_cast<double>(i) / g.nd * kPi / 2), 2)) /
+        2;
+  double total = 0;
+  for (std::size_t i = 0; i < n; ++i) {
+    const int c = cell[i];
+    const auto ih = static_cast<std::size_t>(c / (g.nd * g.np)),
+               id = static_cast<std::size_t>((c / g.np) % g.nd);
+    w[i] = mh[ih] * md[id] / count[static_cast<std::size_t>(c)];
+    total += w[i];
+  }
+  if (total > 0)
+    for (double& v : w) v *= static_cast<double>(n) / total;
+  return w;
+}
+
+// One pass over the samples: each one's directions give its grid cell (for the weights: every
+// sample counts in its cell) and, for the samples prepared, the geometry and the targets. With
+// max_pairs > 0 at most that many of the usable samples are prepared, stratified (every k-th in
+// the data's order), so that what follows costs the same on any size of data.
 Prepared prepare(const SampleSet& data, double max_theta_deg, bool solid_angle, bool cbrt,
-                 int threads) {
+                 int threads, std::size_t max_pairs = 0) {
   Prepared d;
   d.channels = data.channel_count();
   d.cbrt = cbrt;
   if (d.channels == 0) throw Error("the data has no channels");
   const double max_theta = deg_to_rad(max_theta_deg) + 1e-12;
-  const std::vector<double> all_w =
-      solid_angle ? solid_angle_weights(data) : std::vector<double>(data.size(), 1.0);
-  std::vector<std::size_t> used;
+  constexpr std::size_t kUnused = std::numeric_limits<std::size_t>::max();
+  std::vector<std::size_t> used, slot(data.size(), kUnused);
   used.reserve(data.size());
   const auto ti = data.theta_i(), to = data.theta_o();
   for (std::size_t i = 0; i < data.size(); ++i) {
     bool ok = ti[i] <= max_theta && to[i] <= max_theta;
     for (std::size_t c = 0; ok && c < d.channels; ++c) ok = std::isfinite(data.value(c)[i]);
-    if (ok)
+    if (ok) {
+      slot[i] = used.size();
       used.push_back(i);
-    else
+    } else {
       ++d.excluded;
+    }
   }
-  d.n = used.size();
-  if (d.n == 0)
+  d.valid = used.size();
+  if (d.valid == 0)
     throw Error("no valid samples: none has both polar angles at most " + fmt(max_theta_deg) +
                 " degrees and finite values");
+  if (max_pairs > 0 && max_pairs < used.size()) {
+    // Every (valid / max_pairs)-th usable sample, as Prepared::subset picks them.
+    std::vector<std::size_t> picked(max_pairs);
+    const double stride = static_cast<double>(used.size()) / static_cast<double>(max_pairs);
+    for (std::size_t k = 0; k < max_pairs; ++k)
+      picked[k] = used[std::min(used.size() - 1,
+                                static_cast<std::size_t>((static_cast<double>(k) + 0.5) * stride))];
+    for (std::size_t i : used) slot[i] = kUnused;
+    for (std::size_t k = 0; k < max_pairs; ++k) slot[picked[k]] = k;
+    used = std::move(picked);
+  }
+  d.n = used.size();
   d.geo.resize(d.n);
   d.target.resize(d.n * d.channels);
-  d.weight.resize(d.n);
-  parallel_for((d.n + 8191) / 8192, threads, [&](std::size_t b) {
-    for (std::size_t k = b * 8192; k < std::min(d.n, (b + 1) * 8192); ++k) {
-      const std::size_t i = used[k];
+  d.weight.assign(d.n, 1.0);
+  const WeightGrid grid = weight_grid(data.size());
+  std::vector<int> cell(solid_angle ? data.size() : 0);
+  constexpr std::size_t kBlock = 8192;
+  parallel_for((data.size() + kBlock - 1) / kBlock, threads, [&](std::size_t b) {
+    for (std::size_t i = b * kBlock; i < std::min(data.size(), (b + 1) * kBlock); ++i) {
+      const std::size_t k = slot[i];
+      if (k == kUnused && !solid_angle) continue;
       const DirectionPair dp = data.direction(i);
-      d.geo[k] = PairGeometry::from(dp.wi(), dp.wo());
+      const Vec3 wi = dp.wi(), wo = dp.wo();
+      if (solid_angle) cell[i] = weight_cell(grid, wi, wo);
+      if (k == kUnused) continue;
+      d.geo[k] = PairGeometry::from(wi, wo);
       for (std::size_t c = 0; c < d.channels; ++c) {
-        const double y = kPi * data.value(c)[i] * std::cos(dp.theta_i);
+        const double y = kPi * data.value(c)[i] * wi.z();
         d.target[k * d.channels + c] = cbrt ? fast_cbrt(y) : y;
       }
-      d.weight[k] = all_w[i];
     }
   });
+  if (solid_angle) {
+    const std::vector<double> all_w = weights_of_cells(cell, grid);
+    for (std::size_t k = 0; k < d.n; ++k) d.weight[k] = all_w[used[k]];
+  }
   double total = 0;
   for (double w : d.weight) total += w;
   if (!(total > 0)) throw Error("no valid samples: every sample has zero weight");
@@ -256,6 +371,7 @@ LmResult levenberg_marquardt(const Prepared& d, const Layout& lay, std::vector<d
   Normal ne = normal_equations(d, lay, x, true, threads);
   double lambda = 1e-3;
   int it = 0;
+  bool stop = false;  // the last step gained too little to go on
   for (; it < max_iterations; ++it) {
     std::vector<std::size_t> act;
     for (std::size_t i = 0; i < P; ++i) {
@@ -290,9 +406,9 @@ LmResult levenberg_marquardt(const Prepared& d, const Layout& lay, std::vector<d
         ne = normal_equations(d, lay, x, true, threads);
         lambda = std::max(lambda * 0.25, 1e-9);
         improved = true;
-        if (gain <= 1e-10 * ne.cost) {
+        if (gain <= kRelativeGain * ne.cost) {
           out.converged = true;
-          it = max_iterations;  // done
+          stop = true;
         }
       } else {
         lambda *= 8;
@@ -302,10 +418,14 @@ LmResult levenberg_marquardt(const Prepared& d, const Layout& lay, std::vector<d
       out.converged = true;
       break;
     }
+    if (stop) {
+      ++it;
+      break;
+    }
   }
   out.x = x;
   out.cost = ne.cost;
-  out.iterations = std::min(it, max_iterations);
+  out.iterations = it;
   out.at_solution = std::move(ne);
   return out;
 }
@@ -505,54 +625,16 @@ void ModelFitOptions::validate() const {
 
 std::vector<double> solid_angle_weights(const SampleSet& data) {
   const std::size_t n = data.size();
-  std::vector<double> w(n, 1.0);
-  if (n == 0) return w;
-  // The grid: the MERL grid for table-sized data, else coarser so that cells hold a few samples.
-  const double full = static_cast<double>(merl::kCells);
-  const double s = static_cast<double>(n) >= 0.5 * full
-                       ? 1.0
-                       : std::clamp(std::cbrt(static_cast<double>(n) / (4 * full)), 0.02, 1.0);
-  const int nh = std::max(2, static_cast<int>(std::lround(merl::kThetaH * s)));
-  const int nd = std::max(2, static_cast<int>(std::lround(merl::kThetaD * s)));
-  const int np = std::max(2, static_cast<int>(std::lround(merl::kPhiD * s)));
+  if (n == 0) return {};
+  const WeightGrid grid = weight_grid(n);
   std::vector<int> cell(n);
-  std::vector<std::uint32_t> count(static_cast<std::size_t>(nh) * nd * np, 0);
   parallel_for((n + 8191) / 8192, 0, [&](std::size_t b) {
     for (std::size_t i = b * 8192; i < std::min(n, (b + 1) * 8192); ++i) {
       const DirectionPair dp = data.direction(i);
-      const HalfDiff hd = to_half_diff(dp.wi(), dp.wo());
-      const double u = std::sqrt(std::max(0.0, hd.theta_h) / (kPi / 2));
-      const int ih = std::clamp(static_cast<int>(u * nh), 0, nh - 1);
-      const int id = std::clamp(static_cast<int>(hd.theta_d / (kPi / 2) * nd), 0, nd - 1);
-      double pd = std::fmod(hd.phi_d, kPi);
-      if (pd < 0) pd += kPi;
-      const int ip = std::clamp(static_cast<int>(pd / kPi * np), 0, np - 1);
-      cell[i] = (ih * nd + id) * np + ip;
+      cell[i] = weight_cell(grid, dp.wi(), dp.wo());
     }
   });
-  for (std::size_t i = 0; i < n; ++i) ++count[static_cast<std::size_t>(cell[i])];
-  // dwi dwo = 4 cos(theta_d) sin(theta_h) sin(theta_d) dtheta_h dphi_h dtheta_d dphi_d,
-  // integrated over each cell's theta_h and theta_d ranges (the phi factors are constant).
-  std::vector<double> mh(static_cast<std::size_t>(nh)), md(static_cast<std::size_t>(nd));
-  for (int i = 0; i < nh; ++i)
-    mh[static_cast<std::size_t>(i)] = std::cos(std::pow(static_cast<double>(i) / nh, 2) * kPi / 2) -
-                                      std::cos(std::pow((i + 1.0) / nh, 2) * kPi / 2);
-  for (int i = 0; i < nd; ++i)
-    md[static_cast<std::size_t>(i)] =
-        (std::pow(std::sin((i + 1.0) / nd * kPi / 2), 2) -
-         std::pow(std::sin(static_cast<double>(i) / nd * kPi / 2), 2)) /
-        2;
-  double total = 0;
-  for (std::size_t i = 0; i < n; ++i) {
-    const int c = cell[i];
-    const auto ih = static_cast<std::size_t>(c / (nd * np)),
-               id = static_cast<std::size_t>((c / np) % nd);
-    w[i] = mh[ih] * md[id] / count[static_cast<std::size_t>(c)];
-    total += w[i];
-  }
-  if (total > 0)
-    for (double& v : w) v *= static_cast<double>(n) / total;
-  return w;
+  return weights_of_cells(cell, grid);
 }
 
 bool ambient_takes_diffuse(const std::vector<double>& ka, const std::vector<double>& kd) {
@@ -567,8 +649,8 @@ ModelFitResult fit_model(const SampleSet& data, const ModelFitOptions& opts) {
   const auto t0 = std::chrono::steady_clock::now();
   const ReflectanceModel& m = *find_reflectance_model(opts.model);
   const int threads = resolve_threads(opts.threads);
-  const Prepared full =
-      prepare(data, opts.max_theta_deg, opts.solid_angle, opts.loss == "cbrt", threads);
+  const Prepared full = prepare(data, opts.max_theta_deg, opts.solid_angle, opts.loss == "cbrt",
+                                threads, opts.fidelity_pairs);
   const std::size_t C = full.channels;
   ModelValues start(m, C);
   std::vector<double> x = start.values;
@@ -609,7 +691,7 @@ ModelFitResult fit_model(const SampleSet& data, const ModelFitOptions& opts) {
   const double scale2 = mres > nfree ? 2.0 * best.cost / static_cast<double>(mres - nfree) : kInf;
   // The subsample's normal equations stand for the full data's, scaled by n_full / n_fit.
   covariance(best.at_solution, lay, scale2,
-             static_cast<double>(full.n) / static_cast<double>(fitset.n), r, warnings);
+             static_cast<double>(full.valid) / static_cast<double>(fitset.n), r, warnings);
   for (std::size_t i = 0; i < lay.P; ++i)
     if (lay.free[i] && (best.x[i] <= lay.lower[i] || best.x[i] >= lay.upper[i]) &&
         lay.lower[i] != lay.upper[i]) {
@@ -630,11 +712,12 @@ ModelFitResult fit_model(const SampleSet& data, const ModelFitOptions& opts) {
   if (full.cbrt)
     r.fidelity = fidelity_of(full, r.model, threads);
   else
-    r.fidelity = fidelity_of(prepare(data, opts.max_theta_deg, opts.solid_angle, true, threads),
-                             r.model, threads);
+    r.fidelity = fidelity_of(
+        prepare(data, opts.max_theta_deg, opts.solid_angle, true, threads, opts.fidelity_pairs),
+        r.model, threads);
   r.info.loss = opts.loss;
   r.info.cost = best.cost;
-  r.info.samples = full.n;
+  r.info.samples = full.valid;
   r.info.iterations = iterations;
   r.info.converged = best.converged;
   r.info.warnings = warnings;

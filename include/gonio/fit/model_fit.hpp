@@ -36,8 +36,13 @@ struct ModelFitOptions {
   int threads = 0;  // 0: all cores
   int max_iterations = 100;
   // The search and the refinement use a stratified subsample of at most this many samples (the
-  // fidelity is always computed on every sample used); 0: all samples.
+  // fidelity is computed on the fidelity pairs below); 0: all of those.
   std::size_t fit_samples = 32768;
+  // E (and everything the fit uses) is computed on at most this many of the usable samples,
+  // stratified, weighted towards uniform solid angle by the cells of all samples: on a MERL table
+  // every fourth cell or so, so that an export costs about the same on any size of data and E is
+  // within a fraction of a percent of E on every sample. 0: every usable sample.
+  std::size_t fidelity_pairs = 262144;
   bool print_warnings = false;  // also write each warning to stderr
 
   // Throws InvalidOption naming the field out of its domain: model (unknown), loss, max_theta_deg
@@ -52,7 +57,7 @@ struct ModelFitResult {
   std::vector<double> stddev;                // 0 for fixed parameters, infinity if undetermined
   std::vector<bool> fixed;
   std::vector<std::vector<double>> correlation;
-  double fidelity = 0;  // E over every sample used
+  double fidelity = 0;  // E over the fidelity pairs (ModelFitOptions::fidelity_pairs)
   FitInfo info;         // cost (of the subsample searched), samples, iterations, warnings, ...
 };
 
