@@ -32,7 +32,7 @@ constexpr std::size_t kScanSamples = 1024;
 constexpr std::size_t kCandidateSamples = 4096;
 // Levenberg-Marquardt stops when a step lowers the cost by less than this fraction: E moves by
 // about half of it, far below what a renderer shows.
-constexpr double kRelativeGain = 1e-7;
+constexpr double kRelativeGain = 1e-6;
 
 // cbrt(x) for finite x within a few ulp, inline and without a library call: the exponent divided
 // by three on the bits gives a start within 4%, three Newton steps converge (the hot loops of the
@@ -732,6 +732,7 @@ ModelFitResult fit_model(const SampleSet& data, const ModelFitOptions& opts) {
                                    fmt(opts.max_theta_deg) + " deg, uniform in solid angle"},
                               {"fit_samples", fitset.n},
                               {"fixed", fixed}};
+  r.fidelity_pairs = full.n;
   r.info.extra["fidelity"] = fidelity_json(r.fidelity, opts.max_theta_deg, full.n);
   r.info.extra["parameters"] = r.parameter_names;
   if (opts.print_warnings)

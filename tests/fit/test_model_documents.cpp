@@ -1,6 +1,7 @@
 // A fit of any model is a material: the FIT.json of every reflectance model (to_material) reads
 // back through parse_material with its parameters, channels and variant exactly, evaluates through
-// make_brdf as the fitted model does, and a document out of bounds is refused naming the file.
+// make_brdf as the fitted model does, and a document out of bounds is refused naming the file;
+// E on the fixed number of pairs stands for E on every sample.
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -129,6 +130,35 @@ TEST(ModelDocuments, ADocumentOutsideTheModelIsRefusedNamingTheFile) {
   nlohmann::json unknown = j;
   unknown["model"] = "cook-torrance";
   refused(unknown, "known: phong, blinn-phong, ggx, gltf, mitsuba3, pbrt, mtl");
+}
+
+// E on a fixed number of stratified pairs (fidelity_pairs) stands for E on every sample, and the
+// FIT.json says on how many pairs it was computed.
+TEST(ModelDocuments, FidelityOnTheFixedPairsIsCloseToFidelityOnEverySample) {
+  GgxModel g;
+  g.kd = {0.4, 0.2, 0.1};
+  g.ks = {1, 1, 1};
+  g.alpha = {0.15};
+  g.fresnel = FresnelKind::Dielectric;
+  g.eta = 1.5;
+  const GgxBrdf truth(g, rgb());
+  SampleSet data(rgb(), false);
+  std::vector<double> fr(3);
+  for (const DirectionPair& d : test::grid_plan(3, 80)) {  // a table-like grid of 87480 pairs
+    truth.eval(d.wi(), d.wo(), fr);
+    data.push_back(d, fr);
+  }
+  fit::ModelFitOptions o;
+  o.model = "phong-normalized";  // not the truth's model: E is well above 0
+  o.fidelity_pairs = 20000;
+  const fit::ModelFitResult r = fit::fit_model(data, o);
+  EXPECT_EQ(r.fidelity_pairs, 20000u);
+  EXPECT_EQ(fit::to_material(r).fit->extra["fidelity"]["pairs"], 20000u);
+  const double everywhere = fit::fidelity(data, r.model);
+  EXPECT_GT(everywhere, 0.02);
+  EXPECT_NEAR(r.fidelity, everywhere, 0.03 * everywhere);
+  o.fidelity_pairs = 0;  // every usable sample
+  EXPECT_GT(fit::fit_model(data, o).fidelity_pairs, 20000u);
 }
 
 TEST(ModelDocuments, PhongAndGgxDocumentsHoldTheFamilysModelOnlyWhenExact) {

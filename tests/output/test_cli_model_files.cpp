@@ -99,6 +99,8 @@ TEST(CliModelFiles, EveryModelsFitExportsToItsOwnTargetAndAnotherAndRenders) {
       EXPECT_EQ(x.err.find("a conversion from"), std::string::npos) << x.err;
       if (c.own != "brdf-explorer") {
         EXPECT_DOUBLE_EQ(rep["fidelity"]["E"].get<double>(), e);
+        EXPECT_EQ(rep["fidelity"]["pairs"], fj["fit"]["fidelity"]["pairs"]);
+        EXPECT_EQ(rep["fidelity"]["against"], "measured data");
       }
       if (c.own == "gltf") {
         const nlohmann::json g = nlohmann::json::parse(slurp(out.string() + ".gltf"));

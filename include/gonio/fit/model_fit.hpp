@@ -57,8 +57,9 @@ struct ModelFitResult {
   std::vector<double> stddev;                // 0 for fixed parameters, infinity if undetermined
   std::vector<bool> fixed;
   std::vector<std::vector<double>> correlation;
-  double fidelity = 0;  // E over the fidelity pairs (ModelFitOptions::fidelity_pairs)
-  FitInfo info;         // cost (of the subsample searched), samples, iterations, warnings, ...
+  double fidelity = 0;             // E over the fidelity pairs (ModelFitOptions::fidelity_pairs)
+  std::size_t fidelity_pairs = 0;  // how many pairs E was computed on
+  FitInfo info;  // cost (of the subsample searched), samples, iterations, warnings, ...
 };
 
 // Fits opts.model. Throws InvalidOption for bad options, Error for data without usable samples.

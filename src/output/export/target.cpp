@@ -1,4 +1,4 @@
-// The target of every renderer export: the renderer's own model (fit/models.hpp) fitted by the
+// The target of every renderer export: the renderer's own model (core/models.hpp) fitted by the
 // fit layer to the measured data, or to a source material sampled uniformly in solid angle (a
 // conversion, whose fidelity E against the source says what it cost).
 #include <algorithm>
@@ -106,7 +106,7 @@ Target fit_target(const ExportSource& src, std::string_view model, const ExportO
   t.values = r.model;
   t.conversion.exact = false;
   t.conversion.fidelity = r.fidelity;
-  t.conversion.fidelity_pairs = r.info.samples;
+  t.conversion.fidelity_pairs = r.fidelity_pairs;
   t.conversion.fidelity_max_theta_deg = fo.max_theta_deg;
   t.conversion.samples = r.info.samples;
   t.conversion.iterations = r.info.iterations;
