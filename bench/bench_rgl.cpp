@@ -91,9 +91,11 @@ int main(int argc, char** argv) {
     slowest = std::max(slowest, rep.seconds);
     std::printf("%-26s %5d %4zu %5.0f %6s %4s %8.2f %8.4f %8.4f %8.4f %7.2f  %s\n", name.c_str(),
                 rep.resolution, rep.theta_i_deg.size(), rep.ndf_lobe_theta_d_deg,
-                rep.shared_warp ? "shared" : "paper", rep.fitted ? "yes" : "no",
-                static_cast<double>(rep.bytes) / 1e6, rep.error, e_indep, e_trip, rep.seconds,
-                ok ? "ok" : (target < 0.03 ? "ABOVE 0.02" : "ABOVE 0.05"));
+                rep.data_warp     ? "data"
+                : rep.shared_warp ? "shared"
+                                  : "paper",
+                rep.fitted ? "yes" : "no", static_cast<double>(rep.bytes) / 1e6, rep.error, e_indep,
+                e_trip, rep.seconds, ok ? "ok" : (target < 0.03 ? "ABOVE 0.02" : "ABOVE 0.05"));
     std::fflush(stdout);
     fs::remove(file);
   }

@@ -8,6 +8,7 @@
 #include <bit>
 #include <chrono>
 #include <cmath>
+#include <cstdlib>
 #include <cstring>
 #include <fstream>
 #include <iterator>
@@ -781,6 +782,9 @@ struct Parameterisation {
   std::vector<float> ndf, sigma;  // [2, wn] each (the row repeated)
   Warp2D ndf_warp, sigma_warp;
   bool shared_warp = false;
+  // With a shared warp: its density on the [vn, vn] grid over u_m when it is built from the data
+  // (data_warp_density) rather than the VNDF at normal incidence; empty otherwise.
+  std::vector<float> shared_density;
 };
 
 // Weights of the channels for one "luminance" value: Rec. 709 Y of R, G, B; the mean otherwise.
@@ -899,6 +903,7 @@ Parameterisation make_parameterisation(const Brdf& material, int wn, double lobe
 // the readers (their sampling pdf is the warp's own), and at normal incidence it covers every
 // half vector of the upper hemisphere.
 std::vector<float> vndf_slice(const Parameterisation& p, float theta_i, int vn) {
+  if (p.shared_warp && !p.shared_density.empty()) return p.shared_density;
   if (p.shared_warp) theta_i = 0.f;
   std::vector<float> out(static_cast<std::size_t>(vn) * vn);
   const float sigma_i = p.sigma_warp.eval(theta2u(theta_i), 0.5f, nullptr);
@@ -914,6 +919,88 @@ std::vector<float> vndf_slice(const Parameterisation& p, float theta_i, int vn) 
       const float d = p.ndf_warp.eval(ux, uy, nullptr);
       out[static_cast<std::size_t>(y) * vn + x] =
           d * dot / sigma_i * 2.f * kPiF * kPiF * ux * std::sin(theta_m);
+    }
+  return out;
+}
+
+// A shared warp built from the data rather than from D (equidistribution): nodes where the
+// cube-rooted material changes and the measure's pairs fall, few inside flat regions (a sharp
+// lobe's exactly-zero neighbourhood). At the nodes of the [vn, vn] grid over u_m and at
+// incident elevations uniform in theta up to 80 degrees, g = cbrt(cos_i Y(wi, reflect(wi, m)))
+// and w, the measure's density of pairs over u_m (4 cos theta_d sin theta_m pi u_theta, 0 where
+// wo is beyond 80 degrees); the density is (sum over the elevations of (w + 1e-3)^2 |grad g|^2)
+// ^ 1/4, made symmetric in phi_m (isotropic materials) and blurred by one 3 x 3 pass so the
+// warp's piecewise-bilinear inversion stays smooth. The same density serves every elevation, so
+// a warped point is one half vector in every slice. On black-obsidian (N 112, 36 elevations,
+// fitted values) E 0.019 against 0.026 with the VNDF at normal incidence; the exponents were
+// chosen by that material's E (1/3 and 1/2 of the sum: 0.029 - 0.030 at N 144 / 22 elevations,
+// against 0.025 with 1/4; a weight w^1/2 instead of w: 0.028; without w: 0.033).
+std::vector<float> data_warp_density(const Brdf& material, int vn) {
+  const std::size_t vv = static_cast<std::size_t>(vn) * vn;
+  const int elevations = 24;
+  const std::vector<double> weights = luminance_weights(material.channels().size());
+  const double cos_max = std::cos(deg_to_rad(80.0));
+  std::vector<std::vector<double>> indicator(elevations, std::vector<double>(vv, 0.0));
+  parallel_for(elevations, resolve_threads(0), [&](std::size_t k) {
+    const double theta_i = deg_to_rad(80.0) * static_cast<double>(k) / (elevations - 1);
+    const Vec3 wi(std::sin(theta_i), 0.0, std::cos(theta_i));
+    std::vector<double> fr(material.channels().size());
+    std::vector<double> g(vv, 0.0), w(vv, 0.0);
+    for (int y = 0; y < vn; ++y)
+      for (int x = 0; x < vn; ++x) {
+        const double ux = static_cast<double>(x) / (vn - 1), uy = static_cast<double>(y) / (vn - 1);
+        const double theta_m = ux * ux * kPi / 2, phi_m = (2 * uy - 1) * kPi;
+        const Vec3 wm = spherical_to_cartesian(theta_m, phi_m);
+        const double cos_d = wi.dot(wm);
+        const Vec3 wo = 2.0 * cos_d * wm - wi;
+        if (wo.z() <= 0 || cos_d <= 0) continue;
+        material.eval(wi, wo, fr);
+        double lum = 0;
+        for (std::size_t c = 0; c < fr.size(); ++c) lum += weights[c] * std::max(0.0, fr[c]);
+        const std::size_t i = static_cast<std::size_t>(y) * vn + x;
+        g[i] = std::cbrt(lum * wi.z());
+        w[i] = wo.z() >= cos_max ? cos_d * std::sin(theta_m) * ux : 0.0;
+      }
+    for (int y = 0; y < vn; ++y)
+      for (int x = 0; x < vn; ++x) {
+        const std::size_t i = static_cast<std::size_t>(y) * vn + x;
+        double grad = 0;
+        if (x + 1 < vn) grad += std::pow(g[i + 1] - g[i], 2);
+        if (x > 0) grad += std::pow(g[i] - g[i - 1], 2);
+        if (y + 1 < vn) grad += std::pow(g[i + vn] - g[i], 2);
+        if (y > 0) grad += std::pow(g[i] - g[i - vn], 2);
+        indicator[k][i] = std::pow(w[i] + 1e-3, 2) * grad;
+      }
+  });
+  std::vector<double> sum(vv, 0.0);
+  for (const auto& e : indicator)
+    for (std::size_t i = 0; i < vv; ++i) sum[i] += e[i];
+  for (int y = 0; y < vn / 2; ++y)
+    for (int x = 0; x < vn; ++x) {
+      const std::size_t a = static_cast<std::size_t>(y) * vn + x,
+                        b = static_cast<std::size_t>(vn - 1 - y) * vn + x;
+      sum[a] = sum[b] = 0.5 * (sum[a] + sum[b]);
+    }
+  double peak = 0;
+  for (double& v : sum) {
+    v = std::pow(v, 0.25);
+    peak = std::max(peak, v);
+  }
+  std::vector<float> out(vv);
+  for (int y = 0; y < vn; ++y)
+    for (int x = 0; x < vn; ++x) {
+      double acc = 0, total = 0;
+      for (int dy = -1; dy <= 1; ++dy)
+        for (int dx = -1; dx <= 1; ++dx) {
+          const int xx = x + dx, yy = y + dy;
+          if (xx < 0 || yy < 0 || xx >= vn || yy >= vn) continue;
+          const double k = (dx == 0 ? 2 : 1) * (dy == 0 ? 2 : 1);
+          acc += k * sum[static_cast<std::size_t>(yy) * vn + xx];
+          total += k;
+        }
+      // A uniform floor far below the mean keeps every cell of the warp sampleable.
+      out[static_cast<std::size_t>(y) * vn + x] =
+          static_cast<float>(acc / total / (peak > 0 ? peak : 1.0) + 1e-4);
     }
   return out;
 }
@@ -963,6 +1050,12 @@ Slice value_slice(const Brdf& material, const Parameterisation& p, const Warp2D&
   return s;
 }
 
+// With a warp built from the data, the elevations' density is 85 % uniform (in theta) and 15 %
+// where the values change: the warp already follows the material, and the remaining error is
+// spread over every elevation (black-obsidian at N 144 / 22 elevations: E 0.024 against 0.025
+// with half uniform, 0.029 with 30 %).
+constexpr double kDataWarpUniformElevations = 0.85;
+
 // Incident elevations where the material changes: a density over candidate elevations (uniform
 // in cos theta, or in theta with a shared warp) that is half uniform and half proportional to
 // how much the (cube-rooted) values on a coarse warped grid change from one candidate to the
@@ -1002,10 +1095,11 @@ std::vector<float> place_elevations(const Brdf& material, const Parameterisation
     total_change += change[k];
   }
   std::vector<double> cumulative(candidates, 0.0);
+  const double uni = p.shared_density.empty() ? 0.5 : kDataWarpUniformElevations;
   for (int k = 0; k + 1 < candidates; ++k)
     cumulative[k + 1] =
-        cumulative[k] + 0.5 / (candidates - 1) +
-        (total_change > 0 ? 0.5 * change[k] / total_change : 0.5 / (candidates - 1));
+        cumulative[k] + uni / (candidates - 1) +
+        (total_change > 0 ? (1 - uni) * change[k] / total_change : (1 - uni) / (candidates - 1));
   std::vector<float> out(count);
   for (int j = 0; j < count; ++j) {
     const double q = cumulative.back() * j / (count - 1);
@@ -1495,17 +1589,21 @@ std::vector<uint8_t> build_rgl(const Brdf& material, const RglExportOptions& opt
   };
 
   // The NDF: from the retro-reflection (the paper's) or from the lobe nearer grazing, with the
-  // paper's warps or a shared one, whichever a coarse file reproduces best.
+  // paper's warps, a shared one (the VNDF at normal incidence) or a shared one built from the
+  // data, whichever a coarse file reproduces best.
   std::vector<double> lobe_candidates = {0.0, 45.0, 70.0};
   if (opts.ndf_lobe_theta_d_deg) lobe_candidates = {*opts.ndf_lobe_theta_d_deg};
+  const std::vector<float> data_density = data_warp_density(view, opts.vndf_resolution);
   Parameterisation p;
   double lobe_theta_d = lobe_candidates[0];
   double best_coarse = 0;
   bool first = true;
-  for (const bool shared_warp : {false, true})
+  enum class WarpKind { Paper, SharedVndf, SharedData };
+  for (const WarpKind kind : {WarpKind::Paper, WarpKind::SharedVndf, WarpKind::SharedData})
     for (double candidate : lobe_candidates) {
-      Parameterisation pc =
-          make_parameterisation(view, opts.ndf_resolution, deg_to_rad(candidate), shared_warp);
+      Parameterisation pc = make_parameterisation(view, opts.ndf_resolution, deg_to_rad(candidate),
+                                                  kind != WarpKind::Paper);
+      if (kind == WarpKind::SharedData) pc.shared_density = data_density;
       const double e = estimate(build_once(view, pc, opts, 64, 12, out_channels, nullptr, false));
       if (first || e < best_coarse) {
         best_coarse = e;
@@ -1523,7 +1621,8 @@ std::vector<uint8_t> build_rgl(const Brdf& material, const RglExportOptions& opt
   if (opts.resolution || opts.incident_elevations) {
     ladder.push_back({opts.resolution.value_or(96), opts.incident_elevations.value_or(16)});
   } else {
-    for (const Rung r : {Rung{64, 12}, Rung{96, 16}, Rung{128, 20}, Rung{144, 22}, Rung{160, 18}})
+    for (const Rung r :
+         {Rung{64, 12}, Rung{96, 16}, Rung{128, 20}, Rung{144, 22}, Rung{160, 18}, Rung{112, 36}})
       if (file_bytes(r.n, r.elevations, channels, opts.vndf_resolution, opts.ndf_resolution) <=
           opts.max_bytes)
         ladder.push_back(r);
@@ -1564,6 +1663,7 @@ std::vector<uint8_t> build_rgl(const Brdf& material, const RglExportOptions& opt
     report->resolution = best_rung.n;
     report->ndf_lobe_theta_d_deg = lobe_theta_d;
     report->shared_warp = p.shared_warp;
+    report->data_warp = !p.shared_density.empty();
     report->fitted = fitted;
     report->theta_i_deg.clear();
     for (float t : best_theta) report->theta_i_deg.push_back(rad_to_deg(t));

@@ -196,17 +196,20 @@ TEST(RglExport, SharpLobeNextToZeroRegionsThroughAnIndependentReader) {
   });
   const TabulatedBrdf table(t);
   RglExportOptions o;
-  o.resolution = 144;
-  o.incident_elevations = 22;
-  o.ndf_lobe_theta_d_deg = 45;
+  o.resolution = 112;
+  o.incident_elevations = 36;
+  o.ndf_lobe_theta_d_deg = 70;
   o.fit_values = true;
   RglExportReport rep;
   const auto bytes = build_rgl(table, o, &rep);
   EXPECT_LE(bytes.size(), 8'000'000u);
+  // The warp built from the data (with the VNDF at normal incidence: E 0.026).
+  EXPECT_TRUE(rep.shared_warp);
+  EXPECT_TRUE(rep.data_warp);
   const test::ReferenceRglReader reader(bytes);
   const double e = fidelity_error(reader, table, 60000, 80.0, 12345);
-  // bench_rgl: 0.032 (docs/rgl.md); above the 0.02 of the other materials.
-  EXPECT_LE(e, 0.04);
+  // bench_rgl: 0.019 (docs/rgl.md).
+  EXPECT_LE(e, 0.021);
   EXPECT_NEAR(e, rep.error, 0.2 * rep.error);
 }
 

@@ -142,6 +142,9 @@ struct RglExportReport {
   // One VNDF warp (normal incidence's) for every incident elevation rather than the VNDF of
   // each (the exporter's choice, docs/rgl.md).
   bool shared_warp = false;
+  // The shared warp's density built from the data (where the cube-rooted material changes and
+  // the measure's pairs fall) rather than the VNDF at normal incidence.
+  bool data_warp = false;
   bool fitted = false;  // the values fitted to the measure (RglExportOptions::fit_values)
   std::vector<double> theta_i_deg;  // the incident elevations chosen
   std::size_t bytes = 0;
