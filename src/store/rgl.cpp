@@ -8,7 +8,6 @@
 #include <bit>
 #include <chrono>
 #include <cmath>
-#include <cstdlib>
 #include <cstring>
 #include <fstream>
 #include <iterator>
@@ -931,10 +930,10 @@ std::vector<float> vndf_slice(const Parameterisation& p, float theta_i, int vn) 
 // wo is beyond 80 degrees); the density is (sum over the elevations of (w + 1e-3)^2 |grad g|^2)
 // ^ 1/4, made symmetric in phi_m (isotropic materials) and blurred by one 3 x 3 pass so the
 // warp's piecewise-bilinear inversion stays smooth. The same density serves every elevation, so
-// a warped point is one half vector in every slice. On black-obsidian (N 112, 36 elevations,
-// fitted values) E 0.019 against 0.026 with the VNDF at normal incidence; the exponents were
-// chosen by that material's E (1/3 and 1/2 of the sum: 0.029 - 0.030 at N 144 / 22 elevations,
-// against 0.025 with 1/4; a weight w^1/2 instead of w: 0.028; without w: 0.033).
+// a warped point is one half vector in every slice. On black-obsidian (fitted values) E 0.025
+// at N 144 / 22 elevations (mixed 80 / 20 with the VNDF at normal incidence) against 0.032 with
+// that VNDF alone, 0.019 unmixed at N 112 / 36; the exponents were chosen by that material's E
+// (docs/rgl.md).
 std::vector<float> data_warp_density(const Brdf& material, int vn) {
   const std::size_t vv = static_cast<std::size_t>(vn) * vn;
   const int elevations = 24;

@@ -203,7 +203,7 @@ TEST(RglExport, SharpLobeNextToZeroRegionsThroughAnIndependentReader) {
   RglExportReport rep;
   const auto bytes = build_rgl(table, o, &rep);
   EXPECT_LE(bytes.size(), 8'000'000u);
-  // The warp built from the data (with the VNDF at normal incidence: E 0.026).
+  // The warp built from the data (with the VNDF at normal incidence at N 144 / 22: E 0.032).
   EXPECT_TRUE(rep.shared_warp);
   EXPECT_TRUE(rep.data_warp);
   const test::ReferenceRglReader reader(bytes);
