@@ -932,8 +932,8 @@ std::vector<float> vndf_slice(const Parameterisation& p, float theta_i, int vn) 
 // warp's piecewise-bilinear inversion stays smooth. The same density serves every elevation, so
 // a warped point is one half vector in every slice. On black-obsidian (fitted values) E 0.025
 // at N 144 / 22 elevations (mixed 80 / 20 with the VNDF at normal incidence) against 0.032 with
-// that VNDF alone, 0.019 unmixed at N 112 / 36; the exponents were chosen by that material's E
-// (docs/rgl.md).
+// that VNDF alone; unmixed at N 112 / 36, 0.019 against 0.035 with that VNDF; the exponents were
+// chosen by that material's E (docs/rgl.md).
 std::vector<float> data_warp_density(const Brdf& material, int vn) {
   const std::size_t vv = static_cast<std::size_t>(vn) * vn;
   const int elevations = 24;

@@ -203,13 +203,13 @@ TEST(RglExport, SharpLobeNextToZeroRegionsThroughAnIndependentReader) {
   RglExportReport rep;
   const auto bytes = build_rgl(table, o, &rep);
   EXPECT_LE(bytes.size(), 8'000'000u);
-  // The warp built from the data (with the VNDF at normal incidence at N 144 / 22: E 0.032).
+  // The warp built from the data (with the VNDF at normal incidence instead: E 0.035).
   EXPECT_TRUE(rep.shared_warp);
   EXPECT_TRUE(rep.data_warp);
   const test::ReferenceRglReader reader(bytes);
   const double e = fidelity_error(reader, table, 60000, 80.0, 12345);
-  // bench_rgl: 0.019 (docs/rgl.md).
-  EXPECT_LE(e, 0.021);
+  // 0.0187 here, bench_rgl 0.019 (docs/rgl.md).
+  EXPECT_LE(e, 0.02);
   EXPECT_NEAR(e, rep.error, 0.2 * rep.error);
 }
 
