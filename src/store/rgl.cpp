@@ -926,14 +926,14 @@ std::vector<float> vndf_slice(const Parameterisation& p, float theta_i, int vn) 
 // cube-rooted material changes and the measure's pairs fall, few inside flat regions (a sharp
 // lobe's exactly-zero neighbourhood). At the nodes of the [vn, vn] grid over u_m and at
 // incident elevations uniform in theta up to 80 degrees, g = cbrt(cos_i Y(wi, reflect(wi, m)))
-// and w, the measure's density of pairs over u_m (4 cos theta_d sin theta_m pi u_theta, 0 where
-// wo is beyond 80 degrees); the density is (sum over the elevations of (w + 1e-3)^2 |grad g|^2)
-// ^ 1/4, made symmetric in phi_m (isotropic materials) and blurred by one 3 x 3 pass so the
-// warp's piecewise-bilinear inversion stays smooth. The same density serves every elevation, so
-// a warped point is one half vector in every slice. On black-obsidian (fitted values) E 0.025
-// at N 144 / 22 elevations (mixed 80 / 20 with the VNDF at normal incidence) against 0.032 with
-// that VNDF alone; unmixed at N 112 / 36, 0.019 against 0.035 with that VNDF; the exponents were
-// chosen by that material's E (docs/rgl.md).
+// and w = cos theta_d sin theta_m u_theta, the measure's density of pairs over u_m up to a
+// constant factor (0 where wo is beyond 80 degrees); the density is (sum over the elevations of (w
+// + 1e-3)^2 |grad g|^2) ^ 1/4, made symmetric in phi_m (isotropic materials) and blurred by one 3 x
+// 3 pass so the warp's piecewise-bilinear inversion stays smooth. The same density serves every
+// elevation, so a warped point is one half vector in every slice. On black-obsidian (fitted values)
+// E 0.025 at N 144 / 22 elevations (mixed 80 / 20 with the VNDF at normal incidence) against 0.032
+// with that VNDF alone; unmixed at N 112 / 36, 0.019 against 0.035 with that VNDF; the exponents
+// were chosen by that material's E (docs/rgl.md).
 std::vector<float> data_warp_density(const Brdf& material, int vn) {
   const std::size_t vv = static_cast<std::size_t>(vn) * vn;
   const int elevations = 24;
