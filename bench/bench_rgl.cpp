@@ -1,5 +1,5 @@
 // RGL .bsdf export benchmark: for each of the 40 realistic materials (neural fits of MERL
-// measurements, tests/store/data/nbrdf/), the material tabulated as a MERL table (what
+// measurements, data_realistic/nbrdf/), the material tabulated as a MERL table (what
 // `gonio export TABLE.binary --to rgl` starts from), exported with the default options, then
 // measured: the file's size, the export time, its fidelity E against the table through the
 // test-only independent reader (other pairs than the exporter's own estimate), and the round trip
