@@ -118,6 +118,7 @@ SampleSet table_samples(const IsotropicTable& t) {
   t.check_shape();
   const std::size_t nc = t.channels.size();
   SampleSet s(t.channels, t.has_sigma());
+  s.reserve(t.cells());  // at most one sample a cell: the columns never grow by copying
   std::vector<double> v(nc), sg(t.has_sigma() ? nc : 0);
   t.for_each_cell_above_horizon([&](int, int, int, std::size_t i, const Vec3& wi, const Vec3& wo) {
     if (cell_samples(t, i, v, sg)) s.push_back(DirectionPair::from_vectors(wi, wo), v, sg);
@@ -129,6 +130,7 @@ SampleSet table_samples(const AnisotropicTable& t) {
   t.check_shape();
   const std::size_t nc = t.channels.size();
   SampleSet s(t.channels, t.has_sigma());
+  s.reserve(t.cells());
   std::vector<double> v(nc), sg(t.has_sigma() ? nc : 0);
   for (int a = 0; a < t.n_theta_i; ++a)
     for (int b = 0; b < t.n_phi_i; ++b)
