@@ -351,6 +351,27 @@ TEST_F(Cli, PlanJsonPrintsTheEstimate) {
   EXPECT_GT(j.value("motion_s", 0.0), 0.0) << r.out;
 }
 
+// A sweep plan says how well it covers the directions of its isogrid, in --json and --estimate,
+// and the planner's choice does cover them.
+TEST_F(Cli, SweepPlanReportsItsCoverageAgainstTheIsogrid) {
+  const Result r = gonio({"plan", "sweep:15,max_theta=60", "-o", "p.json", "--json"});
+  ASSERT_EQ(r.status, 0) << r.err;
+  EXPECT_EQ(r.err.find("warning"), std::string::npos) << r.err;
+  const auto j = nlohmann::json::parse(r.out, nullptr, false);
+  ASSERT_TRUE(j.is_object()) << r.out;
+  ASSERT_TRUE(j.contains("sweep_coverage")) << r.out;
+  const auto& c = j["sweep_coverage"];
+  EXPECT_TRUE(c.value("covers", false)) << c.dump();
+  const auto grid = c.value("isogrid", nlohmann::json::object());
+  EXPECT_LE(c.value("worst_deg", 1e9), grid.value("worst_deg", 0.0)) << c.dump();
+  EXPECT_LE(c.value("p999_deg", 1e9), grid.value("p999_deg", 0.0)) << c.dump();
+  EXPECT_GT(c.value("worst_deg", 0.0), 0.0) << c.dump();
+  const Result e = gonio({"plan", "sweep:15,max_theta=60", "-o", "p.json", "--estimate"});
+  ASSERT_EQ(e.status, 0) << e.err;
+  EXPECT_NE(e.out.find("coverage: worst"), std::string::npos) << e.out;
+  EXPECT_NE(e.out.find("(covers) against isogrid:15,max_theta=60"), std::string::npos) << e.out;
+}
+
 // Rows an ALTA reader leaves out are never silent: info, convert, fit and plot say how many and
 // which is the first, and keep the rest.
 TEST_F(Cli, AltaRowsBelowTheHorizonAreCountedAndNamed) {
