@@ -20,16 +20,24 @@ extern "C" void on_stop_signal(int) {
   }
 }
 
-}  // namespace
-
-StopSignals::StopSignals() {
+void install(struct sigaction* old_int, struct sigaction* old_term) {
   g_requests = 0;
   struct sigaction sa {};
   sa.sa_handler = on_stop_signal;
   sigemptyset(&sa.sa_mask);
   sa.sa_flags = SA_RESTART;
-  ::sigaction(SIGINT, &sa, &old_int_);
-  ::sigaction(SIGTERM, &sa, &old_term_);
+  ::sigaction(SIGINT, &sa, old_int);
+  ::sigaction(SIGTERM, &sa, old_term);
+}
+
+}  // namespace
+
+StopSignals::StopSignals() {
+  install(&old_int_, &old_term_);
+}
+
+void StopSignals::install_for_process() {
+  install(nullptr, nullptr);
 }
 
 StopSignals::~StopSignals() {

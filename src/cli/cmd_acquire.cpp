@@ -149,10 +149,10 @@ void run_acquire(const AcquireArgs& a) {
     opts.sync.every_records = 200;
     opts.sync.interval = std::chrono::milliseconds(500);
   }
-  // Installed once and held until the process exits: a second signal that arrives after the
-  // session has stopped then counts as a request instead of killing the process before it has
-  // said how to continue.
-  static StopSignals signals;
+  // Held until the process has exited, never restored: a second signal that arrives after the
+  // session has stopped counts as a request instead of killing the process before it has said
+  // how to continue.
+  StopSignals::install_for_process();
   SessionResult result;
   try {
     result = run_session(plan, rig, devices, opts);

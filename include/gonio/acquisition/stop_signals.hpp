@@ -18,6 +18,11 @@ class StopSignals {
   StopSignals(const StopSignals&) = delete;
   StopSignals& operator=(const StopSignals&) = delete;
 
+  // Installs the handlers for the rest of the process, never restored (a command-line tool's
+  // case: a signal that arrives while the process reports and exits then counts as a request
+  // instead of killing it before it has said how to continue); the request count starts at 0.
+  static void install_for_process();
+
   // The number of stop requests received so far.
   static const std::atomic<int>& requests();
 
