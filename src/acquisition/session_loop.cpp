@@ -131,7 +131,6 @@ class Acquisition {
   std::unique_ptr<GuardedMeter> meter_;
   std::unique_ptr<JournalWriter> writer_;
   FaultCounters counters_;
-  std::uint64_t reading_number_ = 0;
   std::array<double, kAxisCount> stage_target_{};  // last commanded stage angle
   std::array<bool, kAxisCount> stage_known_{};     // a command or home has set it
   std::array<drivers::StageStatus, kAxisCount> stage_status_{};
