@@ -14,6 +14,7 @@
 #include "commands.hpp"
 #include "gonio/core/error.hpp"
 #include "gonio/core/material.hpp"
+#include "gonio/fit/model_fit.hpp"
 #include "gonio/output/export.hpp"
 #include "gonio/output/image.hpp"
 #include "gonio/output/mesh.hpp"
@@ -151,13 +152,19 @@ void run_data_export(const DataExportFormat& f, const fs::path& input, fs::path 
   if (fs::is_directory(out)) out /= f.default_file_name;
   const store::RglExportReport rep = store::export_rgl(data, out, opts);
   if (json) {
+    nlohmann::json fidelity = fit::fidelity_json(rep.error, 80.0, rep.error_pairs);
+    fidelity["against"] = "the data, through the written file's own lookup";
     nlohmann::json j = {{"format", f.name},
                         {"files", {rep.file.string()}},
                         {"resolution", rep.resolution},
                         {"incident_elevations_deg", rep.theta_i_deg},
                         {"ndf_lobe_theta_d_deg", rep.ndf_lobe_theta_d_deg},
+                        {"warp", rep.data_warp     ? "data"
+                                 : rep.shared_warp ? "shared-vndf"
+                                                   : "vndf-per-elevation"},
+                        {"fitted_values", rep.fitted},
                         {"bytes", rep.bytes},
-                        {"fidelity_e", rep.error},
+                        {"fidelity", fidelity},
                         {"seconds", rep.seconds},
                         {"notes", rep.notes}};
     std::cout << j.dump(2) << "\n";

@@ -1533,6 +1533,10 @@ class RgbOfSpectra final : public Brdf {
 
 }  // namespace
 
+// Direction pairs of the exporter's own estimate of E (the lookup of a built file against the
+// data).
+constexpr std::size_t kEstimatePairs = 40000;
+
 std::vector<uint8_t> build_rgl(const Brdf& material, const RglExportOptions& opts,
                                RglExportReport* report) {
   opts.validate();
@@ -1583,8 +1587,8 @@ std::vector<uint8_t> build_rgl(const Brdf& material, const RglExportOptions& opt
   const auto estimate = [&](const std::vector<uint8_t>& bytes) {
     const RglMaterial m = RglMaterial::parse(bytes, "built file");
     const RglBrdf file(m);
-    if (upsample) return fidelity_error(RgbOfSpectra(file), channel_view, 40000);
-    return fidelity_error(file, view, 40000);
+    if (upsample) return fidelity_error(RgbOfSpectra(file), channel_view, kEstimatePairs);
+    return fidelity_error(file, view, kEstimatePairs);
   };
 
   // The NDF: from the retro-reflection (the paper's) or from the lobe nearer grazing, with the
@@ -1668,6 +1672,7 @@ std::vector<uint8_t> build_rgl(const Brdf& material, const RglExportOptions& opt
     for (float t : best_theta) report->theta_i_deg.push_back(rad_to_deg(t));
     report->bytes = best.size();
     report->error = best_error;
+    report->error_pairs = kEstimatePairs;
     report->seconds =
         std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
     report->notes.insert(report->notes.end(), notes.begin(), notes.end());

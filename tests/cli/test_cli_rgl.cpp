@@ -51,6 +51,15 @@ TEST_F(CliRgl, SessionToRglFileAgreesWithTheMeasurementWithinItsNoise) {
   const nlohmann::json rep = nlohmann::json::parse(exp.out);
   EXPECT_GE(rep["resolution"], 48);
   EXPECT_EQ(rep["files"][0], "m_rgb.bsdf");
+  // E as every export reports it, with the pairs it was estimated on; the warp the exporter chose.
+  ASSERT_TRUE(rep["fidelity"].is_object()) << rep.dump();
+  EXPECT_GT(rep["fidelity"]["E"].get<double>(), 0.0);
+  EXPECT_LT(rep["fidelity"]["E"].get<double>(), 0.05);
+  EXPECT_EQ(rep["fidelity"]["pairs"], 40000);
+  EXPECT_EQ(rep["fidelity"]["max_theta_deg"], 80.0);
+  const std::string warp = rep["warp"];
+  EXPECT_TRUE(warp == "vndf-per-elevation" || warp == "shared-vndf" || warp == "data") << warp;
+  EXPECT_TRUE(rep["fitted_values"].is_boolean());
   // The measured samples, and the file at their directions through the independent reader.
   ASSERT_EQ(gonio({"convert", "packed.exr", "samples.csv"}).status, 0);
   const SampleSet s = read_csv(path("samples.csv"));

@@ -148,8 +148,9 @@ struct RglExportReport {
   bool fitted = false;  // the values fitted to the measure (RglExportOptions::fit_values)
   std::vector<double> theta_i_deg;  // the incident elevations chosen
   std::size_t bytes = 0;
-  double error = 0;    // fidelity E estimated through the lookup against the data
-  double seconds = 0;  // time to build the file
+  double error = 0;             // fidelity E estimated through the lookup against the data
+  std::size_t error_pairs = 0;  // the direction pairs E was estimated on (both angles <= 80)
+  double seconds = 0;           // time to build the file
   std::vector<std::string> notes;
 };
 
